@@ -1,0 +1,222 @@
+//! Forward kinematics and robot momentum of a free-floating chain (DESIGN.md section 2).
+//!
+//! All vectors are in the world (inertial) frame unless a name says otherwise; rotations map
+//! body frame to world. Units: m, m/s, rad/s, kg m/s, kg m^2/s.
+
+use crate::model::RobotModel;
+pub use crate::telemetry::BaseState;
+use nalgebra::{DVector, Matrix3, Rotation3, Vector3};
+
+/// Position, attitude and velocities of one body, world frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BodyKinematics {
+    /// `R_i`, body -> world.
+    pub rotation: Matrix3<f64>,
+    /// `p_i`: joint i (for the base, its reference point), m.
+    pub joint: Vector3<f64>,
+    /// `pdot_i`, m/s.
+    pub joint_velocity: Vector3<f64>,
+    /// `r_i`: centre of mass, m.
+    pub com: Vector3<f64>,
+    /// `rdot_i`, m/s.
+    pub com_velocity: Vector3<f64>,
+    /// `w_i`, rad/s.
+    pub angular_velocity: Vector3<f64>,
+}
+
+/// Kinematics of the whole chain and of the grasped object, world frame.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ChainKinematics {
+    /// Bodies 0 (spacecraft) ..= n (last link).
+    pub bodies: Vec<BodyKinematics>,
+    /// The object: `joint` is the grasp point `p_U`, `rotation` is `R_U`, `com` is `r_U`
+    /// (computed with the model's `^U a_U`).
+    pub object: BodyKinematics,
+}
+
+/// Computes the kinematics of every body from the base state and joint angles and rates
+/// (Eqs 1-9). `theta`, `theta_dot` in rad and rad/s, one entry per joint in chain order.
+pub fn forward(model: &RobotModel, base: &BaseState, theta: &DVector<f64>, theta_dot: &DVector<f64>) -> ChainKinematics {
+    let n = model.dof();
+    assert_eq!(theta.len(), n, "joint angle count does not match the model");
+    assert_eq!(theta_dot.len(), n, "joint rate count does not match the model");
+    let r0 = base.orientation.to_rotation_matrix().into_inner();
+    let w0 = r0 * base.angular_velocity;
+    let p0 = base.position;
+    let pd0 = r0 * base.linear_velocity;
+    let a0 = r0 * model.base.a;
+    let mut bodies = Vec::with_capacity(n + 1);
+    bodies.push(BodyKinematics {
+        rotation: r0,
+        joint: p0,
+        joint_velocity: pd0,
+        com: p0 + a0,
+        com_velocity: pd0 + w0.cross(&a0),
+        angular_velocity: w0,
+    });
+    for (i, link) in model.links.iter().enumerate() {
+        let prev = bodies[i];
+        let b_prev = prev.rotation * model.body(i).b;
+        let axis_w = prev.rotation * link.axis.into_inner();
+        let rot = prev.rotation * Rotation3::from_axis_angle(&link.axis, theta[i]).into_inner();
+        let joint = prev.com + b_prev;
+        let joint_velocity = prev.com_velocity + prev.angular_velocity.cross(&b_prev);
+        let w = prev.angular_velocity + axis_w * theta_dot[i];
+        let a = rot * link.body.a;
+        bodies.push(BodyKinematics {
+            rotation: rot,
+            joint,
+            joint_velocity,
+            com: joint + a,
+            com_velocity: joint_velocity + w.cross(&a),
+            angular_velocity: w,
+        });
+    }
+    let last = bodies[n];
+    let b_n = last.rotation * model.body(n).b;
+    let grasp = last.com + b_n;
+    let grasp_velocity = last.com_velocity + last.angular_velocity.cross(&b_n);
+    let rot_u = last.rotation * model.object.grasp_rotation.matrix();
+    let a_u = rot_u * model.object.a;
+    let object = BodyKinematics {
+        rotation: rot_u,
+        joint: grasp,
+        joint_velocity: grasp_velocity,
+        com: grasp + a_u,
+        com_velocity: grasp_velocity + last.angular_velocity.cross(&a_u),
+        angular_velocity: last.angular_velocity,
+    };
+    ChainKinematics { bodies, object }
+}
+
+/// Linear and angular momentum, world frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Momentum {
+    /// Linear momentum, kg m/s.
+    pub linear: Vector3<f64>,
+    /// Angular momentum about the point named where it is computed, kg m^2/s.
+    pub angular: Vector3<f64>,
+}
+
+/// World-frame inertia `R I R^T` of a body-frame tensor.
+pub fn world_inertia(rotation: &Matrix3<f64>, inertia: &Matrix3<f64>) -> Matrix3<f64> {
+    rotation * inertia * rotation.transpose()
+}
+
+/// Robot momentum `P_K` (Eq 13) and `L_K^p` about the grasp point `p_U` (spacecraft and
+/// links, not the object).
+pub fn robot_momentum(model: &RobotModel, k: &ChainKinematics) -> Momentum {
+    let p_u = k.object.joint;
+    let mut linear = Vector3::zeros();
+    let mut angular = Vector3::zeros();
+    for (i, b) in k.bodies.iter().enumerate() {
+        let body = model.body(i);
+        let p = b.com_velocity * body.mass;
+        linear += p;
+        angular += world_inertia(&b.rotation, &body.inertia) * b.angular_velocity + (b.com - p_u).cross(&p);
+    }
+    Momentum { linear, angular }
+}
+
+/// The object's momentum, angular part about the grasp point `p_U`, from the model's
+/// object parameters.
+pub fn object_momentum(model: &RobotModel, k: &ChainKinematics) -> Momentum {
+    let o = &k.object;
+    let p = o.com_velocity * model.object.mass;
+    let angular = world_inertia(&o.rotation, &model.object.inertia) * o.angular_velocity + (o.com - o.joint).cross(&p);
+    Momentum { linear: p, angular }
+}
+
+/// Skew matrix `[v]x` with `[v]x u = v x u` (Eq 15).
+pub fn skew(v: &Vector3<f64>) -> Matrix3<f64> {
+    v.cross_matrix()
+}
+
+/// The 3x6 matrix `#(w)` of Eq 16, with `I w = #(w) I#` for `I# = [Ixx Ixy Ixz Iyy Iyz Izz]`.
+pub fn inertia_rate_matrix(w: &Vector3<f64>) -> nalgebra::Matrix3x6<f64> {
+    let (x, y, z) = (w[0], w[1], w[2]);
+    nalgebra::Matrix3x6::new(
+        x, y, z, 0.0, 0.0, 0.0, //
+        0.0, x, 0.0, y, z, 0.0, //
+        0.0, 0.0, x, 0.0, y, z,
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::{Preset, inertia_from_vector, inertia_to_vector, preset};
+
+    fn zeros(n: usize) -> DVector<f64> {
+        DVector::zeros(n)
+    }
+
+    #[test]
+    fn straight_3dof_arm_at_rest_has_hand_checkable_positions() {
+        let m = preset(Preset::Paper3Dof);
+        let k = forward(&m, &BaseState::at_rest(), &zeros(3), &zeros(3));
+        // p_1 = r_0 + b_0 = (1,0,0); each link adds a = b = 0.2 along x.
+        let p: Vec<f64> = k.bodies.iter().map(|b| b.joint.x).collect();
+        assert_eq!(p, vec![0.0, 1.0, 1.4, 1.8]);
+        assert!((k.object.joint - Vector3::new(2.2, 0.0, 0.0)).norm() < 1e-15);
+        assert!((k.object.com - Vector3::new(2.7, 0.0, 0.0)).norm() < 1e-15);
+    }
+
+    #[test]
+    fn joint_one_quarter_turn_swings_the_arm_to_y() {
+        let m = preset(Preset::Paper3Dof);
+        let theta = DVector::from_vec(vec![std::f64::consts::FRAC_PI_2, 0.0, 0.0]);
+        let k = forward(&m, &BaseState::at_rest(), &theta, &zeros(3));
+        // joint 1 at (1,0,0) rotates about z: the rest of the arm points along +y.
+        assert!((k.object.joint - Vector3::new(1.0, 1.2, 0.0)).norm() < 1e-14);
+        assert!((k.object.com - Vector3::new(1.0, 1.7, 0.0)).norm() < 1e-14);
+    }
+
+    #[test]
+    fn joint_rate_gives_rigid_rotation_velocities() {
+        let m = preset(Preset::Paper3Dof);
+        let rate = DVector::from_vec(vec![2.0, 0.0, 0.0]);
+        let k = forward(&m, &BaseState::at_rest(), &zeros(3), &rate);
+        // Everything beyond joint 1 turns about z through (1,0,0) at 2 rad/s.
+        let w = Vector3::new(0.0, 0.0, 2.0);
+        for b in &k.bodies[1..] {
+            assert_eq!(b.angular_velocity, w);
+            let expect = w.cross(&(b.com - Vector3::new(1.0, 0.0, 0.0)));
+            assert!((b.com_velocity - expect).norm() < 1e-14);
+        }
+        let expect_u = w.cross(&(k.object.com - Vector3::new(1.0, 0.0, 0.0)));
+        assert!((k.object.com_velocity - expect_u).norm() < 1e-14);
+    }
+
+    #[test]
+    fn rigid_base_rotation_momentum_matches_composite_inertia() {
+        // Joints locked, base spinning about z at w: the robot's angular momentum about the
+        // grasp point is sum(I_i w + m_i (r_i - p_U) x (w x r_i)).
+        let m = preset(Preset::Paper3Dof);
+        let mut base = BaseState::at_rest();
+        base.angular_velocity = Vector3::new(0.0, 0.0, 0.3);
+        let k = forward(&m, &base, &zeros(3), &zeros(3));
+        let mom = robot_momentum(&m, &k);
+        let w = Vector3::new(0.0, 0.0, 0.3);
+        let p_u = Vector3::new(2.2, 0.0, 0.0);
+        let (mut lin, mut ang) = (Vector3::zeros(), Vector3::zeros());
+        for (i, b) in k.bodies.iter().enumerate() {
+            let body = m.body(i);
+            let v = w.cross(&b.com);
+            lin += body.mass * v;
+            ang += body.inertia * w + body.mass * (b.com - p_u).cross(&v);
+        }
+        assert!((mom.linear - lin).norm() < 1e-12);
+        assert!((mom.angular - ang).norm() < 1e-12);
+        // Only the centres' y-velocities: m_i * 0.3 * x_i.
+        let expect_py = 0.3 * (5.0 * 1.2 + 10.0 * 1.6 + 5.0 * 2.0);
+        assert!((mom.linear.y - expect_py).abs() < 1e-12);
+    }
+
+    #[test]
+    fn inertia_rate_matrix_matches_tensor_product() {
+        let i = inertia_from_vector(&crate::model::InertiaVector::new(3.0, 0.1, -0.2, 4.0, 0.3, 5.0));
+        let w = Vector3::new(0.7, -1.1, 0.4);
+        assert!((inertia_rate_matrix(&w) * inertia_to_vector(&i) - i * w).norm() < 1e-15);
+    }
+}

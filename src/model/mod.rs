@@ -1,0 +1,257 @@
+//! Robot model: the spacecraft base, a serial chain of revolute links and the grasped
+//! object, with their inertial parameters in SI units (DESIGN.md section 2).
+//!
+//! Frames: every body's constants (`a`, `b`, inertia) are given in that body's own frame;
+//! a joint axis `k_i` is given in the frame of body `i-1`. Inertia tensors are about the
+//! body's centre of mass.
+
+mod file;
+mod presets;
+mod urdf;
+
+pub use file::{ModelFile, from_toml_str, load_model, to_toml_string};
+pub use presets::{Preset, preset};
+pub use urdf::from_urdf_str;
+
+use nalgebra::{Matrix3, Rotation3, Unit, Vector3};
+use thiserror::Error;
+
+/// Inertia tensor entries in the paper's order (Eq 17): `[Ixx, Ixy, Ixz, Iyy, Iyz, Izz]`, kg m^2.
+pub type InertiaVector = nalgebra::Vector6<f64>;
+
+/// A rigid body of the chain (the spacecraft or a link).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Body {
+    /// Name used in messages and model files.
+    pub name: String,
+    /// Mass, kg.
+    pub mass: f64,
+    /// Inertia tensor about the centre of mass, body frame, kg m^2.
+    pub inertia: Matrix3<f64>,
+    /// `^i a_i`: from joint `i` (for the base: its reference point `p_0`) to the centre of
+    /// mass, body frame, m.
+    pub a: Vector3<f64>,
+    /// `^i b_i`: from the centre of mass to joint `i+1` (for the last link: the grasp point
+    /// `p_U`), body frame, m.
+    pub b: Vector3<f64>,
+}
+
+/// A revolute joint and the link it drives.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Link {
+    /// Joint name, as it appears in `sensor_msgs/JointState`.
+    pub joint_name: String,
+    /// Unit joint axis `k_i`, in the frame of the previous body.
+    pub axis: Unit<Vector3<f64>>,
+    /// The link body driven by this joint.
+    pub body: Body,
+}
+
+/// The grasped object.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Object {
+    /// Name used in messages and model files.
+    pub name: String,
+    /// Mass `m_U`, kg.
+    pub mass: f64,
+    /// `^U a_U`: from the grasp point to the object's centre of mass, object frame, m.
+    pub a: Vector3<f64>,
+    /// Inertia tensor about the object's centre of mass, object frame, kg m^2.
+    pub inertia: Matrix3<f64>,
+    /// `R_nU`: rotation from the object frame to the last link's frame.
+    pub grasp_rotation: Rotation3<f64>,
+}
+
+/// A free-floating space robot holding an object.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RobotModel {
+    /// Model name (a preset name or the file's own).
+    pub name: String,
+    /// Body 0, the spacecraft. Its `a` is from the pose origin `p_0` to its centre of mass,
+    /// its `b` from the centre of mass to joint 1.
+    pub base: Body,
+    /// Links 1..n in chain order.
+    pub links: Vec<Link>,
+    /// The grasped object, fixed to link n at the grasp point.
+    pub object: Object,
+}
+
+/// A model that breaks a physical or structural rule; the message names body and field.
+#[derive(Debug, Clone, Error, PartialEq)]
+#[error("{body}: {field}: {reason}")]
+pub struct ModelError {
+    /// Body, link or object the problem is in.
+    pub body: String,
+    /// Field the problem is in.
+    pub field: String,
+    /// What is wrong, as a sentence fragment.
+    pub reason: String,
+}
+
+impl ModelError {
+    /// Builds an error for `body`.`field`.
+    pub fn new(body: &str, field: &str, reason: impl Into<String>) -> Self {
+        Self { body: body.to_string(), field: field.to_string(), reason: reason.into() }
+    }
+}
+
+impl RobotModel {
+    /// Number of joints n.
+    pub fn dof(&self) -> usize {
+        self.links.len()
+    }
+
+    /// Body `i` of the chain: 0 the spacecraft, 1..=n the links.
+    pub fn body(&self, i: usize) -> &Body {
+        if i == 0 { &self.base } else { &self.links[i - 1].body }
+    }
+
+    /// Joint names in chain order.
+    pub fn joint_names(&self) -> Vec<String> {
+        self.links.iter().map(|l| l.joint_name.clone()).collect()
+    }
+
+    /// Total mass of spacecraft, links and object, kg.
+    pub fn total_mass(&self) -> f64 {
+        self.base.mass + self.links.iter().map(|l| l.body.mass).sum::<f64>() + self.object.mass
+    }
+
+    /// Checks every rule a physical model must meet: positive finite masses, symmetric
+    /// positive definite inertias that satisfy the triangle inequality, finite offsets,
+    /// at least one link, distinct joint names.
+    pub fn validate(&self) -> Result<(), ModelError> {
+        check_body(&self.base)?;
+        if self.links.is_empty() {
+            return Err(ModelError::new(&self.name, "links", "the model has no links"));
+        }
+        for (i, link) in self.links.iter().enumerate() {
+            check_body(&link.body)?;
+            if !link.axis.iter().all(|x| x.is_finite()) {
+                return Err(ModelError::new(&link.body.name, "axis", "is not finite"));
+            }
+            if self.links[..i].iter().any(|l| l.joint_name == link.joint_name) {
+                return Err(ModelError::new(
+                    &link.body.name,
+                    "joint",
+                    format!("joint name '{}' is used twice", link.joint_name),
+                ));
+            }
+        }
+        let o = &self.object;
+        check_mass(&o.name, o.mass)?;
+        check_vector(&o.name, "a", &o.a)?;
+        check_inertia(&o.name, &o.inertia)?;
+        Ok(())
+    }
+}
+
+/// Makes a unit joint axis, or says why it cannot (zero or non-finite).
+pub fn joint_axis(body: &str, v: Vector3<f64>) -> Result<Unit<Vector3<f64>>, ModelError> {
+    if !v.iter().all(|x| x.is_finite()) {
+        return Err(ModelError::new(body, "axis", "is not finite"));
+    }
+    Unit::try_new(v, 1e-12).ok_or_else(|| ModelError::new(body, "axis", "is the zero vector"))
+}
+
+fn check_body(b: &Body) -> Result<(), ModelError> {
+    check_mass(&b.name, b.mass)?;
+    check_vector(&b.name, "a", &b.a)?;
+    check_vector(&b.name, "b", &b.b)?;
+    check_inertia(&b.name, &b.inertia)
+}
+
+fn check_mass(body: &str, m: f64) -> Result<(), ModelError> {
+    if !m.is_finite() || m <= 0.0 {
+        return Err(ModelError::new(body, "mass", format!("must be positive and finite, got {m}")));
+    }
+    Ok(())
+}
+
+fn check_vector(body: &str, field: &str, v: &Vector3<f64>) -> Result<(), ModelError> {
+    if !v.iter().all(|x| x.is_finite()) {
+        return Err(ModelError::new(body, field, "has a non-finite entry"));
+    }
+    Ok(())
+}
+
+/// Checks that `i` is a physical inertia tensor: finite, symmetric, positive definite, and
+/// its principal moments satisfy the triangle inequality (each at most the sum of the others).
+pub fn check_inertia(body: &str, i: &Matrix3<f64>) -> Result<(), ModelError> {
+    if !i.iter().all(|x| x.is_finite()) {
+        return Err(ModelError::new(body, "inertia", "has a non-finite entry"));
+    }
+    let scale = i.abs().max().max(f64::MIN_POSITIVE);
+    if (i - i.transpose()).abs().max() > 1e-9 * scale {
+        return Err(ModelError::new(body, "inertia", "is not symmetric"));
+    }
+    let eig = i.symmetric_eigen().eigenvalues;
+    let (min, sum) = (eig.min(), eig.sum());
+    if min <= 0.0 {
+        return Err(ModelError::new(
+            body,
+            "inertia",
+            format!("is not positive definite (principal moments {:.6e}, {:.6e}, {:.6e})", eig[0], eig[1], eig[2]),
+        ));
+    }
+    for k in 0..3 {
+        if eig[k] > sum - eig[k] + 1e-9 * scale {
+            return Err(ModelError::new(
+                body,
+                "inertia",
+                format!(
+                    "breaks the triangle inequality (principal moments {:.6e}, {:.6e}, {:.6e})",
+                    eig[0], eig[1], eig[2]
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// The inertia tensor of the paper's vector form `[Ixx, Ixy, Ixz, Iyy, Iyz, Izz]` (Eq 17).
+pub fn inertia_from_vector(v: &InertiaVector) -> Matrix3<f64> {
+    Matrix3::new(v[0], v[1], v[2], v[1], v[3], v[4], v[2], v[4], v[5])
+}
+
+/// The paper's vector form `[Ixx, Ixy, Ixz, Iyy, Iyz, Izz]` of a symmetric tensor (Eq 17).
+pub fn inertia_to_vector(i: &Matrix3<f64>) -> InertiaVector {
+    InertiaVector::new(i[(0, 0)], i[(0, 1)], i[(0, 2)], i[(1, 1)], i[(1, 2)], i[(2, 2)])
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn paper_presets_validate() {
+        for p in [Preset::Paper3Dof, Preset::Paper7Dof] {
+            preset(p).validate().unwrap();
+        }
+    }
+
+    #[test]
+    fn non_physical_inertia_is_named() {
+        let mut m = preset(Preset::Paper3Dof);
+        m.links[1].body.inertia = Matrix3::from_diagonal(&Vector3::new(1.0, 1.0, 3.0));
+        let e = m.validate().unwrap_err();
+        assert_eq!(e.body, m.links[1].body.name);
+        assert!(e.reason.contains("triangle"), "{e}");
+        m.links[1].body.inertia = Matrix3::from_diagonal(&Vector3::new(1.0, -1.0, 1.0));
+        assert!(m.validate().unwrap_err().reason.contains("positive definite"));
+    }
+
+    #[test]
+    fn bad_mass_and_axis_are_named() {
+        let mut m = preset(Preset::Paper3Dof);
+        m.object.mass = 0.0;
+        let e = m.validate().unwrap_err();
+        assert_eq!((e.body.as_str(), e.field.as_str()), ("object", "mass"));
+        assert!(joint_axis("link2", Vector3::zeros()).unwrap_err().reason.contains("zero"));
+    }
+
+    #[test]
+    fn inertia_vector_round_trips() {
+        let v = InertiaVector::new(1.0, 0.1, 0.2, 2.0, 0.3, 3.0);
+        assert_eq!(inertia_to_vector(&inertia_from_vector(&v)), v);
+    }
+}

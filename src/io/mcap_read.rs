@@ -1,1 +1,389 @@
-//! (in progress)
+//! MCAP reader: indexed reading through the summary when the file has one, a linear scan
+//! when it has none or is truncated (a logger that died mid-chunk).
+//!
+//! Streaming: messages come out chunk by chunk; the reader holds the decompressed records
+//! of the chunks that overlap in time (usually one), never the whole file. Chunk CRCs are
+//! checked; a mismatch is an error naming the chunk's offset and time range, or in
+//! `lenient` mode a warning and the chunk skipped. A truncated file yields every complete
+//! message before the cut, then one [`ReadError::Truncated`] naming the byte offset where
+//! reading stopped.
+//!
+//! Ordering: in indexed mode messages come in log-time order (a merge over overlapping
+//! chunks); in linear mode each chunk's messages are sorted by log time and chunks come in
+//! file order (the aligner re-sorts within a bounded window).
+
+mod indexed;
+mod scan;
+
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::{Read, Seek, SeekFrom};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+pub use indexed::IndexedMessages;
+pub use scan::LinearMessages;
+
+/// The 8-byte MCAP magic that opens and closes a file.
+pub const MAGIC: &[u8; 8] = b"\x89MCAP0\r\n";
+
+/// How the reader behaves on damaged input.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct ReadOptions {
+    /// Skip chunks whose CRC does not match (with a warning) instead of failing.
+    pub lenient: bool,
+    /// Ignore the summary and scan linearly even when the file has an index.
+    pub force_linear: bool,
+}
+
+/// A schema as the file declares it.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct SchemaInfo {
+    /// Schema id in the file.
+    pub id: u16,
+    /// Schema name, e.g. `nav_msgs/msg/Odometry`.
+    pub name: String,
+    /// Schema encoding, e.g. `ros2msg` or `jsonschema`.
+    pub encoding: String,
+}
+
+/// A channel with its schema resolved.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ChannelInfo {
+    /// Channel id in the file.
+    pub id: u16,
+    /// Topic name.
+    pub topic: String,
+    /// Message encoding, e.g. `cdr` or `json`.
+    pub message_encoding: String,
+    /// Schema name (empty when the channel has no schema).
+    pub schema_name: String,
+    /// Schema encoding (empty when the channel has no schema).
+    pub schema_encoding: String,
+    /// Channel metadata.
+    pub metadata: BTreeMap<String, String>,
+}
+
+/// One message, undecoded.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RawMessage {
+    /// The channel it was published on.
+    pub channel: Arc<ChannelInfo>,
+    /// Publisher's sequence number.
+    pub sequence: u32,
+    /// Log time, ns since the Unix epoch.
+    pub log_time_ns: u64,
+    /// Publish time, ns since the Unix epoch.
+    pub publish_time_ns: u64,
+    /// Serialized message.
+    pub data: Vec<u8>,
+}
+
+/// An attachment as listed in the file (content not loaded).
+#[derive(Debug, Clone, PartialEq, Eq, serde::Serialize)]
+pub struct AttachmentInfo {
+    /// Attachment name.
+    pub name: String,
+    /// Media type.
+    pub media_type: String,
+    /// Size of the content, bytes.
+    pub size: u64,
+    /// Log time, ns.
+    pub log_time_ns: u64,
+    /// Byte offset of the attachment record.
+    pub offset: u64,
+}
+
+/// A metadata record.
+#[derive(Debug, Clone, PartialEq, Eq, serde::Serialize)]
+pub struct MetadataInfo {
+    /// Record name.
+    pub name: String,
+    /// Key-value pairs (empty when only the index was read and the record is unreachable).
+    pub entries: BTreeMap<String, String>,
+}
+
+/// A chunk's place in the file, for error messages.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ChunkLoc {
+    /// Byte offset of the chunk record.
+    pub offset: u64,
+    /// First message log time, ns.
+    pub start_ns: u64,
+    /// Last message log time, ns.
+    pub end_ns: u64,
+}
+
+/// Errors of the reader. Each names the file.
+#[derive(Debug, thiserror::Error)]
+pub enum ReadError {
+    /// The file could not be opened or read.
+    #[error("{file}: {source}")]
+    Io {
+        /// File.
+        file: PathBuf,
+        /// Cause.
+        source: std::io::Error,
+    },
+    /// The file does not start with the MCAP magic.
+    #[error("{file}: not an MCAP file (bad magic at offset 0)")]
+    NotMcap {
+        /// File.
+        file: PathBuf,
+    },
+    /// The file ends early; every complete message before `offset` was delivered.
+    #[error("{file}: truncated: reading stopped at byte {offset} of {file_len} ({detail})")]
+    Truncated {
+        /// File.
+        file: PathBuf,
+        /// Byte offset where reading stopped (end of the last complete record).
+        offset: u64,
+        /// File size, bytes.
+        file_len: u64,
+        /// What was cut.
+        detail: String,
+    },
+    /// A chunk's CRC does not match its content.
+    #[error(
+        "{file}: chunk at byte {} (log time {} .. {} ns): CRC mismatch (stored {saved:08x}, computed {calculated:08x})",
+        chunk.offset, chunk.start_ns, chunk.end_ns
+    )]
+    ChunkCrc {
+        /// File.
+        file: PathBuf,
+        /// Which chunk.
+        chunk: ChunkLoc,
+        /// CRC stored in the chunk.
+        saved: u32,
+        /// CRC of the decompressed content.
+        calculated: u32,
+    },
+    /// A record that cannot be parsed.
+    #[error("{file}: corrupt record at byte {offset}: {detail}")]
+    Corrupt {
+        /// File.
+        file: PathBuf,
+        /// Byte offset of the record.
+        offset: u64,
+        /// What is wrong.
+        detail: String,
+    },
+}
+
+impl ReadError {
+    /// True for [`ReadError::Truncated`]: the messages before it are valid.
+    pub fn is_truncation(&self) -> bool {
+        matches!(self, ReadError::Truncated { .. })
+    }
+}
+
+/// Which path the reader took.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+pub enum ReadMode {
+    /// Through the summary's chunk index.
+    Indexed,
+    /// A linear scan of the data section.
+    Linear,
+}
+
+/// An open MCAP file: its summary (when present) and what a scan found.
+#[derive(Debug)]
+pub struct McapReader {
+    path: PathBuf,
+    file_len: u64,
+    options: ReadOptions,
+    summary: Option<indexed::SummaryData>,
+}
+
+impl McapReader {
+    /// Opens `path`, checks the magic and reads the summary if the file has a valid one.
+    pub fn open(path: impl AsRef<Path>, options: ReadOptions) -> Result<Self, ReadError> {
+        let path = path.as_ref().to_path_buf();
+        let io = |source| ReadError::Io {
+            file: path.clone(),
+            source,
+        };
+        let mut file = File::open(&path).map_err(io)?;
+        let file_len = file.metadata().map_err(io)?.len();
+        let mut magic = [0u8; 8];
+        let n = read_up_to(&mut file, &mut magic).map_err(io)?;
+        if n < 8 {
+            if magic[..n] != MAGIC[..n] {
+                return Err(ReadError::NotMcap { file: path });
+            }
+        } else if &magic != MAGIC {
+            return Err(ReadError::NotMcap { file: path });
+        }
+        let summary = if options.force_linear {
+            None
+        } else {
+            indexed::read_summary(&mut file, file_len).ok().flatten()
+        };
+        Ok(Self {
+            path,
+            file_len,
+            options,
+            summary,
+        })
+    }
+
+    /// The file's path.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// File size, bytes.
+    pub fn file_len(&self) -> u64 {
+        self.file_len
+    }
+
+    /// Indexed when the file has a usable summary with a chunk index, else linear.
+    pub fn mode(&self) -> ReadMode {
+        match &self.summary {
+            Some(s) if !s.chunks.is_empty() => ReadMode::Indexed,
+            _ => ReadMode::Linear,
+        }
+    }
+
+    /// Channels known from the summary (empty in linear mode until a scan has run).
+    pub fn summary_channels(&self) -> Vec<Arc<ChannelInfo>> {
+        self.summary
+            .as_ref()
+            .map(|s| s.channels.values().cloned().collect())
+            .unwrap_or_default()
+    }
+
+    /// Attachments listed in the summary (linear mode: see [`Messages::attachments`]).
+    pub fn summary_attachments(&self) -> Vec<AttachmentInfo> {
+        self.summary
+            .as_ref()
+            .map(|s| s.attachments.clone())
+            .unwrap_or_default()
+    }
+
+    /// Metadata records listed in the summary, with their entries.
+    pub fn summary_metadata(&self) -> Vec<MetadataInfo> {
+        self.summary
+            .as_ref()
+            .map(|s| s.metadata.clone())
+            .unwrap_or_default()
+    }
+
+    /// Reads one attachment's content by name (the first with that name), by a scan of the
+    /// summary's attachment index or, without one, of the file.
+    pub fn attachment(&self, name: &str) -> Result<Option<Vec<u8>>, ReadError> {
+        scan::find_attachment(&self.path, self.summary.as_ref(), name)
+    }
+
+    /// Iterates the messages: indexed in log-time order when possible, else linear.
+    pub fn messages(&self) -> Result<Messages, ReadError> {
+        let io = |source| ReadError::Io {
+            file: self.path.clone(),
+            source,
+        };
+        let file = File::open(&self.path).map_err(io)?;
+        Ok(match &self.summary {
+            Some(s) if !s.chunks.is_empty() => Messages::Indexed(IndexedMessages::new(
+                file,
+                self.path.clone(),
+                s,
+                self.options,
+            )),
+            _ => Messages::Linear(LinearMessages::new(
+                file,
+                self.path.clone(),
+                self.file_len,
+                self.options,
+            )),
+        })
+    }
+}
+
+/// Message iterator of either mode. Yields `Err` for a fatal problem (then stops); a
+/// [`ReadError::Truncated`] comes last, after every recoverable message.
+#[derive(Debug)]
+pub enum Messages {
+    /// Through the chunk index.
+    Indexed(IndexedMessages),
+    /// Linear scan.
+    Linear(LinearMessages),
+}
+
+impl Messages {
+    /// Warnings so far (skipped chunks in lenient mode, unknown records).
+    pub fn warnings(&self) -> &[String] {
+        match self {
+            Messages::Indexed(m) => &m.warnings,
+            Messages::Linear(m) => &m.warnings,
+        }
+    }
+
+    /// Attachments seen so far by a linear scan (empty in indexed mode: use the summary).
+    pub fn attachments(&self) -> &[AttachmentInfo] {
+        match self {
+            Messages::Indexed(_) => &[],
+            Messages::Linear(m) => &m.attachments,
+        }
+    }
+
+    /// Metadata seen so far by a linear scan (empty in indexed mode: use the summary).
+    pub fn metadata(&self) -> &[MetadataInfo] {
+        match self {
+            Messages::Indexed(_) => &[],
+            Messages::Linear(m) => &m.metadata,
+        }
+    }
+
+    /// Channels seen so far.
+    pub fn channels(&self) -> Vec<Arc<ChannelInfo>> {
+        match self {
+            Messages::Indexed(m) => m.channels.values().cloned().collect(),
+            Messages::Linear(m) => m.channels.values().cloned().collect(),
+        }
+    }
+
+    /// Byte offset where a truncated file's reading stopped, once reached.
+    pub fn stopped_at(&self) -> Option<u64> {
+        match self {
+            Messages::Indexed(_) => None,
+            Messages::Linear(m) => m.stopped_at,
+        }
+    }
+}
+
+impl Iterator for Messages {
+    type Item = Result<RawMessage, ReadError>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        match self {
+            Messages::Indexed(m) => m.next(),
+            Messages::Linear(m) => m.next(),
+        }
+    }
+}
+
+/// Reads as many bytes as available up to `buf.len()`; returns the count.
+pub(crate) fn read_up_to(r: &mut impl Read, buf: &mut [u8]) -> std::io::Result<usize> {
+    let mut n = 0;
+    while n < buf.len() {
+        match r.read(&mut buf[n..]) {
+            Ok(0) => break,
+            Ok(k) => n += k,
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+            Err(e) => return Err(e),
+        }
+    }
+    Ok(n)
+}
+
+/// Reads `len` bytes at `offset`.
+pub(crate) fn read_at(file: &mut File, offset: u64, len: u64) -> std::io::Result<Vec<u8>> {
+    file.seek(SeekFrom::Start(offset))?;
+    let len = usize::try_from(len).map_err(|_| std::io::ErrorKind::InvalidData)?;
+    let mut buf = Vec::new();
+    buf.try_reserve_exact(len)
+        .map_err(|_| std::io::ErrorKind::OutOfMemory)?;
+    buf.resize(len, 0);
+    file.read_exact(&mut buf)?;
+    Ok(buf)
+}

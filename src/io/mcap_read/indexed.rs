@@ -1,0 +1,233 @@
+//! Summary parsing and indexed, log-time-ordered reading chunk by chunk.
+
+use super::scan::{Registry, chunk_error, decode_chunk};
+use super::{
+    AttachmentInfo, ChannelInfo, ChunkLoc, MAGIC, MetadataInfo, RawMessage, ReadError, ReadOptions,
+    read_at,
+};
+use mcap::records::{Record, op};
+use std::collections::{BTreeMap, HashMap, VecDeque};
+use std::fs::File;
+use std::path::PathBuf;
+use std::sync::Arc;
+
+/// What the summary section says.
+#[derive(Debug, Default, Clone)]
+pub(crate) struct SummaryData {
+    pub channels: BTreeMap<u16, Arc<ChannelInfo>>,
+    pub schemas: HashMap<u16, super::SchemaInfo>,
+    pub chunks: Vec<ChunkLoc>,
+    pub chunk_lengths: Vec<u64>,
+    pub attachments: Vec<AttachmentInfo>,
+    pub attachment_records: Vec<(u64, u64)>,
+    pub metadata: Vec<MetadataInfo>,
+}
+
+/// Reads the footer and summary; `Ok(None)` when the file has no usable summary.
+pub(crate) fn read_summary(file: &mut File, file_len: u64) -> std::io::Result<Option<SummaryData>> {
+    if file_len < 8 + 8 + 37 {
+        return Ok(None);
+    }
+    let tail = read_at(file, file_len - 37, 37)?;
+    if &tail[29..37] != MAGIC || tail[0] != op::FOOTER {
+        return Ok(None);
+    }
+    let Ok(Record::Footer(footer)) = mcap::parse_record(op::FOOTER, &tail[9..29]) else {
+        return Ok(None);
+    };
+    let footer_start = file_len - 37;
+    if footer.summary_start == 0 || footer.summary_start >= footer_start {
+        return Ok(None);
+    }
+    let buf = read_at(
+        file,
+        footer.summary_start,
+        footer_start - footer.summary_start,
+    )?;
+    let mut reg = Registry::default();
+    let mut out = SummaryData::default();
+    let mut chunks = Vec::new();
+    let mut meta_idx = Vec::new();
+    let mut i = 0usize;
+    while let Some(head) = buf.get(i..i + 9) {
+        let len = u64::from_le_bytes(head[1..9].try_into().unwrap_or([0; 8]));
+        let Some(end) = usize::try_from(len)
+            .ok()
+            .and_then(|l| (i + 9).checked_add(l))
+        else {
+            return Ok(None);
+        };
+        let Some(body) = buf.get(i + 9..end) else {
+            return Ok(None);
+        };
+        let Ok(rec) = mcap::parse_record(head[0], body) else {
+            return Ok(None);
+        };
+        match &rec {
+            Record::ChunkIndex(c) => chunks.push((
+                ChunkLoc {
+                    offset: c.chunk_start_offset,
+                    start_ns: c.message_start_time,
+                    end_ns: c.message_end_time,
+                },
+                c.chunk_length,
+            )),
+            Record::AttachmentIndex(a) => {
+                out.attachments.push(AttachmentInfo {
+                    name: a.name.clone(),
+                    media_type: a.media_type.clone(),
+                    size: a.data_size,
+                    log_time_ns: a.log_time,
+                    offset: a.offset,
+                });
+                out.attachment_records.push((a.offset, a.length));
+            }
+            Record::MetadataIndex(m) => meta_idx.push((m.offset, m.length, m.name.clone())),
+            _ => {
+                reg.absorb(&rec);
+            }
+        }
+        i = end;
+    }
+    for (offset, length, name) in meta_idx {
+        let mut entries = BTreeMap::new();
+        if length >= 9 && offset.saturating_add(length) <= file_len {
+            let rec = read_at(file, offset, length)?;
+            if let Ok(Record::Metadata(m)) = mcap::parse_record(rec[0], &rec[9..]) {
+                entries = m.metadata;
+            }
+        }
+        out.metadata.push(MetadataInfo { name, entries });
+    }
+    chunks.sort_by_key(|(c, _)| (c.start_ns, c.offset));
+    out.chunks = chunks.iter().map(|(c, _)| *c).collect();
+    out.chunk_lengths = chunks.iter().map(|(_, l)| *l).collect();
+    out.channels = reg.channels.into_iter().collect();
+    out.schemas = reg.schemas;
+    if out
+        .chunks
+        .iter()
+        .zip(&out.chunk_lengths)
+        .any(|(c, l)| c.offset.saturating_add(*l) > file_len)
+    {
+        return Ok(None);
+    }
+    Ok(Some(out))
+}
+
+/// Indexed message iterator: chunks loaded in start-time order, merged by log time.
+#[derive(Debug)]
+pub struct IndexedMessages {
+    file: File,
+    path: PathBuf,
+    options: ReadOptions,
+    chunks: Vec<ChunkLoc>,
+    lengths: Vec<u64>,
+    next_chunk: usize,
+    loaded: Vec<VecDeque<RawMessage>>,
+    reg: Registry,
+    pub(crate) channels: HashMap<u16, Arc<ChannelInfo>>,
+    pub(crate) warnings: Vec<String>,
+    done: bool,
+}
+
+impl IndexedMessages {
+    pub(crate) fn new(file: File, path: PathBuf, s: &SummaryData, options: ReadOptions) -> Self {
+        let channels: HashMap<u16, Arc<ChannelInfo>> =
+            s.channels.iter().map(|(k, v)| (*k, v.clone())).collect();
+        let reg = Registry {
+            schemas: s.schemas.clone(),
+            channels: channels.clone(),
+        };
+        Self {
+            file,
+            path,
+            options,
+            chunks: s.chunks.clone(),
+            lengths: s.chunk_lengths.clone(),
+            next_chunk: 0,
+            loaded: Vec::new(),
+            reg,
+            channels,
+            warnings: Vec::new(),
+            done: false,
+        }
+    }
+
+    fn load_next(&mut self) -> Result<(), ReadError> {
+        let i = self.next_chunk;
+        self.next_chunk += 1;
+        let loc = self.chunks[i];
+        let record = read_at(&mut self.file, loc.offset, self.lengths[i]).map_err(|source| {
+            ReadError::Io {
+                file: self.path.clone(),
+                source,
+            }
+        })?;
+        if record.first() != Some(&op::CHUNK) {
+            let err = ReadError::Corrupt {
+                file: self.path.clone(),
+                offset: loc.offset,
+                detail: "chunk index points at a record that is not a chunk".into(),
+            };
+            return self.fail_or_skip(err);
+        }
+        match decode_chunk(&record, &mut self.reg, &mut self.warnings) {
+            Ok(msgs) => {
+                if !msgs.is_empty() {
+                    self.loaded.push(msgs.into());
+                }
+                Ok(())
+            }
+            Err(f) => {
+                let err = chunk_error(&self.path, loc, f);
+                self.fail_or_skip(err)
+            }
+        }
+    }
+
+    fn fail_or_skip(&mut self, err: ReadError) -> Result<(), ReadError> {
+        if self.options.lenient {
+            self.warnings.push(format!("skipped: {err}"));
+            Ok(())
+        } else {
+            self.done = true;
+            Err(err)
+        }
+    }
+}
+
+impl Iterator for IndexedMessages {
+    type Item = Result<RawMessage, ReadError>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        if self.done {
+            return None;
+        }
+        loop {
+            let min = self
+                .loaded
+                .iter()
+                .enumerate()
+                .filter_map(|(k, q)| q.front().map(|m| (m.log_time_ns, k)))
+                .min();
+            let need_more = self.next_chunk < self.chunks.len()
+                && match min {
+                    None => true,
+                    Some((t, _)) => self.chunks[self.next_chunk].start_ns <= t,
+                };
+            if need_more {
+                if let Err(e) = self.load_next() {
+                    return Some(Err(e));
+                }
+                continue;
+            }
+            let (_, k) = min?;
+            let m = self.loaded[k].pop_front();
+            if self.loaded[k].is_empty() {
+                self.loaded.swap_remove(k);
+            }
+            return m.map(Ok);
+        }
+    }
+}

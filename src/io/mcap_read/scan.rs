@@ -1,0 +1,460 @@
+//! Linear scan of an MCAP file, chunk decoding shared with the indexed path, and recovery
+//! of the complete records of a truncated file.
+
+use super::{
+    AttachmentInfo, ChannelInfo, ChunkLoc, MetadataInfo, RawMessage, ReadError, ReadOptions,
+    SchemaInfo, indexed::SummaryData, read_up_to,
+};
+use mcap::records::{Record, op};
+use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
+use std::collections::{HashMap, VecDeque};
+use std::fs::File;
+use std::io::{BufReader, Read, Seek, SeekFrom};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+/// Schemas and channels seen so far.
+#[derive(Debug, Default)]
+pub(crate) struct Registry {
+    pub schemas: HashMap<u16, SchemaInfo>,
+    pub channels: HashMap<u16, Arc<ChannelInfo>>,
+}
+
+impl Registry {
+    /// Registers schema and channel records; returns true if the record was one of them.
+    pub fn absorb(&mut self, record: &Record<'_>) -> bool {
+        match record {
+            Record::Schema { header, .. } => {
+                self.schemas.insert(
+                    header.id,
+                    SchemaInfo {
+                        id: header.id,
+                        name: header.name.clone(),
+                        encoding: header.encoding.clone(),
+                    },
+                );
+                true
+            }
+            Record::Channel(c) => {
+                let schema = self.schemas.get(&c.schema_id);
+                let info = ChannelInfo {
+                    id: c.id,
+                    topic: c.topic.clone(),
+                    message_encoding: c.message_encoding.clone(),
+                    schema_name: schema.map(|s| s.name.clone()).unwrap_or_default(),
+                    schema_encoding: schema.map(|s| s.encoding.clone()).unwrap_or_default(),
+                    metadata: c.metadata.clone(),
+                };
+                self.channels.insert(c.id, Arc::new(info));
+                true
+            }
+            _ => false,
+        }
+    }
+
+    /// Turns a message record into a [`RawMessage`], or a warning for an unknown channel.
+    pub fn message(&self, record: Record<'_>) -> Option<Result<RawMessage, String>> {
+        let Record::Message { header, data } = record else {
+            return None;
+        };
+        Some(match self.channels.get(&header.channel_id) {
+            Some(c) => Ok(RawMessage {
+                channel: c.clone(),
+                sequence: header.sequence,
+                log_time_ns: header.log_time,
+                publish_time_ns: header.publish_time,
+                data: data.into_owned(),
+            }),
+            None => Err(format!(
+                "message on unknown channel {} at log time {} ns dropped",
+                header.channel_id, header.log_time
+            )),
+        })
+    }
+}
+
+/// Why a chunk could not be decoded.
+pub(crate) enum ChunkFailure {
+    Crc { saved: u32, calculated: u32 },
+    Other(String),
+}
+
+/// Decodes one complete chunk record (`opcode | len | body`), CRC checked before any
+/// record is used; returns its messages sorted by log time.
+pub(crate) fn decode_chunk(
+    record: &[u8],
+    reg: &mut Registry,
+    warnings: &mut Vec<String>,
+) -> Result<Vec<RawMessage>, ChunkFailure> {
+    let opts = LinearReaderOptions::default()
+        .with_skip_start_magic(true)
+        .with_skip_end_magic(true)
+        .with_prevalidate_chunk_crcs(true);
+    let mut reader = LinearReader::new_with_options(opts);
+    let mut input = record;
+    let mut out = Vec::new();
+    while let Some(event) = reader.next_event() {
+        match event {
+            Ok(LinearReadEvent::ReadRequest(need)) => {
+                let n = need.min(input.len());
+                reader.insert(n).copy_from_slice(&input[..n]);
+                reader.notify_read(n);
+                input = &input[n..];
+            }
+            Ok(LinearReadEvent::Record { data, opcode }) => {
+                let rec = mcap::parse_record(opcode, data)
+                    .map_err(|e| ChunkFailure::Other(e.to_string()))?;
+                if !reg.absorb(&rec) {
+                    match reg.message(rec) {
+                        Some(Ok(m)) => out.push(m),
+                        Some(Err(w)) => warnings.push(w),
+                        None => {}
+                    }
+                }
+            }
+            Err(mcap::McapError::BadChunkCrc { saved, calculated }) => {
+                return Err(ChunkFailure::Crc { saved, calculated });
+            }
+            Err(e) => return Err(ChunkFailure::Other(e.to_string())),
+        }
+    }
+    out.sort_by_key(|m| m.log_time_ns);
+    Ok(out)
+}
+
+/// Reads the chunk header fields `(start, end, compression, records offset in body)`.
+pub(crate) fn chunk_header(body: &[u8]) -> Option<(u64, u64, String, usize)> {
+    let u64_at = |i: usize| {
+        body.get(i..i + 8)
+            .map(|b| u64::from_le_bytes(b.try_into().unwrap_or([0; 8])))
+    };
+    let start = u64_at(0)?;
+    let end = u64_at(8)?;
+    let clen = body
+        .get(28..32)
+        .map(|b| u32::from_le_bytes(b.try_into().unwrap_or([0; 4])))? as usize;
+    let comp = String::from_utf8_lossy(body.get(32..32usize.checked_add(clen)?)?).into_owned();
+    Some((start, end, comp, 32 + clen + 8))
+}
+
+/// Parses the complete records at the start of an uncompressed chunk's record area.
+fn salvage_records(
+    records: &[u8],
+    reg: &mut Registry,
+    warnings: &mut Vec<String>,
+) -> Vec<RawMessage> {
+    let mut out = Vec::new();
+    let mut i = 0usize;
+    while let Some(head) = records.get(i..i + 9) {
+        let len = u64::from_le_bytes(head[1..9].try_into().unwrap_or([0; 8]));
+        let Some(end) = usize::try_from(len)
+            .ok()
+            .and_then(|l| (i + 9).checked_add(l))
+        else {
+            break;
+        };
+        let Some(body) = records.get(i + 9..end) else {
+            break;
+        };
+        let Ok(rec) = mcap::parse_record(head[0], body) else {
+            break;
+        };
+        if !reg.absorb(&rec) {
+            match reg.message(rec) {
+                Some(Ok(m)) => out.push(m),
+                Some(Err(w)) => warnings.push(w),
+                None => {}
+            }
+        }
+        i = end;
+    }
+    out.sort_by_key(|m| m.log_time_ns);
+    out
+}
+
+/// Linear-scan message iterator (see the module docs).
+#[derive(Debug)]
+pub struct LinearMessages {
+    file: BufReader<File>,
+    path: PathBuf,
+    file_len: u64,
+    options: ReadOptions,
+    pos: u64,
+    started: bool,
+    done: bool,
+    pending: VecDeque<RawMessage>,
+    final_error: Option<ReadError>,
+    pub(crate) channels: HashMap<u16, Arc<ChannelInfo>>,
+    reg: Registry,
+    pub(crate) warnings: Vec<String>,
+    pub(crate) attachments: Vec<AttachmentInfo>,
+    pub(crate) metadata: Vec<MetadataInfo>,
+    pub(crate) stopped_at: Option<u64>,
+}
+
+impl LinearMessages {
+    pub(crate) fn new(file: File, path: PathBuf, file_len: u64, options: ReadOptions) -> Self {
+        Self {
+            file: BufReader::with_capacity(1 << 16, file),
+            path,
+            file_len,
+            options,
+            pos: 0,
+            started: false,
+            done: false,
+            pending: VecDeque::new(),
+            final_error: None,
+            channels: HashMap::new(),
+            reg: Registry::default(),
+            warnings: Vec::new(),
+            attachments: Vec::new(),
+            metadata: Vec::new(),
+            stopped_at: None,
+        }
+    }
+
+    fn truncated(&mut self, detail: String) -> ReadError {
+        self.done = true;
+        self.stopped_at = Some(self.pos);
+        ReadError::Truncated {
+            file: self.path.clone(),
+            offset: self.pos,
+            file_len: self.file_len,
+            detail,
+        }
+    }
+
+    fn io(&mut self, source: std::io::Error) -> ReadError {
+        self.done = true;
+        ReadError::Io {
+            file: self.path.clone(),
+            source,
+        }
+    }
+
+    /// Reads the next top-level record; fills `pending` or sets `final_error`/`done`.
+    fn step(&mut self) -> Result<(), ReadError> {
+        if !self.started {
+            self.started = true;
+            let mut magic = [0u8; 8];
+            let n = read_up_to(&mut self.file, &mut magic).map_err(|e| self.io(e))?;
+            if n < 8 {
+                return Err(self.truncated("inside the leading magic".into()));
+            }
+            self.pos = 8;
+        }
+        let mut head = [0u8; 9];
+        let n = read_up_to(&mut self.file, &mut head).map_err(|e| self.io(e))?;
+        if n == 0 {
+            return Err(self.truncated("end of file without a footer".into()));
+        }
+        if n < 9 {
+            return Err(self.truncated(format!("inside a record header ({n} of 9 bytes)")));
+        }
+        let opcode = head[0];
+        let len = u64::from_le_bytes(head[1..9].try_into().unwrap_or([0; 8]));
+        let avail = self.file_len.saturating_sub(self.pos + 9);
+        if len > avail {
+            let mut partial = Vec::new();
+            (&mut self.file)
+                .take(avail)
+                .read_to_end(&mut partial)
+                .map_err(|e| self.io(e))?;
+            let mut detail = format!("inside record 0x{opcode:02x} ({avail} of {len} bytes)");
+            if opcode == op::CHUNK {
+                if let Some((start, end, comp, rec_off)) = chunk_header(&partial) {
+                    if comp.is_empty() {
+                        let recs = partial.get(rec_off..).unwrap_or(&[]);
+                        let msgs = salvage_records(recs, &mut self.reg, &mut self.warnings);
+                        detail = format!(
+                            "inside chunk at byte {} (log time {start} .. {end} ns); {} messages recovered from it",
+                            self.pos,
+                            msgs.len()
+                        );
+                        self.pending.extend(msgs);
+                        self.sync_channels();
+                    } else {
+                        detail = format!(
+                            "inside {comp} chunk at byte {} (log time {start} .. {end} ns); its messages are lost",
+                            self.pos
+                        );
+                    }
+                }
+            }
+            self.final_error = Some(self.truncated(detail));
+            return Ok(());
+        }
+        let rec_start = self.pos;
+        let mut body = vec![0u8; len as usize];
+        self.file.read_exact(&mut body).map_err(|e| self.io(e))?;
+        self.pos += 9 + len;
+        let corrupt = |detail: String| ReadError::Corrupt {
+            file: self.path.clone(),
+            offset: rec_start,
+            detail,
+        };
+        match opcode {
+            op::CHUNK => {
+                let loc = match chunk_header(&body) {
+                    Some((s, e, _, _)) => ChunkLoc {
+                        offset: rec_start,
+                        start_ns: s,
+                        end_ns: e,
+                    },
+                    None => ChunkLoc {
+                        offset: rec_start,
+                        start_ns: 0,
+                        end_ns: 0,
+                    },
+                };
+                let mut record = Vec::with_capacity(9 + body.len());
+                record.extend_from_slice(&head);
+                record.extend_from_slice(&body);
+                drop(body);
+                match decode_chunk(&record, &mut self.reg, &mut self.warnings) {
+                    Ok(msgs) => self.pending.extend(msgs),
+                    Err(f) => {
+                        let err = chunk_error(&self.path, loc, f);
+                        if self.options.lenient {
+                            self.warnings.push(format!("skipped: {err}"));
+                        } else {
+                            self.done = true;
+                            return Err(err);
+                        }
+                    }
+                }
+                self.sync_channels();
+            }
+            op::FOOTER => {
+                self.done = true;
+            }
+            op::ATTACHMENT | op::METADATA | op::SCHEMA | op::CHANNEL | op::MESSAGE => {
+                let rec = mcap::parse_record(opcode, &body).map_err(|e| {
+                    self.done = true;
+                    corrupt(e.to_string())
+                })?;
+                match rec {
+                    Record::Attachment { header, data, .. } => {
+                        self.attachments.push(AttachmentInfo {
+                            name: header.name,
+                            media_type: header.media_type,
+                            size: data.len() as u64,
+                            log_time_ns: header.log_time,
+                            offset: rec_start,
+                        })
+                    }
+                    Record::Metadata(m) => self.metadata.push(MetadataInfo {
+                        name: m.name,
+                        entries: m.metadata,
+                    }),
+                    rec if self.reg.absorb(&rec) => self.sync_channels(),
+                    rec => match self.reg.message(rec) {
+                        Some(Ok(m)) => self.pending.push_back(m),
+                        Some(Err(w)) => self.warnings.push(w),
+                        None => {}
+                    },
+                }
+            }
+            _ => {}
+        }
+        Ok(())
+    }
+
+    fn sync_channels(&mut self) {
+        if self.channels.len() != self.reg.channels.len() {
+            self.channels = self.reg.channels.clone();
+        }
+    }
+}
+
+/// The error for a chunk that failed to decode.
+pub(crate) fn chunk_error(path: &Path, chunk: ChunkLoc, f: ChunkFailure) -> ReadError {
+    match f {
+        ChunkFailure::Crc { saved, calculated } => ReadError::ChunkCrc {
+            file: path.to_path_buf(),
+            chunk,
+            saved,
+            calculated,
+        },
+        ChunkFailure::Other(detail) => ReadError::Corrupt {
+            file: path.to_path_buf(),
+            offset: chunk.offset,
+            detail: format!(
+                "chunk (log time {} .. {} ns): {detail}",
+                chunk.start_ns, chunk.end_ns
+            ),
+        },
+    }
+}
+
+impl Iterator for LinearMessages {
+    type Item = Result<RawMessage, ReadError>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        loop {
+            if let Some(m) = self.pending.pop_front() {
+                return Some(Ok(m));
+            }
+            if let Some(e) = self.final_error.take() {
+                return Some(Err(e));
+            }
+            if self.done {
+                return None;
+            }
+            if let Err(e) = self.step() {
+                return Some(Err(e));
+            }
+        }
+    }
+}
+
+/// Finds an attachment by name: through the summary's index, else by a linear scan.
+pub(crate) fn find_attachment(
+    path: &Path,
+    summary: Option<&SummaryData>,
+    name: &str,
+) -> Result<Option<Vec<u8>>, ReadError> {
+    let io = |source| ReadError::Io {
+        file: path.to_path_buf(),
+        source,
+    };
+    let mut file = File::open(path).map_err(io)?;
+    let file_len = file.metadata().map_err(io)?.len();
+    let offsets: Vec<(u64, u64)> = match summary {
+        Some(s) if !s.attachment_records.is_empty() => s.attachment_records.clone(),
+        _ => {
+            // Walk the top-level records, skipping bodies.
+            let mut v = Vec::new();
+            let mut pos = 8u64;
+            let mut head = [0u8; 9];
+            file.seek(SeekFrom::Start(pos)).map_err(io)?;
+            while read_up_to(&mut file, &mut head).map_err(io)? == 9 {
+                let len = u64::from_le_bytes(head[1..9].try_into().unwrap_or([0; 8]));
+                if len > file_len.saturating_sub(pos + 9) {
+                    break;
+                }
+                if head[0] == op::ATTACHMENT {
+                    v.push((pos, 9 + len));
+                }
+                if head[0] == op::FOOTER || head[0] == op::DATA_END {
+                    break;
+                }
+                pos += 9 + len;
+                file.seek(SeekFrom::Start(pos)).map_err(io)?;
+            }
+            v
+        }
+    };
+    for (offset, length) in offsets {
+        if length < 9 || offset.saturating_add(length) > file_len {
+            continue;
+        }
+        let buf = super::read_at(&mut file, offset, length).map_err(io)?;
+        if let Ok(Record::Attachment { header, data, .. }) = mcap::parse_record(buf[0], &buf[9..]) {
+            if header.name == name {
+                return Ok(Some(data.into_owned()));
+            }
+        }
+    }
+    Ok(None)
+}

@@ -156,8 +156,9 @@ mod tests {
         let m = preset(Preset::Paper3Dof);
         let k = forward(&m, &BaseState::at_rest(), &zeros(3), &zeros(3));
         // p_1 = r_0 + b_0 = (1,0,0); each link adds a = b = 0.2 along x.
-        let p: Vec<f64> = k.bodies.iter().map(|b| b.joint.x).collect();
-        assert_eq!(p, vec![0.0, 1.0, 1.4, 1.8]);
+        for (b, x) in k.bodies.iter().zip([0.0, 1.0, 1.4, 1.8]) {
+            assert!((b.joint - Vector3::new(x, 0.0, 0.0)).norm() < 1e-15, "{}", b.joint);
+        }
         assert!((k.object.joint - Vector3::new(2.2, 0.0, 0.0)).norm() < 1e-15);
         assert!((k.object.com - Vector3::new(2.7, 0.0, 0.0)).norm() < 1e-15);
     }

@@ -1,1 +1,325 @@
-//! (in progress)
+//! Topic mapping: which topic plays which role, in which frame, with which joint names,
+//! clock offset and time source. Read from TOML (documented by
+//! `schemas/mapping.schema.json` and `schemas/README.md`), or found by message type.
+//!
+//! Automatic resolution (for roles the mapping does not name): candidates are the channels
+//! whose schema carries the role (`topics::schema_name`), ignoring `/truth/` topics unless
+//! truth is asked for (then only `/truth/` topics). One candidate is taken as is; among
+//! several, the role's default topic wins, else the one topic whose name contains the
+//! role's hint (`odom`, `joint`, `wrist`, `contact`); otherwise the role is ambiguous.
+
+use crate::io::json::normalize_schema_name;
+use crate::io::mcap_read::ChannelInfo;
+use crate::io::topics;
+use crate::telemetry::{Channel, Role};
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::Path;
+
+/// Which clock a topic's times come from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum TimeSource {
+    /// `header.stamp` (falls back to log time for types without a header).
+    #[default]
+    Header,
+    /// MCAP log time.
+    Log,
+}
+
+/// One role's entry in the mapping file.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TopicEntry {
+    /// Topic name.
+    pub topic: String,
+    /// Expected `header.frame_id` (informational; reported by inspect).
+    #[serde(default)]
+    pub frame: Option<String>,
+    /// Expected `child_frame_id` (odometry only; informational).
+    #[serde(default)]
+    pub child_frame: Option<String>,
+    /// This topic's clock minus the common clock, s: corrected time = time - offset.
+    #[serde(default)]
+    pub clock_offset_s: f64,
+    /// Time source for this topic (default: the file-level `timestamps`).
+    #[serde(default)]
+    pub timestamps: Option<TimeSource>,
+    /// Joints only: the recording's joint names in model chain order.
+    #[serde(default)]
+    pub names: Option<Vec<String>>,
+}
+
+/// A topic mapping file.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Mapping {
+    /// Default time source for every topic (default `header`).
+    #[serde(default)]
+    pub timestamps: TimeSource,
+    /// Use the `/truth/` topics instead of the measured ones (simulator recordings).
+    #[serde(default)]
+    pub truth: bool,
+    /// Spacecraft odometry (`nav_msgs/msg/Odometry`).
+    #[serde(default)]
+    pub base: Option<TopicEntry>,
+    /// Joint states (`sensor_msgs/msg/JointState`).
+    #[serde(default)]
+    pub joints: Option<TopicEntry>,
+    /// Wrist wrench (`geometry_msgs/msg/WrenchStamped`, link n frame).
+    #[serde(default)]
+    pub wrist: Option<TopicEntry>,
+    /// Contact wrench (`geometry_msgs/msg/WrenchStamped`, object frame).
+    #[serde(default)]
+    pub contact: Option<TopicEntry>,
+}
+
+/// Errors of mapping files and role resolution.
+#[derive(Debug, thiserror::Error)]
+pub enum MappingError {
+    /// The mapping file cannot be read.
+    #[error("{file}: {source}")]
+    Io {
+        /// File.
+        file: String,
+        /// Cause.
+        source: std::io::Error,
+    },
+    /// The mapping file is not valid TOML for [`Mapping`].
+    #[error("{file}: invalid mapping: {source}")]
+    Parse {
+        /// File.
+        file: String,
+        /// Cause.
+        source: toml::de::Error,
+    },
+    /// The mapping names a topic the recording does not have.
+    #[error("role {role}: topic `{topic}` is not in the recording; topics: {available}")]
+    NoSuchTopic {
+        /// Role name.
+        role: &'static str,
+        /// The topic named.
+        topic: String,
+        /// The recording's topics with their types.
+        available: String,
+    },
+    /// No topic can play the role.
+    #[error("role {role}: no topic of type {schema}; topics: {available}")]
+    Missing {
+        /// Role name.
+        role: &'static str,
+        /// Schema the role needs.
+        schema: &'static str,
+        /// The recording's topics with their types.
+        available: String,
+    },
+    /// Several topics could play the role.
+    #[error("role {role}: ambiguous, candidates: {candidates}; name one in a mapping file")]
+    Ambiguous {
+        /// Role name.
+        role: &'static str,
+        /// Candidate topics.
+        candidates: String,
+    },
+}
+
+impl Mapping {
+    /// Reads a mapping file.
+    pub fn from_file(path: impl AsRef<Path>) -> Result<Self, MappingError> {
+        let file = path.as_ref().display().to_string();
+        let text = std::fs::read_to_string(path.as_ref()).map_err(|source| MappingError::Io {
+            file: file.clone(),
+            source,
+        })?;
+        toml::from_str(&text).map_err(|source| MappingError::Parse { file, source })
+    }
+
+    /// The entry for a sensor role.
+    pub fn entry(&self, role: Role) -> Option<&TopicEntry> {
+        match role {
+            Role::Base => self.base.as_ref(),
+            Role::Joints => self.joints.as_ref(),
+            Role::Wrist => self.wrist.as_ref(),
+            Role::Contact => self.contact.as_ref(),
+            Role::ObjectInertia => None,
+        }
+    }
+}
+
+/// A resolved role: the topic and how to read its times.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RoleTopic {
+    /// Which role, and whether it is a truth channel.
+    pub channel: Channel,
+    /// Topic name.
+    pub topic: String,
+    /// Clock offset, ns (corrected time = time - offset).
+    pub clock_offset_ns: i64,
+    /// Time source.
+    pub timestamps: TimeSource,
+    /// Joint names in model order (joints role, from the mapping), if given.
+    pub joint_names: Option<Vec<String>>,
+    /// Expected frame id, if given.
+    pub frame: Option<String>,
+}
+
+/// The four sensor roles resolved to topics.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RoleMap {
+    /// Base, joints, wrist, contact entries.
+    pub roles: BTreeMap<Role, RoleTopic>,
+}
+
+impl RoleMap {
+    /// The role a topic plays, if any.
+    pub fn role_of(&self, topic: &str) -> Option<&RoleTopic> {
+        self.roles.values().find(|r| r.topic == topic)
+    }
+}
+
+fn hint(role: Role) -> &'static str {
+    match role {
+        Role::Base => "odom",
+        Role::Joints => "joint",
+        Role::Wrist => "wrist",
+        Role::Contact => "contact",
+        Role::ObjectInertia => "inertia",
+    }
+}
+
+fn listing(channels: &[&ChannelInfo]) -> String {
+    let v: Vec<String> = channels
+        .iter()
+        .map(|c| format!("{} ({})", c.topic, c.schema_name))
+        .collect();
+    if v.is_empty() {
+        "(none)".into()
+    } else {
+        v.join(", ")
+    }
+}
+
+/// Candidate topics for a role by message type (see the module docs for the rule).
+pub fn candidates<'a>(
+    channels: &[&'a ChannelInfo],
+    role: Role,
+    truth: bool,
+) -> Vec<&'a ChannelInfo> {
+    let schema = topics::schema_name(role);
+    channels
+        .iter()
+        .copied()
+        .filter(|c| normalize_schema_name(&c.schema_name) == schema)
+        .filter(|c| c.topic.starts_with("/truth/") == truth)
+        .collect()
+}
+
+/// Picks the role's topic among candidates, or says why not.
+pub fn pick<'a>(
+    cands: &[&'a ChannelInfo],
+    role: Role,
+    truth: bool,
+) -> Result<&'a ChannelInfo, Vec<&'a ChannelInfo>> {
+    if let [one] = cands {
+        return Ok(one);
+    }
+    let default = topics::default_topic(Channel { role, truth });
+    if let Some(c) = cands.iter().find(|c| c.topic == default) {
+        return Ok(c);
+    }
+    let hinted: Vec<_> = cands
+        .iter()
+        .filter(|c| c.topic.to_lowercase().contains(hint(role)))
+        .collect();
+    match hinted.as_slice() {
+        [one] => Ok(one),
+        _ => Err(cands.to_vec()),
+    }
+}
+
+/// Resolves the four sensor roles over a recording's channels. Roles the mapping names
+/// must exist; the others are found by type. `truth` (or the mapping's `truth`) selects
+/// the `/truth/` topics.
+pub fn resolve(
+    channels: &[&ChannelInfo],
+    mapping: Option<&Mapping>,
+    truth: bool,
+) -> Result<RoleMap, MappingError> {
+    let truth = truth || mapping.is_some_and(|m| m.truth);
+    let default_ts = mapping.map(|m| m.timestamps).unwrap_or_default();
+    let mut roles = BTreeMap::new();
+    for role in Role::SENSORS {
+        let entry = mapping.and_then(|m| m.entry(role));
+        let topic = match entry {
+            Some(e) => {
+                if !channels.iter().any(|c| c.topic == e.topic) {
+                    return Err(MappingError::NoSuchTopic {
+                        role: role.name(),
+                        topic: e.topic.clone(),
+                        available: listing(channels),
+                    });
+                }
+                e.topic.clone()
+            }
+            None => {
+                let cands = candidates(channels, role, truth);
+                if cands.is_empty() {
+                    return Err(MappingError::Missing {
+                        role: role.name(),
+                        schema: topics::schema_name(role),
+                        available: listing(channels),
+                    });
+                }
+                // Topics already taken by mapped roles are not candidates.
+                let free: Vec<_> = cands
+                    .into_iter()
+                    .filter(|c| !roles.values().any(|r: &RoleTopic| r.topic == c.topic))
+                    .collect();
+                pick(&free, role, truth)
+                    .map_err(|c| MappingError::Ambiguous {
+                        role: role.name(),
+                        candidates: listing(&c),
+                    })?
+                    .topic
+                    .clone()
+            }
+        };
+        roles.insert(
+            role,
+            RoleTopic {
+                channel: Channel { role, truth },
+                topic,
+                clock_offset_ns: entry
+                    .map(|e| (e.clock_offset_s * 1e9).round() as i64)
+                    .unwrap_or(0),
+                timestamps: entry.and_then(|e| e.timestamps).unwrap_or(default_ts),
+                joint_names: entry.and_then(|e| e.names.clone()),
+                frame: entry.and_then(|e| e.frame.clone()),
+            },
+        );
+    }
+    Ok(RoleMap { roles })
+}
+
+/// The role each topic would play (without failing): for inspect.
+pub fn guess_roles(
+    channels: &[&ChannelInfo],
+    mapping: Option<&Mapping>,
+    truth: bool,
+) -> BTreeMap<String, Role> {
+    let mut out = BTreeMap::new();
+    if let Ok(rm) = resolve(channels, mapping, truth) {
+        for (role, t) in rm.roles {
+            out.insert(t.topic, role);
+        }
+        return out;
+    }
+    for role in Role::SENSORS {
+        if let Some(e) = mapping.and_then(|m| m.entry(role)) {
+            out.insert(e.topic.clone(), role);
+        } else if let Ok(c) = pick(&candidates(channels, role, truth), role, truth) {
+            out.entry(c.topic.clone()).or_insert(role);
+        }
+    }
+    out
+}

@@ -9,9 +9,12 @@ mod file;
 mod presets;
 mod urdf;
 
-pub use file::{ModelFile, from_toml_str, load_model, to_toml_string};
+pub use file::{
+    BodyTable, InertiaTable, LinkTable, MODEL_FORMAT_VERSION, ModelFile, ObjectTable,
+    from_toml_str, load_model, parse_model_file, to_toml_string,
+};
 pub use presets::{Preset, preset};
-pub use urdf::from_urdf_str;
+pub use urdf::{from_urdf_str, to_urdf_string};
 
 use nalgebra::{Matrix3, Rotation3, Unit, Vector3};
 use thiserror::Error;

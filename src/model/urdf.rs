@@ -1,8 +1,481 @@
 //! URDF model files.
-use super::{ModelError, RobotModel};
+//!
+//! Mapping (DESIGN.md section 2; SI units, URDF conventions):
+//!
+//! * the root link is the spacecraft; its frame origin is `p_0`;
+//! * a single chain of `revolute` or `continuous` joints follows; link `i`'s frame origin is
+//!   its joint `p_i`, and joint origins carry no rotation (`rpy` zero), so every joint frame
+//!   is aligned with its parent's and the joint `<axis>` is `k_i` in the frame of body `i-1`;
+//! * `<inertial><origin xyz>` of body `i` is `^i a_i`; an inertial `rpy` rotates the given
+//!   tensor into the link frame (`I = R I' R^T`);
+//! * the origin `xyz` of the joint after body `i` is `^i a_i + ^i b_i`; for the last link
+//!   that joint is `fixed`, leads to the object link, its `xyz` is the grasp point and its
+//!   `rpy` the grasp rotation `R_nU`;
+//! * the object's `<inertial><origin xyz>` is `^U a_U`.
+//!
+//! Joint names come from the URDF joint names, body names from the link names.
 
-/// Parses a URDF robot: root link = spacecraft, a chain of revolute joints, the object a
-/// fixed child of the last link.
-pub fn from_urdf_str(_text: &str) -> Result<RobotModel, ModelError> {
-    todo!()
+use super::file::{check_distinct_names, rotation_to_rpy, unit_axis};
+use super::{Body, Link, ModelError, Object, RobotModel};
+use nalgebra::{Matrix3, Rotation3, Vector3};
+use std::fmt::Write as _;
+
+/// Largest joint-origin `rpy` entry (rad) that is taken as zero.
+const RPY_ZERO: f64 = 1e-12;
+
+fn parse(text: &str) -> Result<urdf_rs::Robot, ModelError> {
+    if text.trim().is_empty() {
+        return Err(ModelError::new("urdf", "urdf", "the document is empty"));
+    }
+    let result = std::panic::catch_unwind(|| urdf_rs::read_from_string(text));
+    match result {
+        Ok(Ok(robot)) => Ok(robot),
+        Ok(Err(e)) => Err(ModelError::new(
+            "urdf",
+            "urdf",
+            format!("cannot parse URDF: {e}"),
+        )),
+        Err(_) => Err(ModelError::new(
+            "urdf",
+            "urdf",
+            "cannot parse URDF: the XML parser failed",
+        )),
+    }
+}
+
+fn v3(a: &[f64; 3]) -> Vector3<f64> {
+    Vector3::new(a[0], a[1], a[2])
+}
+
+fn rpy_rotation(rpy: &[f64; 3]) -> Rotation3<f64> {
+    Rotation3::from_euler_angles(rpy[0], rpy[1], rpy[2])
+}
+
+fn is_zero_rpy(rpy: &[f64; 3]) -> bool {
+    rpy.iter().all(|x| x.abs() <= RPY_ZERO)
+}
+
+/// Mass, `a` (link frame) and inertia (link frame) of a link's `<inertial>`.
+fn inertial(link: &urdf_rs::Link) -> Result<(f64, Vector3<f64>, Matrix3<f64>), ModelError> {
+    let ine = &link.inertial;
+    let i = &ine.inertia;
+    let entries = [i.ixx, i.ixy, i.ixz, i.iyy, i.iyz, i.izz];
+    if ine.mass.value == 0.0 && entries.iter().all(|&x| x == 0.0) {
+        return Err(ModelError::new(
+            &link.name,
+            "inertial",
+            "has no <inertial> (or an all-zero one): every body needs mass and inertia",
+        ));
+    }
+    let rpy = &ine.origin.rpy.0;
+    if !rpy.iter().all(|x| x.is_finite()) {
+        return Err(ModelError::new(
+            &link.name,
+            "inertial.origin.rpy",
+            "has a non-finite entry",
+        ));
+    }
+    let tensor = Matrix3::new(
+        i.ixx, i.ixy, i.ixz, i.ixy, i.iyy, i.iyz, i.ixz, i.iyz, i.izz,
+    );
+    let tensor = if rpy.iter().all(|&x| x == 0.0) {
+        tensor
+    } else {
+        let r = rpy_rotation(rpy);
+        let rotated = r.matrix() * tensor * r.matrix().transpose();
+        (rotated + rotated.transpose()) * 0.5
+    };
+    Ok((ine.mass.value, v3(&ine.origin.xyz.0), tensor))
+}
+
+/// Parses a URDF robot: root link = spacecraft, a single chain of revolute (or continuous)
+/// joints, the object a link fixed to the last link (see the module docs for the frames).
+/// Errors name the link or joint at fault, then everything [`RobotModel::validate`] checks.
+pub fn from_urdf_str(text: &str) -> Result<RobotModel, ModelError> {
+    let robot = parse(text)?;
+    let model_name = if robot.name.is_empty() {
+        "robot".to_string()
+    } else {
+        robot.name.clone()
+    };
+
+    for (i, l) in robot.links.iter().enumerate() {
+        if robot.links[..i].iter().any(|o| o.name == l.name) {
+            return Err(ModelError::new(&l.name, "name", "link is defined twice"));
+        }
+    }
+    let find_link = |name: &str| robot.links.iter().find(|l| l.name == name);
+    for (i, j) in robot.joints.iter().enumerate() {
+        if robot.joints[..i].iter().any(|o| o.name == j.name) {
+            return Err(ModelError::new(&j.name, "name", "joint is defined twice"));
+        }
+        if find_link(&j.parent.link).is_none() {
+            return Err(ModelError::new(
+                &j.name,
+                "parent",
+                format!("parent link '{}' is not defined", j.parent.link),
+            ));
+        }
+        if find_link(&j.child.link).is_none() {
+            return Err(ModelError::new(
+                &j.name,
+                "child",
+                format!("child link '{}' is not defined", j.child.link),
+            ));
+        }
+        if let Some(other) = robot.joints[..i]
+            .iter()
+            .find(|o| o.child.link == j.child.link)
+        {
+            return Err(ModelError::new(
+                &j.child.link,
+                "parent",
+                format!(
+                    "link is the child of two joints ('{}' and '{}')",
+                    other.name, j.name
+                ),
+            ));
+        }
+    }
+
+    let roots: Vec<&urdf_rs::Link> = robot
+        .links
+        .iter()
+        .filter(|l| !robot.joints.iter().any(|j| j.child.link == l.name))
+        .collect();
+    let root = match roots.as_slice() {
+        [] if robot.links.is_empty() => {
+            return Err(ModelError::new(
+                &model_name,
+                "link",
+                "the URDF has no links",
+            ));
+        }
+        [] => {
+            return Err(ModelError::new(
+                &model_name,
+                "root",
+                "no root link (every link is a child: the joints form a loop)",
+            ));
+        }
+        [root] => *root,
+        many => {
+            let names: Vec<&str> = many.iter().map(|l| l.name.as_str()).collect();
+            return Err(ModelError::new(
+                names[0],
+                "root",
+                format!(
+                    "several root links ({}): the model needs one spacecraft",
+                    names.join(", ")
+                ),
+            ));
+        }
+    };
+
+    // Walk the chain from the root.
+    let children = |name: &str| -> Vec<&urdf_rs::Joint> {
+        robot
+            .joints
+            .iter()
+            .filter(|j| j.parent.link == name)
+            .collect()
+    };
+    let (base_mass, base_a, base_inertia) = inertial(root)?;
+    // Each entry: body name, mass, a, inertia, and the joint that drives it (None: base).
+    let mut chain: Vec<(
+        &urdf_rs::Link,
+        f64,
+        Vector3<f64>,
+        Matrix3<f64>,
+        Option<&urdf_rs::Joint>,
+    )> = vec![(root, base_mass, base_a, base_inertia, None)];
+    let mut b_values: Vec<Vector3<f64>> = Vec::new();
+    let object;
+    loop {
+        let (current, _, a_current, _, _) = chain[chain.len() - 1];
+        let next = match children(&current.name).as_slice() {
+            [] => {
+                return Err(ModelError::new(
+                    &current.name,
+                    "children",
+                    "the chain ends without an object: the last link needs a fixed joint to the \
+                     object link",
+                ));
+            }
+            [j] => *j,
+            many => {
+                let names: Vec<&str> = many.iter().map(|j| j.name.as_str()).collect();
+                return Err(ModelError::new(
+                    &current.name,
+                    "children",
+                    format!(
+                        "link has {} child joints ({}): the model needs a single chain",
+                        many.len(),
+                        names.join(", ")
+                    ),
+                ));
+            }
+        };
+        let xyz = v3(&next.origin.xyz.0);
+        if !xyz.iter().all(|x| x.is_finite()) {
+            return Err(ModelError::new(
+                &next.name,
+                "origin.xyz",
+                "has a non-finite entry",
+            ));
+        }
+        b_values.push(xyz - a_current);
+        let child = find_link(&next.child.link).ok_or_else(|| {
+            ModelError::new(
+                &next.name,
+                "child",
+                format!("child link '{}' is not defined", next.child.link),
+            )
+        })?;
+        match next.joint_type {
+            urdf_rs::JointType::Revolute | urdf_rs::JointType::Continuous => {
+                if !is_zero_rpy(&next.origin.rpy.0) {
+                    return Err(ModelError::new(
+                        &next.name,
+                        "origin.rpy",
+                        format!(
+                            "must be zero (the model has no fixed joint rotations), got {:?}",
+                            next.origin.rpy.0
+                        ),
+                    ));
+                }
+                let (m, a, i) = inertial(child)?;
+                chain.push((child, m, a, i, Some(next)));
+            }
+            urdf_rs::JointType::Fixed => {
+                if let Some(j) = children(&child.name).first() {
+                    return Err(ModelError::new(
+                        &next.name,
+                        "type",
+                        format!(
+                            "a fixed joint is only allowed to the object at the end of the chain, \
+                             but link '{}' has the child joint '{}'",
+                            child.name, j.name
+                        ),
+                    ));
+                }
+                let rpy = &next.origin.rpy.0;
+                if !rpy.iter().all(|x| x.is_finite()) {
+                    return Err(ModelError::new(
+                        &next.name,
+                        "origin.rpy",
+                        "has a non-finite entry",
+                    ));
+                }
+                object = (child, rpy_rotation(rpy));
+                break;
+            }
+            ref other => {
+                return Err(ModelError::new(
+                    &next.name,
+                    "type",
+                    format!(
+                        "{} joints are not supported: only revolute or continuous joints, and one \
+                         fixed joint to the object",
+                        format!("{other:?}").to_lowercase()
+                    ),
+                ));
+            }
+        }
+    }
+
+    let (object_link, grasp_rotation) = object;
+    let (om, oa, oi) = inertial(object_link)?;
+    let body = |k: usize| {
+        let (l, m, a, i, _) = chain[k];
+        Body {
+            name: l.name.clone(),
+            mass: m,
+            inertia: i,
+            a,
+            b: b_values[k],
+        }
+    };
+    let mut links = Vec::with_capacity(chain.len() - 1);
+    for k in 1..chain.len() {
+        let joint = chain[k]
+            .4
+            .ok_or_else(|| ModelError::new(&chain[k].0.name, "joint", "missing"))?;
+        let axis = unit_axis(&joint.name, v3(&joint.axis.xyz.0))?;
+        links.push(Link {
+            joint_name: joint.name.clone(),
+            axis,
+            body: body(k),
+        });
+    }
+    let model = RobotModel {
+        name: model_name,
+        base: body(0),
+        links,
+        object: Object {
+            name: object_link.name.clone(),
+            mass: om,
+            a: oa,
+            inertia: oi,
+            grasp_rotation,
+        },
+    };
+    model.validate()?;
+    check_distinct_names(&model)?;
+    Ok(model)
+}
+
+fn xml_escape(s: &str) -> String {
+    let mut out = String::with_capacity(s.len());
+    for c in s.chars() {
+        match c {
+            '&' => out.push_str("&amp;"),
+            '<' => out.push_str("&lt;"),
+            '>' => out.push_str("&gt;"),
+            '"' => out.push_str("&quot;"),
+            '\'' => out.push_str("&apos;"),
+            c => out.push(c),
+        }
+    }
+    out
+}
+
+fn fmt3(v: &Vector3<f64>) -> String {
+    format!("{} {} {}", v.x, v.y, v.z)
+}
+
+fn write_inertial(s: &mut String, mass: f64, a: &Vector3<f64>, i: &Matrix3<f64>) {
+    let _ = writeln!(s, "    <inertial>");
+    let _ = writeln!(s, "      <origin xyz=\"{}\" rpy=\"0 0 0\"/>", fmt3(a));
+    let _ = writeln!(s, "      <mass value=\"{mass}\"/>");
+    let _ = writeln!(
+        s,
+        "      <inertia ixx=\"{}\" ixy=\"{}\" ixz=\"{}\" iyy=\"{}\" iyz=\"{}\" izz=\"{}\"/>",
+        i[(0, 0)],
+        i[(0, 1)],
+        i[(0, 2)],
+        i[(1, 1)],
+        i[(1, 2)],
+        i[(2, 2)]
+    );
+    let _ = writeln!(s, "    </inertial>");
+}
+
+/// Writes a model as URDF that [`from_urdf_str`] reads back (numbers in shortest round-trip
+/// form; `b` is written as the joint origin `a + b`, so it reads back to within an ulp).
+/// Joints are written as `continuous`; the object hangs off the last link by a fixed joint
+/// named `grasp`. SI units.
+pub fn to_urdf_string(model: &RobotModel) -> String {
+    let mut s = String::new();
+    let _ = writeln!(s, "<?xml version=\"1.0\"?>");
+    let _ = writeln!(
+        s,
+        "<!-- grapple robot model (see schemas/README.md). SI units: kg, m, kg m^2, rad. -->"
+    );
+    let _ = writeln!(s, "<robot name=\"{}\">", xml_escape(&model.name));
+    let bodies: Vec<&Body> = std::iter::once(&model.base)
+        .chain(model.links.iter().map(|l| &l.body))
+        .collect();
+    for b in &bodies {
+        let _ = writeln!(s, "  <link name=\"{}\">", xml_escape(&b.name));
+        write_inertial(&mut s, b.mass, &b.a, &b.inertia);
+        let _ = writeln!(s, "  </link>");
+    }
+    let o = &model.object;
+    let _ = writeln!(s, "  <link name=\"{}\">", xml_escape(&o.name));
+    write_inertial(&mut s, o.mass, &o.a, &o.inertia);
+    let _ = writeln!(s, "  </link>");
+    for (k, l) in model.links.iter().enumerate() {
+        let parent = bodies[k];
+        let _ = writeln!(
+            s,
+            "  <joint name=\"{}\" type=\"continuous\">",
+            xml_escape(&l.joint_name)
+        );
+        let _ = writeln!(s, "    <parent link=\"{}\"/>", xml_escape(&parent.name));
+        let _ = writeln!(s, "    <child link=\"{}\"/>", xml_escape(&l.body.name));
+        let _ = writeln!(
+            s,
+            "    <origin xyz=\"{}\" rpy=\"0 0 0\"/>",
+            fmt3(&(parent.a + parent.b))
+        );
+        let _ = writeln!(s, "    <axis xyz=\"{}\"/>", fmt3(&l.axis));
+        let _ = writeln!(s, "  </joint>");
+    }
+    let last = bodies[bodies.len() - 1];
+    let rpy = rotation_to_rpy(&o.grasp_rotation);
+    let _ = writeln!(s, "  <joint name=\"grasp\" type=\"fixed\">");
+    let _ = writeln!(s, "    <parent link=\"{}\"/>", xml_escape(&last.name));
+    let _ = writeln!(s, "    <child link=\"{}\"/>", xml_escape(&o.name));
+    let _ = writeln!(
+        s,
+        "    <origin xyz=\"{}\" rpy=\"{} {} {}\"/>",
+        fmt3(&(last.a + last.b)),
+        rpy[0],
+        rpy[1],
+        rpy[2]
+    );
+    let _ = writeln!(s, "  </joint>");
+    let _ = writeln!(s, "</robot>");
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::{Preset, preset};
+
+    fn close(a: &RobotModel, b: &RobotModel) -> bool {
+        let near =
+            |x: f64, y: f64| (x - y).abs() <= 1e-12 * x.abs().max(y.abs()).max(1e-300) || x == y;
+        let body = |p: &Body, q: &Body| {
+            p.name == q.name
+                && near(p.mass, q.mass)
+                && p.a
+                    .iter()
+                    .zip(q.a.iter())
+                    .all(|(x, y)| near(*x, *y) || (x - y).abs() < 1e-15)
+                && p.b
+                    .iter()
+                    .zip(q.b.iter())
+                    .all(|(x, y)| near(*x, *y) || (x - y).abs() < 1e-15)
+                && p.inertia
+                    .iter()
+                    .zip(q.inertia.iter())
+                    .all(|(x, y)| near(*x, *y))
+        };
+        a.name == b.name
+            && body(&a.base, &b.base)
+            && a.links.len() == b.links.len()
+            && a.links.iter().zip(&b.links).all(|(p, q)| {
+                p.joint_name == q.joint_name && p.axis == q.axis && body(&p.body, &q.body)
+            })
+            && a.object.a == b.object.a
+            && a.object.mass == b.object.mass
+            && a.object.inertia == b.object.inertia
+    }
+
+    #[test]
+    fn presets_round_trip() {
+        for p in [Preset::Paper3Dof, Preset::Paper7Dof] {
+            let m = preset(p);
+            let text = to_urdf_string(&m);
+            let back = from_urdf_str(&text).unwrap();
+            assert!(close(&back, &m), "{text}\n{back:?}");
+        }
+    }
+
+    #[test]
+    fn garbage_is_an_error() {
+        for text in [
+            "",
+            "   ",
+            "<robot",
+            "not xml at all",
+            "<robot name=\"x\"></robot>",
+            "<a><b></a>",
+        ] {
+            assert!(from_urdf_str(text).is_err(), "{text}");
+        }
+    }
 }

@@ -447,4 +447,4 @@ fn payload_kind(p: &Payload) -> &'static str {
 }
 
 #[cfg(test)]
-mod tests;
+pub(crate) mod tests;

@@ -1,4 +1,28 @@
-//! Aligner: puts every sensor role on one timeline (DESIGN.md section 7). (in progress)
+//! Aligner: puts every sensor role on one timeline (DESIGN.md section 7).
+//!
+//! * Timeline: the base topic's (offset-corrected) stamps by default, or a fixed period
+//!   starting at the first base stamp.
+//! * Values at a timeline point: vectors by linear interpolation between the two nearest
+//!   samples of each role, orientation by slerp; never extrapolated (a point outside a
+//!   role's data is skipped and counted).
+//! * Gaps: consecutive samples of a role further apart than `max_gap_periods` periods
+//!   are not bridged; the stream splits into segments (`AlignedSample::segment`).
+//! * Out-of-order samples are re-sorted within `reorder_window_s`; later ones are dropped.
+//!   Exact duplicates (same role, same time) and samples with NaN/Inf are dropped.
+//! * Raw wrist and contact samples with time in `(previous t, t]` travel with each sample
+//!   (after a segment break: since the previous timeline point).
+//!
+//! Every decision is counted in an [`AlignReport`]. Memory is bounded: each role keeps the
+//! reorder window plus the samples not yet passed by the timeline.
+
+mod buffer;
+mod engine;
+mod pipeline;
+mod report;
+
+pub use engine::Aligner;
+pub use pipeline::{AlignedFile, FileAlignOptions, PipelineError, align_file};
+pub use report::{AlignReport, Event, EventKind, RoleCounts};
 
 use crate::telemetry::{BaseState, Wrench};
 use nalgebra::DVector;
@@ -36,4 +60,34 @@ pub struct AlignedSample {
     pub raw_wrist: Vec<TimedWrench>,
     /// Raw contact samples with time in `(previous t, t]`.
     pub raw_contact: Vec<TimedWrench>,
+}
+
+/// Aligner settings.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default)]
+pub struct AlignConfig {
+    /// Fixed timeline period, s (`None`: the base topic's stamps).
+    pub period_s: Option<f64>,
+    /// A gap longer than this many nominal periods of a role splits the stream (each
+    /// role's nominal period: the median spacing of its first 16 samples).
+    pub max_gap_periods: f64,
+    /// Out-of-order samples are re-sorted within this window, s (it also delays output).
+    pub reorder_window_s: f64,
+    /// How many instances of each kind of decision the report keeps.
+    pub max_events: usize,
+    /// Cap on raw wrench samples held per role between two timeline points.
+    pub max_raw: usize,
+}
+
+impl Default for AlignConfig {
+    /// Base stamps, gaps > 5 periods, 50 ms reorder window, 5 events per kind.
+    fn default() -> Self {
+        Self {
+            period_s: None,
+            max_gap_periods: 5.0,
+            reorder_window_s: 0.05,
+            max_events: 5,
+            max_raw: 100_000,
+        }
+    }
 }

@@ -1,0 +1,253 @@
+//! Reader -> decoder -> aligner over a file, as an iterator of aligned samples.
+
+use super::{AlignConfig, AlignReport, AlignedSample, Aligner, EventKind};
+use crate::io::json::{decode_any, normalize_schema_name};
+use crate::io::mapping::{Mapping, MappingError, RoleMap, RoleTopic, TimeSource, resolve};
+use crate::io::mcap_read::{ChannelInfo, McapReader, Messages, RawMessage, ReadError, ReadOptions};
+use crate::io::ros2::KNOWN_SCHEMAS;
+use std::collections::{HashMap, VecDeque};
+use std::path::Path;
+
+/// Options of [`align_file`].
+#[derive(Debug, Clone, Default)]
+pub struct FileAlignOptions {
+    /// Reader options (lenient CRC handling, forced linear scan).
+    pub read: ReadOptions,
+    /// Topic mapping (`None`: roles by message type).
+    pub mapping: Option<Mapping>,
+    /// Use the `/truth/` topics.
+    pub truth: bool,
+    /// Aligner settings.
+    pub align: AlignConfig,
+    /// The model's joint names in chain order (empty: the recording's order).
+    pub joint_names: Vec<String>,
+}
+
+/// Errors of the file pipeline.
+#[derive(Debug, thiserror::Error)]
+pub enum PipelineError {
+    /// The reader failed.
+    #[error(transparent)]
+    Read(#[from] ReadError),
+    /// Roles could not be resolved.
+    #[error("{file}: {source}")]
+    Mapping {
+        /// File.
+        file: String,
+        /// Cause.
+        source: MappingError,
+    },
+    /// A role's topic has a schema or encoding grapple does not read.
+    #[error(
+        "{file}: topic `{topic}` has schema `{schema}` ({encoding}); known schemas: {}; encodings: cdr, json",
+        KNOWN_SCHEMAS.join(", ")
+    )]
+    Schema {
+        /// File.
+        file: String,
+        /// Topic.
+        topic: String,
+        /// Schema found.
+        schema: String,
+        /// Message encoding found.
+        encoding: String,
+    },
+}
+
+/// Messages buffered before roles are resolved in a linear scan (channels appear as the
+/// scan goes).
+const RESOLVE_AFTER: usize = 256;
+
+/// The aligned samples of a file, streamed.
+#[derive(Debug)]
+pub struct AlignedFile {
+    file: String,
+    messages: Messages,
+    options: FileAlignOptions,
+    roles: Option<RoleMap>,
+    by_channel: HashMap<u16, Option<RoleTopic>>,
+    held: VecDeque<RawMessage>,
+    aligner: Aligner,
+    stopped_at: Option<u64>,
+    done: bool,
+}
+
+/// Opens `path` and returns the iterator of its aligned samples.
+pub fn align_file(
+    path: impl AsRef<Path>,
+    options: FileAlignOptions,
+) -> Result<AlignedFile, PipelineError> {
+    let reader = McapReader::open(path.as_ref(), options.read)?;
+    let messages = reader.messages()?;
+    let aligner = Aligner::new(options.align.clone(), options.joint_names.clone());
+    let mut f = AlignedFile {
+        file: path.as_ref().display().to_string(),
+        messages,
+        options,
+        roles: None,
+        by_channel: HashMap::new(),
+        held: VecDeque::new(),
+        aligner,
+        stopped_at: None,
+        done: false,
+    };
+    let channels = reader.summary_channels();
+    if !channels.is_empty() {
+        f.resolve(&channels)?;
+    }
+    Ok(f)
+}
+
+impl AlignedFile {
+    /// The aligner's report (complete once the iterator has ended).
+    pub fn report(&self) -> &AlignReport {
+        self.aligner.report()
+    }
+
+    /// The resolved roles, once known.
+    pub fn roles(&self) -> Option<&RoleMap> {
+        self.roles.as_ref()
+    }
+
+    /// Byte offset where reading of a truncated file stopped.
+    pub fn stopped_at(&self) -> Option<u64> {
+        self.stopped_at
+    }
+
+    fn resolve(&mut self, channels: &[std::sync::Arc<ChannelInfo>]) -> Result<(), PipelineError> {
+        let refs: Vec<&ChannelInfo> = channels.iter().map(|c| c.as_ref()).collect();
+        let rm = resolve(&refs, self.options.mapping.as_ref(), self.options.truth).map_err(
+            |source| PipelineError::Mapping {
+                file: self.file.clone(),
+                source,
+            },
+        )?;
+        for r in rm.roles.values() {
+            if let Some(c) = refs.iter().find(|c| c.topic == r.topic) {
+                let known = KNOWN_SCHEMAS.contains(&normalize_schema_name(&c.schema_name).as_str());
+                if !known || !matches!(c.message_encoding.as_str(), "cdr" | "json") {
+                    return Err(PipelineError::Schema {
+                        file: self.file.clone(),
+                        topic: c.topic.clone(),
+                        schema: c.schema_name.clone(),
+                        encoding: c.message_encoding.clone(),
+                    });
+                }
+            }
+        }
+        let topics = rm
+            .roles
+            .iter()
+            .map(|(k, v)| (*k, v.topic.clone()))
+            .collect();
+        let names = rm.roles.values().find_map(|r| r.joint_names.clone());
+        let mut aligner =
+            Aligner::new(self.options.align.clone(), self.options.joint_names.clone())
+                .with_topics(topics);
+        if let Some(n) = names {
+            aligner = aligner.with_recording_joint_names(n);
+        }
+        aligner
+            .report_mut()
+            .notes
+            .append(&mut self.aligner.report_mut().notes);
+        self.aligner = aligner;
+        self.roles = Some(rm);
+        Ok(())
+    }
+
+    fn feed(&mut self, m: &RawMessage) {
+        let Some(roles) = &self.roles else { return };
+        let entry = self
+            .by_channel
+            .entry(m.channel.id)
+            .or_insert_with(|| roles.role_of(&m.channel.topic).cloned())
+            .clone();
+        let Some(rt) = entry else { return };
+        let role = rt.channel.role;
+        match decode_any(&m.channel.message_encoding, &m.channel.schema_name, &m.data) {
+            Ok(d) => {
+                let raw = match rt.timestamps {
+                    TimeSource::Header => d.stamp_ns.unwrap_or(m.log_time_ns),
+                    TimeSource::Log => m.log_time_ns,
+                };
+                let t =
+                    (raw as i128 - rt.clock_offset_ns as i128).clamp(0, u64::MAX as i128) as u64;
+                self.aligner.push(role, t, &d.payload);
+            }
+            Err(e) => self.aligner.report_mut().record(
+                EventKind::Undecodable,
+                role,
+                m.log_time_ns,
+                e.to_string(),
+            ),
+        }
+    }
+
+    fn pull(&mut self) -> Result<bool, PipelineError> {
+        match self.messages.next() {
+            Some(Ok(m)) => {
+                if self.roles.is_some() {
+                    self.feed(&m);
+                } else {
+                    self.held.push_back(m);
+                    if self.held.len() >= RESOLVE_AFTER {
+                        self.resolve_held()?;
+                    }
+                }
+                Ok(true)
+            }
+            Some(Err(e)) if e.is_truncation() => {
+                self.stopped_at = self.messages.stopped_at();
+                self.aligner.report_mut().notes.push(e.to_string());
+                Ok(false)
+            }
+            Some(Err(e)) => Err(e.into()),
+            None => Ok(false),
+        }
+    }
+
+    fn resolve_held(&mut self) -> Result<(), PipelineError> {
+        if self.roles.is_none() {
+            let channels = self.messages.channels();
+            self.resolve(&channels)?;
+        }
+        while let Some(m) = self.held.pop_front() {
+            self.feed(&m);
+        }
+        Ok(())
+    }
+}
+
+impl Iterator for AlignedFile {
+    type Item = Result<AlignedSample, PipelineError>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        loop {
+            if let Some(s) = self.aligner.pop() {
+                return Some(Ok(s));
+            }
+            if self.done {
+                return None;
+            }
+            match self.pull() {
+                Ok(true) => {}
+                Ok(false) => {
+                    if let Err(e) = self.resolve_held() {
+                        self.done = true;
+                        return Some(Err(e));
+                    }
+                    for w in self.messages.warnings() {
+                        self.aligner.report_mut().notes.push(w.clone());
+                    }
+                    self.aligner.finish();
+                    self.done = true;
+                }
+                Err(e) => {
+                    self.done = true;
+                    return Some(Err(e));
+                }
+            }
+        }
+    }
+}

@@ -1,0 +1,152 @@
+//! What the aligner decided, counted per role, with the first few instances.
+
+use crate::telemetry::Role;
+use serde::Serialize;
+use std::collections::BTreeMap;
+
+/// A kind of decision the aligner takes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EventKind {
+    /// A sample arrived earlier than one already seen and was re-sorted.
+    Reordered,
+    /// A sample arrived too late for the reorder window and was dropped.
+    Late,
+    /// A second sample at the same time was dropped.
+    Duplicate,
+    /// A sample with NaN or Inf was dropped.
+    NonFinite,
+    /// A joint state whose names do not cover the model's joints was dropped.
+    JointNames,
+    /// Two consecutive samples further apart than the gap limit: not bridged.
+    Gap,
+    /// A timeline point a role could not cover without extrapolating: skipped.
+    Skipped,
+    /// A raw wrench sample beyond the raw buffer cap was dropped.
+    RawOverflow,
+    /// A message of a sensor role that could not be decoded (pipeline only).
+    Undecodable,
+}
+
+/// One instance of a decision.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Event {
+    /// What was decided.
+    pub kind: EventKind,
+    /// Role name.
+    pub role: &'static str,
+    /// Topic, when known.
+    pub topic: Option<String>,
+    /// Time concerned, ns since the Unix epoch (offset-corrected).
+    pub time_ns: u64,
+    /// Details (gap length, missing joint, error text).
+    pub detail: String,
+}
+
+/// Counts for one role.
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct RoleCounts {
+    /// Samples pushed.
+    pub received: u64,
+    /// Samples kept after every check.
+    pub accepted: u64,
+    /// Estimated nominal period, s.
+    pub period_s: Option<f64>,
+    /// Decisions by kind.
+    pub decisions: BTreeMap<EventKind, u64>,
+}
+
+/// Everything the aligner decided.
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct AlignReport {
+    /// Per-role counts, by role name.
+    pub roles: BTreeMap<&'static str, RoleCounts>,
+    /// Aligned samples emitted.
+    pub emitted: u64,
+    /// Segments emitted.
+    pub segments: u64,
+    /// The first few instances of each kind.
+    pub events: Vec<Event>,
+    /// Reader or pipeline notes (truncation, skipped chunks).
+    pub notes: Vec<String>,
+    #[serde(skip)]
+    pub(crate) max_events: usize,
+    #[serde(skip)]
+    pub(crate) topics: BTreeMap<Role, String>,
+}
+
+impl AlignReport {
+    /// Counts one decision, keeping the instance if fewer than `max_events` of its kind.
+    pub fn record(&mut self, kind: EventKind, role: Role, time_ns: u64, detail: impl Into<String>) {
+        *self
+            .roles
+            .entry(role.name())
+            .or_default()
+            .decisions
+            .entry(kind)
+            .or_default() += 1;
+        let same = self.events.iter().filter(|e| e.kind == kind).count();
+        if same < self.max_events {
+            self.events.push(Event {
+                kind,
+                role: role.name(),
+                topic: self.topics.get(&role).cloned(),
+                time_ns,
+                detail: detail.into(),
+            });
+        }
+    }
+
+    /// How many decisions of `kind` were taken for `role`.
+    pub fn count(&self, role: Role, kind: EventKind) -> u64 {
+        self.roles
+            .get(role.name())
+            .and_then(|r| r.decisions.get(&kind))
+            .copied()
+            .unwrap_or(0)
+    }
+
+    /// Total decisions of `kind` over all roles.
+    pub fn total(&self, kind: EventKind) -> u64 {
+        self.roles
+            .values()
+            .filter_map(|r| r.decisions.get(&kind))
+            .sum()
+    }
+
+    pub(crate) fn role_mut(&mut self, role: Role) -> &mut RoleCounts {
+        self.roles.entry(role.name()).or_default()
+    }
+
+    /// A human summary, one line per role plus notes and instances.
+    pub fn to_text(&self) -> String {
+        let mut s = format!(
+            "aligned samples: {}, segments: {}\n",
+            self.emitted, self.segments
+        );
+        for (role, c) in &self.roles {
+            s += &format!("  {role}: received {}, accepted {}", c.received, c.accepted);
+            if let Some(p) = c.period_s {
+                s += &format!(", period {:.4} s", p);
+            }
+            for (k, n) in &c.decisions {
+                s += &format!(", {k:?} {n}");
+            }
+            s += "\n";
+        }
+        for e in &self.events {
+            s += &format!(
+                "  {:?} {} {} at {} ns: {}\n",
+                e.kind,
+                e.role,
+                e.topic.as_deref().unwrap_or("-"),
+                e.time_ns,
+                e.detail
+            );
+        }
+        for n in &self.notes {
+            s += &format!("  note: {n}\n");
+        }
+        s
+    }
+}

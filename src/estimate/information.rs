@@ -125,7 +125,9 @@ impl InformationTracker {
             max_eigenvalue: hi,
             min_eigenvalue: lo,
             condition,
-            ill_conditioned: !(condition <= self.cfg.threshold),
+            ill_conditioned: condition.is_nan()
+                || self.cfg.threshold.is_nan()
+                || condition > self.cfg.threshold,
         }
     }
 

@@ -195,7 +195,8 @@ pub enum PaperStep {
 }
 
 /// Builds an estimator of `kind` for `dim` parameters with the paper's Table 5 settings
-/// for `step` (LS and TLS have no tunables there and use their defaults).
+/// for `step`. LS and batch TLS have no tunables there and use their defaults; recursive
+/// TLS takes the step's RLS forgetting factor.
 pub fn build(kind: EstimatorKind, dim: usize, step: PaperStep) -> Box<dyn Estimator> {
     let (rls, apsa, hybrid) = match step {
         PaperStep::One => (

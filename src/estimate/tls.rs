@@ -186,8 +186,7 @@ impl Tls {
         cs: &DMatrix<f64>,
         iters: u32,
     ) -> Option<DVector<f64>> {
-        let (widx, wd, wv) = self.warm.as_ref().filter(|w| w.0 == idx)?;
-        let _ = widx;
+        let (_, wd, wv) = self.warm.as_ref().filter(|w| w.0 == idx)?;
         // Same columns, possibly new scales: map v to the new scaled coordinates.
         let mut v = wv.component_mul(wd).component_div(ds);
         v /= v.norm();

@@ -319,38 +319,4 @@ mod tests {
         assert_eq!(h.active_solver(), Solver::Apsa);
         assert!((h.estimate() - &th).norm() < 10.0 * mu, "{}", h.estimate());
     }
-
-    #[test]
-    fn residual_rate_rule_and_two_way_return() {
-        let th = theta4();
-        let cfg = HybridConfig {
-            rule: SwitchRule::ResidualRate,
-            rho_0: 1e-6,
-            two_way: true,
-            apsa: ApsaConfig {
-                mu: 1e-3,
-                ..ApsaConfig::default()
-            },
-            ..HybridConfig::default()
-        };
-        let mut h = Hybrid::new(4, cfg);
-        let mut data = blocks(&mut rng(10), 200, 3, &th, None, 0.0);
-        let th2 = th.map(|x| 2.0 * x);
-        data.extend(blocks(&mut rng(11), 200, 3, &th2, None, 0.0));
-        for (k, (a, b)) in data.iter().enumerate() {
-            h.update(k as f64 * 0.1, a, b);
-        }
-        let ev = h.events();
-        assert!(ev.len() >= 3, "{ev:?}");
-        assert_eq!(ev[0].criterion, SwitchCriterion::ResidualRate);
-        assert!(ev[0].value < 1e-6 && ev[0].threshold == 1e-6);
-        assert_eq!(
-            (ev[1].to, ev[1].criterion),
-            (Solver::Rls, SwitchCriterion::ResidualJump)
-        );
-        assert_eq!(ev[1].update_index, 201, "jump at the parameter change");
-        assert!(ev[1].value > ev[1].threshold);
-        assert_eq!(h.active_solver(), Solver::Apsa);
-        assert!((h.estimate() - &th2).norm() < 1e-2, "{}", h.estimate());
-    }
 }

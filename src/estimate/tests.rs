@@ -182,3 +182,74 @@ fn recursive_tls_with_forgetting_tracks_a_change() {
         rtls.estimate()
     );
 }
+
+#[test]
+fn residual_rate_rule_and_two_way_return() {
+    let th = theta4();
+    let cfg = HybridConfig {
+        rule: SwitchRule::ResidualRate,
+        rho_0: 1e-6,
+        two_way: true,
+        apsa: ApsaConfig {
+            mu: 1e-3,
+            ..ApsaConfig::default()
+        },
+        ..HybridConfig::default()
+    };
+    let mut h = Hybrid::new(4, cfg);
+    let mut data = blocks(&mut rng(10), 200, 3, &th, None, 0.0);
+    let th2 = th.map(|x| 2.0 * x);
+    data.extend(blocks(&mut rng(11), 200, 3, &th2, None, 0.0));
+    for (k, (a, b)) in data.iter().enumerate() {
+        h.update(k as f64 * 0.1, a, b);
+    }
+    let ev = h.events();
+    assert!(ev.len() >= 3, "{ev:?}");
+    assert_eq!(ev[0].criterion, SwitchCriterion::ResidualRate);
+    assert!(ev[0].value < 1e-6 && ev[0].threshold == 1e-6);
+    assert_eq!(
+        (ev[1].to, ev[1].criterion),
+        (Solver::Rls, SwitchCriterion::ResidualJump)
+    );
+    assert_eq!(ev[1].update_index, 201, "jump at the parameter change");
+    assert!(ev[1].value > ev[1].threshold);
+    assert_eq!(h.active_solver(), Solver::Apsa);
+    assert!((h.estimate() - &th2).norm() < 1e-2, "{}", h.estimate());
+}
+
+#[test]
+fn hybrid_hold_count_and_minimum_updates_delay_the_switch() {
+    // Noise-free: RLS is exact after two blocks, so the residual rate is ~0 from the
+    // third on; the switch waits for min_updates (6) and 3 consecutive hits: update 8.
+    let th = theta4();
+    let cfg = HybridConfig {
+        rule: SwitchRule::Either,
+        rho_1: 0.0,
+        rho_0: 1e-6,
+        min_updates: 6,
+        consecutive: 3,
+        ..HybridConfig::default()
+    };
+    let data = blocks(&mut rng(26), 100, 3, &th, None, 0.0);
+    let mut h = Hybrid::new(4, cfg.clone());
+    run(&mut h, &data);
+    let ev = h.events();
+    assert_eq!(ev.len(), 1, "{ev:?}");
+    assert_eq!(
+        (ev[0].update_index, ev[0].criterion),
+        (8, SwitchCriterion::ResidualRate)
+    );
+    assert!((ev[0].t - 0.7).abs() < 1e-12);
+    // Smoothing ||e||^2 makes its rate decay geometrically instead: a later switch.
+    let mut h = Hybrid::new(
+        4,
+        HybridConfig {
+            residual_smoothing: 0.5,
+            ..cfg
+        },
+    );
+    run(&mut h, &data);
+    let ev = h.events();
+    assert_eq!(ev.len(), 1, "{ev:?}");
+    assert!(ev[0].update_index > 12 && ev[0].value < 1e-6, "{ev:?}");
+}

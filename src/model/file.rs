@@ -281,6 +281,8 @@ pub(super) fn unit_axis(body: &str, v: Vector3<f64>) -> Result<Unit<Vector3<f64>
 /// possible, else as closely as found.
 pub(super) fn rotation_to_rpy(r: &Rotation3<f64>) -> [f64; 3] {
     let (r0, p0, y0) = r.euler_angles();
+    // `+ 0.0` turns -0.0 into 0.0, so that the identity is written as zeros.
+    let (r0, p0, y0) = (r0 + 0.0, p0 + 0.0, y0 + 0.0);
     let err = |rpy: [f64; 3]| {
         let back = Rotation3::from_euler_angles(rpy[0], rpy[1], rpy[2]);
         (back.matrix() - r.matrix()).abs().max()

@@ -88,6 +88,16 @@ fn inertial(link: &urdf_rs::Link) -> Result<(f64, Vector3<f64>, Matrix3<f64>), M
     Ok((ine.mass.value, v3(&ine.origin.xyz.0), tensor))
 }
 
+/// A body of the chain while walking it: its link, inertial data and driving joint.
+struct ChainBody<'a> {
+    link: &'a urdf_rs::Link,
+    mass: f64,
+    a: Vector3<f64>,
+    inertia: Matrix3<f64>,
+    /// The joint that drives it; `None` for the spacecraft.
+    joint: Option<&'a urdf_rs::Joint>,
+}
+
 /// Parses a URDF robot: root link = spacecraft, a single chain of revolute (or continuous)
 /// joints, the object a link fixed to the last link (see the module docs for the frames).
 /// Errors name the link or joint at fault, then everything [`RobotModel::validate`] checks.
@@ -180,19 +190,21 @@ pub fn from_urdf_str(text: &str) -> Result<RobotModel, ModelError> {
             .filter(|j| j.parent.link == name)
             .collect()
     };
-    let (base_mass, base_a, base_inertia) = inertial(root)?;
-    // Each entry: body name, mass, a, inertia, and the joint that drives it (None: base).
-    let mut chain: Vec<(
-        &urdf_rs::Link,
-        f64,
-        Vector3<f64>,
-        Matrix3<f64>,
-        Option<&urdf_rs::Joint>,
-    )> = vec![(root, base_mass, base_a, base_inertia, None)];
+    let (mass, a, inertia) = inertial(root)?;
+    let mut chain = vec![ChainBody {
+        link: root,
+        mass,
+        a,
+        inertia,
+        joint: None,
+    }];
     let mut b_values: Vec<Vector3<f64>> = Vec::new();
     let object;
     loop {
-        let (current, _, a_current, _, _) = chain[chain.len() - 1];
+        let (current, a_current) = match chain.last() {
+            Some(c) => (c.link, c.a),
+            None => return Err(ModelError::new(&model_name, "root", "no root link")),
+        };
         let next = match children(&current.name).as_slice() {
             [] => {
                 return Err(ModelError::new(
@@ -244,8 +256,14 @@ pub fn from_urdf_str(text: &str) -> Result<RobotModel, ModelError> {
                         ),
                     ));
                 }
-                let (m, a, i) = inertial(child)?;
-                chain.push((child, m, a, i, Some(next)));
+                let (mass, a, inertia) = inertial(child)?;
+                chain.push(ChainBody {
+                    link: child,
+                    mass,
+                    a,
+                    inertia,
+                    joint: Some(next),
+                });
             }
             urdf_rs::JointType::Fixed => {
                 if let Some(j) = children(&child.name).first() {
@@ -285,32 +303,46 @@ pub fn from_urdf_str(text: &str) -> Result<RobotModel, ModelError> {
     }
 
     let (object_link, grasp_rotation) = object;
-    let (om, oa, oi) = inertial(object_link)?;
-    let body = |k: usize| {
-        let (l, m, a, i, _) = chain[k];
-        Body {
-            name: l.name.clone(),
-            mass: m,
-            inertia: i,
-            a,
-            b: b_values[k],
-        }
-    };
-    let mut links = Vec::with_capacity(chain.len() - 1);
-    for k in 1..chain.len() {
-        let joint = chain[k]
-            .4
-            .ok_or_else(|| ModelError::new(&chain[k].0.name, "joint", "missing"))?;
-        let axis = unit_axis(&joint.name, v3(&joint.axis.xyz.0))?;
-        links.push(Link {
-            joint_name: joint.name.clone(),
-            axis,
-            body: body(k),
-        });
+    if let Some(stray) = robot
+        .links
+        .iter()
+        .find(|l| l.name != object_link.name && !chain.iter().any(|c| c.link.name == l.name))
+    {
+        return Err(ModelError::new(
+            &stray.name,
+            "parent",
+            "link is not connected to the spacecraft (its joints form a loop)",
+        ));
     }
+    let (om, oa, oi) = inertial(object_link)?;
+    let mut bodies = Vec::with_capacity(chain.len());
+    let mut links = Vec::with_capacity(chain.len() - 1);
+    for (c, b) in chain.iter().zip(b_values) {
+        let body = Body {
+            name: c.link.name.clone(),
+            mass: c.mass,
+            inertia: c.inertia,
+            a: c.a,
+            b,
+        };
+        match c.joint {
+            None => bodies.push(body),
+            Some(joint) => {
+                let axis = unit_axis(&joint.name, v3(&joint.axis.xyz.0))?;
+                links.push(Link {
+                    joint_name: joint.name.clone(),
+                    axis,
+                    body,
+                });
+            }
+        }
+    }
+    let Some(base) = bodies.pop() else {
+        return Err(ModelError::new(&model_name, "root", "no root link"));
+    };
     let model = RobotModel {
         name: model_name,
-        base: body(0),
+        base,
         links,
         object: Object {
             name: object_link.name.clone(),

@@ -131,7 +131,7 @@ fn tls_is_unbiased_where_ls_attenuates() {
     let th = DVector::from_vec(vec![2.0, -0.1]);
     let scale = [1.0, 10.0, 1.0];
     let sigma = 0.3;
-    let data = eiv_blocks(23, 2000, &th, &scale, sigma);
+    let data = eiv_blocks(23, 4000, &th, &scale, sigma);
     let given = ColumnScaling::Given(scale.iter().map(|s| 1.0 / (sigma * s)).collect());
     let mut ls = BatchLs::new(2, LsConfig::default());
     let mut tls = Tls::new(
@@ -166,6 +166,24 @@ fn tls_is_unbiased_where_ls_attenuates() {
     let s: Vec<f64> = scale.iter().map(|s| 1.0 / (sigma * s)).collect();
     let svd = tls_svd(&a, &b, Some(&s)).unwrap();
     assert!((svd - tls.estimate()).norm() < 1e-8 * th.norm());
+}
+
+#[test]
+fn rms_scaled_tls_is_unbiased_under_proportional_noise() {
+    // Noise std 30 % of every column's magnitude (b's too), as in the paper's noise
+    // model: RMS column scaling then needs no noise levels at all.
+    let th = DVector::from_vec(vec![2.0, -0.1]);
+    let scale = [1.0, 10.0, 5.0_f64.sqrt()];
+    // 24000 rows: the sampling spread of the small slope is then about 0.7 %.
+    let data = eiv_blocks(27, 8000, &th, &scale, 0.3);
+    let mut ls = BatchLs::new(2, LsConfig::default());
+    let mut tls = Tls::new(2, TlsConfig::batch());
+    run(&mut ls, &data);
+    run(&mut tls, &data);
+    let l = ls.estimate().component_div(&th).add_scalar(-1.0);
+    let t = tls.estimate().component_div(&th).add_scalar(-1.0);
+    assert!(l.iter().all(|x| *x < -0.06), "LS bias {l}");
+    assert!(t.iter().all(|x| x.abs() < 0.025), "TLS bias {t}");
 }
 
 #[test]

@@ -326,6 +326,12 @@ impl LinearMessages {
                 self.sync_channels();
             }
             op::FOOTER => {
+                let mut magic = [0u8; 8];
+                let n = read_up_to(&mut self.file, &mut magic).map_err(|e| self.io(e))?;
+                if n < 8 || &magic != super::MAGIC {
+                    self.final_error =
+                        Some(self.truncated(format!("inside the closing magic ({n} of 8 bytes)")));
+                }
                 self.done = true;
             }
             op::ATTACHMENT | op::METADATA | op::SCHEMA | op::CHANNEL | op::MESSAGE => {

@@ -1,0 +1,296 @@
+//! Reader robustness: truncation at many offsets, chunk CRC errors, lenient mode.
+
+use grapple::io::mcap_read::{McapReader, ReadError, ReadMode, ReadOptions};
+use std::collections::BTreeMap;
+use std::path::Path;
+
+/// Writes `n` messages on two channels, uncompressed (`compression = None`) or zstd chunks
+/// of about 4 KiB; returns the file bytes.
+fn write_recording(path: &Path, n: u32, compression: Option<mcap::Compression>) -> Vec<u8> {
+    let file = std::fs::File::create(path).expect("create");
+    let opts = mcap::WriteOptions::new()
+        .compression(compression)
+        .chunk_size(Some(4096));
+    let mut w = opts.create(std::io::BufWriter::new(file)).expect("writer");
+    let schema = w
+        .add_schema("geometry_msgs/msg/WrenchStamped", "ros2msg", b"")
+        .expect("schema");
+    let a = w
+        .add_channel(schema, "/wrist/wrench", "cdr", &BTreeMap::new())
+        .expect("channel");
+    let b = w
+        .add_channel(schema, "/object/contact_wrench", "cdr", &BTreeMap::new())
+        .expect("channel");
+    for i in 0..n {
+        let data: Vec<u8> = (0..(40 + i % 23))
+            .map(|k| (k as u32 * 7 + i) as u8)
+            .collect();
+        let header = mcap::records::MessageHeader {
+            channel_id: if i % 3 == 0 { b } else { a },
+            sequence: i,
+            log_time: 1_000_000_000 + u64::from(i) * 1_000_000,
+            publish_time: 1_000_000_000 + u64::from(i) * 1_000_000,
+        };
+        w.write_to_known_channel(&header, &data).expect("write");
+    }
+    w.finish().expect("finish");
+    drop(w);
+    std::fs::read(path).expect("read back")
+}
+
+/// For each message, the file offset where its record ends, assuming uncompressed chunks;
+/// plus, for each chunk, (record end, message count).
+fn record_ends(bytes: &[u8]) -> (Vec<u64>, Vec<(u64, usize)>) {
+    let summary = mcap::Summary::read(bytes)
+        .expect("summary")
+        .expect("has summary");
+    let mut ends = Vec::new();
+    let mut chunks = Vec::new();
+    for ci in &summary.chunk_indexes {
+        let idx = summary
+            .read_message_indexes(bytes, ci)
+            .expect("message index");
+        let comp_len = {
+            let body = &bytes[ci.chunk_start_offset as usize + 9..];
+            u32::from_le_bytes(body[28..32].try_into().expect("4 bytes")) as u64
+        };
+        let data_start = ci.chunk_start_offset + 9 + 32 + comp_len + 8;
+        let mut count = 0;
+        for entries in idx.values() {
+            for e in entries {
+                let len_at = (data_start + e.offset + 1) as usize;
+                let len =
+                    u64::from_le_bytes(bytes[len_at..len_at + 8].try_into().expect("8 bytes"));
+                ends.push(data_start + e.offset + 9 + len);
+                count += 1;
+            }
+        }
+        chunks.push((ci.chunk_start_offset + ci.chunk_length, count));
+    }
+    ends.sort_unstable();
+    (ends, chunks)
+}
+
+fn read_all(path: &Path, options: ReadOptions) -> (usize, Option<ReadError>, Vec<String>) {
+    let reader = match McapReader::open(path, options) {
+        Ok(r) => r,
+        Err(e) => return (0, Some(e), Vec::new()),
+    };
+    let mut msgs = match reader.messages() {
+        Ok(m) => m,
+        Err(e) => return (0, Some(e), Vec::new()),
+    };
+    let mut n = 0;
+    let mut err = None;
+    for m in msgs.by_ref() {
+        match m {
+            Ok(_) => n += 1,
+            Err(e) => {
+                err = Some(e);
+                break;
+            }
+        }
+    }
+    (n, err, msgs.warnings().to_vec())
+}
+
+fn cut_offsets(bytes: &[u8], chunk_starts: &[u64]) -> Vec<usize> {
+    let len = bytes.len();
+    let mut cuts: Vec<usize> = (0..=20).collect(); // magic and header record
+    for &c in chunk_starts.iter().take(4) {
+        for d in [0usize, 1, 5, 9, 20, 40, 48, 49, 50, 60, 100] {
+            cuts.push(c as usize + d);
+        }
+    }
+    let mut x: u64 = 12345;
+    for _ in 0..40 {
+        x = x
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        cuts.push((x >> 33) as usize % len);
+    }
+    cuts.extend([len - 1, len - 8, len - 9, len - 30, len - 37, len - 38, len]);
+    cuts.sort_unstable();
+    cuts.dedup();
+    cuts.retain(|c| *c <= len);
+    cuts
+}
+
+#[test]
+fn truncated_uncompressed_recovers_every_complete_message() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let full = dir.path().join("full.mcap");
+    let bytes = write_recording(&full, 600, None);
+    let (ends, chunks) = record_ends(&bytes);
+    assert_eq!(ends.len(), 600);
+    let summary = mcap::Summary::read(&bytes)
+        .expect("summary")
+        .expect("summary");
+    let starts: Vec<u64> = summary
+        .chunk_indexes
+        .iter()
+        .map(|c| c.chunk_start_offset)
+        .collect();
+    assert!(
+        chunks.len() > 5,
+        "want several chunks, got {}",
+        chunks.len()
+    );
+    let cuts = cut_offsets(&bytes, &starts);
+    assert!(cuts.len() >= 50, "{} cuts", cuts.len());
+    let cut_path = dir.path().join("cut.mcap");
+    for &cut in &cuts {
+        std::fs::write(&cut_path, &bytes[..cut]).expect("write cut");
+        let (n, err, _) = read_all(&cut_path, ReadOptions::default());
+        let expected = ends.iter().filter(|e| **e <= cut as u64).count();
+        if cut == bytes.len() {
+            assert_eq!(n, 600);
+            assert!(err.is_none(), "full file: {err:?}");
+            continue;
+        }
+        assert_eq!(
+            n, expected,
+            "cut at {cut}: recovered {n}, expected {expected} ({err:?})"
+        );
+        let err = err.unwrap_or_else(|| panic!("cut at {cut}: no truncation reported"));
+        match &err {
+            ReadError::Truncated { offset, .. } => {
+                assert!(*offset <= cut as u64, "cut at {cut}: stopped at {offset}");
+                assert!(err.to_string().contains("truncated"), "{err}");
+                assert!(err.to_string().contains("cut.mcap"), "{err}");
+            }
+            other => panic!("cut at {cut}: expected truncation, got {other}"),
+        }
+    }
+}
+
+#[test]
+fn truncated_zstd_recovers_complete_chunks() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let full = dir.path().join("full.mcap");
+    let bytes = write_recording(&full, 600, Some(mcap::Compression::Zstd));
+    let summary = mcap::Summary::read(&bytes)
+        .expect("summary")
+        .expect("summary");
+    let chunks: Vec<(u64, u64, usize)> = summary
+        .chunk_indexes
+        .iter()
+        .map(|ci| {
+            let n = summary
+                .read_message_indexes(&bytes, ci)
+                .expect("idx")
+                .values()
+                .map(Vec::len)
+                .sum();
+            (
+                ci.chunk_start_offset,
+                ci.chunk_start_offset + ci.chunk_length,
+                n,
+            )
+        })
+        .collect();
+    let starts: Vec<u64> = chunks.iter().map(|c| c.0).collect();
+    let cut_path = dir.path().join("cut.mcap");
+    for cut in cut_offsets(&bytes, &starts) {
+        if cut == bytes.len() {
+            continue;
+        }
+        std::fs::write(&cut_path, &bytes[..cut]).expect("write cut");
+        let (n, err, _) = read_all(&cut_path, ReadOptions::default());
+        let expected: usize = chunks
+            .iter()
+            .filter(|c| c.1 <= cut as u64)
+            .map(|c| c.2)
+            .sum();
+        assert_eq!(n, expected, "cut at {cut}");
+        assert!(
+            err.as_ref().is_some_and(ReadError::is_truncation),
+            "cut at {cut}: {err:?}"
+        );
+    }
+}
+
+#[test]
+fn flipped_byte_gives_crc_error_and_lenient_skips_the_chunk() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = dir.path().join("ok.mcap");
+    for compression in [None, Some(mcap::Compression::Zstd)] {
+        let mut bytes = write_recording(&path, 600, compression);
+        let summary = mcap::Summary::read(&bytes)
+            .expect("summary")
+            .expect("summary");
+        let ci = summary.chunk_indexes[2].clone();
+        let skipped: usize = summary
+            .read_message_indexes(&bytes, &ci)
+            .expect("idx")
+            .values()
+            .map(Vec::len)
+            .sum();
+        // Flip a byte in the middle of the compressed records (past the chunk header).
+        let at = (ci.chunk_start_offset + ci.chunk_length - (ci.chunk_length - 60) / 2) as usize;
+        bytes[at] ^= 0x5a;
+        let bad = dir.path().join("bad.mcap");
+        std::fs::write(&bad, &bytes).expect("write");
+        for force_linear in [false, true] {
+            let opts = ReadOptions {
+                lenient: false,
+                force_linear,
+            };
+            let reader = McapReader::open(&bad, opts).expect("open");
+            assert_eq!(
+                reader.mode(),
+                if force_linear {
+                    ReadMode::Linear
+                } else {
+                    ReadMode::Indexed
+                }
+            );
+            let (_, err, _) = read_all(&bad, opts);
+            let err = err.expect("an error");
+            let text = err.to_string();
+            if compression.is_none() {
+                assert!(matches!(err, ReadError::ChunkCrc { .. }), "{text}");
+                assert!(text.contains("CRC"), "{text}");
+            }
+            assert!(
+                text.contains(&format!("byte {}", ci.chunk_start_offset)),
+                "{text}"
+            );
+            assert!(text.contains(&ci.message_start_time.to_string()), "{text}");
+            let (n, err, warnings) = read_all(
+                &bad,
+                ReadOptions {
+                    lenient: true,
+                    force_linear,
+                },
+            );
+            assert!(err.is_none(), "{err:?}");
+            assert_eq!(n, 600 - skipped);
+            assert!(
+                warnings.iter().any(|w| w.contains("skipped")),
+                "{warnings:?}"
+            );
+        }
+    }
+}
+
+#[test]
+fn not_mcap_and_indexed_order() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let p = dir.path().join("x.mcap");
+    std::fs::write(&p, b"hello world, not an mcap").expect("write");
+    assert!(matches!(
+        McapReader::open(&p, ReadOptions::default()),
+        Err(ReadError::NotMcap { .. })
+    ));
+    let _ = write_recording(&p, 300, Some(mcap::Compression::Lz4));
+    let r = McapReader::open(&p, ReadOptions::default()).expect("open");
+    assert_eq!(r.mode(), ReadMode::Indexed);
+    let times: Vec<u64> = r
+        .messages()
+        .expect("iter")
+        .map(|m| m.expect("msg").log_time_ns)
+        .collect();
+    assert_eq!(times.len(), 300);
+    assert!(times.windows(2).all(|w| w[0] <= w[1]));
+}

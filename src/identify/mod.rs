@@ -1,1 +1,215 @@
-//! (in progress)
+//! Identification (DESIGN.md sections 3, 4 and 8): conditioning, windows, the regressors of
+//! both methods, and the estimators run side by side, lane by lane. Streams aligned samples
+//! in, estimates and events out through a [`Sink`]. Knows no file format.
+
+pub mod condition;
+pub mod config;
+pub mod integrate;
+pub mod lane;
+pub mod output;
+pub mod regressor;
+pub mod summary;
+pub mod windows;
+
+pub use config::{IdentifyConfig, Preset};
+pub use lane::{Form, Lane, RowWeights};
+pub use output::{EstimateRow, EventRow, IdentifiabilityRow, Method, Parameters, SummaryRow, Verdict};
+
+use crate::align::AlignedSample;
+use crate::estimate::{InformationConfig, InformationTracker};
+use crate::model::RobotModel;
+use condition::Conditioner;
+use regressor::Window;
+use windows::WindowBuilder;
+
+/// Receives what identification produces, as it is produced.
+pub trait Sink {
+    /// An aligned (and conditioned) sample the identifiers used.
+    fn aligned(&mut self, _sample: &AlignedSample) {}
+    /// An estimate of one lane after one window.
+    fn estimate(&mut self, _row: &EstimateRow) {}
+    /// A solver switch.
+    fn event(&mut self, _row: &EventRow) {}
+    /// Identifiability of one method at one window.
+    fn identifiability(&mut self, _row: &IdentifiabilityRow) {}
+}
+
+/// A sink that ignores everything.
+pub struct NullSink;
+impl Sink for NullSink {}
+
+/// An ill-conditioned stretch of one method's data.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct IllConditioned {
+    /// Method.
+    pub method: Method,
+    /// Start, s.
+    pub from: f64,
+    /// End, s (the last window of the stretch).
+    pub to: f64,
+    /// Worst condition number seen.
+    pub worst: f64,
+}
+
+/// What a run found beyond the per-window rows.
+#[derive(Debug, Clone, Default, serde::Serialize)]
+pub struct RunReport {
+    /// Windows processed.
+    pub windows: u64,
+    /// Windows that could not be formed (missing force samples).
+    pub windows_skipped: usize,
+    /// Samples the Hampel filter replaced, per channel.
+    pub rejected_counts: std::collections::BTreeMap<String, usize>,
+    /// The rejected samples (channel, time, score).
+    pub rejected: Vec<condition::Rejected>,
+    /// Ill-conditioned stretches per method.
+    pub ill_conditioned: Vec<IllConditioned>,
+    /// Final estimate of every lane.
+    pub final_estimates: Vec<EstimateRow>,
+}
+
+struct Tracker {
+    method: Method,
+    info: InformationTracker,
+    open: Option<IllConditioned>,
+}
+
+/// The streaming identification pipeline.
+pub struct Identifier {
+    config: IdentifyConfig,
+    conditioner: Option<Conditioner>,
+    windows: WindowBuilder,
+    lanes: Vec<Lane>,
+    trackers: Vec<Tracker>,
+    pending: Vec<Window>,
+    weights: Option<[RowWeights; 2]>,
+    report: RunReport,
+    last: Vec<Option<EstimateRow>>,
+}
+
+impl Identifier {
+    /// A pipeline for the analysis `model` (used by the momentum method's inertias and by
+    /// both methods' kinematics).
+    pub fn new(model: RobotModel, config: IdentifyConfig) -> Self {
+        let mut lanes = Vec::new();
+        for &m in &config.methods {
+            for &e in &config.estimators {
+                lanes.push(Lane::new(m, e, config.form));
+            }
+        }
+        let trackers = config
+            .methods
+            .iter()
+            .map(|&method| Tracker {
+                method,
+                info: InformationTracker::new(10, InformationConfig { lambda: 1.0, jacobi_scaled: true, threshold: config.condition_threshold }),
+                open: None,
+            })
+            .collect();
+        let n = lanes.len();
+        Self {
+            conditioner: config.hampel.map(Conditioner::new),
+            windows: WindowBuilder::new(model, config.window),
+            lanes,
+            trackers,
+            pending: Vec::new(),
+            weights: None,
+            report: RunReport::default(),
+            last: vec![None; n],
+            config,
+        }
+    }
+
+    /// Feeds one aligned sample.
+    pub fn push(&mut self, sample: AlignedSample, sink: &mut dyn Sink) {
+        let ready = match &mut self.conditioner {
+            Some(c) => c.push(sample),
+            None => vec![sample],
+        };
+        for s in ready {
+            self.consume(&s, sink);
+        }
+    }
+
+    fn consume(&mut self, s: &AlignedSample, sink: &mut dyn Sink) {
+        sink.aligned(s);
+        if let Some(w) = self.windows.push(s) {
+            self.window(w, sink);
+        }
+    }
+
+    fn window(&mut self, w: Window, sink: &mut dyn Sink) {
+        if self.weights.is_none() {
+            self.pending.push(w);
+            if self.pending.len() < self.config.weight_windows.max(1) {
+                return;
+            }
+            self.weights = Some(config::row_weights(&self.pending));
+            for w in std::mem::take(&mut self.pending) {
+                self.feed(&w, sink);
+            }
+            return;
+        }
+        self.feed(&w, sink);
+    }
+
+    fn feed(&mut self, w: &Window, sink: &mut dyn Sink) {
+        let weights = self.weights.unwrap_or([RowWeights { linear: 1.0, angular: 1.0 }; 2]);
+        let index = self.report.windows;
+        self.report.windows += 1;
+        for t in &mut self.trackers {
+            let wt = weights[t.method as usize];
+            let rows = config::one_step_rows(w, t.method, wt);
+            t.info.push(&rows);
+            let c = t.info.conditioning();
+            let row = IdentifiabilityRow { t: w.t1, method: t.method, condition: c.condition, ill_conditioned: c.ill_conditioned };
+            sink.identifiability(&row);
+            match (&mut t.open, c.ill_conditioned) {
+                (Some(open), true) => {
+                    open.to = w.t1;
+                    open.worst = open.worst.max(c.condition);
+                }
+                (None, true) => t.open = Some(IllConditioned { method: t.method, from: w.t0, to: w.t1, worst: c.condition }),
+                (Some(_), false) => self.report.ill_conditioned.extend(t.open.take()),
+                (None, false) => {}
+            }
+        }
+        for (i, lane) in self.lanes.iter_mut().enumerate() {
+            let (row, events) = lane.update(index, w, weights[lane.method as usize]);
+            for e in &events {
+                sink.event(e);
+            }
+            sink.estimate(&row);
+            self.last[i] = Some(row);
+        }
+    }
+
+    /// Flushes the conditioner and returns the run report.
+    pub fn finish(mut self, sink: &mut dyn Sink) -> RunReport {
+        if let Some(c) = &mut self.conditioner {
+            for s in c.finish() {
+                // borrow dance: consume needs &mut self
+                sink.aligned(&s);
+                if let Some(w) = self.windows.push(&s) {
+                    self.window(w, sink);
+                }
+            }
+        }
+        if self.weights.is_none() && !self.pending.is_empty() {
+            self.weights = Some(config::row_weights(&self.pending));
+            for w in std::mem::take(&mut self.pending) {
+                self.feed(&w, sink);
+            }
+        }
+        for t in &mut self.trackers {
+            self.report.ill_conditioned.extend(t.open.take());
+        }
+        if let Some(c) = &self.conditioner {
+            self.report.rejected = c.rejected().to_vec();
+            self.report.rejected_counts = c.counts().iter().map(|(k, v)| (k.to_string(), *v)).collect();
+        }
+        self.report.windows_skipped = self.windows.skipped();
+        self.report.final_estimates = self.last.into_iter().flatten().collect();
+        self.report
+    }
+}

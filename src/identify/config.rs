@@ -1,0 +1,196 @@
+//! Identification settings: the `paper` preset (faithful to the paper) and the `grapple`
+//! preset (the default, robust). Read from TOML (`schemas/identify.schema.json`).
+
+use super::condition::HampelConfig;
+use super::integrate::Rule;
+use super::lane::{Form, RowWeights};
+use super::output::Method;
+use super::regressor::Window;
+use super::windows::WindowConfig;
+use crate::estimate::EstimatorKind;
+use nalgebra::DMatrix;
+use serde::{Deserialize, Serialize};
+
+/// A named configuration.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Preset {
+    /// The paper: two-step, trapezoid, no conditioning, RLS and RLS-APSA with Table 5.
+    Paper,
+    /// grapple's default: Hampel conditioning, Simpson, one-step form, LS, RLS, RLS-APSA and TLS.
+    Grapple,
+}
+
+impl Preset {
+    /// Parses `paper` or `grapple`.
+    pub fn from_name(s: &str) -> Option<Self> {
+        match s {
+            "paper" => Some(Self::Paper),
+            "grapple" => Some(Self::Grapple),
+            _ => None,
+        }
+    }
+}
+
+/// The TOML form of the configuration: every field optional, filled from the preset.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ConfigFile {
+    /// `paper` or `grapple` (default `grapple`).
+    pub preset: Option<String>,
+    /// Window length, s.
+    pub dt: Option<f64>,
+    /// Samples between window starts (sliding windows); absent = hop.
+    pub stride: Option<usize>,
+    /// `trapezoid` or `simpson`.
+    pub rule: Option<Rule>,
+    /// `two-step` or `one-step`.
+    pub form: Option<Form>,
+    /// Methods to run.
+    pub methods: Option<Vec<Method>>,
+    /// Estimators to run (`ls`, `rls`, `apsa`, `rls-apsa`, `tls`, `rtls`).
+    pub estimators: Option<Vec<EstimatorKind>>,
+    /// Hampel filter: `false` to disable, or a table.
+    pub hampel: Option<HampelFile>,
+    /// Summary span: mean over the last this many seconds.
+    pub summary_span: Option<f64>,
+    /// Condition number above which a stretch is reported as ill-conditioned.
+    pub condition_threshold: Option<f64>,
+}
+
+/// Hampel settings in the TOML form.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum HampelFile {
+    /// `hampel = false` disables it, `true` uses defaults.
+    Enabled(bool),
+    /// `[hampel] half_width = 4, threshold = 5.0`.
+    Settings {
+        /// Samples each side.
+        half_width: usize,
+        /// Threshold in scaled MADs.
+        threshold: f64,
+    },
+}
+
+/// Complete identification settings.
+#[derive(Debug, Clone, PartialEq)]
+pub struct IdentifyConfig {
+    /// Windows and integration rule.
+    pub window: WindowConfig,
+    /// Spike rejection, `None` for off.
+    pub hampel: Option<HampelConfig>,
+    /// Two-step or one-step.
+    pub form: Form,
+    /// Methods run side by side.
+    pub methods: Vec<Method>,
+    /// Estimators run on every method.
+    pub estimators: Vec<EstimatorKind>,
+    /// Windows used to fix the one-step row weights before estimation starts.
+    pub weight_windows: usize,
+    /// Summary span, s.
+    pub summary_span: f64,
+    /// Ill-conditioning threshold on the Jacobi-scaled information matrix.
+    pub condition_threshold: f64,
+}
+
+impl IdentifyConfig {
+    /// The settings of a preset.
+    pub fn preset(p: Preset) -> Self {
+        match p {
+            Preset::Paper => Self {
+                window: WindowConfig { dt: 0.1, stride: None, rule: Rule::Trapezoid },
+                hampel: None,
+                form: Form::TwoStep,
+                methods: vec![Method::Contact, Method::Momentum],
+                estimators: vec![EstimatorKind::Rls, EstimatorKind::RlsApsa],
+                weight_windows: 1,
+                summary_span: 10.0,
+                condition_threshold: 1e8,
+            },
+            Preset::Grapple => Self {
+                window: WindowConfig { dt: 0.1, stride: None, rule: Rule::Simpson },
+                hampel: Some(HampelConfig::default()),
+                form: Form::OneStep,
+                methods: vec![Method::Contact, Method::Momentum],
+                estimators: vec![EstimatorKind::Ls, EstimatorKind::Rls, EstimatorKind::RlsApsa, EstimatorKind::Tls],
+                weight_windows: 10,
+                summary_span: 10.0,
+                condition_threshold: 1e8,
+            },
+        }
+    }
+
+    /// Reads a TOML configuration on top of its preset.
+    pub fn from_toml_str(text: &str) -> Result<Self, String> {
+        let f: ConfigFile = toml::from_str(text).map_err(|e| e.to_string())?;
+        let preset = match f.preset.as_deref() {
+            None => Preset::Grapple,
+            Some(name) => Preset::from_name(name).ok_or_else(|| format!("preset: unknown preset '{name}' (paper, grapple)"))?,
+        };
+        let mut c = Self::preset(preset);
+        if let Some(dt) = f.dt {
+            if !(dt.is_finite() && dt > 0.0) {
+                return Err(format!("dt: must be positive, got {dt}"));
+            }
+            c.window.dt = dt;
+        }
+        c.window.stride = f.stride.or(c.window.stride);
+        c.window.rule = f.rule.unwrap_or(c.window.rule);
+        c.form = f.form.unwrap_or(c.form);
+        c.methods = f.methods.unwrap_or(c.methods);
+        c.estimators = f.estimators.unwrap_or(c.estimators);
+        c.summary_span = f.summary_span.unwrap_or(c.summary_span);
+        c.condition_threshold = f.condition_threshold.unwrap_or(c.condition_threshold);
+        match f.hampel {
+            Some(HampelFile::Enabled(false)) => c.hampel = None,
+            Some(HampelFile::Enabled(true)) => c.hampel = Some(HampelConfig::default()),
+            Some(HampelFile::Settings { half_width, threshold }) => c.hampel = Some(HampelConfig { half_width, threshold }),
+            None => {}
+        }
+        if c.methods.is_empty() || c.estimators.is_empty() {
+            return Err("methods and estimators must not be empty".into());
+        }
+        Ok(c)
+    }
+}
+
+/// Root-mean-square of a set of vectors' entries.
+fn rms<'a>(v: impl Iterator<Item = &'a f64>) -> f64 {
+    let (mut s, mut n) = (0.0, 0usize);
+    for x in v {
+        s += x * x;
+        n += 1;
+    }
+    if n == 0 { 0.0 } else { (s / n as f64).sqrt() }
+}
+
+/// One-step row weights per method (index = `Method as usize`): each block scaled to unit
+/// RMS right-hand side over the given windows.
+pub fn row_weights(windows: &[Window]) -> [RowWeights; 2] {
+    let inv = |r: f64| if r > 0.0 && r.is_finite() { 1.0 / r } else { 1.0 };
+    let lin = inv(rms(windows.iter().flat_map(|w| w.b1.iter())));
+    let mom = inv(rms(windows.iter().flat_map(|w| w.c_momentum.iter())));
+    let con = inv(rms(windows.iter().flat_map(|w| w.c_contact.iter())));
+    [RowWeights { linear: lin, angular: mom }, RowWeights { linear: lin, angular: con }]
+}
+
+/// The weighted one-step regressor rows (6 x 10) of a method, for identifiability tracking.
+pub fn one_step_rows(w: &Window, method: Method, weights: RowWeights) -> DMatrix<f64> {
+    let (a1, g) = match method {
+        Method::Contact => (w.a1_contact, w.g_contact),
+        Method::Momentum => (w.a1_momentum, w.g_momentum),
+    };
+    let mut a = DMatrix::zeros(6, 10);
+    for r in 0..3 {
+        for k in 0..4 {
+            a[(r, k)] = a1[(r, k)] * weights.linear;
+        }
+        for k in 0..3 {
+            a[(3 + r, 1 + k)] = g[(r, k)] * weights.angular;
+        }
+        for k in 0..6 {
+            a[(3 + r, 4 + k)] = w.a2[(r, k)] * weights.angular;
+        }
+    }
+    a
+}

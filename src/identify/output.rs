@@ -1,0 +1,160 @@
+//! What identification produces: per-window estimates, events, and the summary table.
+//! Plain data for the sinks (Rerun, Parquet, reports); object frame, SI units.
+
+use crate::estimate::{Solver, SwitchEvent};
+use crate::model::{InertiaVector, check_inertia, inertia_from_vector};
+use crate::telemetry::InertialParameters;
+use nalgebra::Vector3;
+use serde::Serialize;
+
+/// The two identification methods.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Method {
+    /// Momentum conservation (the paper's conventional method).
+    Momentum,
+    /// Contact force and wrist wrench (the paper's modified method).
+    Contact,
+}
+
+impl Method {
+    /// Lowercase name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Method::Momentum => "momentum",
+            Method::Contact => "contact",
+        }
+    }
+}
+
+/// Names of the ten parameters in output order.
+pub const PARAMETER_NAMES: [&str; 10] = ["m", "ax", "ay", "az", "Ixx", "Ixy", "Ixz", "Iyy", "Iyz", "Izz"];
+
+/// Units of the ten parameters in output order.
+pub const PARAMETER_UNITS: [&str; 10] = ["kg", "m", "m", "m", "kg m^2", "kg m^2", "kg m^2", "kg m^2", "kg m^2", "kg m^2"];
+
+/// Plausibility verdict of an estimate.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Verdict {
+    /// True when mass is positive and the inertia is positive definite and meets the
+    /// triangle inequality.
+    pub plausible: bool,
+    /// Why not, empty when plausible.
+    pub reason: String,
+}
+
+/// The ten parameters: mass (kg), `^U a_U` (m, object frame), `I#` (kg m^2, about the
+/// centre of mass, object frame).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Parameters {
+    /// Mass, kg; `None` while the estimate of 1/m is not positive.
+    pub mass: Option<f64>,
+    /// Centroid offset, m.
+    pub com: [f64; 3],
+    /// `[Ixx, Ixy, Ixz, Iyy, Iyz, Izz]`, kg m^2.
+    pub inertia: [f64; 6],
+}
+
+impl Parameters {
+    /// From `1/m`, `a` and `I#`.
+    pub fn new(inverse_mass: f64, com: Vector3<f64>, inertia: &InertiaVector) -> Self {
+        let mass = (inverse_mass > 0.0 && (1.0 / inverse_mass).is_finite()).then(|| 1.0 / inverse_mass);
+        Self { mass, com: com.into(), inertia: (*inertia).into() }
+    }
+
+    /// The ten values in [`PARAMETER_NAMES`] order (mass NaN-free: 0 when unknown).
+    pub fn values(&self) -> [f64; 10] {
+        let i = self.inertia;
+        [self.mass.unwrap_or(0.0), self.com[0], self.com[1], self.com[2], i[0], i[1], i[2], i[3], i[4], i[5]]
+    }
+
+    /// Checks mass and inertia are physical.
+    pub fn verdict(&self) -> Verdict {
+        let reason = match self.mass {
+            None => "mass estimate is not positive".to_string(),
+            Some(_) => match check_inertia("object", &inertia_from_vector(&InertiaVector::from(self.inertia))) {
+                Ok(()) => String::new(),
+                Err(e) => format!("inertia {}", e.reason),
+            },
+        };
+        Verdict { plausible: reason.is_empty(), reason }
+    }
+
+    /// The truth in this form.
+    pub fn from_truth(t: &InertialParameters) -> Self {
+        Self::new(1.0 / t.mass, t.com, &crate::model::inertia_to_vector(&t.inertia))
+    }
+}
+
+/// One estimate of one lane (method x estimator) after one window.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct EstimateRow {
+    /// Window end, s on the aligned timeline.
+    pub t: f64,
+    /// Window index.
+    pub window: u64,
+    /// Method.
+    pub method: Method,
+    /// Estimator name (`ls`, `rls`, `apsa`, `rls-apsa`, `tls`, `rtls`).
+    pub estimator: &'static str,
+    /// The estimate.
+    pub parameters: Parameters,
+    /// Active solver of step 1 (the only step in the one-step form).
+    pub solver_step1: Solver,
+    /// Active solver of step 2 (equal to step 1 in the one-step form).
+    pub solver_step2: Solver,
+    /// Norm of the a-priori residual (Eq 75) of step 1's rows.
+    pub residual_step1: f64,
+    /// Norm of the a-priori residual of step 2's rows.
+    pub residual_step2: f64,
+    /// Plausibility verdict.
+    pub verdict: Verdict,
+}
+
+/// A solver switch of one lane.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct EventRow {
+    /// Method.
+    pub method: Method,
+    /// Estimator name.
+    pub estimator: &'static str,
+    /// Step (1 or 2; 1 in the one-step form).
+    pub step: u8,
+    /// The estimator's event (time, solvers, criterion, threshold, value).
+    pub event: SwitchEvent,
+}
+
+/// The identifiability of one method's data at one window.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct IdentifiabilityRow {
+    /// Window end, s.
+    pub t: f64,
+    /// Method.
+    pub method: Method,
+    /// Condition number of the (Jacobi-scaled) accumulated information matrix.
+    pub condition: f64,
+    /// Whether it is above the configured threshold.
+    pub ill_conditioned: bool,
+}
+
+/// One cell group of the paper's Table 6: one parameter for one lane.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SummaryRow {
+    /// Method.
+    pub method: Method,
+    /// Estimator.
+    pub estimator: String,
+    /// Parameter name ([`PARAMETER_NAMES`]).
+    pub parameter: &'static str,
+    /// Unit.
+    pub unit: &'static str,
+    /// Mean over the last `span` seconds.
+    pub mean: f64,
+    /// True value, when the recording has truth.
+    pub truth: Option<f64>,
+    /// Error in %: relative to the true value for mass and principal inertias, to `|a_U|`
+    /// for the centroid, to the largest principal inertia for products of inertia.
+    pub error_percent: Option<f64>,
+    /// Absolute error in the parameter's unit.
+    pub error_abs: Option<f64>,
+}

@@ -1,0 +1,105 @@
+//! The paper's Table 6 layout: per lane and parameter, the mean over the last `span` seconds
+//! and its error against the truth. Streams: keeps only the rows of the last `span` seconds.
+
+use super::Sink;
+use super::output::{EstimateRow, Method, PARAMETER_NAMES, PARAMETER_UNITS, Parameters, SummaryRow};
+use crate::telemetry::InertialParameters;
+use std::collections::{BTreeMap, VecDeque};
+
+/// Collects the trailing estimates of every lane.
+pub struct SummaryBuilder {
+    span: f64,
+    recent: BTreeMap<(Method, &'static str), VecDeque<(f64, [f64; 10])>>,
+}
+
+impl SummaryBuilder {
+    /// Averages over the last `span` seconds.
+    pub fn new(span: f64) -> Self {
+        Self { span, recent: BTreeMap::new() }
+    }
+
+    /// The summary rows, with errors when `truth` is given.
+    pub fn finish(&self, truth: Option<&InertialParameters>) -> Vec<SummaryRow> {
+        let truth = truth.map(Parameters::from_truth);
+        let mut rows = Vec::new();
+        for (&(method, estimator), recent) in &self.recent {
+            let n = recent.len().max(1) as f64;
+            let mut mean = [0.0; 10];
+            for (_, v) in recent {
+                for k in 0..10 {
+                    mean[k] += v[k] / n;
+                }
+            }
+            for k in 0..10 {
+                let (t, err_pct, err_abs) = match &truth {
+                    Some(tp) => {
+                        let tv = tp.values();
+                        let scale = match k {
+                            0 => tv[0].abs(),
+                            1..=3 => (tv[1] * tv[1] + tv[2] * tv[2] + tv[3] * tv[3]).sqrt(),
+                            4 | 7 | 9 => tv[k].abs(),
+                            _ => tv[4].abs().max(tv[7].abs()).max(tv[9].abs()),
+                        };
+                        let e = mean[k] - tv[k];
+                        (Some(tv[k]), (scale > 0.0).then(|| 100.0 * e / scale), Some(e))
+                    }
+                    None => (None, None, None),
+                };
+                rows.push(SummaryRow {
+                    method,
+                    estimator: estimator.to_string(),
+                    parameter: PARAMETER_NAMES[k],
+                    unit: PARAMETER_UNITS[k],
+                    mean: mean[k],
+                    truth: t,
+                    error_percent: err_pct,
+                    error_abs: err_abs,
+                });
+            }
+        }
+        rows
+    }
+}
+
+impl Sink for SummaryBuilder {
+    fn estimate(&mut self, row: &EstimateRow) {
+        let q = self.recent.entry((row.method, row.estimator)).or_default();
+        q.push_back((row.t, row.parameters.values()));
+        while q.front().is_some_and(|(t, _)| *t < row.t - self.span) {
+            q.pop_front();
+        }
+    }
+}
+
+/// Renders summary rows as the paper's Table 6: one line per parameter, one column group
+/// (mean, error %) per method x estimator.
+pub fn render_table(rows: &[SummaryRow]) -> String {
+    let mut lanes: Vec<(Method, String)> = Vec::new();
+    for r in rows {
+        if !lanes.iter().any(|(m, e)| *m == r.method && *e == r.estimator) {
+            lanes.push((r.method, r.estimator.clone()));
+        }
+    }
+    let mut out = format!("{:<5} {:>12}", "param", "truth");
+    for (m, e) in &lanes {
+        out += &format!(" | {:>24}", format!("{} {}", m.name(), e));
+    }
+    out.push('\n');
+    for p in PARAMETER_NAMES {
+        let truth = rows.iter().find(|r| r.parameter == p).and_then(|r| r.truth);
+        out += &format!("{:<5} {:>12}", p, truth.map_or("-".to_string(), |t| format!("{t:.6}")));
+        for (m, e) in &lanes {
+            let cell = rows.iter().find(|r| r.parameter == p && r.method == *m && &r.estimator == e);
+            let text = match cell {
+                Some(r) => match r.error_percent {
+                    Some(pct) => format!("{:.6} ({:+.3}%)", r.mean, pct),
+                    None => format!("{:.6}", r.mean),
+                },
+                None => "-".into(),
+            };
+            out += &format!(" | {text:>24}");
+        }
+        out.push('\n');
+    }
+    out
+}

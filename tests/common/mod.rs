@@ -1,0 +1,60 @@
+//! Test helpers: simulate a scenario straight into aligned samples (no file in between),
+//! for physics tests that must not depend on the I/O stack.
+#![allow(dead_code)]
+
+use grapple::align::{AlignedSample, TimedWrench};
+use grapple::model::RobotModel;
+use grapple::sim::scenario::Scenario;
+use grapple::sim::sensors;
+use grapple::telemetry::{BaseState, Payload, Role, Sample, Wrench};
+use nalgebra::DVector;
+
+/// Runs `scenario` with all sensors at one rate and groups the measured (or truth) samples
+/// of each time into an aligned sample.
+pub fn aligned_samples(scenario: &Scenario, truth: &RobotModel, use_truth: bool) -> Vec<AlignedSample> {
+    let mut out: Vec<AlignedSample> = Vec::new();
+    let mut cur: Option<(u64, Option<BaseState>, Option<(DVector<f64>, DVector<f64>)>, Option<Wrench>, Option<Wrench>)> = None;
+    let start = scenario.start_time_ns;
+    let mut flush = |c: &mut Option<(u64, Option<BaseState>, Option<(DVector<f64>, DVector<f64>)>, Option<Wrench>, Option<Wrench>)>, out: &mut Vec<AlignedSample>| {
+        if let Some((ns, Some(base), Some((p, v)), Some(w), Some(c))) = c.take() {
+            let t = (ns - start) as f64 * 1e-9;
+            out.push(AlignedSample {
+                t,
+                time_ns: ns,
+                segment: 0,
+                base,
+                joint_position: p,
+                joint_velocity: v,
+                wrist: w,
+                contact: c,
+                raw_wrist: vec![TimedWrench { t, wrench: w }],
+                raw_contact: vec![TimedWrench { t, wrench: c }],
+            });
+        }
+    };
+    sensors::run(
+        scenario,
+        truth,
+        |s: Sample| -> Result<(), ()> {
+            if s.channel.truth != use_truth || s.channel.role == Role::ObjectInertia {
+                return Ok(());
+            }
+            if cur.as_ref().is_some_and(|c| c.0 != s.stamp_ns) {
+                flush(&mut cur, &mut out);
+            }
+            let c = cur.get_or_insert((s.stamp_ns, None, None, None, None));
+            match (s.channel.role, s.payload) {
+                (Role::Base, Payload::Base(b)) => c.1 = Some(b),
+                (Role::Joints, Payload::Joints(j)) => c.2 = Some((j.position, j.velocity)),
+                (Role::Wrist, Payload::Wrench(w)) => c.3 = Some(w),
+                (Role::Contact, Payload::Wrench(w)) => c.4 = Some(w),
+                _ => {}
+            }
+            Ok(())
+        },
+        |_| {},
+    )
+    .unwrap();
+    flush(&mut cur, &mut out);
+    out
+}

@@ -1,0 +1,89 @@
+//! Noise-free data identifies exactly (DESIGN.md section 3): batch LS on both methods, both
+//! presets, against the true parameters, in the two-step and one-step forms.
+
+mod common;
+
+use grapple::estimate::EstimatorKind;
+use grapple::identify::integrate::Rule;
+use grapple::identify::summary::SummaryBuilder;
+use grapple::identify::{Form, IdentifyConfig, Identifier, Method, Parameters, Preset as IdPreset, Sink};
+use grapple::model::{Preset, preset};
+use grapple::sim::noise::NoiseLevel;
+use grapple::sim::scenario::Scenario;
+use grapple::telemetry::InertialParameters;
+
+struct Last(Vec<grapple::identify::EstimateRow>);
+impl Sink for Last {
+    fn estimate(&mut self, row: &grapple::identify::EstimateRow) {
+        self.0.retain(|r| !(r.method == row.method && r.estimator == row.estimator));
+        self.0.push(row.clone());
+    }
+}
+
+/// Largest relative error over the parameters, each relative to the object's scale.
+fn worst_error(p: &Parameters, truth: &InertialParameters) -> [f64; 3] {
+    let t = Parameters::from_truth(truth).values();
+    let v = p.values();
+    let a_scale = truth.com.norm();
+    let i_scale = truth.inertia.symmetric_eigen().eigenvalues.max();
+    let m = ((v[0] - t[0]) / t[0]).abs();
+    let a = (1..4).map(|k| (v[k] - t[k]).abs() / a_scale).fold(0.0, f64::max);
+    let i = (4..10).map(|k| (v[k] - t[k]).abs() / i_scale).fold(0.0, f64::max);
+    [m, a, i]
+}
+
+fn run(p: Preset, form: Form, rule: Rule, duration: f64) -> Vec<(Method, [f64; 3])> {
+    let truth = preset(p);
+    let mut sc = Scenario::preset(p);
+    sc.noise = NoiseLevel::None;
+    sc.duration = duration;
+    let samples = common::aligned_samples(&sc, &truth, false);
+    let mut cfg = IdentifyConfig::preset(IdPreset::Paper);
+    cfg.form = form;
+    cfg.window.rule = rule;
+    cfg.estimators = vec![EstimatorKind::Ls];
+    let mut id = Identifier::new(truth.clone(), cfg);
+    let mut sink = Last(Vec::new());
+    for s in samples {
+        id.push(s, &mut sink);
+    }
+    let report = id.finish(&mut sink);
+    assert!(report.windows > 30, "{} windows", report.windows);
+    let o = &truth.object;
+    let ip = InertialParameters { mass: o.mass, com: o.a, inertia: o.inertia };
+    let _ = SummaryBuilder::new(1.0);
+    sink.0.iter().map(|r| (r.method, worst_error(&r.parameters, &ip))).collect()
+}
+
+#[test]
+fn noise_free_batch_ls_is_exact_3dof() {
+    for form in [Form::TwoStep, Form::OneStep] {
+        let errs = run(Preset::Paper3Dof, form, Rule::Simpson, 4.0);
+        for (m, e) in errs {
+            let tol = if m == Method::Momentum { 1e-9 } else { 1e-6 };
+            assert!(e.iter().all(|x| *x < tol), "{form:?} {m:?}: {e:?}");
+            eprintln!("3dof {form:?} {m:?} simpson {e:?}");
+        }
+    }
+    for (m, e) in run(Preset::Paper3Dof, Form::TwoStep, Rule::Trapezoid, 4.0) {
+        // DESIGN.md: the trapezoid rule's own error is ~4e-4 on inertia at 200 Hz.
+        let tol = if m == Method::Momentum { 1e-9 } else { 1e-3 };
+        assert!(e.iter().all(|x| *x < tol), "{m:?}: {e:?}");
+        eprintln!("3dof two-step {m:?} trapezoid {e:?}");
+    }
+}
+
+#[test]
+fn noise_free_batch_ls_is_exact_7dof() {
+    for (m, e) in run(Preset::Paper7Dof, Form::TwoStep, Rule::Simpson, 4.0) {
+        let tol = if m == Method::Momentum { 1e-9 } else { 1e-6 };
+        assert!(e.iter().all(|x| *x < tol), "{m:?}: {e:?}");
+        eprintln!("7dof {m:?} simpson {e:?}");
+    }
+    for (m, e) in run(Preset::Paper7Dof, Form::TwoStep, Rule::Trapezoid, 4.0) {
+        // DESIGN.md: the trapezoid rule's own error is ~4e-4 on inertia at 200 Hz.
+        let tol = if m == Method::Momentum { 1e-9 } else { 1e-3 };
+        assert!(e.iter().all(|x| *x < tol), "{m:?}: {e:?}");
+        eprintln!("7dof {m:?} trapezoid {e:?}");
+    }
+}

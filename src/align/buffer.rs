@@ -110,14 +110,13 @@ impl RoleStream {
         }
     }
 
-    /// Accepts a sample into the reorder window; releases what the window has passed.
-    /// Returns the times released (in order).
-    pub fn push(&mut self, t: u64, v: Value, rep: &mut AlignReport) -> Vec<u64> {
+    /// Accepts a sample into the reorder window (the engine releases it later).
+    pub fn push(&mut self, t: u64, v: Value, rep: &mut AlignReport) {
         let role = self.role;
         rep.role_mut(role).received += 1;
         if !v.is_finite() {
             rep.record(EventKind::NonFinite, role, t, "NaN or Inf component");
-            return Vec::new();
+            return;
         }
         if let Some(r) = self.released {
             if t == r {
@@ -127,7 +126,7 @@ impl RoleStream {
                     t,
                     "same time as a released sample",
                 );
-                return Vec::new();
+                return;
             }
             if t < r {
                 rep.record(
@@ -136,7 +135,7 @@ impl RoleStream {
                     t,
                     format!("{} ns behind the reorder window", r - t),
                 );
-                return Vec::new();
+                return;
             }
         }
         if self.reorder.contains_key(&t) {
@@ -146,7 +145,7 @@ impl RoleStream {
                 t,
                 "same time as a buffered sample",
             );
-            return Vec::new();
+            return;
         }
         if let Some(n) = self.newest {
             if t < n {
@@ -159,9 +158,12 @@ impl RoleStream {
             }
         }
         self.reorder.insert(t, v);
-        let newest = self.newest.map_or(t, |n| n.max(t));
-        self.newest = Some(newest);
-        self.release(newest.saturating_sub(self.window_ns), rep)
+        self.newest = Some(self.newest.map_or(t, |n| n.max(t)));
+    }
+
+    /// Newest time pushed.
+    pub fn newest(&self) -> Option<u64> {
+        self.newest
     }
 
     /// Releases every buffered sample with time `<= upto`.
@@ -212,6 +214,11 @@ impl RoleStream {
             out.push(t);
         }
         out
+    }
+
+    /// Samples held in all buffers.
+    pub fn len(&self) -> usize {
+        self.reorder.len() + self.history.len() + self.raw.len()
     }
 
     /// Latest released time.

@@ -24,6 +24,7 @@ pub struct Aligner {
     ready: VecDeque<AlignedSample>,
     report: AlignReport,
     finished: bool,
+    window_ns: u64,
 }
 
 fn index(role: Role) -> Option<usize> {
@@ -58,6 +59,7 @@ impl Aligner {
             ready: VecDeque::new(),
             report,
             finished: false,
+            window_ns: window,
         }
     }
 
@@ -123,9 +125,23 @@ impl Aligner {
             },
             _ => return,
         };
-        let released = self.streams[i].push(time_ns, value, &mut self.report);
-        self.after_release(role, released);
-        self.process();
+        self.streams[i].push(time_ns, value, &mut self.report);
+        let newest = self
+            .streams
+            .iter()
+            .filter_map(RoleStream::newest)
+            .max()
+            .unwrap_or(0);
+        let upto = newest.saturating_sub(self.window_ns);
+        let mut any = false;
+        for k in 0..self.streams.len() {
+            let released = self.streams[k].release(upto, &mut self.report);
+            any |= !released.is_empty();
+            self.after_release(Role::SENSORS[k], released);
+        }
+        if any {
+            self.process();
+        }
     }
 
     fn after_release(&mut self, role: Role, released: Vec<u64>) {
@@ -156,6 +172,14 @@ impl Aligner {
         };
         self.perm = Some((names.to_vec(), p.clone()));
         Ok(p)
+    }
+
+    /// Samples held in the aligner's buffers (reorder windows, histories, raw wrenches,
+    /// pending timeline points, ready output): bounded, independent of recording length.
+    pub fn buffered(&self) -> usize {
+        self.streams.iter().map(RoleStream::len).sum::<usize>()
+            + self.timeline.len()
+            + self.ready.len()
     }
 
     /// Next ready aligned sample, if any.

@@ -88,6 +88,8 @@ fn shipped_files_load_to_the_presets() {
         );
         let urdf = load_model(&model_path(p, "urdf")).unwrap();
         assert_same(&urdf, &want, &format!("{}.urdf", p.name()));
+        // The shipped URDF numbers are printed so that they load bit for bit.
+        assert_eq!(urdf, want, "{}.urdf", p.name());
     }
 }
 
@@ -367,6 +369,23 @@ fn urdf_structure_errors_name_link_and_joint() {
         e.reason.contains("spacecraft") && e.reason.contains("debris"),
         "{e}"
     );
+
+    // Links in a loop of their own, not connected to the spacecraft.
+    let inertial = "<inertial><mass value=\"1\"/><inertia ixx=\"1\" ixy=\"0\" ixz=\"0\" \
+                    iyy=\"1\" iyz=\"0\" izz=\"1\"/></inertial>";
+    let island = urdf_3dof().replacen(
+        "</robot>",
+        &format!(
+            "<link name=\"p\">{inertial}</link><link name=\"q\">{inertial}</link>\
+             <joint name=\"pq\" type=\"continuous\"><parent link=\"p\"/><child link=\"q\"/></joint>\
+             <joint name=\"qp\" type=\"continuous\"><parent link=\"q\"/><child link=\"p\"/></joint>\
+             </robot>"
+        ),
+        1,
+    );
+    let e = from_urdf_str(&island).unwrap_err();
+    assert!(e.body == "p" || e.body == "q", "{e}");
+    assert!(e.reason.contains("not connected"), "{e}");
 
     // A joint origin with a rotation.
     let rotated = urdf_3dof().replacen(

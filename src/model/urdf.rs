@@ -372,6 +372,25 @@ fn xml_escape(s: &str) -> String {
     out
 }
 
+/// The joint origin `a + b` (m), nudged by a few ulp where that makes the reader's
+/// `origin - a` give `b` back exactly.
+fn joint_origin(a: &Vector3<f64>, b: &Vector3<f64>) -> Vector3<f64> {
+    Vector3::from_fn(|k, _| {
+        let s = a[k] + b[k];
+        let (mut up, mut down) = (s, s);
+        for _ in 0..8 {
+            for c in [up, down] {
+                if c - a[k] == b[k] {
+                    return c;
+                }
+            }
+            up = up.next_up();
+            down = down.next_down();
+        }
+        s
+    })
+}
+
 fn fmt3(v: &Vector3<f64>) -> String {
     format!("{} {} {}", v.x, v.y, v.z)
 }
@@ -394,7 +413,8 @@ fn write_inertial(s: &mut String, mass: f64, a: &Vector3<f64>, i: &Matrix3<f64>)
 }
 
 /// Writes a model as URDF that [`from_urdf_str`] reads back (numbers in shortest round-trip
-/// form; `b` is written as the joint origin `a + b`, so it reads back to within an ulp).
+/// form; `b` is written as the joint origin `a + b`, chosen so that `origin - a` gives `b`
+/// back exactly where a nearby value does, else to within an ulp).
 /// Joints are written as `continuous`; the object hangs off the last link by a fixed joint
 /// named `grasp`. SI units.
 pub fn to_urdf_string(model: &RobotModel) -> String {
@@ -429,7 +449,7 @@ pub fn to_urdf_string(model: &RobotModel) -> String {
         let _ = writeln!(
             s,
             "    <origin xyz=\"{}\" rpy=\"0 0 0\"/>",
-            fmt3(&(parent.a + parent.b))
+            fmt3(&joint_origin(&parent.a, &parent.b))
         );
         let _ = writeln!(s, "    <axis xyz=\"{}\"/>", fmt3(&l.axis));
         let _ = writeln!(s, "  </joint>");
@@ -442,7 +462,7 @@ pub fn to_urdf_string(model: &RobotModel) -> String {
     let _ = writeln!(
         s,
         "    <origin xyz=\"{}\" rpy=\"{} {} {}\"/>",
-        fmt3(&(last.a + last.b)),
+        fmt3(&joint_origin(&last.a, &last.b)),
         rpy[0],
         rpy[1],
         rpy[2]
@@ -493,8 +513,32 @@ mod tests {
             let m = preset(p);
             let text = to_urdf_string(&m);
             let back = from_urdf_str(&text).unwrap();
-            assert!(close(&back, &m), "{text}\n{back:?}");
+            assert_eq!(back, m, "{text}");
         }
+    }
+
+    #[test]
+    fn awkward_offsets_round_trip() {
+        let mut m = preset(Preset::Paper7Dof);
+        for (k, l) in m.links.iter_mut().enumerate() {
+            let x = (k as f64 + 1.0) / 7.0;
+            l.body.a = Vector3::new(x, 0.1 * x, -0.3 / x);
+            l.body.b = Vector3::new(1.0 / 3.0, x * x, 1e-9 * x);
+        }
+        m.object.grasp_rotation = Rotation3::from_euler_angles(0.5, 0.25, -2.0);
+        let back = from_urdf_str(&to_urdf_string(&m)).unwrap();
+        assert!(close(&back, &m), "{back:?}");
+        for (p, q) in back.links.iter().zip(&m.links) {
+            // The URDF stores only a + b: b reads back to within an ulp of a + b.
+            for k in 0..3 {
+                let ulp = f64::EPSILON * (q.body.a[k] + q.body.b[k]).abs();
+                assert!((p.body.b[k] - q.body.b[k]).abs() <= ulp, "{}", q.body.name);
+            }
+        }
+        let d = (back.object.grasp_rotation.matrix() - m.object.grasp_rotation.matrix())
+            .abs()
+            .max();
+        assert!(d <= 1e-15, "{d}");
     }
 
     #[test]

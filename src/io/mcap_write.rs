@@ -335,6 +335,9 @@ fn canonicalize_summary(file: &mut File) -> io::Result<()> {
     if summary_start == 0 {
         return Ok(());
     }
+    if summary_start > footer_pos {
+        return Err(bad("summary starts after the footer"));
+    }
     let crc_end = footer_pos + FOOTER_RECORD_LEN - 4;
     let mut summary = vec![0u8; crc_end.saturating_sub(summary_start) as usize];
     file.seek(SeekFrom::Start(summary_start))?;
@@ -369,21 +372,18 @@ fn sort_id_groups(records: &mut [u8]) -> Option<()> {
         spans.push((op, id, pos..end));
         pos = end;
     }
-    let mut i = 0;
-    while i < spans.len() {
-        let op = spans[i].0;
-        let j = i + spans[i..].iter().take_while(|s| s.0 == op).count();
-        if op == OP_SCHEMA || op == OP_CHANNEL {
-            let mut group = spans[i..j].to_vec();
-            group.sort_by_key(|s| s.1);
-            let start = spans[i].2.start;
-            let sorted: Vec<u8> = group
-                .iter()
-                .flat_map(|s| records[s.2.clone()].to_vec())
-                .collect();
-            records[start..start + sorted.len()].copy_from_slice(&sorted);
+    for group in spans.chunk_by(|a, b| a.0 == b.0) {
+        if group[0].0 != OP_SCHEMA && group[0].0 != OP_CHANNEL {
+            continue;
         }
-        i = j;
+        let mut by_id = group.to_vec();
+        by_id.sort_by_key(|s| s.1);
+        let bytes: Vec<u8> = by_id
+            .iter()
+            .flat_map(|s| records[s.2.clone()].iter().copied())
+            .collect();
+        let start = group[0].2.start;
+        records[start..start + bytes.len()].copy_from_slice(&bytes);
     }
     Some(())
 }

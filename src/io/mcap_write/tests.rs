@@ -211,3 +211,19 @@ fn malformed_summary_is_rejected_not_panicking() {
     let mut empty: [u8; 0] = [];
     assert!(sort_id_groups(&mut empty).is_some());
 }
+
+#[test]
+fn empty_recording_is_valid() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("empty.mcap");
+    let summary = RecordingWriter::create(&path, &RecordingMeta::default())
+        .unwrap()
+        .finish()
+        .unwrap();
+    assert_eq!((summary.message_count, summary.chunk_count), (0, 0));
+    let bytes = fs::read(&path).unwrap();
+    assert_eq!(mcap::MessageStream::new(&bytes).unwrap().count(), 0);
+    let sum = mcap::Summary::read(&bytes).unwrap().unwrap();
+    assert!(sum.attachment_indexes.is_empty());
+    assert_eq!(sum.metadata_indexes.len(), 1);
+}

@@ -314,13 +314,23 @@ pub(super) fn rotation_to_rpy(r: &Rotation3<f64>) -> [f64; 3] {
     best
 }
 
-/// Where a TOML error is: the table path at byte `pos` and the key there, if any.
-fn locate(text: &str, pos: usize) -> (String, Option<String>) {
+/// Where a TOML error is, at byte `pos` of the text.
+struct Location {
+    /// Path of the table the position is in (a header belongs to its own table).
+    table: String,
+    /// For a position on a table header: the path of the table that holds the header's key.
+    header_parent: Option<String>,
+    /// The key at or just before the position, if one is found.
+    key: Option<String>,
+}
+
+fn locate(text: &str, pos: usize) -> Location {
     let mut table = "top level".to_string();
     let mut counts: Vec<(String, usize)> = Vec::new();
     let mut offset = 0;
     for line in text.split_inclusive('\n') {
         let t = line.trim_start();
+        let mut header_name = None;
         if let Some(rest) = t.strip_prefix("[[") {
             let name = rest.split("]]").next().unwrap_or("").trim().to_string();
             let n = match counts.iter_mut().find(|(k, _)| *k == name) {
@@ -334,17 +344,36 @@ fn locate(text: &str, pos: usize) -> (String, Option<String>) {
                 }
             };
             table = format!("[[{name}]] #{n}");
+            header_name = Some(name);
         } else if let Some(rest) = t.strip_prefix('[') {
-            let name = rest.split(']').next().unwrap_or("").trim();
+            let name = rest.split(']').next().unwrap_or("").trim().to_string();
             table = format!("[{name}]");
+            header_name = Some(name);
         }
         if pos < offset + line.len() {
-            let key = key_near(line, pos - offset);
-            return (table, key);
+            let (header_parent, key) = match header_name {
+                Some(name) => {
+                    let (parent, key) = match name.rsplit_once('.') {
+                        Some((parent, key)) => (format!("[{}]", parent.trim()), key.trim()),
+                        None => ("top level".to_string(), name.as_str()),
+                    };
+                    (Some(parent), Some(key.to_string()))
+                }
+                None => (None, key_near(line, pos - offset)),
+            };
+            return Location {
+                table,
+                header_parent,
+                key,
+            };
         }
         offset += line.len();
     }
-    (table, None)
+    Location {
+        table,
+        header_parent: None,
+        key: None,
+    }
 }
 
 fn is_key_char(c: char) -> bool {
@@ -404,11 +433,23 @@ fn field_in_message(msg: &str) -> Option<String> {
 }
 
 fn toml_error(text: &str, e: &toml::de::Error) -> ModelError {
-    let (table, key) = match e.span() {
+    let msg = e.message();
+    let loc = match e.span() {
         Some(span) if span.start < text.len() => locate(text, span.start),
-        _ => ("top level".to_string(), None),
+        _ => Location {
+            table: "top level".to_string(),
+            header_parent: None,
+            key: None,
+        },
     };
-    let named = field_in_message(e.message());
+    let named = field_in_message(msg);
+    // On a header, a missing field belongs to the header's table; anything else (an unknown
+    // table, a table where a value belongs) to the table that holds the header's key.
+    let (table, key) = match loc.header_parent {
+        Some(_) if msg.contains("missing field") => (loc.table, None),
+        Some(parent) => (parent, loc.key),
+        None => (loc.table, loc.key),
+    };
     let field = match (key, named) {
         (Some(k), Some(n)) if k == n || k.ends_with(&format!(".{n}")) => k,
         (_, Some(n)) => n,
@@ -426,6 +467,13 @@ struct VersionProbe {
 
 /// Parses a TOML model document into its table form, without converting or validating.
 pub fn parse_model_file(text: &str) -> Result<ModelFile, ModelError> {
+    if text.trim().is_empty() {
+        return Err(ModelError::new(
+            "top level",
+            "toml",
+            "the document is empty",
+        ));
+    }
     let probe: VersionProbe = toml::from_str(text).map_err(|e| toml_error(text, &e))?;
     match probe.format_version {
         None => {
@@ -598,6 +646,20 @@ mod tests {
             ("[base]", "inertia.ixq"),
             "{e}"
         );
+        let e = from_toml_str(&text.replacen("[object]", "[objekt]", 1)).unwrap_err();
+        assert_eq!(
+            (e.body.as_str(), e.field.as_str()),
+            ("top level", "objekt"),
+            "{e}"
+        );
+        let e = from_toml_str(&text.replacen("name = \"object\"\n", "", 1)).unwrap_err();
+        assert_eq!(
+            (e.body.as_str(), e.field.as_str()),
+            ("[object]", "name"),
+            "{e}"
+        );
+        let e = from_toml_str(" \n").unwrap_err();
+        assert!(e.reason.contains("empty"), "{e}");
     }
 
     #[test]

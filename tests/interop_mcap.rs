@@ -295,3 +295,34 @@ fn official_readers_decode_every_value() {
         check_payload(&m["data"], s, &frames);
     }
 }
+
+#[test]
+fn reader_script_counts_topics_of_several_files() {
+    let Some(python) = python_or_skip() else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let all = samples();
+    let paths = [dir.path().join("a.mcap"), dir.path().join("b.mcap")];
+    for (path, n) in paths.iter().zip([3, all.len()]) {
+        let mut w = RecordingWriter::create(path, &RecordingMeta::default()).unwrap();
+        for s in &all[..n] {
+            w.write(s).unwrap();
+        }
+        w.finish().unwrap();
+    }
+    let json = run_reader(&python, &[&paths[0], &paths[1]], &["--no-messages"]);
+    let files = json["files"].as_array().unwrap();
+    assert_eq!(files.len(), 2);
+    for (file, n) in files.iter().zip([3, all.len()]) {
+        assert!(file["messages"].as_array().unwrap().is_empty());
+        let counts: u64 = file["topics"]
+            .as_object()
+            .unwrap()
+            .values()
+            .map(|t| t["count"].as_u64().unwrap())
+            .sum();
+        assert_eq!(counts, n as u64);
+        assert!(file["attachments"].as_array().unwrap().is_empty());
+    }
+}

@@ -370,6 +370,25 @@ fn urdf_structure_errors_name_link_and_joint() {
         "{e}"
     );
 
+    // No root: the chain closes on the spacecraft.
+    let no_root = urdf_3dof().replacen(
+        "</robot>",
+        "<joint name=\"back\" type=\"fixed\"><parent link=\"object\"/>\
+         <child link=\"spacecraft\"/></joint></robot>",
+        1,
+    );
+    assert_names(
+        &from_urdf_str(&no_root).unwrap_err(),
+        "paper-3dof",
+        "root",
+        "no root",
+    );
+
+    // A chain joint named like the writer's grasp joint still round-trips.
+    let mut m = preset(Preset::Paper3Dof);
+    m.links[2].joint_name = "grasp".into();
+    assert_eq!(from_urdf_str(&to_urdf_string(&m)).unwrap(), m);
+
     // Links in a loop of their own, not connected to the spacecraft.
     let inertial = "<inertial><mass value=\"1\"/><inertia ixx=\"1\" ixy=\"0\" ixz=\"0\" \
                     iyy=\"1\" iyz=\"0\" izz=\"1\"/></inertial>";

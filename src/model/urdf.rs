@@ -416,7 +416,7 @@ fn write_inertial(s: &mut String, mass: f64, a: &Vector3<f64>, i: &Matrix3<f64>)
 /// form; `b` is written as the joint origin `a + b`, chosen so that `origin - a` gives `b`
 /// back exactly where a nearby value does, else to within an ulp).
 /// Joints are written as `continuous`; the object hangs off the last link by a fixed joint
-/// named `grasp`. SI units.
+/// named `grasp` (with `_` appended while a joint of the chain has that name). SI units.
 pub fn to_urdf_string(model: &RobotModel) -> String {
     let mut s = String::new();
     let _ = writeln!(s, "<?xml version=\"1.0\"?>");
@@ -456,7 +456,15 @@ pub fn to_urdf_string(model: &RobotModel) -> String {
     }
     let last = bodies[bodies.len() - 1];
     let rpy = rotation_to_rpy(&o.grasp_rotation);
-    let _ = writeln!(s, "  <joint name=\"grasp\" type=\"fixed\">");
+    let mut grasp = "grasp".to_string();
+    while model.links.iter().any(|l| l.joint_name == grasp) {
+        grasp.push('_');
+    }
+    let _ = writeln!(
+        s,
+        "  <joint name=\"{}\" type=\"fixed\">",
+        xml_escape(&grasp)
+    );
     let _ = writeln!(s, "    <parent link=\"{}\"/>", xml_escape(&last.name));
     let _ = writeln!(s, "    <child link=\"{}\"/>", xml_escape(&o.name));
     let _ = writeln!(

@@ -49,12 +49,29 @@ fn write(path: &Path, seconds: u64) {
                     velocity: DVector::from_fn(7, |i, _| (t + i as f64).cos()),
                 }),
             ),
-            (Role::Wrist, Payload::Wrench(Wrench { force: Vector3::new(s, c, 1.0), torque: Vector3::new(c, s, 0.5) })),
-            (Role::Contact, Payload::Wrench(Wrench { force: Vector3::new(c, s, 2.0), torque: Vector3::zeros() })),
+            (
+                Role::Wrist,
+                Payload::Wrench(Wrench {
+                    force: Vector3::new(s, c, 1.0),
+                    torque: Vector3::new(c, s, 0.5),
+                }),
+            ),
+            (
+                Role::Contact,
+                Payload::Wrench(Wrench {
+                    force: Vector3::new(c, s, 2.0),
+                    torque: Vector3::zeros(),
+                }),
+            ),
         ];
         for (role, payload) in payloads {
             let jitter = (k * 7919 % 200) * 1000; // up to 0.2 ms
-            let sample = Sample { channel: Channel { role, truth: false }, log_time_ns: log + jitter, stamp_ns: log, payload };
+            let sample = Sample {
+                channel: Channel { role, truth: false },
+                log_time_ns: log + jitter,
+                stamp_ns: log,
+                payload,
+            };
             w.write(&sample).expect("write");
         }
     }
@@ -76,7 +93,10 @@ fn bare(path: &Path) -> (u64, u64) {
 
 /// Read, decode and align; returns the number of aligned samples.
 fn align(path: &Path) -> u64 {
-    let opts = FileAlignOptions { joint_names: names(), ..Default::default() };
+    let opts = FileAlignOptions {
+        joint_names: names(),
+        ..Default::default()
+    };
     let mut n = 0u64;
     for s in align_file(path, opts).expect("open") {
         std::hint::black_box(s.expect("sample"));
@@ -97,15 +117,25 @@ fn best_of(runs: usize, f: impl Fn() -> u64) -> (Duration, u64) {
 }
 
 fn main() {
-    let seconds: u64 = std::env::var("GRAPPLE_BENCH_SECONDS").ok().and_then(|s| s.parse().ok()).unwrap_or(20);
+    let seconds: u64 = std::env::var("GRAPPLE_BENCH_SECONDS")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(20);
     let path: PathBuf = std::env::var_os("GRAPPLE_BENCH_FILE")
         .map(PathBuf::from)
-        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("target/bench_7dof_{seconds}s.mcap")));
+        .unwrap_or_else(|| {
+            Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("target/bench_7dof_{seconds}s.mcap"))
+        });
     let only = std::env::var("GRAPPLE_BENCH_ONLY").ok();
     if !path.exists() || only.as_deref() == Some("write") {
         let t = Instant::now();
         write(&path, seconds);
-        eprintln!("wrote {} ({} s of data) in {:.1} s", path.display(), seconds, t.elapsed().as_secs_f64());
+        eprintln!(
+            "wrote {} ({} s of data) in {:.1} s",
+            path.display(),
+            seconds,
+            t.elapsed().as_secs_f64()
+        );
     }
     match only.as_deref() {
         Some("write") => return,

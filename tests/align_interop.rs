@@ -3,8 +3,8 @@
 //! clock offset, aligned and compared with the analytic truth.
 //!
 //! Error bound: linear interpolation of a C2 function f between samples h apart errs by at
-//! most h^2/8 max|f''|. h is the largest spacing of the interpolated sensor: nominal period
-//! + 0.4 ms of jitter (joints 2.4 ms, wrist 1.4 ms, contact 4.4 ms); max|f''| is known from
+//! most h^2/8 max|f''|. h is the largest spacing of the interpolated sensor: nominal
+//! period plus 0.4 ms of jitter (joints 2.4 ms, wrist 1.4 ms, contact 4.4 ms); max|f''| is known from
 //! the functions below. Base values sit on the timeline (its stamps), so they are exact.
 //! Slerp of a rotation about a fixed axis is linear in the angle: the same bound applies.
 

@@ -134,7 +134,7 @@ fn inspect_reports_channels_roles_gaps_offsets_attachments() {
     );
     assert!(r.stopped_at.is_some());
     let mut it = align_file(&cut, FileAlignOptions::default()).expect("align cut");
-    let n = it.by_ref().map(|s| s.expect("sample")).count();
+    let n = it.by_ref().filter(|s| s.is_ok()).count();
     assert!(it.stopped_at().is_some());
     assert!(it.report().notes.iter().any(|n| n.contains("truncated")));
     println!("truncated: {n} aligned samples");

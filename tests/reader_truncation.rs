@@ -22,9 +22,7 @@ fn write_recording(path: &Path, n: u32, compression: Option<mcap::Compression>) 
         .add_channel(schema, "/object/contact_wrench", "cdr", &BTreeMap::new())
         .expect("channel");
     for i in 0..n {
-        let data: Vec<u8> = (0..(40 + i % 23))
-            .map(|k| (k as u32 * 7 + i) as u8)
-            .collect();
+        let data: Vec<u8> = (0..(40 + i % 23)).map(|k| (k * 7 + i) as u8).collect();
         let header = mcap::records::MessageHeader {
             channel_id: if i % 3 == 0 { b } else { a },
             sequence: i,

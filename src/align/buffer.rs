@@ -147,15 +147,15 @@ impl RoleStream {
             );
             return;
         }
-        if let Some(n) = self.newest {
-            if t < n {
-                rep.record(
-                    EventKind::Reordered,
-                    role,
-                    t,
-                    format!("{} ns before the newest", n - t),
-                );
-            }
+        if let Some(n) = self.newest
+            && t < n
+        {
+            rep.record(
+                EventKind::Reordered,
+                role,
+                t,
+                format!("{} ns before the newest", n - t),
+            );
         }
         self.reorder.insert(t, v);
         self.newest = Some(self.newest.map_or(t, |n| n.max(t)));
@@ -185,16 +185,12 @@ impl RoleStream {
                         self.spacings = Vec::new();
                     }
                 }
-                if let Some(p) = self.period_ns {
-                    if dt as f64 > self.gap_factor * p as f64 {
-                        self.seg += 1;
-                        rep.record(
-                            EventKind::Gap,
-                            self.role,
-                            prev,
-                            format!("{:.6} s without samples", dt as f64 * 1e-9),
-                        );
-                    }
+                if let Some(p) = self.period_ns
+                    && dt as f64 > self.gap_factor * p as f64
+                {
+                    self.seg += 1;
+                    let detail = format!("{:.6} s without samples", dt as f64 * 1e-9);
+                    rep.record(EventKind::Gap, self.role, prev, detail);
                 }
             }
             self.released = Some(t);

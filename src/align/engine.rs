@@ -156,10 +156,10 @@ impl Aligner {
 
     /// Model-order indices into a message's names; `Err(name)` for a missing joint.
     fn remap(&mut self, names: &[String]) -> Result<Vec<usize>, String> {
-        if let Some((n, p)) = &self.perm {
-            if n.as_slice() == names {
-                return Ok(p.clone());
-            }
+        if let Some((n, p)) = &self.perm
+            && n.as_slice() == names
+        {
+            return Ok(p.clone());
         }
         let wanted = self.recording_names.as_ref().unwrap_or(&self.joint_names);
         let p: Vec<usize> = if wanted.is_empty() {

@@ -35,7 +35,7 @@ pub enum PipelineError {
         /// File.
         file: String,
         /// Cause.
-        source: MappingError,
+        source: Box<MappingError>,
     },
     /// A role's topic has a schema or encoding grapple does not read.
     #[error(
@@ -119,7 +119,7 @@ impl AlignedFile {
         let rm = resolve(&refs, self.options.mapping.as_ref(), self.options.truth).map_err(
             |source| PipelineError::Mapping {
                 file: self.file.clone(),
-                source,
+                source: Box::new(source),
             },
         )?;
         for r in rm.roles.values() {

@@ -261,8 +261,10 @@ impl LinearMessages {
                 .read_to_end(&mut partial)
                 .map_err(|e| self.io(e))?;
             let mut detail = format!("inside record 0x{opcode:02x} ({avail} of {len} bytes)");
-            if opcode == op::CHUNK {
-                if let Some((start, end, comp, rec_off)) = chunk_header(&partial) {
+            if opcode == op::CHUNK
+                && let Some((start, end, comp, rec_off)) = chunk_header(&partial)
+            {
+                {
                     if comp.is_empty() {
                         let recs = partial.get(rec_off..).unwrap_or(&[]);
                         let msgs = salvage_records(recs, &mut self.reg, &mut self.warnings);
@@ -456,10 +458,10 @@ pub(crate) fn find_attachment(
             continue;
         }
         let buf = super::read_at(&mut file, offset, length).map_err(io)?;
-        if let Ok(Record::Attachment { header, data, .. }) = mcap::parse_record(buf[0], &buf[9..]) {
-            if header.name == name {
-                return Ok(Some(data.into_owned()));
-            }
+        if let Ok(Record::Attachment { header, data, .. }) = mcap::parse_record(buf[0], &buf[9..])
+            && header.name == name
+        {
+            return Ok(Some(data.into_owned()));
         }
     }
     Ok(None)

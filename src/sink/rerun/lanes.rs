@@ -1,0 +1,389 @@
+//! Per-lane series (estimates, truth, errors, residuals, plausibility, switch markers),
+//! identifiability per method, and the `events` text log.
+
+use super::RerunError;
+use super::columns::{Columns, SeriesId, Style, TIMELINE};
+use super::scene::{TRUTH_COLOR, method_color};
+use crate::estimate::SwitchCriterion;
+use crate::identify::output::PARAMETER_NAMES;
+use crate::identify::{EstimateRow, EventRow, IdentifiabilityRow, Method, Parameters};
+use crate::model::inertia_from_vector;
+use crate::sink::RunResults;
+use ::rerun::{RecordingStream, TextLog, TextLogLevel};
+
+/// `c` mixed towards white by `i / n` (at most 60 %), one shade per estimator.
+pub(super) fn shade(c: [u8; 3], i: usize, n: usize) -> [u8; 3] {
+    let f = 0.6 * i as f64 / n.max(1) as f64;
+    c.map(|x| (x as f64 + (255.0 - x as f64) * f).round() as u8)
+}
+
+struct Lane {
+    method: Method,
+    estimator: &'static str,
+    est: [SeriesId; 10],
+    err: Option<[SeriesId; 10]>,
+    res: [SeriesId; 2],
+    plausible: SeriesId,
+    marks: [SeriesId; 10],
+    pending: Vec<EventRow>,
+    last_plausible: Option<bool>,
+}
+
+struct Ident {
+    method: Method,
+    series: SeriesId,
+    ill: Option<bool>,
+}
+
+/// Truth and scales for the error series.
+#[derive(Clone, Copy)]
+struct Truth {
+    p: Parameters,
+    a_norm: f64,
+    i_max: f64,
+}
+
+/// The lane table.
+pub(super) struct Lanes {
+    truth: Option<Truth>,
+    truth_ids: Option<[SeriesId; 10]>,
+    estimators: Vec<String>,
+    lanes: Vec<Lane>,
+    idents: Vec<Ident>,
+    last_window: Option<u64>,
+}
+
+impl Lanes {
+    /// Lanes of a run with this truth and these estimators (for colours).
+    pub(super) fn new(truth: Option<Parameters>, estimators: Vec<String>) -> Self {
+        let truth = truth.map(|p| {
+            let i = inertia_from_vector(&p.inertia.into())
+                .symmetric_eigen()
+                .eigenvalues
+                .max();
+            Truth {
+                p,
+                a_norm: nalgebra::Vector3::from(p.com).norm(),
+                i_max: i,
+            }
+        });
+        Self {
+            truth,
+            truth_ids: None,
+            estimators,
+            lanes: Vec::new(),
+            idents: Vec::new(),
+            last_window: None,
+        }
+    }
+
+    /// The true parameters, when known.
+    pub(super) fn truth(&self) -> Option<&Parameters> {
+        self.truth.as_ref().map(|t| &t.p)
+    }
+
+    fn lane(
+        &mut self,
+        cols: &mut Columns,
+        rec: &RecordingStream,
+        method: Method,
+        estimator: &'static str,
+    ) -> Result<usize, RerunError> {
+        if let Some(i) = self
+            .lanes
+            .iter()
+            .position(|l| l.method == method && l.estimator == estimator)
+        {
+            return Ok(i);
+        }
+        let k = self
+            .estimators
+            .iter()
+            .position(|e| e == estimator)
+            .unwrap_or(self.estimators.len());
+        let color = shade(method_color(method), k, self.estimators.len() + 1);
+        let (m, e) = (method.name(), estimator);
+        let label = format!("{m} {e}");
+        let line = |name: &str| Style::Lines {
+            names: vec![name.to_string()],
+            colors: vec![color],
+            width: 1.5,
+        };
+        let est =
+            PARAMETER_NAMES.map(|p| cols.add(format!("estimates/{p}/{m}/{e}"), 1, line(&label)));
+        let err = self.truth.map(|_| {
+            PARAMETER_NAMES.map(|p| cols.add(format!("errors/{p}/{m}/{e}"), 1, line(&label)))
+        });
+        let res = [1, 2].map(|s| cols.add(format!("residuals/{m}/step{s}/{e}"), 1, line(&label)));
+        let plausible = cols.add(format!("plausibility/{m}/{e}"), 1, line(&label));
+        let marks = PARAMETER_NAMES.map(|p| {
+            cols.add(
+                format!("estimates/{p}/switches/{m}/{e}"),
+                1,
+                Style::Points {
+                    name: format!("{label} switch"),
+                    color,
+                },
+            )
+        });
+        if self.truth.is_some() && self.truth_ids.is_none() {
+            let t = Style::Lines {
+                names: vec!["truth".into()],
+                colors: vec![TRUTH_COLOR],
+                width: 2.5,
+            };
+            self.truth_ids = Some(
+                PARAMETER_NAMES.map(|p| cols.add(format!("estimates/{p}/truth"), 1, t.clone())),
+            );
+        }
+        cols.send_styles(rec)?;
+        self.lanes.push(Lane {
+            method,
+            estimator,
+            est,
+            err,
+            res,
+            plausible,
+            marks,
+            pending: Vec::new(),
+            last_plausible: None,
+        });
+        Ok(self.lanes.len() - 1)
+    }
+
+    /// One estimate row: estimates, truth, errors, residuals, plausibility, and the
+    /// markers of the switches reported for this lane since its previous row.
+    pub(super) fn estimate(
+        &mut self,
+        cols: &mut Columns,
+        rec: &RecordingStream,
+        row: &EstimateRow,
+    ) -> Result<(), RerunError> {
+        let i = self.lane(cols, rec, row.method, row.estimator)?;
+        let mut v = row.parameters.values();
+        if row.parameters.mass.is_none() {
+            v[0] = f64::NAN;
+        }
+        if self.last_window != Some(row.window)
+            && let (Some(t), Some(ids)) = (self.truth, self.truth_ids)
+        {
+            self.last_window = Some(row.window);
+            for (id, x) in ids.iter().zip(t.p.values()) {
+                cols.push(rec, *id, row.t, &[x])?;
+            }
+        }
+        let truth = self.truth;
+        let lane = &mut self.lanes[i];
+        for (k, id) in lane.est.iter().enumerate() {
+            cols.push(rec, *id, row.t, &[v[k]])?;
+        }
+        if let (Some(t), Some(err)) = (truth, lane.err) {
+            let tv = t.p.values();
+            for (k, id) in err.iter().enumerate() {
+                let scale = match k {
+                    0 | 4 | 7 | 9 => tv[k].abs(),
+                    1..=3 => t.a_norm,
+                    _ => t.i_max,
+                };
+                let e = if scale > 0.0 {
+                    100.0 * (v[k] - tv[k]) / scale
+                } else {
+                    f64::NAN
+                };
+                cols.push(rec, *id, row.t, &[e])?;
+            }
+        }
+        cols.push(rec, lane.res[0], row.t, &[row.residual_step1])?;
+        cols.push(rec, lane.res[1], row.t, &[row.residual_step2])?;
+        let ok = row.verdict.plausible;
+        cols.push(rec, lane.plausible, row.t, &[if ok { 1.0 } else { 0.0 }])?;
+        if lane.last_plausible != Some(ok) {
+            if lane.last_plausible.is_some() || !ok {
+                let (text, level) = if ok {
+                    (
+                        format!(
+                            "{} {}: estimate plausible again",
+                            row.method.name(),
+                            row.estimator
+                        ),
+                        TextLogLevel::INFO,
+                    )
+                } else {
+                    (
+                        format!(
+                            "{} {}: estimate not plausible ({})",
+                            row.method.name(),
+                            row.estimator,
+                            row.verdict.reason
+                        ),
+                        TextLogLevel::WARN,
+                    )
+                };
+                rec.set_duration_secs(TIMELINE, row.t);
+                rec.log("events", &TextLog::new(text).with_level(level))?;
+            }
+            lane.last_plausible = Some(ok);
+        }
+        // Step 1 moves mass and centroid; step 2 the inertia. In the one-step form the
+        // only events are step 1's and the step-2 solver follows them.
+        let pending = std::mem::take(&mut lane.pending);
+        let step2_reported = pending.iter().any(|e| e.step == 2);
+        for e in pending {
+            let follows = e.step == 1 && !step2_reported && row.solver_step2 == e.event.to;
+            let params = match (e.step, follows) {
+                (1, true) => 0..10,
+                (1, false) => 0..4,
+                _ => 4..10,
+            };
+            for k in params {
+                cols.push(rec, lane.marks[k], e.event.t, &[v[k]])?;
+            }
+        }
+        Ok(())
+    }
+
+    /// A solver switch: a text log entry now, markers with the lane's next estimate.
+    pub(super) fn event(
+        &mut self,
+        cols: &mut Columns,
+        rec: &RecordingStream,
+        row: &EventRow,
+    ) -> Result<(), RerunError> {
+        let i = self.lane(cols, rec, row.method, row.estimator)?;
+        let e = &row.event;
+        let why = match e.criterion {
+            SwitchCriterion::EstimateChange => "estimate change (Eq 76)",
+            SwitchCriterion::ResidualRate => "residual rate (Eq 74)",
+            SwitchCriterion::ResidualJump => "residual jump",
+        };
+        let text = format!(
+            "{} {} step {}: {} -> {}, {why} {:.3e} vs threshold {:.3e} (update {})",
+            row.method.name(),
+            row.estimator,
+            row.step,
+            e.from.name(),
+            e.to.name(),
+            e.value,
+            e.threshold,
+            e.update_index
+        );
+        rec.set_duration_secs(TIMELINE, e.t);
+        rec.log("events", &TextLog::new(text).with_level(TextLogLevel::INFO))?;
+        self.lanes[i].pending.push(row.clone());
+        Ok(())
+    }
+
+    /// Identifiability of one method at one window (log10 of the condition number), and a
+    /// text log entry when the data becomes ill-conditioned or recovers.
+    pub(super) fn identifiability(
+        &mut self,
+        cols: &mut Columns,
+        rec: &RecordingStream,
+        row: &IdentifiabilityRow,
+    ) -> Result<(), RerunError> {
+        let i = match self.idents.iter().position(|x| x.method == row.method) {
+            Some(i) => i,
+            None => {
+                let m = row.method.name();
+                let s = Style::Lines {
+                    names: vec![m.to_string()],
+                    colors: vec![method_color(row.method)],
+                    width: 1.5,
+                };
+                let series = cols.add(format!("identifiability/{m}"), 1, s);
+                cols.send_styles(rec)?;
+                self.idents.push(Ident {
+                    method: row.method,
+                    series,
+                    ill: None,
+                });
+                self.idents.len() - 1
+            }
+        };
+        let c = if row.condition > 0.0 {
+            row.condition.log10()
+        } else {
+            f64::NAN
+        };
+        let id = &mut self.idents[i];
+        cols.push(rec, id.series, row.t, &[c])?;
+        if id.ill != Some(row.ill_conditioned) {
+            if id.ill.is_some() || row.ill_conditioned {
+                let (text, level) = if row.ill_conditioned {
+                    (
+                        format!(
+                            "{}: data ill-conditioned (condition {:.3e})",
+                            row.method.name(),
+                            row.condition
+                        ),
+                        TextLogLevel::WARN,
+                    )
+                } else {
+                    (
+                        format!(
+                            "{}: data well-conditioned again (condition {:.3e})",
+                            row.method.name(),
+                            row.condition
+                        ),
+                        TextLogLevel::INFO,
+                    )
+                };
+                rec.set_duration_secs(TIMELINE, row.t);
+                rec.log("events", &TextLog::new(text).with_level(level))?;
+            }
+            id.ill = Some(row.ill_conditioned);
+        }
+        Ok(())
+    }
+
+    /// Drops the markers of switches that no estimate followed (they have no value to sit
+    /// on; their text log entries were sent).
+    pub(super) fn finish(&mut self) {
+        for l in &mut self.lanes {
+            l.pending.clear();
+        }
+    }
+}
+
+/// The summary table as a markdown document at `summary`, and the run report's
+/// rejections and ill-conditioned stretches in the event log.
+pub(super) fn send_summary(rec: &RecordingStream, r: &RunResults) -> Result<(), RerunError> {
+    let mut md = String::from(
+        "# Summary\n\n| method | estimator | parameter | mean | truth | error % |\n|---|---|---|---|---|---|\n",
+    );
+    let f = |x: Option<f64>| x.map(|v| format!("{v:.6}")).unwrap_or_else(|| "-".into());
+    for s in r.summary {
+        md.push_str(&format!(
+            "| {} | {} | {} ({}) | {:.6} | {} | {} |\n",
+            s.method.name(),
+            s.estimator,
+            s.parameter,
+            s.unit,
+            s.mean,
+            f(s.truth),
+            f(s.error_percent)
+        ));
+    }
+    md.push_str(&format!(
+        "\n{} windows, {} skipped\n\n",
+        r.report.windows, r.report.windows_skipped
+    ));
+    for (ch, n) in &r.report.rejected_counts {
+        md.push_str(&format!("* {ch}: {n} samples rejected\n"));
+    }
+    for s in &r.report.ill_conditioned {
+        md.push_str(&format!(
+            "* {}: ill-conditioned {:.2}-{:.2} s (worst {:.3e})\n",
+            s.method.name(),
+            s.from,
+            s.to,
+            s.worst
+        ));
+    }
+    md.push_str(&format!("\n## Aligner\n\n```\n{}\n```\n", r.align_report));
+    rec.log_static(
+        "summary",
+        &::rerun::TextDocument::new(md).with_media_type(::rerun::MediaType::markdown()),
+    )?;
+    Ok(())
+}

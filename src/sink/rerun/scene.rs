@@ -1,0 +1,268 @@
+//! The 3D scene under `scene/`: spacecraft, links, grasp point, the object's true and
+//! estimated centre of mass and inertia ellipsoids, contact-force and wrist-wrench arrows.
+//! Logged at a reduced rate (at most one frame per [`SCENE_PERIOD`] of recording time).
+
+use super::RerunError;
+use super::columns::TIMELINE;
+use crate::align::AlignedSample;
+use crate::identify::{Method, Parameters};
+use crate::kinematics::{ChainKinematics, forward};
+use crate::model::{RobotModel, inertia_from_vector};
+use ::rerun::components::FillMode;
+use ::rerun::{
+    Arrows3D, Boxes3D, Color, Ellipsoids3D, LineStrips3D, Points3D, Quaternion, RecordingStream,
+    ViewCoordinates,
+};
+use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
+
+/// Recording time between two scene frames, s (10 Hz).
+pub const SCENE_PERIOD: f64 = 0.1;
+/// Arrow length per newton, m/N.
+pub const FORCE_SCALE: f64 = 1e-2;
+/// Arrow length per newton metre, m/(N m).
+pub const TORQUE_SCALE: f64 = 1e-1;
+
+/// Colour of the truth in every view.
+pub(super) const TRUTH_COLOR: [u8; 3] = [90, 200, 110];
+
+/// Colour of a method (shaded per estimator elsewhere).
+pub(super) fn method_color(m: Method) -> [u8; 3] {
+    match m {
+        Method::Contact => [70, 140, 255],
+        Method::Momentum => [255, 140, 40],
+    }
+}
+
+fn rgb(c: [u8; 3]) -> Color {
+    Color::from_rgb(c[0], c[1], c[2])
+}
+
+fn p3(v: &Vector3<f64>) -> [f32; 3] {
+    [v.x as f32, v.y as f32, v.z as f32]
+}
+
+fn quat(r: &Matrix3<f64>) -> Quaternion {
+    let q = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(*r));
+    Quaternion::from_xyzw([q.i as f32, q.j as f32, q.k as f32, q.w as f32])
+}
+
+/// Semi-axes and axes (object frame) of the uniform solid ellipsoid with this mass and
+/// inertia about its centre; `None` when the inertia is not physical.
+pub fn inertia_ellipsoid(mass: f64, inertia: &Matrix3<f64>) -> Option<([f64; 3], Matrix3<f64>)> {
+    if !(mass > 0.0) || !inertia.iter().all(|x| x.is_finite()) {
+        return None;
+    }
+    let e = inertia.symmetric_eigen();
+    let l = e.eigenvalues;
+    let mut axes = [0.0; 3];
+    for (i, a) in axes.iter_mut().enumerate() {
+        let s = l[(i + 1) % 3] + l[(i + 2) % 3] - l[i];
+        if !(s > 0.0) {
+            return None;
+        }
+        *a = (2.5 * s / mass).sqrt();
+    }
+    let mut v = e.eigenvectors;
+    if v.determinant() < 0.0 {
+        v.set_column(2, &(-v.column(2)));
+    }
+    Some((axes, v))
+}
+
+/// Half sizes of the uniform box with the spacecraft's mass and inertia (principal, base
+/// frame diagonal), with a floor so a point-like model still shows.
+fn box_half_sizes(model: &RobotModel) -> [f32; 3] {
+    let m = model.base.mass.max(1e-9);
+    let d = model.base.inertia.diagonal();
+    let mut h = [0.25f32; 3];
+    for (i, x) in h.iter_mut().enumerate() {
+        let s = d[(i + 1) % 3] + d[(i + 2) % 3] - d[i];
+        if s > 0.0 {
+            *x = ((1.5 * s / m).sqrt() as f32).max(0.05);
+        }
+    }
+    h
+}
+
+/// Scene state: the rate limiter and the latest estimate per method.
+#[derive(Debug)]
+pub(super) struct Scene {
+    half: [f32; 3],
+    last: Option<f64>,
+    /// Estimator whose estimate each method shows.
+    pub(super) shown: String,
+    estimates: Vec<(Method, Parameters)>,
+}
+
+impl Scene {
+    /// A scene for `model`, showing `shown` estimator's estimates.
+    pub(super) fn new(model: &RobotModel, shown: String) -> Self {
+        Self {
+            half: box_half_sizes(model),
+            last: None,
+            shown,
+            estimates: Vec::new(),
+        }
+    }
+
+    /// Static data: the 3D view's up axis.
+    pub(super) fn send_static(rec: &RecordingStream) -> Result<(), RerunError> {
+        rec.log_static("scene", &ViewCoordinates::RIGHT_HAND_Z_UP())?;
+        Ok(())
+    }
+
+    /// Remembers the latest estimate of `method` (shown estimator only).
+    pub(super) fn estimate(&mut self, method: Method, estimator: &str, p: &Parameters) {
+        if estimator != self.shown {
+            return;
+        }
+        match self.estimates.iter_mut().find(|(m, _)| *m == method) {
+            Some(e) => e.1 = *p,
+            None => self.estimates.push((method, *p)),
+        }
+    }
+
+    /// Logs a frame for `s` if one is due. Samples whose joint count does not match the
+    /// model are skipped.
+    pub(super) fn sample(
+        &mut self,
+        rec: &RecordingStream,
+        model: &RobotModel,
+        truth: Option<&Parameters>,
+        s: &AlignedSample,
+    ) -> Result<(), RerunError> {
+        if self
+            .last
+            .is_some_and(|l| s.t < l + SCENE_PERIOD * (1.0 - 1e-9))
+        {
+            return Ok(());
+        }
+        let n = model.dof();
+        if s.joint_position.len() != n || s.joint_velocity.len() != n {
+            return Ok(());
+        }
+        self.last = Some(s.t);
+        let k = forward(model, &s.base, &s.joint_position, &s.joint_velocity);
+        rec.set_duration_secs(TIMELINE, s.t);
+        self.chain(rec, model, &k)?;
+        self.wrenches(rec, &k, s)?;
+        if let Some(t) = truth {
+            object(rec, "scene/object/truth", &k, t, TRUTH_COLOR, "truth")?;
+        }
+        for (m, p) in &self.estimates {
+            object(
+                rec,
+                &format!("scene/object/{}", m.name()),
+                &k,
+                p,
+                method_color(*m),
+                &format!("{} {}", m.name(), self.shown),
+            )?;
+        }
+        Ok(())
+    }
+
+    fn chain(
+        &self,
+        rec: &RecordingStream,
+        model: &RobotModel,
+        k: &ChainKinematics,
+    ) -> Result<(), RerunError> {
+        let b0 = &k.bodies[0];
+        let body = Boxes3D::from_centers_and_half_sizes([p3(&b0.com)], [self.half])
+            .with_quaternions([quat(&b0.rotation)])
+            .with_colors([Color::from_rgb(170, 170, 185)])
+            .with_labels([model.base.name.as_str()]);
+        rec.log("scene/spacecraft", &body)?;
+        let mut strip = vec![p3(&b0.com)];
+        for b in &k.bodies[1..] {
+            strip.push(p3(&b.joint));
+            strip.push(p3(&b.com));
+        }
+        strip.push(p3(&k.object.joint));
+        rec.log(
+            "scene/links",
+            &LineStrips3D::new([strip])
+                .with_radii([0.02])
+                .with_colors([Color::from_rgb(220, 220, 220)]),
+        )?;
+        let joints: Vec<[f32; 3]> = k.bodies[1..].iter().map(|b| p3(&b.joint)).collect();
+        let names: Vec<&str> = model.links.iter().map(|l| l.joint_name.as_str()).collect();
+        rec.log(
+            "scene/joints",
+            &Points3D::new(joints).with_radii([0.04]).with_labels(names),
+        )?;
+        rec.log(
+            "scene/grasp",
+            &Points3D::new([p3(&k.object.joint)])
+                .with_radii([0.05])
+                .with_colors([Color::from_rgb(255, 230, 80)])
+                .with_labels(["grasp"]),
+        )?;
+        Ok(())
+    }
+
+    fn wrenches(
+        &self,
+        rec: &RecordingStream,
+        k: &ChainKinematics,
+        s: &AlignedSample,
+    ) -> Result<(), RerunError> {
+        let last = &k.bodies[k.bodies.len() - 1];
+        let fc = k.object.rotation * s.contact.force * FORCE_SCALE;
+        let fw = last.rotation * s.wrist.force * FORCE_SCALE;
+        let tw = last.rotation * s.wrist.torque * TORQUE_SCALE;
+        let arrow = |origin: &Vector3<f64>, v: &Vector3<f64>, c: [u8; 3]| {
+            Arrows3D::from_vectors([p3(v)])
+                .with_origins([p3(origin)])
+                .with_colors([rgb(c)])
+        };
+        rec.log(
+            "scene/forces/contact",
+            &arrow(&k.object.joint, &fc, [240, 70, 70]),
+        )?;
+        rec.log(
+            "scene/forces/wrist_force",
+            &arrow(&last.joint, &fw, [240, 150, 200]),
+        )?;
+        rec.log(
+            "scene/forces/wrist_torque",
+            &arrow(&last.joint, &tw, [170, 110, 240]),
+        )?;
+        Ok(())
+    }
+}
+
+/// Centre of mass (point) and inertia ellipsoid of `p`, placed on the grasped object.
+fn object(
+    rec: &RecordingStream,
+    path: &str,
+    k: &ChainKinematics,
+    p: &Parameters,
+    color: [u8; 3],
+    label: &str,
+) -> Result<(), RerunError> {
+    let r_u = k.object.rotation;
+    let com = k.object.joint + r_u * Vector3::from(p.com);
+    rec.log(
+        format!("{path}/com"),
+        &Points3D::new([p3(&com)])
+            .with_radii([0.04])
+            .with_colors([rgb(color)])
+            .with_labels([label]),
+    )?;
+    let ellipsoid = p
+        .mass
+        .and_then(|m| inertia_ellipsoid(m, &inertia_from_vector(&p.inertia.into())));
+    if let Some((axes, v)) = ellipsoid {
+        let e = Ellipsoids3D::from_centers_and_half_sizes(
+            [p3(&com)],
+            [[axes[0] as f32, axes[1] as f32, axes[2] as f32]],
+        )
+        .with_quaternions([quat(&(r_u * v))])
+        .with_colors([rgb(color)])
+        .with_fill_mode(FillMode::MajorWireframe);
+        rec.log(format!("{path}/inertia"), &e)?;
+    }
+    Ok(())
+}

@@ -292,3 +292,40 @@ fn not_mcap_and_indexed_order() {
     assert_eq!(times.len(), 300);
     assert!(times.windows(2).all(|w| w[0] <= w[1]));
 }
+
+#[test]
+fn random_corruption_never_panics() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = dir.path().join("ok.mcap");
+    let mut x: u64 = 987654321;
+    let mut next = move || {
+        x = x
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        x >> 33
+    };
+    for compression in [None, Some(mcap::Compression::Zstd)] {
+        let bytes = write_recording(&path, 300, compression);
+        let bad = dir.path().join("bad.mcap");
+        for _ in 0..150 {
+            let mut b = bytes.clone();
+            for _ in 0..1 + next() % 4 {
+                let at = next() as usize % b.len();
+                b[at] = next() as u8;
+            }
+            std::fs::write(&bad, &b).expect("write");
+            for lenient in [false, true] {
+                for force_linear in [false, true] {
+                    let _ = read_all(
+                        &bad,
+                        ReadOptions {
+                            lenient,
+                            force_linear,
+                        },
+                    );
+                }
+            }
+            let _ = grapple::io::inspect::inspect(&bad, &Default::default());
+        }
+    }
+}

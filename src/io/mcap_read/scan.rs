@@ -13,6 +13,9 @@ use std::io::{BufReader, Read, Seek, SeekFrom};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
+/// Largest decompressed chunk accepted, bytes.
+const MAX_CHUNK: u64 = 1 << 30;
+
 /// Schemas and channels seen so far.
 #[derive(Debug, Default)]
 pub(crate) struct Registry {
@@ -86,10 +89,21 @@ pub(crate) fn decode_chunk(
     reg: &mut Registry,
     warnings: &mut Vec<String>,
 ) -> Result<Vec<RawMessage>, ChunkFailure> {
+    // A corrupt header could claim an absurd decompressed size: refuse before allocating.
+    let body = record.get(9..).unwrap_or(&[]);
+    let claimed = body
+        .get(16..24)
+        .map_or(0, |b| u64::from_le_bytes(b.try_into().unwrap_or([0; 8])));
+    if claimed > MAX_CHUNK && claimed / 1000 > body.len() as u64 {
+        return Err(ChunkFailure::Other(format!(
+            "implausible decompressed size {claimed} bytes"
+        )));
+    }
     let opts = LinearReaderOptions::default()
         .with_skip_start_magic(true)
         .with_skip_end_magic(true)
-        .with_prevalidate_chunk_crcs(true);
+        .with_prevalidate_chunk_crcs(true)
+        .with_record_length_limit(MAX_CHUNK as usize);
     let mut reader = LinearReader::new_with_options(opts);
     let mut input = record;
     let mut out = Vec::new();

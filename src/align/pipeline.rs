@@ -168,7 +168,8 @@ impl AlignedFile {
         match decode_any(&m.channel.message_encoding, &m.channel.schema_name, &m.data) {
             Ok(d) => {
                 let raw = match rt.timestamps {
-                    TimeSource::Header => d.stamp_ns.unwrap_or(m.log_time_ns),
+                    // A zero stamp means the publisher never set it: use log time.
+                    TimeSource::Header => d.stamp_ns.filter(|s| *s != 0).unwrap_or(m.log_time_ns),
                     TimeSource::Log => m.log_time_ns,
                 };
                 let t =

@@ -20,7 +20,7 @@ use std::path::Path;
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum TimeSource {
-    /// `header.stamp` (falls back to log time for types without a header).
+    /// `header.stamp` (log time for types without a header, or a zero stamp).
     #[default]
     Header,
     /// MCAP log time.

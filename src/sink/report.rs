@@ -1,1 +1,307 @@
-//! (in progress)
+//! Run reports (issue 6): `summary.md` in the paper's Table 6 layout, and plots as PNG and
+//! SVG: convergence of every parameter for every lane against the truth, with the solver
+//! switches marked (the paper's Figs 5-8), residual norms (log scale), and the condition
+//! number of each method's data.
+//!
+//! Feed a [`ReportSeries`] during the run (it is a [`crate::identify::Sink`] that keeps at
+//! most ~2000 points per lane), then call [`write_report`].
+
+pub mod plot;
+pub mod series;
+
+pub use plot::{Figure, Line, Mark, Panel, write_figure};
+pub use series::{Decimated, LaneSeries, ReportSeries, SeriesPoint, SwitchMark};
+
+use super::{RunInfo, RunResults};
+use crate::identify::output::{PARAMETER_NAMES, PARAMETER_UNITS};
+use crate::identify::{Method, Parameters, SummaryRow};
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+/// What can go wrong while writing a report.
+#[derive(Debug, thiserror::Error)]
+pub enum ReportError {
+    /// A file system operation failed.
+    #[error("{0}: {1}")]
+    Io(PathBuf, #[source] std::io::Error),
+    /// Plotting failed.
+    #[error("plot: {0}")]
+    Plot(String),
+}
+
+/// Figure size of the plots, pixels.
+pub const FIGURE_SIZE: (u32, u32) = (1600, 1000);
+
+/// Writes `summary.md` and the plots into `dir` (created if missing); returns every path
+/// written.
+pub fn write_report(
+    dir: &Path,
+    info: &RunInfo,
+    results: &RunResults,
+    series: &ReportSeries,
+) -> Result<Vec<PathBuf>, ReportError> {
+    std::fs::create_dir_all(dir).map_err(|e| ReportError::Io(dir.to_path_buf(), e))?;
+    let md = dir.join("summary.md");
+    let text = summary_markdown(info, results);
+    crate::sink::parquet::write_atomic(&md, text.as_bytes())
+        .map_err(|e| ReportError::Io(md.clone(), e))?;
+    let mut out = vec![md];
+    if series.lanes().next().is_none() {
+        return Ok(out);
+    }
+    for f in figures(info, series) {
+        out.extend(write_figure(dir, &f, FIGURE_SIZE)?);
+    }
+    Ok(out)
+}
+
+/// Table 6 as Markdown: one line per parameter, one column per lane with `mean (error %)`.
+pub fn table6_markdown(rows: &[SummaryRow]) -> String {
+    let mut lanes: Vec<(Method, String)> = Vec::new();
+    for r in rows {
+        if !lanes
+            .iter()
+            .any(|(m, e)| *m == r.method && *e == r.estimator)
+        {
+            lanes.push((r.method, r.estimator.clone()));
+        }
+    }
+    let mut s = String::from("| parameter | unit | truth |");
+    for (m, e) in &lanes {
+        let _ = write!(s, " {} {} |", m.name(), e);
+    }
+    s += "\n|---|---|---|";
+    s += &"---|".repeat(lanes.len());
+    s.push('\n');
+    for (p, unit) in PARAMETER_NAMES.iter().zip(PARAMETER_UNITS) {
+        let truth = rows
+            .iter()
+            .find(|r| r.parameter == *p)
+            .and_then(|r| r.truth);
+        let _ = write!(
+            s,
+            "| {p} | {unit} | {} |",
+            truth.map_or("-".into(), |t| format!("{t:.4}"))
+        );
+        for (m, e) in &lanes {
+            let cell = rows
+                .iter()
+                .find(|r| r.parameter == *p && r.method == *m && &r.estimator == e);
+            let text = match cell {
+                Some(r) if r.error_percent.is_some() => {
+                    format!("{:.4} ({:+.2}%)", r.mean, r.error_percent.unwrap_or(0.0))
+                }
+                Some(r) => format!("{:.4}", r.mean),
+                None => "-".into(),
+            };
+            let _ = write!(s, " {text} |");
+        }
+        s.push('\n');
+    }
+    s
+}
+
+/// The whole `summary.md` of one run.
+pub fn summary_markdown(info: &RunInfo, results: &RunResults) -> String {
+    let r = results.report;
+    let mut s = format!("# Identification report: {}\n\n", info.recording);
+    let _ = writeln!(s, "- recording: `{}`", info.path.display());
+    let _ = writeln!(s, "- configuration: {}", info.config_name);
+    let _ = writeln!(
+        s,
+        "- methods: {}; estimators: {}",
+        info.methods.join(", "),
+        info.estimators.join(", ")
+    );
+    for (k, v) in &info.scenario {
+        let _ = writeln!(s, "- scenario {k}: {v}");
+    }
+    let _ = writeln!(
+        s,
+        "- windows: {} processed, {} skipped (missing force samples)",
+        r.windows, r.windows_skipped
+    );
+    let total: usize = r.rejected_counts.values().sum();
+    let _ = writeln!(s, "- rejected samples (spike filter): {total}");
+    s += "\n## Table 6: mean over the last span and error against truth\n\n";
+    s += "Errors: relative to the true value for mass and principal inertias, to |a_U| for the centroid, to the largest principal inertia for products of inertia.\n\n";
+    if results.summary.is_empty() {
+        s += "(no estimates)\n";
+    } else {
+        s += &table6_markdown(results.summary);
+    }
+    if !r.rejected_counts.is_empty() {
+        s += "\n## Rejected samples per channel\n\n| channel | samples |\n|---|---|\n";
+        for (c, n) in &r.rejected_counts {
+            let _ = writeln!(s, "| {c} | {n} |");
+        }
+    }
+    s += "\n## Ill-conditioned stretches\n\n";
+    if r.ill_conditioned.is_empty() {
+        s += "none\n";
+    } else {
+        s += "| method | from (s) | to (s) | worst condition |\n|---|---|---|---|\n";
+        for i in &r.ill_conditioned {
+            let _ = writeln!(
+                s,
+                "| {} | {:.3} | {:.3} | {:.3e} |",
+                i.method.name(),
+                i.from,
+                i.to,
+                i.worst
+            );
+        }
+    }
+    if !results.align_report.is_empty() {
+        let _ = write!(
+            s,
+            "\n## Alignment\n\n```\n{}\n```\n",
+            results.align_report.trim_end()
+        );
+    }
+    s += "\n## Plots\n\n";
+    for (f, what) in [
+        ("convergence_mass", "mass"),
+        ("convergence_com", "centroid offset"),
+        ("convergence_inertia", "inertia tensor"),
+        ("residuals", "residual norms"),
+        ("conditioning", "condition number"),
+    ] {
+        let _ = writeln!(s, "- {what}: ![{f}]({f}.png) ([svg]({f}.svg))");
+    }
+    s
+}
+
+fn lane_lines(series: &ReportSeries, value: impl Fn(&SeriesPoint) -> f64) -> Vec<Line> {
+    let (mut kc, mut km) = (0, 0);
+    series
+        .lanes()
+        .map(|l| {
+            let contact = l.method == Method::Contact;
+            let k = if contact { &mut kc } else { &mut km };
+            let color = plot::lane_color(contact, *k);
+            *k += 1;
+            let points = l.points.items().iter().map(|p| (p.t, value(p))).collect();
+            Line {
+                label: format!("{} {}", l.method.name(), l.estimator),
+                color,
+                points,
+            }
+        })
+        .collect()
+}
+
+fn switch_marks(series: &ReportSeries, lines: &[Line]) -> Vec<Mark> {
+    series
+        .lanes()
+        .zip(lines)
+        .flat_map(|(l, line)| {
+            l.switches.iter().map(|s| Mark {
+                x: s.t,
+                color: line.color,
+            })
+        })
+        .collect()
+}
+
+/// The report's figures built from the collected series.
+pub fn figures(info: &RunInfo, series: &ReportSeries) -> Vec<Figure> {
+    let truth = info
+        .truth
+        .as_ref()
+        .map(|t| Parameters::from_truth(t).values());
+    let panel = |k: usize| {
+        let lines = lane_lines(series, |p| p.values[k]);
+        let marks = switch_marks(series, &lines);
+        Panel {
+            caption: PARAMETER_NAMES[k].to_string(),
+            y_label: format!("{} ({})", PARAMETER_NAMES[k], PARAMETER_UNITS[k]),
+            log_y: false,
+            scatter: false,
+            lines,
+            truth: truth.map(|t| t[k]),
+            marks,
+        }
+    };
+    let title = |what: &str| {
+        format!(
+            "{}: {what} estimates vs truth (dashed: solver switches)",
+            info.recording
+        )
+    };
+    let x_label = "time (s)".to_string();
+    let mut figs = vec![
+        Figure {
+            name: "convergence_mass".into(),
+            title: title("mass"),
+            x_label: x_label.clone(),
+            columns: 1,
+            panels: vec![panel(0)],
+        },
+        Figure {
+            name: "convergence_com".into(),
+            title: title("centroid offset (object frame)"),
+            x_label: x_label.clone(),
+            columns: 3,
+            panels: (1..4).map(panel).collect(),
+        },
+        Figure {
+            name: "convergence_inertia".into(),
+            title: title("inertia about CoM (object frame)"),
+            x_label: x_label.clone(),
+            columns: 3,
+            panels: (4..10).map(panel).collect(),
+        },
+    ];
+    let res = |step: usize, unit: &str| {
+        let lines = lane_lines(series, |p| p.residuals[step]);
+        let marks = switch_marks(series, &lines);
+        Panel {
+            caption: format!("step {} residual", step + 1),
+            y_label: format!("||e|| ({unit})"),
+            log_y: true,
+            scatter: false,
+            lines,
+            truth: None,
+            marks,
+        }
+    };
+    figs.push(Figure {
+        name: "residuals".into(),
+        title: format!("{}: a-priori residual norms (Eq 75)", info.recording),
+        x_label: x_label.clone(),
+        columns: 1,
+        panels: vec![res(0, "m/s"), res(1, "kg m^2/s")],
+    });
+    let cond: Vec<Line> = [Method::Contact, Method::Momentum]
+        .iter()
+        .map(|&m| Line {
+            label: m.name().to_string(),
+            color: plot::lane_color(m == Method::Contact, 0),
+            points: series.condition(m),
+        })
+        .filter(|l| !l.points.is_empty())
+        .collect();
+    if !cond.is_empty() {
+        let p = Panel {
+            caption: "identifiability".into(),
+            y_label: "condition number (1)".into(),
+            log_y: true,
+            scatter: false,
+            lines: cond,
+            truth: None,
+            marks: Vec::new(),
+        };
+        figs.push(Figure {
+            name: "conditioning".into(),
+            title: format!(
+                "{}: condition of the accumulated information",
+                info.recording
+            ),
+            x_label,
+            columns: 1,
+            panels: vec![p],
+        });
+    }
+    figs
+}

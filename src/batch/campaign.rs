@@ -1,0 +1,296 @@
+//! The campaign summary over a batch's recordings: statistics per method x estimator x
+//! parameter, the status table, their Parquet tables and `summary.md`, and the error
+//! distribution plot.
+
+use super::{BatchError, RecordingStatus};
+use crate::identify::output::{PARAMETER_NAMES, PARAMETER_UNITS};
+use crate::identify::{Method, SummaryRow};
+use crate::sink::parquet::schema::field;
+use crate::sink::parquet::{ParquetOptions, TableWriter};
+use crate::sink::report::{Figure, Line, Panel, plot};
+use arrow::datatypes::{DataType, Schema};
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::path::Path;
+
+/// One line of the campaign summary.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct CampaignRow {
+    /// Method.
+    pub method: Method,
+    /// Estimator.
+    pub estimator: String,
+    /// Parameter name.
+    pub parameter: String,
+    /// Unit.
+    pub unit: String,
+    /// Recordings that contributed.
+    pub recordings: usize,
+    /// Mean of the per-recording means.
+    pub mean: f64,
+    /// Sample standard deviation of the per-recording means (0 for one recording).
+    pub std: f64,
+    /// Mean of the true values, when known.
+    pub truth_mean: Option<f64>,
+    /// Mean error, %.
+    pub mean_error_percent: Option<f64>,
+    /// The error of largest magnitude, % (signed).
+    pub worst_error_percent: Option<f64>,
+    /// The recording with the worst error.
+    pub worst_recording: Option<String>,
+}
+
+/// Groups the per-recording summary rows `(recording, rows)` into campaign rows.
+pub fn campaign_rows(per_recording: &[(String, Vec<SummaryRow>)]) -> Vec<CampaignRow> {
+    type Acc = (Vec<f64>, Vec<f64>, Vec<(f64, String)>, &'static str);
+    let mut groups: BTreeMap<(Method, String, usize), Acc> = BTreeMap::new();
+    for (rec, rows) in per_recording {
+        for r in rows {
+            let k = PARAMETER_NAMES
+                .iter()
+                .position(|p| *p == r.parameter)
+                .unwrap_or(PARAMETER_NAMES.len());
+            let g = groups
+                .entry((r.method, r.estimator.clone(), k))
+                .or_insert_with(|| (Vec::new(), Vec::new(), Vec::new(), r.unit));
+            if r.mean.is_finite() {
+                g.0.push(r.mean);
+            }
+            g.1.extend(r.truth);
+            if let Some(e) = r.error_percent.filter(|e| e.is_finite()) {
+                g.2.push((e, rec.clone()));
+            }
+        }
+    }
+    let mean = |v: &[f64]| (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64);
+    groups
+        .into_iter()
+        .map(|((method, estimator, k), (means, truths, errs, unit))| {
+            let m = mean(&means).unwrap_or(f64::NAN);
+            let std = if means.len() > 1 {
+                (means.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (means.len() - 1) as f64)
+                    .sqrt()
+            } else {
+                0.0
+            };
+            let e: Vec<f64> = errs.iter().map(|x| x.0).collect();
+            let worst = errs.iter().max_by(|a, b| a.0.abs().total_cmp(&b.0.abs()));
+            CampaignRow {
+                method,
+                estimator,
+                parameter: PARAMETER_NAMES.get(k).map_or("?".into(), |p| p.to_string()),
+                unit: unit.to_string(),
+                recordings: means.len(),
+                mean: m,
+                std,
+                truth_mean: mean(&truths),
+                mean_error_percent: mean(&e),
+                worst_error_percent: worst.map(|w| w.0),
+                worst_recording: worst.map(|w| w.1.clone()),
+            }
+        })
+        .collect()
+}
+
+fn table_err(e: crate::sink::parquet::ExportError) -> BatchError {
+    BatchError::Export(e.to_string())
+}
+
+/// Writes `campaign_summary.parquet` and `status.parquet` into `out`.
+pub fn write_tables(
+    out: &Path,
+    campaign: &[CampaignRow],
+    status: &[RecordingStatus],
+) -> Result<(), BatchError> {
+    let opts = ParquetOptions::default();
+    let md = vec![
+        ("grapple.table".to_string(), "campaign_summary".to_string()),
+        (
+            "grapple.version".to_string(),
+            env!("CARGO_PKG_VERSION").to_string(),
+        ),
+    ];
+    let text = |n: &str| field(n, DataType::Utf8, false, "", "");
+    let f = |n: &str, u: &str| field(n, DataType::Float64, true, u, "");
+    let schema = Schema::new(vec![
+        text("method"),
+        text("estimator"),
+        text("parameter"),
+        text("unit"),
+        field("recordings", DataType::Int64, false, "1", ""),
+        f("mean", "column unit"),
+        f("std", "column unit"),
+        f("truth_mean", "column unit"),
+        f("mean_error_percent", "%"),
+        f("worst_error_percent", "%"),
+        field("worst_recording", DataType::Utf8, true, "", ""),
+    ]);
+    let mut t = TableWriter::create(&out.join("campaign_summary.parquet"), schema, &md, &opts)
+        .map_err(table_err)?;
+    for r in campaign {
+        t.push(|row| {
+            row.str(r.method.name())
+                .str(&r.estimator)
+                .str(&r.parameter)
+                .str(&r.unit)
+                .i64(r.recordings as i64);
+            row.opt_f64(Some(r.mean))
+                .opt_f64(Some(r.std))
+                .opt_f64(r.truth_mean)
+                .opt_f64(r.mean_error_percent)
+                .opt_f64(r.worst_error_percent);
+            row.opt_str(r.worst_recording.as_deref());
+        })
+        .map_err(table_err)?;
+    }
+    t.finish().map_err(table_err)?;
+    let md = vec![
+        ("grapple.table".to_string(), "status".to_string()),
+        (
+            "grapple.version".to_string(),
+            env!("CARGO_PKG_VERSION").to_string(),
+        ),
+    ];
+    let schema = Schema::new(vec![
+        text("recording"),
+        text("path"),
+        field("ok", DataType::Boolean, false, "", ""),
+        field("error", DataType::Utf8, true, "", ""),
+        field("windows", DataType::Int64, false, "1", ""),
+        field("seconds", DataType::Float64, false, "s", ""),
+    ]);
+    let mut t =
+        TableWriter::create(&out.join("status.parquet"), schema, &md, &opts).map_err(table_err)?;
+    for s in status {
+        t.push(|row| {
+            row.str(&s.recording)
+                .str(&s.path.display().to_string())
+                .bool(s.ok)
+                .opt_str(s.error.as_deref());
+            row.i64(s.windows as i64).f64(s.seconds);
+        })
+        .map_err(table_err)?;
+    }
+    t.finish().map_err(table_err)?;
+    Ok(())
+}
+
+fn opt(v: Option<f64>, digits: usize) -> String {
+    v.map_or("-".into(), |x| format!("{x:+.digits$}"))
+}
+
+/// The batch's `summary.md`: status table, then the campaign summary.
+pub fn markdown(
+    campaign: &[CampaignRow],
+    status: &[RecordingStatus],
+    wall_seconds: f64,
+    jobs: usize,
+) -> String {
+    let ok = status.iter().filter(|s| s.ok).count();
+    let mut s = format!(
+        "# Campaign summary\n\n- recordings: {} ({} ok, {} failed)\n- jobs: {jobs}\n- wall time: {wall_seconds:.2} s\n\n",
+        status.len(),
+        ok,
+        status.len() - ok
+    );
+    s += "## Status\n\n| recording | status | error | windows | seconds |\n|---|---|---|---|---|\n";
+    for r in status {
+        let err = r
+            .error
+            .as_deref()
+            .unwrap_or("")
+            .replace('|', "\\|")
+            .replace('\n', " ");
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {} | {:.2} |",
+            r.recording,
+            if r.ok { "ok" } else { "failed" },
+            err,
+            r.windows,
+            r.seconds
+        );
+    }
+    s += "\n## Per method x estimator x parameter over the recordings\n\n";
+    s += "| method | estimator | parameter | unit | n | mean | std | truth | mean error % | worst error % | worst recording |\n";
+    s += "|---|---|---|---|---|---|---|---|---|---|---|\n";
+    for r in campaign {
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {} | {} | {:.5} | {:.5} | {} | {} | {} | {} |",
+            r.method.name(),
+            r.estimator,
+            r.parameter,
+            r.unit,
+            r.recordings,
+            r.mean,
+            r.std,
+            r.truth_mean.map_or("-".into(), |t| format!("{t:.5}")),
+            opt(r.mean_error_percent, 2),
+            opt(r.worst_error_percent, 2),
+            r.worst_recording.as_deref().unwrap_or("-")
+        );
+    }
+    s += "\n![error distribution](error_distribution.png) ([svg](error_distribution.svg))\n";
+    s
+}
+
+/// The error distribution figure: one panel per parameter, error % of every lane against
+/// the recording's index in the batch, one point per recording.
+pub fn error_figure(per_recording: &[(String, Vec<SummaryRow>)]) -> Figure {
+    let mut lanes: BTreeMap<(Method, String), usize> = BTreeMap::new();
+    for (_, rows) in per_recording {
+        for r in rows {
+            let n = lanes.len();
+            lanes.entry((r.method, r.estimator.clone())).or_insert(n);
+        }
+    }
+    let panels = (0..10)
+        .map(|k| {
+            let (mut kc, mut km) = (0, 0);
+            let lines = lanes
+                .keys()
+                .map(|(m, e)| {
+                    let contact = *m == Method::Contact;
+                    let c = if contact { &mut kc } else { &mut km };
+                    let color = plot::lane_color(contact, *c);
+                    *c += 1;
+                    let points = per_recording
+                        .iter()
+                        .enumerate()
+                        .filter_map(|(i, (_, rows))| {
+                            rows.iter()
+                                .find(|r| {
+                                    r.method == *m
+                                        && &r.estimator == e
+                                        && r.parameter == PARAMETER_NAMES[k]
+                                })
+                                .and_then(|r| r.error_percent)
+                                .map(|x| (i as f64, x))
+                        })
+                        .collect();
+                    Line {
+                        label: format!("{} {e}", m.name()),
+                        color,
+                        points,
+                    }
+                })
+                .collect();
+            Panel {
+                caption: format!("{} ({})", PARAMETER_NAMES[k], PARAMETER_UNITS[k]),
+                y_label: "error (%)".into(),
+                scatter: true,
+                lines,
+                truth: Some(0.0),
+                ..Panel::default()
+            }
+        })
+        .collect();
+    Figure {
+        name: "error_distribution".into(),
+        title: "Error per recording and lane (mean of the last span vs truth)".into(),
+        x_label: "recording index".into(),
+        columns: 5,
+        panels,
+    }
+}

@@ -189,11 +189,12 @@ where
         .y_desc(&p.y_label)
         .label_style(("sans-serif", 16))
         .axis_desc_style(("sans-serif", 18))
-        .light_line_style(RGBColor(235, 235, 235))
+        .light_line_style(RGBColor(238, 238, 238))
+        .y_labels(if p.log_y { 6 } else { 10 })
         .draw()
         .map_err(err)?;
     for m in &p.marks {
-        let s = ShapeStyle::from(m.color.mix(0.45)).stroke_width(1);
+        let s = ShapeStyle::from(m.color.mix(0.8)).stroke_width(2);
         chart
             .draw_series(DashedLineSeries::new([(m.x, y.0), (m.x, y.1)], 6, 4, s))
             .map_err(err)?;

@@ -1,0 +1,212 @@
+//! Batch runs: a failing recording is reported and the others finish; the Hive dataset and
+//! campaign tables; the interop check of every table with pyarrow and DuckDB.
+
+mod synthetic;
+
+use grapple::batch::{BatchItem, BatchOptions, run_batch};
+use std::path::{Path, PathBuf};
+
+const SAMPLES: usize = 801;
+
+/// Stands in for the lead's single-recording runner: a file holding `GARBAGE` is
+/// unreadable, anything else gets a synthetic run exported into `work`.
+fn fake_runner(path: &Path, work: &Path) -> Result<BatchItem, String> {
+    let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    if text.starts_with("GARBAGE") {
+        return Err("not an MCAP file (bad magic)".into());
+    }
+    let name = path
+        .file_stem()
+        .unwrap_or_default()
+        .to_string_lossy()
+        .into_owned();
+    let windows = synthetic::export(work, &name, SAMPLES, 256, Some(work))?;
+    Ok(BatchItem {
+        summary: synthetic::summary(SAMPLES),
+        windows,
+    })
+}
+
+fn campaign(dir: &Path, n: usize, bad: &[usize]) -> Vec<String> {
+    (0..n)
+        .map(|i| {
+            let name = format!("seed-{i:02}");
+            let body = if bad.contains(&i) { "GARBAGE" } else { "ok" };
+            std::fs::write(dir.join(format!("{name}.mcap")), body).unwrap();
+            name
+        })
+        .collect()
+}
+
+#[test]
+fn failing_recording_is_reported_and_the_others_finish() {
+    let tmp = tempfile::tempdir().unwrap();
+    let rec = tmp.path().join("recordings");
+    std::fs::create_dir_all(&rec).unwrap();
+    let names = campaign(&rec, 5, &[2]);
+    std::fs::write(rec.join("notes.txt"), "not a recording").unwrap();
+    let out = tmp.path().join("out");
+    let inputs = vec![rec.clone(), rec.join("missing.mcap")];
+    let r = run_batch(
+        &inputs,
+        &out,
+        &BatchOptions {
+            jobs: 2,
+            progress: false,
+            plots: true,
+        },
+        &fake_runner,
+    )
+    .unwrap();
+    assert_eq!(r.status.len(), 6);
+    assert_eq!(r.jobs, 2);
+    let failed: Vec<&str> = r
+        .status
+        .iter()
+        .filter(|s| !s.ok)
+        .map(|s| s.recording.as_str())
+        .collect();
+    assert_eq!(failed, ["seed-02", "missing"]);
+    assert!(
+        r.status
+            .iter()
+            .filter(|s| !s.ok)
+            .all(|s| s.error.as_ref().is_some_and(|e| !e.is_empty()))
+    );
+    for n in names.iter().filter(|n| *n != "seed-02") {
+        for t in ["estimates", "summary", "events", "telemetry", "rejections"] {
+            assert!(
+                out.join(t)
+                    .join(format!("recording={n}"))
+                    .join("part-0.parquet")
+                    .is_file(),
+                "{t} {n}"
+            );
+        }
+        assert!(
+            out.join("runs")
+                .join(n)
+                .join("convergence_mass.png")
+                .is_file()
+        );
+    }
+    assert!(!out.join("estimates").join("recording=seed-02").exists());
+    // 4 lanes x 10 parameters, each over the 4 good recordings
+    assert_eq!(r.campaign.len(), 40);
+    assert!(
+        r.campaign
+            .iter()
+            .all(|c| c.recordings == 4 && c.std.abs() < 1e-12)
+    );
+    let md = std::fs::read_to_string(out.join("summary.md")).unwrap();
+    assert!(
+        md.contains("| seed-02 | failed | not an MCAP file (bad magic) |"),
+        "{md}"
+    );
+    assert!(md.contains("(4 ok, 2 failed)"));
+    for f in [
+        "status.parquet",
+        "campaign_summary.parquet",
+        "error_distribution.png",
+        "error_distribution.svg",
+    ] {
+        assert!(out.join(f).is_file(), "{f}");
+    }
+    // a second batch into the same folder drops the partitions of a now-failing recording
+    std::fs::write(rec.join("seed-01.mcap"), "GARBAGE").unwrap();
+    let pattern = rec.join("seed-0?.mcap");
+    let r = run_batch(
+        &[pattern],
+        &out,
+        &BatchOptions {
+            jobs: 1,
+            progress: false,
+            plots: false,
+        },
+        &fake_runner,
+    )
+    .unwrap();
+    assert_eq!(r.status.iter().filter(|s| !s.ok).count(), 2);
+    assert!(!out.join("estimates").join("recording=seed-01").exists());
+    assert!(
+        run_batch(
+            &[rec.join("nothing-*.mcap")],
+            &out,
+            &BatchOptions::default(),
+            &fake_runner
+        )
+        .is_err()
+    );
+}
+
+fn python() -> Option<PathBuf> {
+    let p = std::env::var_os("GRAPPLE_PYTHON")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join(".venv/bin/python"));
+    let ok = std::process::Command::new(&p)
+        .args(["-c", "import pyarrow, duckdb"])
+        .output()
+        .is_ok_and(|o| o.status.success());
+    ok.then_some(p)
+}
+
+#[test]
+fn every_table_reads_in_pyarrow_and_duckdb() {
+    let Some(py) = python() else {
+        if std::env::var("CI").as_deref() == Ok("true") {
+            panic!(
+                "CI=true but no Python with pyarrow and duckdb (set GRAPPLE_PYTHON or create .venv)"
+            );
+        }
+        eprintln!(
+            "notice: skipping the pyarrow/DuckDB interop test: no Python with pyarrow and duckdb"
+        );
+        return;
+    };
+    let tmp = tempfile::tempdir().unwrap();
+    let run = tmp.path().join("run");
+    let windows = synthetic::export(&run, "single", SAMPLES, 128, None).unwrap() as usize;
+    let lanes = synthetic::LANES.len();
+    let tables = serde_json::json!({
+        "telemetry": SAMPLES, "estimates": windows * lanes, "residuals": 2 * windows * lanes,
+        "events": synthetic::expected_events(SAMPLES), "identifiability": 2 * windows,
+        "summary": 10 * lanes, "rejections": 2, "ill_conditioned": 1,
+    });
+    let rec = tmp.path().join("recordings");
+    std::fs::create_dir_all(&rec).unwrap();
+    let names = campaign(&rec, 4, &[3]);
+    let out = tmp.path().join("out");
+    run_batch(
+        &[rec.join("*.mcap")],
+        &out,
+        &BatchOptions {
+            jobs: 2,
+            progress: false,
+            plots: false,
+        },
+        &fake_runner,
+    )
+    .unwrap();
+    let manifest = serde_json::json!({
+        "run": { "dir": run, "recording": "single", "tables": tables },
+        "batch": {
+            "out": out, "ok": names[..3], "failed": [names[3].clone()],
+            "estimates_per_lane": windows, "estimates_rows": windows * lanes, "summary_rows": 10 * lanes,
+        },
+    });
+    let mpath = tmp.path().join("manifest.json");
+    std::fs::write(&mpath, manifest.to_string()).unwrap();
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/interop/read_parquet.py");
+    let o = std::process::Command::new(py)
+        .arg(script)
+        .arg(&mpath)
+        .output()
+        .unwrap();
+    let text = format!(
+        "{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    );
+    eprintln!("{text}");
+    assert!(o.status.success(), "{text}");
+}

@@ -124,7 +124,7 @@ impl AlignedFile {
         )?;
         for r in rm.roles.values() {
             if let Some(c) = refs.iter().find(|c| c.topic == r.topic) {
-                let known = KNOWN_SCHEMAS.contains(&normalize_schema_name(&c.schema_name).as_str());
+                let known = KNOWN_SCHEMAS.contains(&normalize_schema_name(&c.schema_name).as_ref());
                 if !known || !matches!(c.message_encoding.as_str(), "cdr" | "json") {
                     return Err(PipelineError::Schema {
                         file: self.file.clone(),

@@ -66,12 +66,11 @@ pub enum MessageError {
     Encoding(String),
 }
 
-/// `pkg/Type` -> `pkg/msg/Type`; other names unchanged.
-pub fn normalize_schema_name(name: &str) -> String {
-    let parts: Vec<&str> = name.split('/').collect();
-    match parts.as_slice() {
-        [pkg, ty] => format!("{pkg}/msg/{ty}"),
-        _ => name.to_owned(),
+/// `pkg/Type` -> `pkg/msg/Type`; other names unchanged (borrowed, no allocation).
+pub fn normalize_schema_name(name: &str) -> std::borrow::Cow<'_, str> {
+    match name.split_once('/') {
+        Some((pkg, ty)) if !ty.contains('/') => format!("{pkg}/msg/{ty}").into(),
+        _ => name.into(),
     }
 }
 

@@ -4,8 +4,8 @@
 //! are the ones `src/sink/rerun.rs` logs.
 
 use ::rerun::blueprint::{
-    Blueprint, ContainerLike, Grid, Horizontal, Spatial3DView, Tabs, TextLogView, TimeSeriesView,
-    Vertical,
+    Blueprint, ContainerLike, Grid, Horizontal, Spatial3DView, Tabs, TextDocumentView, TextLogView,
+    TimeSeriesView, Vertical,
 };
 
 /// Plot panel of one parameter (`estimates/{p}`) or its error (`errors/{p}`).
@@ -122,6 +122,11 @@ pub fn blueprint(methods: &[String], with_truth: bool) -> Blueprint {
             .into(),
     );
     tabs.push(health.with_name("Identifiability").into());
+    tabs.push(
+        TextDocumentView::new("Summary")
+            .with_origin("/summary")
+            .into(),
+    );
     tabs.push(
         Grid::new(telemetry)
             .with_grid_columns(2)

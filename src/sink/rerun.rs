@@ -13,7 +13,8 @@
 //! | `residuals/{method}/step{1,2}/{estimator}` | norm of the a-priori residual (Eq 75) |
 //! | `identifiability/{method}` | log10 of the condition number, per window |
 //! | `plausibility/{method}/{estimator}` | 1 when the estimate is physical, else 0 |
-//! | `events` | text log: solver switches, plausibility and conditioning changes |
+//! | `events/switches` | text log: one entry per solver switch |
+//! | `events/plausibility`, `events/conditioning` | text log: an estimate became (im)plausible, a method's data became ill- or well-conditioned |
 //! | `telemetry/base/{angular,linear}_velocity`, `telemetry/joints/{position,velocity}`, `telemetry/{wrist,contact}/{force,torque}` | the aligned samples, several values per row |
 //! | `scene/...` | the 3D scene ([`scene`]), at most 10 frames per second |
 //! | `summary` | the summary table, markdown, at the end |

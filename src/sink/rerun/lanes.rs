@@ -24,7 +24,8 @@ struct Lane {
     err: Option<[SeriesId; 10]>,
     res: [SeriesId; 2],
     plausible: SeriesId,
-    marks: [SeriesId; 10],
+    marks: [Option<SeriesId>; 10],
+    color: [u8; 3],
     pending: Vec<EventRow>,
     last_plausible: Option<bool>,
 }
@@ -116,16 +117,6 @@ impl Lanes {
         });
         let res = [1, 2].map(|s| cols.add(format!("residuals/{m}/step{s}/{e}"), 1, line(&label)));
         let plausible = cols.add(format!("plausibility/{m}/{e}"), 1, line(&label));
-        let marks = PARAMETER_NAMES.map(|p| {
-            cols.add(
-                format!("estimates/{p}/switches/{m}/{e}"),
-                1,
-                Style::Points {
-                    name: format!("{label} switch"),
-                    color,
-                },
-            )
-        });
         if self.truth.is_some() && self.truth_ids.is_none() {
             let t = Style::Lines {
                 names: vec!["truth".into()],
@@ -144,7 +135,8 @@ impl Lanes {
             err,
             res,
             plausible,
-            marks,
+            marks: [None; 10],
+            color,
             pending: Vec::new(),
             last_plausible: None,
         });
@@ -220,7 +212,7 @@ impl Lanes {
                     )
                 };
                 rec.set_duration_secs(TIMELINE, row.t);
-                rec.log("events", &TextLog::new(text).with_level(level))?;
+                rec.log("events/plausibility", &TextLog::new(text).with_level(level))?;
             }
             lane.last_plausible = Some(ok);
         }
@@ -236,7 +228,21 @@ impl Lanes {
                 _ => 4..10,
             };
             for k in params {
-                cols.push(rec, lane.marks[k], e.event.t, &[v[k]])?;
+                let id = match lane.marks[k] {
+                    Some(id) => id,
+                    None => {
+                        let (m, est, p) = (lane.method.name(), lane.estimator, PARAMETER_NAMES[k]);
+                        let style = Style::Points {
+                            name: format!("{m} {est} switch"),
+                            color: lane.color,
+                        };
+                        let id = cols.add(format!("estimates/{p}/switches/{m}/{est}"), 1, style);
+                        cols.send_styles(rec)?;
+                        lane.marks[k] = Some(id);
+                        id
+                    }
+                };
+                cols.push(rec, id, e.event.t, &[v[k]])?;
             }
         }
         Ok(())
@@ -268,7 +274,10 @@ impl Lanes {
             e.update_index
         );
         rec.set_duration_secs(TIMELINE, e.t);
-        rec.log("events", &TextLog::new(text).with_level(TextLogLevel::INFO))?;
+        rec.log(
+            "events/switches",
+            &TextLog::new(text).with_level(TextLogLevel::INFO),
+        )?;
         self.lanes[i].pending.push(row.clone());
         Ok(())
     }
@@ -329,7 +338,7 @@ impl Lanes {
                     )
                 };
                 rec.set_duration_secs(TIMELINE, row.t);
-                rec.log("events", &TextLog::new(text).with_level(level))?;
+                rec.log("events/conditioning", &TextLog::new(text).with_level(level))?;
             }
             id.ill = Some(row.ill_conditioned);
         }

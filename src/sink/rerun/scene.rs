@@ -47,20 +47,27 @@ fn quat(r: &Matrix3<f64>) -> Quaternion {
 }
 
 /// Semi-axes and axes (object frame) of the uniform solid ellipsoid with this mass and
-/// inertia about its centre; `None` when the inertia is not physical.
+/// inertia about its centre (a semi-axis is at least 2 % of the largest, so a lamina shows
+/// as a thin disc); `None` when the inertia is not physical.
 pub fn inertia_ellipsoid(mass: f64, inertia: &Matrix3<f64>) -> Option<([f64; 3], Matrix3<f64>)> {
     if !(mass > 0.0) || !inertia.iter().all(|x| x.is_finite()) {
         return None;
     }
     let e = inertia.symmetric_eigen();
     let l = e.eigenvalues;
+    let tol = 1e-9 * l.iter().map(|x| x.abs()).sum::<f64>();
     let mut axes = [0.0; 3];
     for (i, a) in axes.iter_mut().enumerate() {
         let s = l[(i + 1) % 3] + l[(i + 2) % 3] - l[i];
-        if !(s > 0.0) {
+        if !(s >= -tol) {
             return None;
         }
-        *a = (2.5 * s / mass).sqrt();
+        *a = (2.5 * s.max(0.0) / mass).sqrt();
+    }
+    // A lamina (one moment the sum of the other two) still shows, as a thin disc.
+    let floor = 0.02 * axes.iter().copied().fold(0.0, f64::max);
+    for a in &mut axes {
+        *a = a.max(floor);
     }
     let mut v = e.eigenvectors;
     if v.determinant() < 0.0 {
@@ -265,4 +272,35 @@ fn object(
         rec.log(format!("{path}/inertia"), &e)?;
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ellipsoid_of_a_sphere_and_of_a_lamina() {
+        // Solid sphere of radius 0.5: I = 2/5 m r^2.
+        let (a, _) =
+            inertia_ellipsoid(10.0, &Matrix3::from_diagonal_element(0.4 * 10.0 * 0.25)).unwrap();
+        assert!(a.iter().all(|x| (x - 0.5).abs() < 1e-12), "{a:?}");
+        // The paper's object: Iyy = Ixx + Izz, a flat disc.
+        let (a, v) = inertia_ellipsoid(
+            100.0,
+            &Matrix3::from_diagonal(&Vector3::new(10.0, 20.0, 10.0)),
+        )
+        .unwrap();
+        assert!((v.determinant() - 1.0).abs() < 1e-12);
+        assert!(
+            a.iter()
+                .filter(|x| (**x - 0.5f64.sqrt()).abs() < 1e-9)
+                .count()
+                == 2,
+            "{a:?}"
+        );
+        assert!(
+            inertia_ellipsoid(1.0, &Matrix3::from_diagonal(&Vector3::new(1.0, 1.0, 5.0))).is_none()
+        );
+        assert!(inertia_ellipsoid(-1.0, &Matrix3::identity()).is_none());
+    }
 }

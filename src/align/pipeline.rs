@@ -2,9 +2,10 @@
 
 use super::{AlignConfig, AlignReport, AlignedSample, Aligner, EventKind};
 use crate::io::json::{decode_any, normalize_schema_name};
-use crate::io::mapping::{Mapping, MappingError, RoleMap, RoleTopic, TimeSource, resolve};
+use crate::io::mapping::{Mapping, MappingError, RoleMap, TimeSource, resolve};
 use crate::io::mcap_read::{ChannelInfo, McapReader, Messages, RawMessage, ReadError, ReadOptions};
 use crate::io::ros2::KNOWN_SCHEMAS;
+use crate::telemetry::Role;
 use std::collections::{HashMap, VecDeque};
 use std::path::Path;
 
@@ -65,7 +66,7 @@ pub struct AlignedFile {
     messages: Messages,
     options: FileAlignOptions,
     roles: Option<RoleMap>,
-    by_channel: HashMap<u16, Option<RoleTopic>>,
+    by_channel: HashMap<u16, Option<(Role, TimeSource, i64)>>,
     held: VecDeque<RawMessage>,
     aligner: Aligner,
     stopped_at: Option<u64>,
@@ -158,22 +159,22 @@ impl AlignedFile {
 
     fn feed(&mut self, m: &RawMessage) {
         let Some(roles) = &self.roles else { return };
-        let entry = self
-            .by_channel
-            .entry(m.channel.id)
-            .or_insert_with(|| roles.role_of(&m.channel.topic).cloned())
-            .clone();
-        let Some(rt) = entry else { return };
-        let role = rt.channel.role;
+        let entry = *self.by_channel.entry(m.channel.id).or_insert_with(|| {
+            roles
+                .role_of(&m.channel.topic)
+                .map(|r| (r.channel.role, r.timestamps, r.clock_offset_ns))
+        });
+        let Some((role, timestamps, offset)) = entry else {
+            return;
+        };
         match decode_any(&m.channel.message_encoding, &m.channel.schema_name, &m.data) {
             Ok(d) => {
-                let raw = match rt.timestamps {
+                let raw = match timestamps {
                     // A zero stamp means the publisher never set it: use log time.
                     TimeSource::Header => d.stamp_ns.filter(|s| *s != 0).unwrap_or(m.log_time_ns),
                     TimeSource::Log => m.log_time_ns,
                 };
-                let t =
-                    (raw as i128 - rt.clock_offset_ns as i128).clamp(0, u64::MAX as i128) as u64;
+                let t = (raw as i128 - offset as i128).clamp(0, u64::MAX as i128) as u64;
                 self.aligner.push(role, t, &d.payload);
             }
             Err(e) => self.aligner.report_mut().record(

@@ -1,6 +1,7 @@
 //! Batch runs: a failing recording is reported and the others finish; the Hive dataset and
 //! campaign tables; the interop check of every table with pyarrow and DuckDB.
 
+mod common;
 mod synthetic;
 
 use grapple::batch::{BatchItem, BatchOptions, run_batch};
@@ -209,4 +210,106 @@ fn every_table_reads_in_pyarrow_and_duckdb() {
     );
     eprintln!("{text}");
     assert!(o.status.success(), "{text}");
+}
+
+/// A CPU-bound runner for the speed-up measurement: the recording file holds a seed; the
+/// run simulates `paper-3dof` for `GRAPPLE_BENCH_SECONDS` (default 4) and identifies it with
+/// the paper preset into Parquet tables and a report.
+fn simulating_runner(path: &Path, work: &Path) -> Result<BatchItem, String> {
+    use grapple::identify::summary::SummaryBuilder;
+    use grapple::identify::{Identifier, IdentifyConfig, Preset as IdPreset};
+    use grapple::model::{Preset, preset};
+    use grapple::sim::scenario::Scenario;
+    use grapple::sink::parquet::ParquetSink;
+    use grapple::sink::report::{ReportSeries, write_report};
+    let seed: u64 = std::fs::read_to_string(path)
+        .map_err(|e| e.to_string())?
+        .trim()
+        .parse()
+        .map_err(|_| "not an MCAP file (bad magic)".to_string())?;
+    let truth = preset(Preset::Paper3Dof);
+    let mut sc = Scenario::preset(Preset::Paper3Dof);
+    sc.seed = seed;
+    sc.duration = std::env::var("GRAPPLE_BENCH_SECONDS")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(4.0);
+    let samples = common::aligned_samples(&sc, &truth, false);
+    let cfg = IdentifyConfig::preset(IdPreset::Paper);
+    let mut id = Identifier::new(truth.clone(), cfg);
+    let mut info = synthetic::info(&path.file_stem().unwrap_or_default().to_string_lossy());
+    info.model = truth;
+    let mut pq = ParquetSink::create(work, &info).map_err(|e| e.to_string())?;
+    let (mut series, mut summary) = (ReportSeries::default(), SummaryBuilder::new(1.0));
+    let report = {
+        let mut tee = synthetic::Tee(vec![&mut pq, &mut series, &mut summary]);
+        for s in samples {
+            id.push(s, &mut tee);
+        }
+        id.finish(&mut tee)
+    };
+    let rows = summary.finish(info.truth.as_ref());
+    let results = grapple::sink::RunResults {
+        summary: &rows,
+        report: &report,
+        align_report: String::new(),
+    };
+    pq.finish(&results).map_err(|e| e.to_string())?;
+    write_report(work, &info, &results, &series).map_err(|e| e.to_string())?;
+    Ok(BatchItem {
+        summary: rows,
+        windows: report.windows,
+    })
+}
+
+/// Batch of 20 (one unreadable) with 2 jobs against 1 job, measured in the same run:
+/// `cargo test --test batch -- --ignored --nocapture batch_speedup`.
+#[test]
+#[ignore = "benchmark: minutes of CPU"]
+fn batch_speedup_jobs2_vs_jobs1() {
+    let tmp = tempfile::tempdir().unwrap();
+    let rec = tmp.path().join("rec");
+    std::fs::create_dir_all(&rec).unwrap();
+    for i in 1..=20 {
+        let body = if i == 13 {
+            "GARBAGE".to_string()
+        } else {
+            i.to_string()
+        };
+        std::fs::write(rec.join(format!("seed-{i:02}.mcap")), body).unwrap();
+    }
+    let mut wall = Vec::new();
+    for jobs in [1, 2] {
+        let out = tmp.path().join(format!("out-{jobs}"));
+        let r = run_batch(
+            std::slice::from_ref(&rec),
+            &out,
+            &BatchOptions {
+                jobs,
+                progress: false,
+                plots: true,
+            },
+            &simulating_runner,
+        )
+        .unwrap();
+        let failed: Vec<&str> = r
+            .status
+            .iter()
+            .filter(|s| !s.ok)
+            .map(|s| s.recording.as_str())
+            .collect();
+        assert_eq!(failed, ["seed-13"]);
+        assert_eq!(r.status.iter().filter(|s| s.ok).count(), 19);
+        let busy: f64 = r.status.iter().map(|s| s.seconds).sum();
+        eprintln!(
+            "jobs {jobs}: wall {:.2} s, sum of per-recording times {busy:.2} s",
+            r.seconds
+        );
+        wall.push(r.seconds);
+    }
+    eprintln!(
+        "speed-up jobs 2 vs jobs 1: {:.2}x on {} cores",
+        wall[0] / wall[1],
+        std::thread::available_parallelism().map_or(1, |n| n.get())
+    );
 }

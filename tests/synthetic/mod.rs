@@ -128,8 +128,7 @@ pub fn feed(sink: &mut dyn Sink, samples: usize, mut pause: impl FnMut(usize)) -
                     ill_conditioned: condition > 1e8,
                 });
             }
-            for lane in 0..LANES.len() {
-                let (method, estimator) = LANES[lane];
+            for (lane, &(method, estimator)) in LANES.iter().enumerate() {
                 if estimator == "rls-apsa" && (s.t - 2.0).abs() < 1e-9 {
                     for step in [1, 2] {
                         let event = SwitchEvent {

@@ -29,7 +29,7 @@ impl<T: Clone> Decimated<T> {
 
     /// Offers one item.
     pub fn push(&mut self, item: T) {
-        if self.seen % self.stride == 0 {
+        if self.seen.is_multiple_of(self.stride) {
             self.items.push(item.clone());
             if self.items.len() >= self.cap {
                 let mut i = 0;
@@ -47,7 +47,7 @@ impl<T: Clone> Decimated<T> {
     /// The kept items in push order, ending with the latest pushed item.
     pub fn items(&self) -> Vec<T> {
         let mut v = self.items.clone();
-        if (self.seen - 1) % self.stride != 0 || v.is_empty() {
+        if !(self.seen.saturating_sub(1)).is_multiple_of(self.stride) || v.is_empty() {
             v.extend(self.last.clone());
         }
         v

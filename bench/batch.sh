@@ -1,0 +1,35 @@
+#!/usr/bin/env bash
+# Batch benchmark (issue 6): 20 simulated recordings, one made unreadable on purpose,
+# `grapple batch --jobs 2` against `--jobs 1` in the same run.
+#
+# usage: bench/batch.sh [N=20] [DURATION_S=20]
+# Needs the `batch` subcommand (`grapple batch DIR --out OUT --jobs N`). Until the CLI has
+# it, falls back to the library-level measurement in tests/batch.rs, which drives
+# grapple::batch::run_batch with a runner that simulates and identifies in-process.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+N=${1:-20}
+DUR=${2:-20}
+cargo build --release --bin grapple >&2
+G=target/release/grapple
+if ! "$G" batch --help >/dev/null 2>&1; then
+    echo "grapple batch is not wired yet; library-level benchmark instead" >&2
+    exec cargo test --release --test batch -- --ignored --nocapture batch_speedup_jobs2_vs_jobs1
+fi
+W=$(mktemp -d)
+trap 'rm -rf "$W"' EXIT
+"$G" simulate --seeds "1..$N" --duration "$DUR" -o "$W/rec" --quiet
+# make one recording unreadable: keep the file, destroy its magic and header
+victim=$(ls "$W/rec"/*.mcap | sed -n "$(( (N + 1) / 2 ))p")
+printf 'GARBAGE-NOT-MCAP' | dd of="$victim" bs=1 seek=0 conv=notrunc status=none
+declare -A WALL
+for jobs in 1 2; do
+    start=$(date +%s.%N)
+    "$G" batch "$W/rec" --out "$W/out-$jobs" --jobs "$jobs" || true
+    end=$(date +%s.%N)
+    WALL[$jobs]=$(echo "$end - $start" | bc -l)
+    printf 'jobs %s: wall %.2f s\n' "$jobs" "${WALL[$jobs]}"
+    grep -c '| ok |' "$W/out-$jobs/summary.md" | xargs printf '  ok recordings: %s\n'
+    grep '| failed |' "$W/out-$jobs/summary.md" | sed 's/^/  /'
+done
+printf 'speed-up jobs 2 vs jobs 1: %.2fx on %s cores\n' "$(echo "${WALL[1]} / ${WALL[2]}" | bc -l)" "$(nproc)"

@@ -1,0 +1,175 @@
+//! `grapple identify`: recording -> aligner -> identifiers -> sinks, and the Table 6 print.
+
+use super::IdentifyArgs;
+use anyhow::{Context, bail};
+use grapple::align::{FileAlignOptions, align_file};
+use grapple::identify::summary::{SummaryBuilder, render_table};
+use grapple::identify::{EstimateRow, EventRow, IdentifiabilityRow, IdentifyConfig, Identifier, Preset, Sink, SummaryRow};
+use grapple::io::mapping::Mapping;
+use grapple::io::mcap_read::{McapReader, ReadOptions};
+use grapple::model::{RobotModel, from_toml_str, load_model};
+use grapple::telemetry::{InertialParameters, Payload};
+use std::collections::BTreeMap;
+use std::path::Path;
+
+/// Everything a recording says about itself besides its telemetry.
+pub struct RecordingFacts {
+    /// The attached analysis model, if any.
+    pub model: Option<RobotModel>,
+    /// The `grapple.scenario` metadata.
+    pub scenario: BTreeMap<String, String>,
+    /// The true object parameters from `/truth/object_inertia`, if present.
+    pub truth: Option<InertialParameters>,
+}
+
+/// Reads the model attachment, scenario metadata and truth of a recording.
+pub fn recording_facts(path: &Path, lenient: bool) -> anyhow::Result<RecordingFacts> {
+    let reader = McapReader::open(path, ReadOptions { lenient, ..Default::default() })?;
+    let model = match reader.attachment("model.toml")? {
+        Some(bytes) => {
+            let text = String::from_utf8(bytes).with_context(|| format!("{}: attachment model.toml is not UTF-8", path.display()))?;
+            Some(from_toml_str(&text).map_err(|e| anyhow::anyhow!("{}: attachment model.toml: {e}", path.display()))?)
+        }
+        None => None,
+    };
+    let scenario = reader
+        .summary_metadata()
+        .into_iter()
+        .find(|m| m.name == "grapple.scenario")
+        .map(|m| m.entries)
+        .unwrap_or_default();
+    let mut truth = None;
+    if reader.summary_channels().iter().any(|c| c.topic == "/truth/object_inertia") || reader.summary_channels().is_empty() {
+        for m in reader.messages()?.take(10_000) {
+            let Ok(m) = m else { break };
+            if m.channel.topic == "/truth/object_inertia" {
+                if let Ok(Payload::Inertia(p)) = grapple::io::ros2::decode(&m.channel.schema_name, &m.data) {
+                    truth = Some(p);
+                }
+                break;
+            }
+        }
+    }
+    Ok(RecordingFacts { model, scenario, truth })
+}
+
+/// Sends every row to several sinks.
+struct Fanout<'a>(Vec<&'a mut dyn Sink>);
+
+impl Sink for Fanout<'_> {
+    fn aligned(&mut self, s: &grapple::align::AlignedSample) {
+        self.0.iter_mut().for_each(|k| k.aligned(s));
+    }
+    fn estimate(&mut self, r: &EstimateRow) {
+        self.0.iter_mut().for_each(|k| k.estimate(r));
+    }
+    fn event(&mut self, r: &EventRow) {
+        self.0.iter_mut().for_each(|k| k.event(r));
+    }
+    fn identifiability(&mut self, r: &IdentifiabilityRow) {
+        self.0.iter_mut().for_each(|k| k.identifiability(r));
+    }
+}
+
+/// The configuration the arguments ask for.
+pub fn config(a: &IdentifyArgs) -> anyhow::Result<(IdentifyConfig, String)> {
+    let (mut cfg, name) = match &a.config {
+        Some(path) => {
+            let text = std::fs::read_to_string(path).with_context(|| format!("cannot read config {}", path.display()))?;
+            let c = IdentifyConfig::from_toml_str(&text).map_err(|e| anyhow::anyhow!("config {}: {e}", path.display()))?;
+            (c, path.display().to_string())
+        }
+        None => {
+            let p = Preset::from_name(&a.preset).with_context(|| format!("unknown preset '{}': use grapple or paper", a.preset))?;
+            (IdentifyConfig::preset(p), a.preset.clone())
+        }
+    };
+    if let Some(last) = a.last {
+        cfg.summary_span = last;
+    }
+    Ok((cfg, name))
+}
+
+/// What one identification produced.
+pub struct Outcome {
+    /// Table 6 rows.
+    pub summary: Vec<SummaryRow>,
+    /// Run report.
+    pub report: grapple::identify::RunReport,
+}
+
+/// Runs one identification as the arguments say; prints the table (or JSON).
+pub fn run(a: IdentifyArgs) -> anyhow::Result<Outcome> {
+    let path = &a.file;
+    let facts = recording_facts(path, a.lenient)?;
+    let model = match &a.model {
+        Some(m) => load_model(m).map_err(|e| anyhow::anyhow!("model {}: {e}", m.display()))?,
+        None => match facts.model.clone() {
+            Some(m) => m,
+            None => bail!("{}: the recording has no model.toml attachment; give one with --model FILE", path.display()),
+        },
+    };
+    let (cfg, config_name) = config(&a)?;
+    let mapping = match &a.mapping {
+        Some(p) => Some(Mapping::from_file(p).map_err(|e| anyhow::anyhow!("mapping {}: {e}", p.display()))?),
+        None => None,
+    };
+    let options = FileAlignOptions {
+        read: ReadOptions { lenient: a.lenient, ..Default::default() },
+        mapping,
+        joint_names: model.joint_names(),
+        ..Default::default()
+    };
+    let mut samples = align_file(path, options)?;
+    let mut summary = SummaryBuilder::new(cfg.summary_span);
+    let mut identifier = Identifier::new(model.clone(), cfg.clone());
+    let mut failure = None;
+    {
+        let mut sinks = Fanout(vec![&mut summary]);
+        for s in samples.by_ref() {
+            match s {
+                Ok(s) => identifier.push(s, &mut sinks),
+                Err(e) => {
+                    failure = Some(e);
+                    break;
+                }
+            }
+        }
+    }
+    let report = {
+        let mut sinks = Fanout(vec![&mut summary]);
+        identifier.finish(&mut sinks)
+    };
+    let rows = summary.finish(facts.truth.as_ref());
+    let _ = (&config_name, samples.report());
+    if a.json {
+        let v = serde_json::json!({
+            "recording": path.display().to_string(),
+            "config": config_name,
+            "summary": rows,
+            "windows": report.windows,
+            "rejected": report.rejected_counts,
+            "ill_conditioned": report.ill_conditioned,
+        });
+        println!("{}", serde_json::to_string_pretty(&v)?);
+    } else {
+        println!("{}: {} windows, config {config_name}, mean over the last {} s", path.display(), report.windows, cfg.summary_span);
+        print!("{}", render_table(&rows));
+        if !report.rejected_counts.is_empty() {
+            println!("rejected samples (Hampel): {:?}", report.rejected_counts);
+        }
+        for ill in &report.ill_conditioned {
+            println!("warning: {} method ill-conditioned from {:.2} s to {:.2} s (condition number up to {:.3e})", ill.method.name(), ill.from, ill.to, ill.worst);
+        }
+    }
+    if let Some(at) = samples.stopped_at() {
+        eprintln!("warning: {}: reading stopped at byte {at} (file truncated); results cover the data before it", path.display());
+    }
+    if let Some(e) = failure {
+        bail!("{e} (results above cover the data before this point)");
+    }
+    if report.windows == 0 {
+        bail!("{}: no identification window could be formed", path.display());
+    }
+    Ok(Outcome { summary: rows, report })
+}

@@ -1,0 +1,147 @@
+//! Argument definitions and dispatch.
+
+mod identify;
+mod inspect;
+mod simulate;
+
+use clap::{Args, Parser, Subcommand};
+use std::path::PathBuf;
+
+/// Inertial parameter identification of a grasped object from space-robot capture recordings.
+#[derive(Debug, Parser)]
+#[command(name = "grapple", version, about)]
+pub struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Simulate a capture scenario and write it as an MCAP recording.
+    Simulate(SimulateArgs),
+    /// List a recording's channels, rates, gaps, attachments, metadata and roles.
+    Inspect(InspectArgs),
+    /// Identify the object's inertial parameters from a recording, both methods side by side.
+    Identify(IdentifyArgs),
+    /// Run the whole job on the committed sample recording into one output folder.
+    Demo(DemoArgs),
+}
+
+/// `grapple simulate`.
+#[derive(Debug, Args)]
+pub struct SimulateArgs {
+    /// Scenario: `paper-3dof`, `paper-7dof` or a scenario TOML file.
+    #[arg(long, default_value = "paper-3dof")]
+    scenario: String,
+    /// Noise: none, paper, A, B, C (overrides the scenario's).
+    #[arg(long)]
+    noise: Option<String>,
+    /// Random seed (overrides the scenario's).
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Seeds of a Monte-Carlo campaign, `A..B` (inclusive); writes one file per seed,
+    /// `-o` is then a directory.
+    #[arg(long, conflicts_with = "seed")]
+    seeds: Option<String>,
+    /// Duration, s (overrides the scenario's).
+    #[arg(long)]
+    duration: Option<f64>,
+    /// Output file (`.mcap`), or directory with `--seeds`.
+    #[arg(short, long)]
+    output: PathBuf,
+    /// No progress bar.
+    #[arg(long)]
+    quiet: bool,
+}
+
+/// `grapple inspect`.
+#[derive(Debug, Args)]
+pub struct InspectArgs {
+    /// The recording.
+    file: PathBuf,
+    /// Print JSON for scripts.
+    #[arg(long)]
+    json: bool,
+    /// Topic mapping file (TOML).
+    #[arg(long)]
+    mapping: Option<PathBuf>,
+}
+
+/// `grapple identify`.
+#[derive(Debug, Args, Clone)]
+pub struct IdentifyArgs {
+    /// The recording.
+    pub file: PathBuf,
+    /// Named configuration: `grapple` (default) or `paper`.
+    #[arg(long, default_value = "grapple")]
+    pub preset: String,
+    /// Configuration file (TOML, `schemas/identify.schema.json`); overrides the preset.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Analysis model file (TOML or URDF) instead of the recording's attachment.
+    #[arg(long)]
+    pub model: Option<PathBuf>,
+    /// Topic mapping file (TOML).
+    #[arg(long)]
+    pub mapping: Option<PathBuf>,
+    /// Skip corrupt chunks with a warning instead of failing.
+    #[arg(long)]
+    pub lenient: bool,
+    /// Print JSON instead of the table.
+    #[arg(long)]
+    pub json: bool,
+    /// Rerun sink: `spawn`, `connect`, `connect=URL`, `save=FILE.rrd`.
+    #[arg(long)]
+    pub rerun: Option<String>,
+    /// Write Parquet tables into this directory.
+    #[arg(long)]
+    pub parquet: Option<PathBuf>,
+    /// Write a report (summary.md, plots) into this directory.
+    #[arg(long)]
+    pub report: Option<PathBuf>,
+    /// Summary span: mean over the last this many seconds.
+    #[arg(long)]
+    pub last: Option<f64>,
+}
+
+/// `grapple demo`.
+#[derive(Debug, Args)]
+pub struct DemoArgs {
+    /// Recording to analyse.
+    #[arg(long, default_value = "recordings/paper-3dof.mcap")]
+    file: PathBuf,
+    /// Output folder.
+    #[arg(short, long, default_value = "out/demo")]
+    output: PathBuf,
+}
+
+/// Runs a parsed command line.
+pub fn run(cli: Cli) -> anyhow::Result<()> {
+    match cli.command {
+        Command::Simulate(a) => simulate::run(a),
+        Command::Inspect(a) => inspect::run(a),
+        Command::Identify(a) => identify::run(a).map(|_| ()),
+        Command::Demo(a) => {
+            std::fs::create_dir_all(&a.output)?;
+            let args = IdentifyArgs {
+                file: a.file.clone(),
+                preset: "grapple".into(),
+                config: None,
+                model: None,
+                mapping: None,
+                lenient: false,
+                json: false,
+                rerun: Some(format!("save={}", a.output.join("identify.rrd").display())),
+                parquet: Some(a.output.join("tables")),
+                report: Some(a.output.join("report")),
+                last: None,
+            };
+            identify::run(args)?;
+            println!("demo: wrote {}", a.output.display());
+            println!("  Rerun recording: {}", a.output.join("identify.rrd").display());
+            println!("  Parquet tables:  {}", a.output.join("tables").display());
+            println!("  report:          {}", a.output.join("report/summary.md").display());
+            Ok(())
+        }
+    }
+}

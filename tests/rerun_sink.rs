@@ -17,8 +17,10 @@ use grapple::sink::rerun::{RerunSink, RerunTarget};
 use grapple::sink::{RunInfo, RunResults};
 use grapple::telemetry::InertialParameters;
 use std::collections::BTreeMap;
+use std::net::{TcpListener, TcpStream};
 use std::path::{Path, PathBuf};
-use std::process::Command;
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
 
 /// The venv's `rerun`, or `None` with a notice (a failure when `CI=true`).
 fn rerun_cli() -> Option<PathBuf> {
@@ -145,8 +147,9 @@ fn run_with(target: RerunTarget, seconds: f64, midway: impl FnOnce()) -> (Counts
         report: &report,
         align_report: "synthetic".into(),
     };
+    let warnings = tee.sink.warnings();
     tee.sink.finish(&results).expect("finish");
-    (tee.counts, 0)
+    (tee.counts, warnings)
 }
 
 /// As [`run_with`] with nothing midway.
@@ -384,4 +387,231 @@ fn saved_rrd_verifies_and_holds_what_is_promised() {
         String::from_utf8_lossy(&out.stderr)
     );
     check_contents(&bin, &file, &counts);
+}
+
+/// A free loopback port (bound, read, released).
+fn free_port() -> u16 {
+    TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+}
+
+/// The real `rerun` binary behind the venv's Python launcher (which would outlive a signal
+/// sent to the launcher).
+fn server_bin(launcher: &Path) -> PathBuf {
+    let lib = launcher
+        .parent()
+        .and_then(Path::parent)
+        .map(|v| v.join("lib"))
+        .unwrap_or_default();
+    let found = std::fs::read_dir(&lib)
+        .into_iter()
+        .flatten()
+        .flatten()
+        .map(|d| d.path().join("site-packages/rerun_sdk/rerun_cli/rerun"))
+        .find(|p| p.exists());
+    found.unwrap_or_else(|| launcher.to_path_buf())
+}
+
+/// `rerun --serve-grpc` on a loopback port, saving what it receives to `file`.
+struct Server {
+    child: Child,
+    port: u16,
+}
+
+impl Server {
+    fn start(bin: &Path, file: &Path) -> Self {
+        let port = free_port();
+        let child = cli(&server_bin(bin))
+            .args([
+                "--serve-grpc",
+                "--bind",
+                "127.0.0.1",
+                "--port",
+                &port.to_string(),
+                "--save",
+            ])
+            .arg(file)
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap();
+        let start = Instant::now();
+        while TcpStream::connect(("127.0.0.1", port)).is_err() {
+            assert!(
+                start.elapsed() < Duration::from_secs(30),
+                "rerun --serve-grpc did not listen on {port}"
+            );
+            std::thread::sleep(Duration::from_millis(50));
+        }
+        Self { child, port }
+    }
+
+    fn url(&self) -> String {
+        format!("rerun+http://127.0.0.1:{}/proxy", self.port)
+    }
+
+    /// Ctrl-C (the server then closes its file), waiting at most 20 s.
+    fn stop(mut self) {
+        let _ = Command::new("kill")
+            .args(["-INT", &self.child.id().to_string()])
+            .status();
+        let start = Instant::now();
+        while start.elapsed() < Duration::from_secs(20) {
+            if let Ok(Some(_)) = self.child.try_wait() {
+                return;
+            }
+            std::thread::sleep(Duration::from_millis(50));
+        }
+    }
+}
+
+impl Drop for Server {
+    fn drop(&mut self) {
+        if let Ok(None) = self.child.try_wait() {
+            let _ = self.child.kill();
+            let _ = self.child.wait();
+        }
+    }
+}
+
+#[test]
+fn streams_to_a_live_grpc_server() {
+    let Some(bin) = rerun_cli() else { return };
+    let file = Path::new(env!("CARGO_TARGET_TMPDIR")).join("rerun_sink_served.rrd");
+    let _ = std::fs::remove_file(&file);
+    let server = Server::start(&bin, &file);
+    let (counts, warnings) = run_with(RerunTarget::Connect(Some(server.url())), 3.0, || {});
+    assert_eq!(warnings, 0);
+    // The server writes what it received behind our back: wait for the file to settle.
+    let start = Instant::now();
+    let mut last = (0, Instant::now());
+    while start.elapsed() < Duration::from_secs(20) {
+        let size = std::fs::metadata(&file).map(|m| m.len()).unwrap_or(0);
+        if size != last.0 {
+            last = (size, Instant::now());
+        } else if size > 0 && last.1.elapsed() > Duration::from_millis(1500) {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    server.stop();
+    // What the server received, as it saved it (a stream: no footer).
+    let out = cli(&bin)
+        .args(["rrd", "verify", "--check-footers", "false"])
+        .arg(&file)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "rrd verify: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    check_contents(&bin, &file, &counts);
+}
+
+/// Runs this test binary's `child` test in a new process with `env`, returning its stdout
+/// and stderr.
+fn child(name: &str, env: &[(&str, String)]) -> (String, String) {
+    let mut c = Command::new(std::env::current_exe().unwrap());
+    c.args([name, "--exact", "--nocapture", "--test-threads=1"]);
+    for (k, v) in env {
+        c.env(k, v);
+    }
+    let start = Instant::now();
+    let out = c.output().unwrap();
+    eprintln!("{name}: {:.1} s", start.elapsed().as_secs_f64());
+    assert!(
+        out.status.success(),
+        "{name}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    (
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+/// The child: identifies 2 s into `GRAPPLE_RERUN_CHILD_URL`, killing process
+/// `GRAPPLE_RERUN_CHILD_KILL` (if set) halfway; a no-op when run by the harness.
+#[test]
+fn child_run() {
+    let Ok(url) = std::env::var("GRAPPLE_RERUN_CHILD_URL") else {
+        return;
+    };
+    let kill = std::env::var("GRAPPLE_RERUN_CHILD_KILL").ok();
+    let (counts, _) = run_with(RerunTarget::Connect(Some(url)), 2.0, move || {
+        if let Some(pid) = kill {
+            let _ = Command::new("kill").args(["-KILL", &pid]).status();
+            std::thread::sleep(Duration::from_millis(300));
+        }
+    });
+    println!(
+        "CHILD-DONE windows={} samples={}",
+        counts.windows.len(),
+        counts.aligned
+    );
+}
+
+/// The child's stderr holds exactly one warning, and the identification finished.
+fn assert_one_warning(stdout: &str, stderr: &str) {
+    let warnings: Vec<&str> = stderr.lines().filter(|l| l.contains("warning")).collect();
+    assert_eq!(warnings.len(), 1, "stderr:\n{stderr}");
+    assert!(
+        warnings[0].starts_with("grapple: warning: Rerun: "),
+        "{}",
+        warnings[0]
+    );
+    let done = stdout.split_whitespace().collect::<Vec<_>>().join(" ");
+    let done = done
+        .split("CHILD-DONE")
+        .nth(1)
+        .unwrap_or_else(|| panic!("child did not finish:\n{stdout}"));
+    assert!(
+        done.contains("windows=20") && done.contains("samples=401"),
+        "{done}"
+    );
+    eprintln!("{}", warnings[0]);
+}
+
+#[test]
+fn no_viewer_listening_gives_one_warning_and_identification_goes_on() {
+    let url = format!("rerun+http://127.0.0.1:{}/proxy", free_port());
+    let (out, err) = child("child_run", &[("GRAPPLE_RERUN_CHILD_URL", url)]);
+    assert_one_warning(&out, &err);
+}
+
+#[test]
+fn viewer_going_away_gives_one_warning_and_identification_goes_on() {
+    let Some(bin) = rerun_cli() else { return };
+    let file = Path::new(env!("CARGO_TARGET_TMPDIR")).join("rerun_sink_gone.rrd");
+    let server = Server::start(&bin, &file);
+    let env = [
+        ("GRAPPLE_RERUN_CHILD_URL", server.url()),
+        ("GRAPPLE_RERUN_CHILD_KILL", server.child.id().to_string()),
+    ];
+    let (out, err) = child("child_run", &env);
+    assert_one_warning(&out, &err);
+}
+
+#[test]
+fn targets_parse() {
+    assert_eq!(RerunTarget::parse("spawn").unwrap(), RerunTarget::Spawn);
+    assert_eq!(
+        RerunTarget::parse("connect").unwrap(),
+        RerunTarget::Connect(None)
+    );
+    assert_eq!(
+        RerunTarget::parse("connect=rerun+http://127.0.0.1:9/proxy").unwrap(),
+        RerunTarget::Connect(Some("rerun+http://127.0.0.1:9/proxy".into()))
+    );
+    assert_eq!(
+        RerunTarget::parse("save=out/run.rrd").unwrap(),
+        RerunTarget::Save(PathBuf::from("out/run.rrd"))
+    );
+    for bad in ["", "save=", "connect=", "show", "save"] {
+        assert!(RerunTarget::parse(bad).is_err(), "{bad}");
+    }
 }

@@ -90,10 +90,19 @@ impl LogSink for GuardedSink {
         if self.health.is_dead() {
             return Ok(());
         }
-        if matches!(self.inner.status(), GrpcSinkConnectionState::Connected) {
-            self.forward_pending();
+        match self.inner.status() {
+            GrpcSinkConnectionState::Connected => {
+                self.forward_pending();
+                self.inner.flush_blocking(timeout)
+            }
+            // Held messages go out on connection; the inner sink would wait for its own
+            // connect timeout here (5 s).
+            GrpcSinkConnectionState::Connecting { .. } => Ok(()),
+            GrpcSinkConnectionState::Disconnected(_) => {
+                self.health.fail("the viewer went away");
+                Err(SinkFlushError::failed("the viewer went away"))
+            }
         }
-        self.inner.flush_blocking(timeout)
     }
 }
 

@@ -50,7 +50,7 @@ fn quat(r: &Matrix3<f64>) -> Quaternion {
 /// inertia about its centre (a semi-axis is at least 2 % of the largest, so a lamina shows
 /// as a thin disc); `None` when the inertia is not physical.
 pub fn inertia_ellipsoid(mass: f64, inertia: &Matrix3<f64>) -> Option<([f64; 3], Matrix3<f64>)> {
-    if !(mass > 0.0) || !inertia.iter().all(|x| x.is_finite()) {
+    if mass.is_nan() || mass <= 0.0 || !inertia.iter().all(|x| x.is_finite()) {
         return None;
     }
     let e = inertia.symmetric_eigen();
@@ -59,7 +59,7 @@ pub fn inertia_ellipsoid(mass: f64, inertia: &Matrix3<f64>) -> Option<([f64; 3],
     let mut axes = [0.0; 3];
     for (i, a) in axes.iter_mut().enumerate() {
         let s = l[(i + 1) % 3] + l[(i + 2) % 3] - l[i];
-        if !(s >= -tol) {
+        if s.is_nan() || s < -tol {
             return None;
         }
         *a = (2.5 * s.max(0.0) / mass).sqrt();

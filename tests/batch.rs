@@ -42,11 +42,13 @@ fn campaign(dir: &Path, n: usize, bad: &[usize]) -> Vec<String> {
 #[test]
 fn failing_recording_is_reported_and_the_others_finish() {
     let tmp = tempfile::tempdir().unwrap();
-    let rec = tmp.path().join("recordings");
+    let keep = std::env::var_os("GRAPPLE_BATCH_OUT").map(PathBuf::from);
+    let root = keep.unwrap_or_else(|| tmp.path().to_path_buf());
+    let rec = root.join("recordings");
     std::fs::create_dir_all(&rec).unwrap();
     let names = campaign(&rec, 5, &[2]);
     std::fs::write(rec.join("notes.txt"), "not a recording").unwrap();
-    let out = tmp.path().join("out");
+    let out = root.join("out");
     let inputs = vec![rec.clone(), rec.join("missing.mcap")];
     let r = run_batch(
         &inputs,

@@ -282,6 +282,7 @@ pub fn error_figure(per_recording: &[(String, Vec<SummaryRow>)]) -> Figure {
                 scatter: true,
                 lines,
                 truth: Some(0.0),
+                min_span: 2.0,
                 ..Panel::default()
             }
         })

@@ -221,6 +221,7 @@ pub fn figures(info: &RunInfo, series: &ReportSeries) -> Vec<Figure> {
             lines,
             truth: truth.map(|t| t[k]),
             marks,
+            min_span: 0.0,
         }
     };
     let title = |what: &str| {
@@ -264,6 +265,7 @@ pub fn figures(info: &RunInfo, series: &ReportSeries) -> Vec<Figure> {
             lines,
             truth: None,
             marks,
+            min_span: 0.0,
         }
     };
     figs.push(Figure {
@@ -291,6 +293,7 @@ pub fn figures(info: &RunInfo, series: &ReportSeries) -> Vec<Figure> {
             lines: cond,
             truth: None,
             marks: Vec::new(),
+            min_span: 0.0,
         };
         figs.push(Figure {
             name: "conditioning".into(),

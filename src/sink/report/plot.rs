@@ -60,6 +60,8 @@ pub struct Panel {
     pub truth: Option<f64>,
     /// Vertical marks.
     pub marks: Vec<Mark>,
+    /// Smallest y span shown (linear axes), so near-constant data is not blown up.
+    pub min_span: f64,
 }
 
 /// A grid of panels sharing an x axis label.
@@ -126,10 +128,17 @@ fn y_range(panel: &Panel, x: (f64, f64)) -> (f64, f64) {
         lo = lo.min(t);
         hi = hi.max(t);
     }
-    let pad = if hi > lo {
+    if !panel.log_y && hi - lo < panel.min_span {
+        let c = 0.5 * (lo + hi);
+        (lo, hi) = (c - 0.5 * panel.min_span, c + 0.5 * panel.min_span);
+    }
+    let scale = lo.abs().max(hi.abs());
+    let pad = if hi > lo && hi - lo > 1e-9 * scale {
         0.1 * (hi - lo)
+    } else if scale > 0.0 {
+        0.1 * scale
     } else {
-        0.1 * lo.abs().max(1e-9)
+        1.0
     };
     let (lo, hi) = (lo - pad, hi + pad);
     if panel.log_y {
@@ -262,7 +271,13 @@ fn render<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, f: &Figure) -> Resul
     let (x0, x1) = xs.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| {
         (a.min(x), b.max(x))
     });
-    let x = if x1 > x0 { (x0, x1) } else { (0.0, 1.0) };
+    let x = if x1 > x0 {
+        (x0, x1)
+    } else if x0.is_finite() {
+        (x0 - 0.5, x0 + 0.5)
+    } else {
+        (0.0, 1.0)
+    };
     for (i, (p, area)) in f.panels.iter().zip(areas.iter()).enumerate() {
         let y = y_range(p, x);
         if p.log_y {

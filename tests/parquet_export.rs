@@ -200,7 +200,8 @@ fn killed_export_leaves_only_complete_files() {
     }
     let exe = std::env::current_exe().unwrap();
     let (mut saw_temp, mut saw_final) = (false, false);
-    for delay in [30u64, 90, 170, 260, 410, 650] {
+    let delays = [30u64, 90, 170, 260, 410, 650];
+    for (i, &delay) in delays.iter().enumerate() {
         let dir = tempfile::tempdir().unwrap();
         let mut child = std::process::Command::new(&exe)
             .args([
@@ -214,7 +215,13 @@ fn killed_export_leaves_only_complete_files() {
             .spawn()
             .unwrap();
         let t0 = Instant::now();
-        while !dir.path().join("started").exists() && t0.elapsed() < Duration::from_secs(60) {
+        // the last kill waits for a first complete export, so final files are checked too
+        let ready = if i + 1 == delays.len() {
+            "ill_conditioned.parquet"
+        } else {
+            "started"
+        };
+        while !dir.path().join(ready).exists() && t0.elapsed() < Duration::from_secs(60) {
             std::thread::sleep(Duration::from_millis(5));
         }
         std::thread::sleep(Duration::from_millis(delay));

@@ -41,15 +41,27 @@ pub fn write_report(
     series: &ReportSeries,
 ) -> Result<Vec<PathBuf>, ReportError> {
     std::fs::create_dir_all(dir).map_err(|e| ReportError::Io(dir.to_path_buf(), e))?;
+    let figs = if series.lanes().next().is_none() {
+        Vec::new()
+    } else {
+        figures(info, series)
+    };
     let md = dir.join("summary.md");
-    let text = summary_markdown(info, results);
+    let mut text = summary_markdown(info, results);
+    if !figs.is_empty() {
+        text += "\n## Plots\n\n";
+        for f in &figs {
+            let _ = writeln!(
+                text,
+                "- {}: ![{}]({}.png) ([svg]({}.svg))",
+                f.title, f.name, f.name, f.name
+            );
+        }
+    }
     crate::sink::parquet::write_atomic(&md, text.as_bytes())
         .map_err(|e| ReportError::Io(md.clone(), e))?;
     let mut out = vec![md];
-    if series.lanes().next().is_none() {
-        return Ok(out);
-    }
-    for f in figures(info, series) {
+    for f in figs {
         out.extend(write_figure(dir, &f, FIGURE_SIZE)?);
     }
     Ok(out)
@@ -101,7 +113,7 @@ pub fn table6_markdown(rows: &[SummaryRow]) -> String {
     s
 }
 
-/// The whole `summary.md` of one run.
+/// The text of `summary.md` of one run, without the list of plots.
 pub fn summary_markdown(info: &RunInfo, results: &RunResults) -> String {
     let r = results.report;
     let mut s = format!("# Identification report: {}\n\n", info.recording);
@@ -158,16 +170,6 @@ pub fn summary_markdown(info: &RunInfo, results: &RunResults) -> String {
             "\n## Alignment\n\n```\n{}\n```\n",
             results.align_report.trim_end()
         );
-    }
-    s += "\n## Plots\n\n";
-    for (f, what) in [
-        ("convergence_mass", "mass"),
-        ("convergence_com", "centroid offset"),
-        ("convergence_inertia", "inertia tensor"),
-        ("residuals", "residual norms"),
-        ("conditioning", "condition number"),
-    ] {
-        let _ = writeln!(s, "- {what}: ![{f}]({f}.png) ([svg]({f}.svg))");
     }
     s
 }

@@ -7,11 +7,14 @@
 //!   3600 for the one-hour figure).
 //! * `GRAPPLE_BENCH_FILE` where the recording lives (default `target/bench_7dof_<s>s.mcap`);
 //!   written if missing.
-//! * `GRAPPLE_BENCH_ONLY` = `align` | `bare` | `write`: do that once and exit (for
-//!   `/usr/bin/time -v` peak-memory measurements).
+//! * `GRAPPLE_BENCH_ONLY` = `align` | `bare` | `read` (grapple's reader only) | `decode`
+//!   (reader + decoder) | `write`: do that once and exit (for `/usr/bin/time -v`
+//!   peak-memory measurements and a breakdown of the time).
 
 use criterion::Criterion;
 use grapple::align::{FileAlignOptions, align_file};
+use grapple::io::json::decode_any;
+use grapple::io::mcap_read::{McapReader, ReadOptions};
 use grapple::io::mcap_write::{RecordingMeta, RecordingWriter};
 use grapple::telemetry::{BaseState, Channel, JointState, Payload, Role, Sample, Wrench};
 use nalgebra::{DVector, UnitQuaternion, Vector3};
@@ -143,6 +146,27 @@ fn main() {
             let t = Instant::now();
             let (n, _) = bare(&path);
             println!("bare: {n} messages in {:.3} s", t.elapsed().as_secs_f64());
+            return;
+        }
+        Some("read") | Some("decode") => {
+            let decode = only.as_deref() == Some("decode");
+            let t = Instant::now();
+            let r = McapReader::open(&path, ReadOptions::default()).expect("open");
+            let mut n = 0u64;
+            for m in r.messages().expect("messages") {
+                let m = m.expect("message");
+                if decode {
+                    let d =
+                        decode_any(&m.channel.message_encoding, &m.channel.schema_name, &m.data);
+                    std::hint::black_box(d.is_ok());
+                }
+                n += 1;
+            }
+            println!(
+                "{}: {n} messages in {:.3} s",
+                only.as_deref().unwrap_or(""),
+                t.elapsed().as_secs_f64()
+            );
             return;
         }
         Some("align") => {

@@ -129,12 +129,9 @@ impl RoleStream {
                 return;
             }
             if t < r {
-                rep.record(
-                    EventKind::Late,
-                    role,
-                    t,
-                    format!("{} ns behind the reorder window", r - t),
-                );
+                rep.record_with(EventKind::Late, role, t, || {
+                    format!("{} ns behind the reorder window", r - t)
+                });
                 return;
             }
         }
@@ -150,12 +147,9 @@ impl RoleStream {
         if let Some(n) = self.newest
             && t < n
         {
-            rep.record(
-                EventKind::Reordered,
-                role,
-                t,
-                format!("{} ns before the newest", n - t),
-            );
+            rep.record_with(EventKind::Reordered, role, t, || {
+                format!("{} ns before the newest", n - t)
+            });
         }
         self.reorder.insert(t, v);
         self.newest = Some(self.newest.map_or(t, |n| n.max(t)));
@@ -189,8 +183,8 @@ impl RoleStream {
                     && dt as f64 > self.gap_factor * p as f64
                 {
                     self.seg += 1;
-                    let detail = format!("{:.6} s without samples", dt as f64 * 1e-9);
-                    rep.record(EventKind::Gap, self.role, prev, detail);
+                    let detail = || format!("{:.6} s without samples", dt as f64 * 1e-9);
+                    rep.record_with(EventKind::Gap, self.role, prev, detail);
                 }
             }
             self.released = Some(t);

@@ -78,6 +78,17 @@ pub struct AlignReport {
 impl AlignReport {
     /// Counts one decision, keeping the instance if fewer than `max_events` of its kind.
     pub fn record(&mut self, kind: EventKind, role: Role, time_ns: u64, detail: impl Into<String>) {
+        self.record_with(kind, role, time_ns, || detail.into());
+    }
+
+    /// As [`AlignReport::record`], building the detail text only if the instance is kept.
+    pub fn record_with(
+        &mut self,
+        kind: EventKind,
+        role: Role,
+        time_ns: u64,
+        detail: impl FnOnce() -> String,
+    ) {
         *self
             .roles
             .entry(role.name())
@@ -92,7 +103,7 @@ impl AlignReport {
                 role: role.name(),
                 topic: self.topics.get(&role).cloned(),
                 time_ns,
-                detail: detail.into(),
+                detail: detail(),
             });
         }
     }

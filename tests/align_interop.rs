@@ -209,6 +209,22 @@ fn python_written_recording_aligns_to_analytic_truth() {
     assert!(raw_wrist > 9000);
     assert_eq!(report.count(Role::Wrist, EventKind::Duplicate), 0);
 
+    for file in ["analytic_cdr.mcap", "analytic_json.mcap"] {
+        let opts = grapple::io::inspect::InspectOptions {
+            mapping: Some(toml::from_str(MAPPING).expect("mapping")),
+            ..Default::default()
+        };
+        let r = grapple::io::inspect::inspect(dir.path().join(file), &opts).expect("inspect");
+        let ch = |t: &str| r.channels.iter().find(|c| c.topic == t).expect("topic");
+        assert_eq!(ch("/ft/wrist").role.as_deref(), Some("wrist"));
+        assert_eq!(ch("/sc/odometry").role.as_deref(), Some("base"));
+        assert_eq!(ch("/ft/wrist").count, 10_000);
+        // log - stamp: 1..3 ms latency minus the 3 ms clock lead: mean about -1 ms.
+        let off = ch("/ft/wrist").stamp_offset.clone().expect("offset");
+        assert!((off.mean_s + 0.001).abs() < 2e-4, "{file}: {off:?}");
+        assert!(r.role_error.is_none(), "{:?}", r.role_error);
+    }
+
     let (json, _) = align(&dir.path().join("analytic_json.mcap"));
     assert_eq!(json.len(), cdr.len());
     for (a, b) in cdr.iter().zip(&json) {

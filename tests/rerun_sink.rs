@@ -541,8 +541,13 @@ fn child_run() {
     let Ok(url) = std::env::var("GRAPPLE_RERUN_CHILD_URL") else {
         return;
     };
+    let target = if url == "spawn" {
+        RerunTarget::Spawn
+    } else {
+        RerunTarget::Connect(Some(url))
+    };
     let kill = std::env::var("GRAPPLE_RERUN_CHILD_KILL").ok();
-    let (counts, _) = run_with(RerunTarget::Connect(Some(url)), 2.0, move || {
+    let (counts, _) = run_with(target, 2.0, move || {
         if let Some(pid) = kill {
             let _ = Command::new("kill").args(["-KILL", &pid]).status();
             std::thread::sleep(Duration::from_millis(300));
@@ -560,7 +565,8 @@ fn assert_one_warning(stdout: &str, stderr: &str) {
     let warnings: Vec<&str> = stderr.lines().filter(|l| l.contains("warning")).collect();
     assert_eq!(warnings.len(), 1, "stderr:\n{stderr}");
     assert!(
-        warnings[0].starts_with("grapple: warning: Rerun: "),
+        warnings[0].starts_with("grapple: warning: Rerun: ")
+            && warnings[0].ends_with("identification goes on without the viewer"),
         "{}",
         warnings[0]
     );
@@ -614,4 +620,70 @@ fn targets_parse() {
     for bad in ["", "save=", "connect=", "show", "save"] {
         assert!(RerunTarget::parse(bad).is_err(), "{bad}");
     }
+}
+
+/// The benchmark: identification of 100 s of paper-7dof (grapple preset) with
+/// `--rerun save=` against no sink, in the same run, and the `.rrd` size. Run it with
+/// `cargo test --release --test rerun_sink -- --ignored --nocapture bench`
+/// (`GRAPPLE_BENCH_SECONDS` changes the length).
+#[test]
+#[ignore]
+fn bench_save_against_no_sink_7dof() {
+    let seconds: f64 = std::env::var("GRAPPLE_BENCH_SECONDS")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(100.0);
+    let truth = preset(Preset::Paper7Dof);
+    let mut sc = Scenario::preset(Preset::Paper7Dof);
+    sc.duration = seconds;
+    let samples = common::aligned_samples(&sc, &truth, false);
+    let cfg = IdentifyConfig::preset(IdPreset::Grapple);
+    let identify = |sink: &mut dyn Sink| {
+        let mut id = Identifier::new(truth.clone(), cfg.clone());
+        for s in &samples {
+            id.push(s.clone(), sink);
+        }
+        id.finish(sink)
+    };
+    let file = Path::new(env!("CARGO_TARGET_TMPDIR")).join("rerun_sink_bench_7dof.rrd");
+    let mut best = [f64::INFINITY; 2];
+    for _ in 0..3 {
+        let t = Instant::now();
+        let _ = identify(&mut grapple::identify::NullSink);
+        best[0] = best[0].min(t.elapsed().as_secs_f64());
+        let t = Instant::now();
+        let mut sink =
+            RerunSink::new(RerunTarget::Save(file.clone()), &info(&truth, &cfg)).expect("sink");
+        let report = identify(&mut sink);
+        sink.finish(&RunResults {
+            summary: &[],
+            report: &report,
+            align_report: String::new(),
+        })
+        .expect("finish");
+        best[1] = best[1].min(t.elapsed().as_secs_f64());
+    }
+    let size = std::fs::metadata(&file).map(|m| m.len()).unwrap_or(0);
+    println!(
+        "paper-7dof {seconds} s, {} samples, {} lanes: no sink {:.3} s, --rerun save= {:.3} s, ratio {:.2}, .rrd {:.1} MB ({:.0} kB/s of recording)",
+        samples.len(),
+        cfg.methods.len() * cfg.estimators.len(),
+        best[0],
+        best[1],
+        best[1] / best[0],
+        size as f64 / 1e6,
+        size as f64 / 1e3 / seconds
+    );
+}
+
+#[test]
+fn spawn_without_a_viewer_on_path_gives_one_warning_and_identification_goes_on() {
+    let (out, err) = child(
+        "child_run",
+        &[
+            ("GRAPPLE_RERUN_CHILD_URL", "spawn".into()),
+            ("PATH", String::new()),
+        ],
+    );
+    assert_one_warning(&out, &err);
 }

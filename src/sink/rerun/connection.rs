@@ -143,7 +143,9 @@ pub(super) fn open(
             match ::rerun::spawn(&opts) {
                 Ok(info) => format!("rerun+http://127.0.0.1:{}/proxy", info.port),
                 Err(e) => {
-                    health.fail(&format!("could not start a viewer ({e}); `pip install rerun-sdk==0.36.3` puts one on PATH"));
+                    let why = e.to_string();
+                    let why = why.lines().next().unwrap_or("").trim_end_matches('.');
+                    health.fail(&format!("could not start a viewer ({why}); `pip install rerun-sdk==0.36.3` puts one on PATH"));
                     return Ok(Opened { rec: None, health });
                 }
             }

@@ -22,6 +22,13 @@ pub const FORCE_SCALE: f64 = 1e-2;
 /// Arrow length per newton metre, m/(N m).
 pub const TORQUE_SCALE: f64 = 1e-1;
 
+/// The arrows and their colours.
+const ARROWS: [(&str, [u8; 3]); 3] = [
+    ("scene/forces/contact", [240, 70, 70]),
+    ("scene/forces/wrist_force", [240, 150, 200]),
+    ("scene/forces/wrist_torque", [170, 110, 240]),
+];
+
 /// Colour of the truth in every view.
 pub(super) const TRUTH_COLOR: [u8; 3] = [90, 200, 110];
 
@@ -148,10 +155,13 @@ impl Scene {
         if s.joint_position.len() != n || s.joint_velocity.len() != n {
             return Ok(());
         }
+        if self.last.is_none() {
+            self.statics(rec, model)?;
+        }
         self.last = Some(s.t);
         let k = forward(model, &s.base, &s.joint_position, &s.joint_velocity);
         rec.set_duration_secs(TIMELINE, s.t);
-        self.chain(rec, model, &k)?;
+        self.chain(rec, &k)?;
         self.wrenches(rec, &k, s)?;
         if let Some(t) = truth {
             object(rec, "scene/object/truth", &k, t, TRUTH_COLOR, "truth")?;
@@ -169,17 +179,11 @@ impl Scene {
         Ok(())
     }
 
-    fn chain(
-        &self,
-        rec: &RecordingStream,
-        model: &RobotModel,
-        k: &ChainKinematics,
-    ) -> Result<(), RerunError> {
+    fn chain(&self, rec: &RecordingStream, k: &ChainKinematics) -> Result<(), RerunError> {
         let b0 = &k.bodies[0];
-        let body = Boxes3D::from_centers_and_half_sizes([p3(&b0.com)], [self.half])
-            .with_quaternions([quat(&b0.rotation)])
-            .with_colors([Color::from_rgb(170, 170, 185)])
-            .with_labels([model.base.name.as_str()]);
+        let body = Boxes3D::update_fields()
+            .with_centers([p3(&b0.com)])
+            .with_quaternions([quat(&b0.rotation)]);
         rec.log("scene/spacecraft", &body)?;
         let mut strip = vec![p3(&b0.com)];
         for b in &k.bodies[1..] {
@@ -189,23 +193,46 @@ impl Scene {
         strip.push(p3(&k.object.joint));
         rec.log(
             "scene/links",
-            &LineStrips3D::new([strip])
-                .with_radii([0.02])
-                .with_colors([Color::from_rgb(220, 220, 220)]),
+            &LineStrips3D::update_fields().with_strips([strip]),
         )?;
         let joints: Vec<[f32; 3]> = k.bodies[1..].iter().map(|b| p3(&b.joint)).collect();
-        let names: Vec<&str> = model.links.iter().map(|l| l.joint_name.as_str()).collect();
         rec.log(
             "scene/joints",
-            &Points3D::new(joints).with_radii([0.04]).with_labels(names),
+            &Points3D::update_fields().with_positions(joints),
         )?;
         rec.log(
             "scene/grasp",
-            &Points3D::new([p3(&k.object.joint)])
-                .with_radii([0.05])
-                .with_colors([Color::from_rgb(255, 230, 80)])
-                .with_labels(["grasp"]),
+            &Points3D::update_fields().with_positions([p3(&k.object.joint)]),
         )?;
+        Ok(())
+    }
+
+    /// What does not move: sizes, colours, labels (static, logged with the first frame).
+    fn statics(&self, rec: &RecordingStream, model: &RobotModel) -> Result<(), RerunError> {
+        let body = Boxes3D::update_fields()
+            .with_half_sizes([self.half])
+            .with_colors([Color::from_rgb(170, 170, 185)])
+            .with_labels([model.base.name.as_str()]);
+        rec.log_static("scene/spacecraft", &body)?;
+        let links = LineStrips3D::update_fields()
+            .with_radii([0.02])
+            .with_colors([Color::from_rgb(220, 220, 220)]);
+        rec.log_static("scene/links", &links)?;
+        let names: Vec<&str> = model.links.iter().map(|l| l.joint_name.as_str()).collect();
+        rec.log_static(
+            "scene/joints",
+            &Points3D::update_fields()
+                .with_radii([0.04])
+                .with_labels(names),
+        )?;
+        let grasp = Points3D::update_fields()
+            .with_radii([0.05])
+            .with_colors([Color::from_rgb(255, 230, 80)])
+            .with_labels(["grasp"]);
+        rec.log_static("scene/grasp", &grasp)?;
+        for (path, c) in ARROWS {
+            rec.log_static(path, &Arrows3D::update_fields().with_colors([rgb(c)]))?;
+        }
         Ok(())
     }
 
@@ -219,23 +246,12 @@ impl Scene {
         let fc = k.object.rotation * s.contact.force * FORCE_SCALE;
         let fw = last.rotation * s.wrist.force * FORCE_SCALE;
         let tw = last.rotation * s.wrist.torque * TORQUE_SCALE;
-        let arrow = |origin: &Vector3<f64>, v: &Vector3<f64>, c: [u8; 3]| {
-            Arrows3D::from_vectors([p3(v)])
-                .with_origins([p3(origin)])
-                .with_colors([rgb(c)])
+        let arrow = |origin: &Vector3<f64>, v: &Vector3<f64>| {
+            Arrows3D::from_vectors([p3(v)]).with_origins([p3(origin)])
         };
-        rec.log(
-            "scene/forces/contact",
-            &arrow(&k.object.joint, &fc, [240, 70, 70]),
-        )?;
-        rec.log(
-            "scene/forces/wrist_force",
-            &arrow(&last.joint, &fw, [240, 150, 200]),
-        )?;
-        rec.log(
-            "scene/forces/wrist_torque",
-            &arrow(&last.joint, &tw, [170, 110, 240]),
-        )?;
+        rec.log("scene/forces/contact", &arrow(&k.object.joint, &fc))?;
+        rec.log("scene/forces/wrist_force", &arrow(&last.joint, &fw))?;
+        rec.log("scene/forces/wrist_torque", &arrow(&last.joint, &tw))?;
         Ok(())
     }
 }

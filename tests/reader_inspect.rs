@@ -96,6 +96,12 @@ fn inspect_reports_channels_roles_gaps_offsets_attachments() {
     let off = ch("/spacecraft/odom").stamp_offset.clone().expect("offset");
     assert!((off.mean_s - 0.002).abs() < 1e-9, "{off:?}");
     assert!(r.attachments.iter().any(|a| a.name == "model.toml"));
+    let reader = grapple::io::mcap_read::McapReader::open(&p, Default::default()).expect("open");
+    assert_eq!(
+        reader.attachment("model.toml").expect("read").as_deref(),
+        Some(&b"# model\n"[..])
+    );
+    assert_eq!(reader.attachment("nope").expect("read"), None);
     assert!(
         r.metadata.iter().any(|m| m.name == "grapple.scenario"
             && m.entries.get("seed").map(String::as_str) == Some("7"))

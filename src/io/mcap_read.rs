@@ -12,6 +12,7 @@
 //! chunks); in linear mode each chunk's messages are sorted by log time and chunks come in
 //! file order (the aligner re-sorts within a bounded window).
 
+mod attach;
 mod indexed;
 mod scan;
 
@@ -272,7 +273,7 @@ impl McapReader {
     /// Reads one attachment's content by name (the first with that name), by a scan of the
     /// summary's attachment index or, without one, of the file.
     pub fn attachment(&self, name: &str) -> Result<Option<Vec<u8>>, ReadError> {
-        scan::find_attachment(&self.path, self.summary.as_ref(), name)
+        attach::find_attachment(&self.path, self.summary.as_ref(), name)
     }
 
     /// Iterates the messages: indexed in log-time order when possible, else linear.

@@ -3,13 +3,13 @@
 
 use super::{
     AttachmentInfo, ChannelInfo, ChunkLoc, MetadataInfo, RawMessage, ReadError, ReadOptions,
-    SchemaInfo, indexed::SummaryData, read_up_to,
+    SchemaInfo, read_up_to,
 };
 use mcap::records::{Record, op};
 use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
 use std::collections::{HashMap, VecDeque};
 use std::fs::File;
-use std::io::{BufReader, Read, Seek, SeekFrom};
+use std::io::{BufReader, Read};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
@@ -428,55 +428,4 @@ impl Iterator for LinearMessages {
             }
         }
     }
-}
-
-/// Finds an attachment by name: through the summary's index, else by a linear scan.
-pub(crate) fn find_attachment(
-    path: &Path,
-    summary: Option<&SummaryData>,
-    name: &str,
-) -> Result<Option<Vec<u8>>, ReadError> {
-    let io = |source| ReadError::Io {
-        file: path.to_path_buf(),
-        source,
-    };
-    let mut file = File::open(path).map_err(io)?;
-    let file_len = file.metadata().map_err(io)?.len();
-    let offsets: Vec<(u64, u64)> = match summary {
-        Some(s) if !s.attachment_records.is_empty() => s.attachment_records.clone(),
-        _ => {
-            // Walk the top-level records, skipping bodies.
-            let mut v = Vec::new();
-            let mut pos = 8u64;
-            let mut head = [0u8; 9];
-            file.seek(SeekFrom::Start(pos)).map_err(io)?;
-            while read_up_to(&mut file, &mut head).map_err(io)? == 9 {
-                let len = u64::from_le_bytes(head[1..9].try_into().unwrap_or([0; 8]));
-                if len > file_len.saturating_sub(pos + 9) {
-                    break;
-                }
-                if head[0] == op::ATTACHMENT {
-                    v.push((pos, 9 + len));
-                }
-                if head[0] == op::FOOTER || head[0] == op::DATA_END {
-                    break;
-                }
-                pos += 9 + len;
-                file.seek(SeekFrom::Start(pos)).map_err(io)?;
-            }
-            v
-        }
-    };
-    for (offset, length) in offsets {
-        if length < 9 || offset.saturating_add(length) > file_len {
-            continue;
-        }
-        let buf = super::read_at(&mut file, offset, length).map_err(io)?;
-        if let Ok(Record::Attachment { header, data, .. }) = mcap::parse_record(buf[0], &buf[9..])
-            && header.name == name
-        {
-            return Ok(Some(data.into_owned()));
-        }
-    }
-    Ok(None)
 }

@@ -6,6 +6,7 @@
 //! [`sink`] (Rerun, Parquet, reports).
 
 pub mod align;
+pub mod batch;
 pub mod estimate;
 pub mod identify;
 pub mod io;

@@ -8,6 +8,10 @@ use grapple::identify::{EstimateRow, EventRow, IdentifiabilityRow, IdentifyConfi
 use grapple::io::mapping::Mapping;
 use grapple::io::mcap_read::{McapReader, ReadOptions};
 use grapple::model::{RobotModel, from_toml_str, load_model};
+use grapple::sink::parquet::ParquetSink;
+use grapple::sink::report::{ReportSeries, write_report};
+use grapple::sink::rerun::{RerunSink, RerunTarget};
+use grapple::sink::{RunInfo, RunResults};
 use grapple::telemetry::{InertialParameters, Payload};
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -121,11 +125,46 @@ pub fn run(a: IdentifyArgs) -> anyhow::Result<Outcome> {
         ..Default::default()
     };
     let mut samples = align_file(path, options)?;
+    let info = RunInfo {
+        recording: path.file_stem().map_or_else(|| "recording".into(), |s| s.to_string_lossy().into_owned()),
+        path: path.clone(),
+        scenario: facts.scenario.clone(),
+        truth: facts.truth,
+        model: model.clone(),
+        config_name: config_name.clone(),
+        methods: cfg.methods.iter().map(|m| m.name().to_string()).collect(),
+        estimators: cfg.estimators.iter().map(|e| e.name().to_string()).collect(),
+    };
     let mut summary = SummaryBuilder::new(cfg.summary_span);
+    let mut series = ReportSeries::default();
+    let mut parquet = match &a.parquet {
+        Some(dir) => Some(ParquetSink::create(dir, &info)?),
+        None => None,
+    };
+    let mut rerun = match &a.rerun {
+        Some(target) => match RerunSink::new(RerunTarget::parse(target)?, &info) {
+            Ok(s) => Some(s),
+            Err(e) => {
+                eprintln!("warning: Rerun sink unavailable ({e}); identification goes on without it");
+                None
+            }
+        },
+        None => None,
+    };
     let mut identifier = Identifier::new(model.clone(), cfg.clone());
     let mut failure = None;
-    {
-        let mut sinks = Fanout(vec![&mut summary]);
+    let report = {
+        let mut list: Vec<&mut dyn Sink> = vec![&mut summary];
+        if a.report.is_some() {
+            list.push(&mut series);
+        }
+        if let Some(p) = parquet.as_mut() {
+            list.push(p);
+        }
+        if let Some(r) = rerun.as_mut() {
+            list.push(r);
+        }
+        let mut sinks = Fanout(list);
         for s in samples.by_ref() {
             match s {
                 Ok(s) => identifier.push(s, &mut sinks),
@@ -135,13 +174,21 @@ pub fn run(a: IdentifyArgs) -> anyhow::Result<Outcome> {
                 }
             }
         }
-    }
-    let report = {
-        let mut sinks = Fanout(vec![&mut summary]);
         identifier.finish(&mut sinks)
     };
     let rows = summary.finish(facts.truth.as_ref());
-    let _ = (&config_name, samples.report());
+    let results = RunResults { summary: &rows, report: &report, align_report: samples.report().to_text() };
+    if let Some(p) = parquet {
+        p.finish(&results)?;
+    }
+    if let Some(r) = rerun {
+        if let Err(e) = r.finish(&results) {
+            eprintln!("warning: Rerun sink: {e}");
+        }
+    }
+    if let Some(dir) = &a.report {
+        write_report(dir, &info, &results, &series)?;
+    }
     if a.json {
         let v = serde_json::json!({
             "recording": path.display().to_string(),

@@ -3,6 +3,7 @@
 
 use super::condition::HampelConfig;
 use super::integrate::Rule;
+use super::smooth::SmoothConfig;
 use super::lane::{Form, RowWeights};
 use super::output::Method;
 use super::regressor::Window;
@@ -16,7 +17,8 @@ use serde::{Deserialize, Serialize};
 pub enum Preset {
     /// The paper: two-step, trapezoid, no conditioning, RLS and RLS-APSA with Table 5.
     Paper,
-    /// grapple's default: Hampel conditioning, Simpson, one-step form, LS, RLS, RLS-APSA and TLS.
+    /// grapple's default: Hampel spike rejection, Savitzky-Golay smoothing of the base
+    /// channels, Simpson, 0.2 s windows sliding by 2 samples, the one-step form; LS, RLS, TLS.
     Grapple,
 }
 
@@ -53,6 +55,8 @@ pub struct ConfigFile {
     pub hampel: Option<HampelFile>,
     /// Summary span: mean over the last this many seconds.
     pub summary_span: Option<f64>,
+    /// Savitzky-Golay half-width (samples) for the base channels; 0 disables.
+    pub smooth_half_width: Option<usize>,
     /// Condition number above which a stretch is reported as ill-conditioned.
     pub condition_threshold: Option<f64>,
 }
@@ -79,6 +83,8 @@ pub struct IdentifyConfig {
     pub window: WindowConfig,
     /// Spike rejection, `None` for off.
     pub hampel: Option<HampelConfig>,
+    /// Base-channel smoothing, `None` for off.
+    pub smooth: Option<SmoothConfig>,
     /// Two-step or one-step.
     pub form: Form,
     /// Methods run side by side.
@@ -100,6 +106,7 @@ impl IdentifyConfig {
             Preset::Paper => Self {
                 window: WindowConfig { dt: 0.1, stride: None, rule: Rule::Trapezoid },
                 hampel: None,
+                smooth: None,
                 form: Form::TwoStep,
                 methods: vec![Method::Contact, Method::Momentum],
                 estimators: vec![EstimatorKind::Rls, EstimatorKind::RlsApsa],
@@ -108,11 +115,12 @@ impl IdentifyConfig {
                 condition_threshold: 1e8,
             },
             Preset::Grapple => Self {
-                window: WindowConfig { dt: 0.1, stride: None, rule: Rule::Simpson },
+                window: WindowConfig { dt: 0.2, stride: Some(2), rule: Rule::Simpson },
                 hampel: Some(HampelConfig::default()),
+                smooth: Some(SmoothConfig::default()),
                 form: Form::OneStep,
                 methods: vec![Method::Contact, Method::Momentum],
-                estimators: vec![EstimatorKind::Ls, EstimatorKind::Rls, EstimatorKind::RlsApsa, EstimatorKind::Tls],
+                estimators: vec![EstimatorKind::Ls, EstimatorKind::Rls, EstimatorKind::Tls],
                 weight_windows: 10,
                 summary_span: 10.0,
                 condition_threshold: 1e8,
@@ -141,6 +149,11 @@ impl IdentifyConfig {
         c.estimators = f.estimators.unwrap_or(c.estimators);
         c.summary_span = f.summary_span.unwrap_or(c.summary_span);
         c.condition_threshold = f.condition_threshold.unwrap_or(c.condition_threshold);
+        match f.smooth_half_width {
+            Some(0) => c.smooth = None,
+            Some(k) => c.smooth = Some(SmoothConfig { half_width: k, order: 3 }),
+            None => {}
+        }
         match f.hampel {
             Some(HampelFile::Enabled(false)) => c.hampel = None,
             Some(HampelFile::Enabled(true)) => c.hampel = Some(HampelConfig::default()),

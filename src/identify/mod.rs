@@ -8,6 +8,7 @@ pub mod integrate;
 pub mod lane;
 pub mod output;
 pub mod regressor;
+pub mod smooth;
 pub mod summary;
 pub mod windows;
 
@@ -78,6 +79,7 @@ struct Tracker {
 pub struct Identifier {
     config: IdentifyConfig,
     conditioner: Option<Conditioner>,
+    smoother: Option<smooth::Smoother>,
     windows: WindowBuilder,
     lanes: Vec<Lane>,
     trackers: Vec<Tracker>,
@@ -109,6 +111,7 @@ impl Identifier {
         let n = lanes.len();
         Self {
             conditioner: config.hampel.map(Conditioner::new),
+            smoother: config.smooth.map(smooth::Smoother::new),
             windows: WindowBuilder::new(model, config.window),
             lanes,
             trackers,
@@ -125,6 +128,16 @@ impl Identifier {
         let ready = match &mut self.conditioner {
             Some(c) => c.push(sample),
             None => vec![sample],
+        };
+        for s in ready {
+            self.smooth_then_consume(s, sink);
+        }
+    }
+
+    fn smooth_then_consume(&mut self, s: AlignedSample, sink: &mut dyn Sink) {
+        let ready = match &mut self.smoother {
+            Some(m) => m.push(s),
+            None => vec![s],
         };
         for s in ready {
             self.consume(&s, sink);
@@ -186,14 +199,13 @@ impl Identifier {
 
     /// Flushes the conditioner and returns the run report.
     pub fn finish(mut self, sink: &mut dyn Sink) -> RunReport {
-        if let Some(c) = &mut self.conditioner {
-            for s in c.finish() {
-                // borrow dance: consume needs &mut self
-                sink.aligned(&s);
-                if let Some(w) = self.windows.push(&s) {
-                    self.window(w, sink);
-                }
-            }
+        let held = self.conditioner.as_mut().map(|c| c.finish()).unwrap_or_default();
+        for s in held {
+            self.smooth_then_consume(s, sink);
+        }
+        let held = self.smoother.as_mut().map(|m| m.finish()).unwrap_or_default();
+        for s in held {
+            self.consume(&s, sink);
         }
         if self.weights.is_none() && !self.pending.is_empty() {
             self.weights = Some(config::row_weights(&self.pending));

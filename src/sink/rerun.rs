@@ -29,6 +29,7 @@ pub mod columns;
 mod connection;
 mod lanes;
 pub mod scene;
+mod tracks;
 
 use crate::align::AlignedSample;
 use crate::identify::{EstimateRow, EventRow, IdentifiabilityRow, Parameters, Sink};
@@ -257,6 +258,7 @@ impl RerunSink {
         self.with(|s, rec| {
             s.lanes.finish();
             s.columns.flush(rec)?;
+            s.scene.flush(rec)?;
             lanes::send_summary(rec, results)?;
             Ok(())
         });
@@ -307,6 +309,7 @@ impl Sink for RerunSink {
             if me.last_flush.is_none_or(|l| s.t >= l + FLUSH_PERIOD) {
                 me.last_flush = Some(s.t);
                 me.columns.flush(rec)?;
+                me.scene.flush(rec)?;
             }
             Ok(())
         });

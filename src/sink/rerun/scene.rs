@@ -3,7 +3,7 @@
 //! Logged at a reduced rate (at most one frame per [`SCENE_PERIOD`] of recording time).
 
 use super::RerunError;
-use super::columns::TIMELINE;
+use super::tracks::{Kind, Track};
 use crate::align::AlignedSample;
 use crate::identify::{Method, Parameters};
 use crate::kinematics::{ChainKinematics, forward};
@@ -98,7 +98,7 @@ fn box_half_sizes(model: &RobotModel) -> [f32; 3] {
     h
 }
 
-/// Scene state: the rate limiter and the latest estimate per method.
+/// Scene state: the rate limiter, the latest estimate per method, the buffered rows.
 #[derive(Debug)]
 pub(super) struct Scene {
     half: [f32; 3],
@@ -106,16 +106,30 @@ pub(super) struct Scene {
     /// Estimator whose estimate each method shows.
     pub(super) shown: String,
     estimates: Vec<(Method, Parameters)>,
+    chain: [Track; 7],
+    /// Per shown object (truth, then methods): its label, colour and com / inertia tracks.
+    objects: Vec<(String, [u8; 3], Track, Track)>,
 }
 
 impl Scene {
     /// A scene for `model`, showing `shown` estimator's estimates.
     pub(super) fn new(model: &RobotModel, shown: String) -> Self {
+        let chain = [
+            Track::new("scene/spacecraft", Kind::Box),
+            Track::new("scene/links", Kind::Strip),
+            Track::new("scene/joints", Kind::Points),
+            Track::new("scene/grasp", Kind::Points),
+            Track::new(ARROWS[0].0, Kind::Arrows),
+            Track::new(ARROWS[1].0, Kind::Arrows),
+            Track::new(ARROWS[2].0, Kind::Arrows),
+        ];
         Self {
             half: box_half_sizes(model),
             last: None,
             shown,
             estimates: Vec::new(),
+            chain,
+            objects: Vec::new(),
         }
     }
 
@@ -136,7 +150,7 @@ impl Scene {
         }
     }
 
-    /// Logs a frame for `s` if one is due. Samples whose joint count does not match the
+    /// Buffers a frame for `s` if one is due. Samples whose joint count does not match the
     /// model are skipped.
     pub(super) fn sample(
         &mut self,
@@ -160,51 +174,73 @@ impl Scene {
         }
         self.last = Some(s.t);
         let k = forward(model, &s.base, &s.joint_position, &s.joint_velocity);
-        rec.set_duration_secs(TIMELINE, s.t);
-        self.chain(rec, &k)?;
-        self.wrenches(rec, &k, s)?;
-        if let Some(t) = truth {
-            object(rec, "scene/object/truth", &k, t, TRUTH_COLOR, "truth")?;
-        }
-        for (m, p) in &self.estimates {
-            object(
-                rec,
-                &format!("scene/object/{}", m.name()),
-                &k,
-                p,
-                method_color(*m),
-                &format!("{} {}", m.name(), self.shown),
-            )?;
+        self.chain(s.t, &k);
+        self.wrenches(s.t, &k, s);
+        let shown = truth
+            .map(|t| ("truth".to_string(), TRUTH_COLOR, *t))
+            .into_iter()
+            .chain(
+                self.estimates
+                    .iter()
+                    .map(|(m, p)| (m.name().to_string(), method_color(*m), *p)),
+            );
+        let shown: Vec<_> = shown.collect();
+        for (key, color, p) in shown {
+            let i = match self.objects.iter().position(|o| o.0 == key) {
+                Some(i) => i,
+                None => {
+                    let label = if key == "truth" {
+                        key.clone()
+                    } else {
+                        format!("{key} {}", self.shown)
+                    };
+                    let com = Points3D::update_fields()
+                        .with_radii([0.04])
+                        .with_colors([rgb(color)])
+                        .with_labels([label]);
+                    rec.log_static(format!("scene/object/{key}/com"), &com)?;
+                    let e = Ellipsoids3D::update_fields()
+                        .with_colors([rgb(color)])
+                        .with_fill_mode(FillMode::MajorWireframe);
+                    rec.log_static(format!("scene/object/{key}/inertia"), &e)?;
+                    let com = Track::new(format!("scene/object/{key}/com"), Kind::Points);
+                    let inertia =
+                        Track::new(format!("scene/object/{key}/inertia"), Kind::Ellipsoid);
+                    self.objects.push((key, color, com, inertia));
+                    self.objects.len() - 1
+                }
+            };
+            let o = &mut self.objects[i];
+            object(s.t, &mut o.2, &mut o.3, &k, &p);
         }
         Ok(())
     }
 
-    fn chain(&self, rec: &RecordingStream, k: &ChainKinematics) -> Result<(), RerunError> {
+    /// Sends the buffered frames.
+    pub(super) fn flush(&mut self, rec: &RecordingStream) -> Result<(), RerunError> {
+        for t in &mut self.chain {
+            t.flush(rec)?;
+        }
+        for o in &mut self.objects {
+            o.2.flush(rec)?;
+            o.3.flush(rec)?;
+        }
+        Ok(())
+    }
+
+    fn chain(&mut self, t: f64, k: &ChainKinematics) {
         let b0 = &k.bodies[0];
-        let body = Boxes3D::update_fields()
-            .with_centers([p3(&b0.com)])
-            .with_quaternions([quat(&b0.rotation)]);
-        rec.log("scene/spacecraft", &body)?;
+        self.chain[0].row(t, &[p3(&b0.com)], &[], Some(quat(&b0.rotation)));
         let mut strip = vec![p3(&b0.com)];
         for b in &k.bodies[1..] {
             strip.push(p3(&b.joint));
             strip.push(p3(&b.com));
         }
         strip.push(p3(&k.object.joint));
-        rec.log(
-            "scene/links",
-            &LineStrips3D::update_fields().with_strips([strip]),
-        )?;
+        self.chain[1].strip(t, strip);
         let joints: Vec<[f32; 3]> = k.bodies[1..].iter().map(|b| p3(&b.joint)).collect();
-        rec.log(
-            "scene/joints",
-            &Points3D::update_fields().with_positions(joints),
-        )?;
-        rec.log(
-            "scene/grasp",
-            &Points3D::update_fields().with_positions([p3(&k.object.joint)]),
-        )?;
-        Ok(())
+        self.chain[2].row(t, &joints, &[], None);
+        self.chain[3].row(t, &[p3(&k.object.joint)], &[], None);
     }
 
     /// What does not move: sizes, colours, labels (static, logged with the first frame).
@@ -236,58 +272,39 @@ impl Scene {
         Ok(())
     }
 
-    fn wrenches(
-        &self,
-        rec: &RecordingStream,
-        k: &ChainKinematics,
-        s: &AlignedSample,
-    ) -> Result<(), RerunError> {
+    fn wrenches(&mut self, t: f64, k: &ChainKinematics, s: &AlignedSample) {
         let last = &k.bodies[k.bodies.len() - 1];
         let fc = k.object.rotation * s.contact.force * FORCE_SCALE;
         let fw = last.rotation * s.wrist.force * FORCE_SCALE;
         let tw = last.rotation * s.wrist.torque * TORQUE_SCALE;
-        let arrow = |origin: &Vector3<f64>, v: &Vector3<f64>| {
-            Arrows3D::from_vectors([p3(v)]).with_origins([p3(origin)])
-        };
-        rec.log("scene/forces/contact", &arrow(&k.object.joint, &fc))?;
-        rec.log("scene/forces/wrist_force", &arrow(&last.joint, &fw))?;
-        rec.log("scene/forces/wrist_torque", &arrow(&last.joint, &tw))?;
-        Ok(())
+        self.chain[4].row(t, &[p3(&k.object.joint)], &[p3(&fc)], None);
+        self.chain[5].row(t, &[p3(&last.joint)], &[p3(&fw)], None);
+        self.chain[6].row(t, &[p3(&last.joint)], &[p3(&tw)], None);
     }
 }
 
-/// Centre of mass (point) and inertia ellipsoid of `p`, placed on the grasped object.
+/// Centre of mass (point) and inertia ellipsoid of `p`, placed on the grasped object (an
+/// empty ellipsoid row when the inertia is not physical).
 fn object(
-    rec: &RecordingStream,
-    path: &str,
+    t: f64,
+    com_track: &mut Track,
+    inertia_track: &mut Track,
     k: &ChainKinematics,
     p: &Parameters,
-    color: [u8; 3],
-    label: &str,
-) -> Result<(), RerunError> {
+) {
     let r_u = k.object.rotation;
     let com = k.object.joint + r_u * Vector3::from(p.com);
-    rec.log(
-        format!("{path}/com"),
-        &Points3D::new([p3(&com)])
-            .with_radii([0.04])
-            .with_colors([rgb(color)])
-            .with_labels([label]),
-    )?;
+    com_track.row(t, &[p3(&com)], &[], None);
     let ellipsoid = p
         .mass
         .and_then(|m| inertia_ellipsoid(m, &inertia_from_vector(&p.inertia.into())));
-    if let Some((axes, v)) = ellipsoid {
-        let e = Ellipsoids3D::from_centers_and_half_sizes(
-            [p3(&com)],
-            [[axes[0] as f32, axes[1] as f32, axes[2] as f32]],
-        )
-        .with_quaternions([quat(&(r_u * v))])
-        .with_colors([rgb(color)])
-        .with_fill_mode(FillMode::MajorWireframe);
-        rec.log(format!("{path}/inertia"), &e)?;
+    match ellipsoid {
+        Some((axes, v)) => {
+            let half = [axes[0] as f32, axes[1] as f32, axes[2] as f32];
+            inertia_track.row(t, &[p3(&com)], &[half], Some(quat(&(r_u * v))));
+        }
+        None => inertia_track.row(t, &[], &[], None),
     }
-    Ok(())
 }
 
 #[cfg(test)]

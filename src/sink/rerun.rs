@@ -19,6 +19,8 @@
 //! | `scene/...` | the 3D scene ([`scene`]), at most 10 frames per second |
 //! | `summary` | the summary table, markdown, at the end |
 //!
+//! Per-window series hold at most one row per [`lanes::SERIES_PERIOD`] (0.05 s) of recording
+//! time per lane (every window of the paper preset; a row with a solver switch always goes).
 //! Series are buffered and sent with `send_columns` in batches ([`columns::BATCH_ROWS`]
 //! rows, and all of them every [`FLUSH_PERIOD`] s of recording time). If the viewer is not
 //! there or goes away, the sink warns once on stderr and turns itself off.
@@ -27,7 +29,7 @@
 pub mod blueprint;
 pub mod columns;
 mod connection;
-mod lanes;
+pub mod lanes;
 pub mod scene;
 mod tracks;
 

@@ -11,6 +11,10 @@ use crate::model::inertia_from_vector;
 use crate::sink::RunResults;
 use ::rerun::{RecordingStream, TextLog, TextLogLevel};
 
+/// Recording time between two rows of a lane's series (and of the truth and the
+/// identifiability), s: at most 20 rows per second; a row with a solver switch always goes.
+pub const SERIES_PERIOD: f64 = 0.05;
+
 /// `c` mixed towards white by `i / n` (at most 60 %), one shade per estimator.
 pub(super) fn shade(c: [u8; 3], i: usize, n: usize) -> [u8; 3] {
     let f = 0.6 * i as f64 / n.max(1) as f64;
@@ -28,12 +32,14 @@ struct Lane {
     color: [u8; 3],
     pending: Vec<EventRow>,
     last_plausible: Option<bool>,
+    last_t: Option<f64>,
 }
 
 struct Ident {
     method: Method,
     series: SeriesId,
     ill: Option<bool>,
+    last_t: Option<f64>,
 }
 
 /// Truth and scales for the error series.
@@ -51,7 +57,7 @@ pub(super) struct Lanes {
     estimators: Vec<String>,
     lanes: Vec<Lane>,
     idents: Vec<Ident>,
-    last_window: Option<u64>,
+    last_truth: Option<f64>,
 }
 
 impl Lanes {
@@ -74,7 +80,7 @@ impl Lanes {
             estimators,
             lanes: Vec::new(),
             idents: Vec::new(),
-            last_window: None,
+            last_truth: None,
         }
     }
 
@@ -139,6 +145,7 @@ impl Lanes {
             color,
             pending: Vec::new(),
             last_plausible: None,
+            last_t: None,
         });
         Ok(self.lanes.len() - 1)
     }
@@ -156,16 +163,39 @@ impl Lanes {
         if row.parameters.mass.is_none() {
             v[0] = f64::NAN;
         }
-        if self.last_window != Some(row.window)
+        let due =
+            |last: Option<f64>| last.is_none_or(|l| row.t >= l + SERIES_PERIOD * (1.0 - 1e-6));
+        let lane_due = !self.lanes[i].pending.is_empty() || due(self.lanes[i].last_t);
+        if lane_due
+            && due(self.last_truth)
             && let (Some(t), Some(ids)) = (self.truth, self.truth_ids)
         {
-            self.last_window = Some(row.window);
+            self.last_truth = Some(row.t);
             for (id, x) in ids.iter().zip(t.p.values()) {
                 cols.push(rec, *id, row.t, &[x])?;
             }
         }
         let truth = self.truth;
         let lane = &mut self.lanes[i];
+        if lane_due {
+            lane.last_t = Some(row.t);
+            lane.series(cols, rec, row, &v, truth)?;
+        }
+        lane.verdict(rec, row)?;
+        lane.markers(cols, rec, row, &v)
+    }
+}
+
+impl Lane {
+    fn series(
+        &self,
+        cols: &mut Columns,
+        rec: &RecordingStream,
+        row: &EstimateRow,
+        v: &[f64; 10],
+        truth: Option<Truth>,
+    ) -> Result<(), RerunError> {
+        let lane = self;
         for (k, id) in lane.est.iter().enumerate() {
             cols.push(rec, *id, row.t, &[v[k]])?;
         }
@@ -188,7 +218,13 @@ impl Lanes {
         cols.push(rec, lane.res[0], row.t, &[row.residual_step1])?;
         cols.push(rec, lane.res[1], row.t, &[row.residual_step2])?;
         let ok = row.verdict.plausible;
-        cols.push(rec, lane.plausible, row.t, &[if ok { 1.0 } else { 0.0 }])?;
+        cols.push(rec, lane.plausible, row.t, &[if ok { 1.0 } else { 0.0 }])
+    }
+
+    /// A text log entry when the plausibility verdict changes.
+    fn verdict(&mut self, rec: &RecordingStream, row: &EstimateRow) -> Result<(), RerunError> {
+        let lane = self;
+        let ok = row.verdict.plausible;
         if lane.last_plausible != Some(ok) {
             if lane.last_plausible.is_some() || !ok {
                 let (text, level) = if ok {
@@ -216,6 +252,18 @@ impl Lanes {
             }
             lane.last_plausible = Some(ok);
         }
+        Ok(())
+    }
+
+    /// Markers of the switches reported since the lane's previous row.
+    fn markers(
+        &mut self,
+        cols: &mut Columns,
+        rec: &RecordingStream,
+        row: &EstimateRow,
+        v: &[f64; 10],
+    ) -> Result<(), RerunError> {
+        let lane = self;
         // Step 1 moves mass and centroid; step 2 the inertia. In the one-step form the
         // only events are step 1's and the step-2 solver follows them.
         let pending = std::mem::take(&mut lane.pending);
@@ -247,7 +295,9 @@ impl Lanes {
         }
         Ok(())
     }
+}
 
+impl Lanes {
     /// A solver switch: a text log entry now, markers with the lane's next estimate.
     pub(super) fn event(
         &mut self,
@@ -305,6 +355,7 @@ impl Lanes {
                     method: row.method,
                     series,
                     ill: None,
+                    last_t: None,
                 });
                 self.idents.len() - 1
             }
@@ -315,7 +366,13 @@ impl Lanes {
             f64::NAN
         };
         let id = &mut self.idents[i];
-        cols.push(rec, id.series, row.t, &[c])?;
+        let due = id
+            .last_t
+            .is_none_or(|l| row.t >= l + SERIES_PERIOD * (1.0 - 1e-6));
+        if due || id.ill != Some(row.ill_conditioned) {
+            id.last_t = Some(row.t);
+            cols.push(rec, id.series, row.t, &[c])?;
+        }
         if id.ill != Some(row.ill_conditioned) {
             if id.ill.is_some() || row.ill_conditioned {
                 let (text, level) = if row.ill_conditioned {

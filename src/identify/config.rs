@@ -151,7 +151,7 @@ impl IdentifyConfig {
         c.condition_threshold = f.condition_threshold.unwrap_or(c.condition_threshold);
         match f.smooth_half_width {
             Some(0) => c.smooth = None,
-            Some(k) => c.smooth = Some(SmoothConfig { half_width: k, order: 3 }),
+            Some(k) => c.smooth = Some(SmoothConfig { half_width: k, attitude_half_width: k.max(SmoothConfig::default().attitude_half_width), order: 3 }),
             None => {}
         }
         match f.hampel {

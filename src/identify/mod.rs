@@ -69,6 +69,9 @@ pub struct RunReport {
     pub final_estimates: Vec<EstimateRow>,
 }
 
+/// Windows before the identifiability check reports anything.
+const WARM_UP_WINDOWS: u64 = 20;
+
 struct Tracker {
     method: Method,
     info: InformationTracker,
@@ -177,7 +180,9 @@ impl Identifier {
             let c = t.info.conditioning();
             let row = IdentifiabilityRow { t: w.t1, method: t.method, condition: c.condition, ill_conditioned: c.ill_conditioned };
             sink.identifiability(&row);
-            match (&mut t.open, c.ill_conditioned) {
+            // The first windows cannot determine ten parameters yet: not a finding.
+            let ill = c.ill_conditioned && index >= WARM_UP_WINDOWS;
+            match (&mut t.open, ill) {
                 (Some(open), true) => {
                     open.to = w.t1;
                     open.worst = open.worst.max(c.condition);

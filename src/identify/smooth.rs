@@ -14,13 +14,15 @@ use std::collections::VecDeque;
 pub struct SmoothConfig {
     /// Samples each side.
     pub half_width: usize,
+    /// Samples each side for the attitude (it varies slowest and is the noisiest).
+    pub attitude_half_width: usize,
     /// Polynomial order (3 = cubic).
     pub order: usize,
 }
 
 impl Default for SmoothConfig {
     fn default() -> Self {
-        Self { half_width: 20, order: 3 }
+        Self { half_width: 20, attitude_half_width: 50, order: 3 }
     }
 }
 
@@ -67,7 +69,7 @@ impl Smoother {
         }
         self.segment = Some(s.segment);
         self.raw.push_back(s);
-        let k = self.config.half_width;
+        let k = self.config.half_width.max(self.config.attitude_half_width);
         // Emit the sample that now has k samples after it.
         while self.raw.len() > self.emitted + k {
             let mid = self.emitted;
@@ -91,20 +93,22 @@ impl Smoother {
 
     /// The sample at `mid`, smoothed with the raw samples within `half_width` of it.
     fn smoothed(&self, mid: usize) -> AlignedSample {
-        let k = self.config.half_width;
-        let lo = mid.saturating_sub(k);
-        let hi = (mid + k + 1).min(self.raw.len());
-        let win: Vec<&AlignedSample> = self.raw.range(lo..hi).collect();
-        let m = mid - lo;
-        let t: Vec<f64> = win.iter().map(|s| s.t).collect();
-        let w = weights(&t, m, self.config.order);
+        let window = |k: usize| {
+            let lo = mid.saturating_sub(k);
+            let hi = (mid + k + 1).min(self.raw.len());
+            let win: Vec<&AlignedSample> = self.raw.range(lo..hi).collect();
+            let t: Vec<f64> = win.iter().map(|s| s.t).collect();
+            (weights(&t, mid - lo, self.config.order), win)
+        };
         let mut s = self.raw[mid].clone();
+        let (w, win) = window(self.config.half_width);
         let lin: Vec<_> = win.iter().map(|x| x.base.linear_velocity).collect();
         let ang: Vec<_> = win.iter().map(|x| x.base.angular_velocity).collect();
-        let q0 = s.base.orientation;
-        let att: Vec<_> = win.iter().map(|x| (q0.inverse() * x.base.orientation).scaled_axis()).collect();
         s.base.linear_velocity = apply(&w, &lin);
         s.base.angular_velocity = apply(&w, &ang);
+        let (w, win) = window(self.config.attitude_half_width);
+        let q0 = s.base.orientation;
+        let att: Vec<_> = win.iter().map(|x| (q0.inverse() * x.base.orientation).scaled_axis()).collect();
         s.base.orientation = q0 * UnitQuaternion::from_scaled_axis(apply(&w, &att));
         s
     }

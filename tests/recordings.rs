@@ -1,0 +1,222 @@
+//! The committed sample recordings: physics invariants from their recorded truth, exact
+//! regeneration, and decoding by the official Python readers.
+
+use grapple::align::{FileAlignOptions, align_file};
+use grapple::kinematics::{forward, world_inertia};
+use grapple::model::{Preset, from_toml_str, preset};
+use grapple::sim::dynamics::total_momentum;
+use grapple::sim::free_floating::FreeFloating;
+use grapple::sim::scenario::Scenario;
+use grapple::sim::sensors;
+use grapple::sim::trajectory::CosineAcceleration;
+use grapple::telemetry::{Payload, Role};
+use nalgebra::Vector3;
+use serde_json::Value;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn recording(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("recordings").join(name)
+}
+
+/// Writes a fresh simulation of `preset` with `noise` into a temp dir (via the binary).
+fn simulate(args: &[&str], dir: &Path, name: &str) -> PathBuf {
+    let out = dir.join(name);
+    let st = Command::new(env!("CARGO_BIN_EXE_grapple"))
+        .arg("simulate")
+        .args(args)
+        .arg("-o")
+        .arg(&out)
+        .arg("--quiet")
+        .output()
+        .unwrap();
+    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+    out
+}
+
+/// The true model a recording's scenario metadata carries.
+fn true_model(path: &Path) -> grapple::model::RobotModel {
+    let r = grapple::io::mcap_read::McapReader::open(path, Default::default()).unwrap();
+    let meta = r.summary_metadata().into_iter().find(|m| m.name == "grapple.scenario").unwrap();
+    from_toml_str(&meta.entries["true_model_toml"]).unwrap()
+}
+
+/// Total momentum of the recorded truth, relative to the object's peak momentum.
+fn momentum_ratio(path: &Path) -> (f64, f64) {
+    let model = true_model(path);
+    let opts = FileAlignOptions { truth: true, joint_names: model.joint_names(), ..Default::default() };
+    let (mut worst_lin, mut worst_ang, mut peak_lin, mut peak_ang) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
+    for s in align_file(path, opts).unwrap() {
+        let s = s.unwrap();
+        let k = forward(&model, &s.base, &s.joint_position, &s.joint_velocity);
+        let p = total_momentum(&model, &k);
+        worst_lin = worst_lin.max(p.fixed_rows::<3>(0).norm());
+        worst_ang = worst_ang.max(p.fixed_rows::<3>(3).norm());
+        let o = &k.object;
+        let pu = o.com_velocity * model.object.mass;
+        let lu = world_inertia(&o.rotation, &model.object.inertia) * o.angular_velocity + o.com.cross(&pu);
+        peak_lin = peak_lin.max(pu.norm());
+        peak_ang = peak_ang.max(lu.norm());
+    }
+    (worst_lin / peak_lin, worst_ang / peak_ang)
+}
+
+#[test]
+fn recorded_truth_conserves_momentum() {
+    let dir = tempfile::tempdir().unwrap();
+    let seven = simulate(&["--scenario", "paper-7dof", "--noise", "none"], dir.path(), "clean7.mcap");
+    for path in [recording("paper-3dof-clean.mcap"), seven] {
+        let (lin, ang) = momentum_ratio(&path);
+        eprintln!("{}: linear {lin:.2e}, angular {ang:.2e} of the object's peak momentum", path.display());
+        assert!(lin < 1e-9 && ang < 1e-9, "{}: {lin:e} {ang:e}", path.display());
+    }
+}
+
+#[test]
+fn halving_the_integration_step_changes_the_final_attitude_by_under_1e9_rad() {
+    for p in [Preset::Paper3Dof, Preset::Paper7Dof] {
+        let h = Scenario::preset(p).max_step;
+        let mut a = FreeFloating::new(preset(p), CosineAcceleration::default(), h);
+        let mut b = FreeFloating::new(preset(p), CosineAcceleration::default(), h / 2.0);
+        // At 99 s the joints are at their widest (at whole even seconds the retraced joint
+        // path brings the base back to its start).
+        let (qa, qb) = (a.state_at(99.0).base.orientation, b.state_at(99.0).base.orientation);
+        let d = qa.angle_to(&qb);
+        eprintln!("{p:?}: final attitude moved {d:.2e} rad (total rotation {:.3} rad)", qb.angle());
+        assert!(d < 1e-9, "{p:?}: {d:e}");
+    }
+}
+
+/// Newton-Euler of the object and of link n, checked against central differences of the
+/// recorded (truth) velocities. Central differences at h = 5 ms are accurate to about
+/// h^2/6 |x'''|: for this 0.5 Hz motion with its harmonics that is ~1e-4 of the peak, so
+/// the tolerance is 1e-3 of each signal's peak.
+#[test]
+fn recorded_wrenches_satisfy_newton_euler() {
+    let path = recording("paper-3dof-clean.mcap");
+    let model = true_model(&path);
+    let opts = FileAlignOptions { truth: true, joint_names: model.joint_names(), ..Default::default() };
+    let samples: Vec<_> = align_file(&path, opts).unwrap().map(|s| s.unwrap()).take(4001).collect();
+    let n = model.dof();
+    let ks: Vec<_> = samples.iter().map(|s| forward(&model, &s.base, &s.joint_position, &s.joint_velocity)).collect();
+    let ang_u = |i: usize| world_inertia(&ks[i].object.rotation, &model.object.inertia) * ks[i].object.angular_velocity;
+    let ang_n = |i: usize| world_inertia(&ks[i].bodies[n].rotation, &model.body(n).inertia) * ks[i].bodies[n].angular_velocity;
+    let (mut ef, mut en, mut ew, mut pf, mut pn, mut pw) = (0.0f64, 0.0f64, 0.0f64, 0.0f64, 0.0f64, 0.0f64);
+    for i in 1..samples.len() - 1 {
+        let h = samples[i + 1].t - samples[i - 1].t;
+        let (k, s) = (&ks[i], &samples[i]);
+        let ru = k.object.rotation;
+        let rn = k.bodies[n].rotation;
+        let f_u = ru * s.contact.force;
+        let n_u = ru * s.contact.torque;
+        let f_n = rn * s.wrist.force;
+        let n_n = rn * s.wrist.torque;
+        // Object: m a_U = f_U; d(I w)/dt = n_U - (R_U a) x f_U.
+        let acc = (ks[i + 1].object.com_velocity - ks[i - 1].object.com_velocity) / h;
+        ef = ef.max((acc * model.object.mass - f_u).norm());
+        pf = pf.max(f_u.norm());
+        let a_u = k.object.com - k.object.joint;
+        en = en.max(((ang_u(i + 1) - ang_u(i - 1)) / h - (n_u - a_u.cross(&f_u))).norm());
+        pn = pn.max(n_u.norm());
+        // Link n: d(I_n w_n)/dt = n_n - a_n x f_n - n_U - b_n x f_U.
+        let a_n = k.bodies[n].com - k.bodies[n].joint;
+        let b_n = k.object.joint - k.bodies[n].com;
+        let rhs: Vector3<f64> = n_n - a_n.cross(&f_n) - n_u - b_n.cross(&f_u);
+        ew = ew.max(((ang_n(i + 1) - ang_n(i - 1)) / h - rhs).norm());
+        pw = pw.max(n_n.norm());
+        // Link n linear: m_n a_n = f_n - f_U.
+        let acc_n = (ks[i + 1].bodies[n].com_velocity - ks[i - 1].bodies[n].com_velocity) / h;
+        ef = ef.max((acc_n * model.body(n).mass - (f_n - f_u)).norm());
+    }
+    eprintln!("Newton-Euler residuals: force {:.2e}, object torque {:.2e}, link torque {:.2e} (of peaks)", ef / pf, en / pn, ew / pw);
+    assert!(ef < 1e-3 * pf && en < 1e-3 * pn && ew < 1e-3 * pw, "{ef} {en} {ew}");
+}
+
+#[test]
+fn regenerating_gives_the_same_bytes() {
+    let dir = tempfile::tempdir().unwrap();
+    let clean = simulate(&["--scenario", "paper-3dof", "--noise", "none"], dir.path(), "a.mcap");
+    assert!(std::fs::read(&clean).unwrap() == std::fs::read(recording("paper-3dof-clean.mcap")).unwrap());
+    let noisy = simulate(&["--scenario", "paper-7dof", "--noise", "paper", "--seed", "1"], dir.path(), "b.mcap");
+    assert!(std::fs::read(&noisy).unwrap() == std::fs::read(recording("paper-7dof.mcap")).unwrap());
+}
+
+fn python() -> Option<PathBuf> {
+    let p = std::env::var_os("GRAPPLE_PYTHON")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join(".venv/bin/python"));
+    let ok = Command::new(&p).args(["-c", "import mcap_ros2.decoder"]).output().is_ok_and(|o| o.status.success());
+    if !ok {
+        assert!(std::env::var("CI").as_deref() != Ok("true"), "no Python with mcap-ros2-support: run .ci/run");
+        eprintln!("skipping: no Python with mcap-ros2-support (run .ci/run)");
+        return None;
+    }
+    Some(p)
+}
+
+fn f(v: &Value) -> f64 {
+    v.as_f64().unwrap()
+}
+
+/// The official readers decode every message of every committed recording; their counts
+/// match what grapple writes, and the first 50 values per topic match a fresh simulation.
+#[test]
+fn python_reads_every_committed_recording() {
+    let Some(py) = python() else { return };
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/interop/read_mcap.py");
+    for (file, p, noise, seed) in [
+        ("paper-3dof.mcap", Preset::Paper3Dof, "paper", 1),
+        ("paper-7dof.mcap", Preset::Paper7Dof, "paper", 1),
+        ("paper-3dof-clean.mcap", Preset::Paper3Dof, "none", 0),
+    ] {
+        let out = Command::new(&py).arg(&script).args(["--max-per-topic", "50"]).arg(recording(file)).output().unwrap();
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let v: Value = serde_json::from_slice(&out.stdout).unwrap();
+        let file_v = &v["files"][0];
+        let mut sc = Scenario::preset(p);
+        sc.noise = grapple::sim::noise::NoiseLevel::from_name(noise).unwrap();
+        sc.seed = seed;
+        let mut expect: BTreeMap<String, Vec<Payload>> = BTreeMap::new();
+        let mut counts: BTreeMap<String, u64> = BTreeMap::new();
+        sensors::run(&sc, &preset(p), |s| -> Result<(), ()> {
+            let topic = grapple::io::topics::default_topic(s.channel).to_string();
+            *counts.entry(topic.clone()).or_default() += 1;
+            let e = expect.entry(topic).or_default();
+            if e.len() < 50 {
+                e.push(s.payload);
+            }
+            Ok(())
+        }, |_| {}).unwrap();
+        for (topic, n) in &counts {
+            assert_eq!(file_v["topics"][topic]["count"].as_u64(), Some(*n), "{file} {topic}");
+        }
+        let mut seen: BTreeMap<String, usize> = BTreeMap::new();
+        for m in file_v["messages"].as_array().unwrap() {
+            let topic = m["topic"].as_str().unwrap().to_string();
+            let i = seen.entry(topic.clone()).or_default();
+            let d = &m["data"];
+            match &expect[&topic][*i] {
+                Payload::Base(b) => {
+                    let p = &d["pose"]["pose"];
+                    assert_eq!(f(&p["position"]["x"]), b.position.x, "{file} {topic}");
+                    assert_eq!(f(&p["orientation"]["w"]), b.orientation.w, "{file} {topic} #{i} {b:?}");
+                    assert_eq!(f(&d["twist"]["twist"]["angular"]["z"]), b.angular_velocity.z);
+                    assert_eq!(f(&d["twist"]["twist"]["linear"]["y"]), b.linear_velocity.y);
+                }
+                Payload::Joints(j) => {
+                    let pos: Vec<f64> = d["position"].as_array().unwrap().iter().map(f).collect();
+                    assert_eq!(pos, j.position.as_slice());
+                }
+                Payload::Wrench(w) => {
+                    assert_eq!(f(&d["wrench"]["force"]["x"]), w.force.x, "{file} {topic}");
+                    assert_eq!(f(&d["wrench"]["torque"]["z"]), w.torque.z);
+                }
+                Payload::Inertia(ip) => assert_eq!(f(&d["m"]), ip.mass),
+            }
+            *i += 1;
+        }
+        assert!(seen.values().all(|&c| c == 50 || c == 1), "{seen:?}");
+        let _ = Role::Base;
+    }
+}

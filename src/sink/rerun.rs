@@ -31,6 +31,7 @@ pub mod columns;
 mod connection;
 pub mod lanes;
 pub mod scene;
+mod summary;
 mod tracks;
 
 use crate::align::AlignedSample;
@@ -261,7 +262,7 @@ impl RerunSink {
             s.lanes.finish();
             s.columns.flush(rec)?;
             s.scene.flush(rec)?;
-            lanes::send_summary(rec, results)?;
+            summary::send_summary(rec, results)?;
             Ok(())
         });
         let Some(rec) = self.rec.take() else {

@@ -8,7 +8,6 @@ use crate::estimate::SwitchCriterion;
 use crate::identify::output::PARAMETER_NAMES;
 use crate::identify::{EstimateRow, EventRow, IdentifiabilityRow, Method, Parameters};
 use crate::model::inertia_from_vector;
-use crate::sink::RunResults;
 use ::rerun::{RecordingStream, TextLog, TextLogLevel};
 
 /// Recording time between two rows of a lane's series (and of the truth and the
@@ -409,47 +408,4 @@ impl Lanes {
             l.pending.clear();
         }
     }
-}
-
-/// The summary table as a markdown document at `summary`, and the run report's
-/// rejections and ill-conditioned stretches in the event log.
-pub(super) fn send_summary(rec: &RecordingStream, r: &RunResults) -> Result<(), RerunError> {
-    let mut md = String::from(
-        "# Summary\n\n| method | estimator | parameter | mean | truth | error % |\n|---|---|---|---|---|---|\n",
-    );
-    let f = |x: Option<f64>| x.map(|v| format!("{v:.6}")).unwrap_or_else(|| "-".into());
-    for s in r.summary {
-        md.push_str(&format!(
-            "| {} | {} | {} ({}) | {:.6} | {} | {} |\n",
-            s.method.name(),
-            s.estimator,
-            s.parameter,
-            s.unit,
-            s.mean,
-            f(s.truth),
-            f(s.error_percent)
-        ));
-    }
-    md.push_str(&format!(
-        "\n{} windows, {} skipped\n\n",
-        r.report.windows, r.report.windows_skipped
-    ));
-    for (ch, n) in &r.report.rejected_counts {
-        md.push_str(&format!("* {ch}: {n} samples rejected\n"));
-    }
-    for s in &r.report.ill_conditioned {
-        md.push_str(&format!(
-            "* {}: ill-conditioned {:.2}-{:.2} s (worst {:.3e})\n",
-            s.method.name(),
-            s.from,
-            s.to,
-            s.worst
-        ));
-    }
-    md.push_str(&format!("\n## Aligner\n\n```\n{}\n```\n", r.align_report));
-    rec.log_static(
-        "summary",
-        &::rerun::TextDocument::new(md).with_media_type(::rerun::MediaType::markdown()),
-    )?;
-    Ok(())
 }

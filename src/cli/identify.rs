@@ -189,7 +189,8 @@ pub fn run(a: IdentifyArgs) -> anyhow::Result<Outcome> {
     if let Some(dir) = &a.report {
         write_report(dir, &info, &results, &series)?;
     }
-    if a.json {
+    if a.quiet {
+    } else if a.json {
         let v = serde_json::json!({
             "recording": path.display().to_string(),
             "config": config_name,

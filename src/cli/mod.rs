@@ -1,5 +1,6 @@
 //! Argument definitions and dispatch.
 
+mod batch;
 mod identify;
 mod inspect;
 mod simulate;
@@ -25,6 +26,28 @@ enum Command {
     Identify(IdentifyArgs),
     /// Run the whole job on the committed sample recording into one output folder.
     Demo(DemoArgs),
+    /// Identify many recordings in parallel into a partitioned dataset and a campaign summary.
+    Batch(BatchArgs),
+}
+
+/// `grapple batch`.
+#[derive(Debug, Args)]
+pub struct BatchArgs {
+    /// Recordings: directories (every `*.mcap` inside) or file patterns with `*` and `?`.
+    #[arg(required = true)]
+    inputs: Vec<PathBuf>,
+    /// Output folder.
+    #[arg(long)]
+    out: PathBuf,
+    /// Worker threads (default: all cores).
+    #[arg(long, default_value_t = 0)]
+    jobs: usize,
+    /// Named configuration: `grapple` (default) or `paper`.
+    #[arg(long, default_value = "grapple")]
+    preset: String,
+    /// No progress bar.
+    #[arg(long)]
+    quiet: bool,
 }
 
 /// `grapple simulate`.
@@ -102,6 +125,9 @@ pub struct IdentifyArgs {
     /// Summary span: mean over the last this many seconds.
     #[arg(long)]
     pub last: Option<f64>,
+    /// Print nothing (batch runs).
+    #[arg(skip)]
+    pub quiet: bool,
 }
 
 /// `grapple demo`.
@@ -121,6 +147,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Simulate(a) => simulate::run(a),
         Command::Inspect(a) => inspect::run(a),
         Command::Identify(a) => identify::run(a).map(|_| ()),
+        Command::Batch(a) => batch::run(a),
         Command::Demo(a) => {
             std::fs::create_dir_all(&a.output)?;
             let args = IdentifyArgs {
@@ -135,6 +162,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
                 parquet: Some(a.output.join("tables")),
                 report: Some(a.output.join("report")),
                 last: None,
+                quiet: false,
             };
             identify::run(args)?;
             println!("demo: wrote {}", a.output.display());

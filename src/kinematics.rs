@@ -36,10 +36,19 @@ pub struct ChainKinematics {
 
 /// Computes the kinematics of every body from the base state and joint angles and rates
 /// (Eqs 1-9). `theta`, `theta_dot` in rad and rad/s, one entry per joint in chain order.
-pub fn forward(model: &RobotModel, base: &BaseState, theta: &DVector<f64>, theta_dot: &DVector<f64>) -> ChainKinematics {
+pub fn forward(
+    model: &RobotModel,
+    base: &BaseState,
+    theta: &DVector<f64>,
+    theta_dot: &DVector<f64>,
+) -> ChainKinematics {
     let n = model.dof();
     assert_eq!(theta.len(), n, "joint angle count does not match the model");
-    assert_eq!(theta_dot.len(), n, "joint rate count does not match the model");
+    assert_eq!(
+        theta_dot.len(),
+        n,
+        "joint rate count does not match the model"
+    );
     let r0 = base.orientation.to_rotation_matrix().into_inner();
     let w0 = r0 * base.angular_velocity;
     let p0 = base.position;
@@ -113,7 +122,8 @@ pub fn robot_momentum(model: &RobotModel, k: &ChainKinematics) -> Momentum {
         let body = model.body(i);
         let p = b.com_velocity * body.mass;
         linear += p;
-        angular += world_inertia(&b.rotation, &body.inertia) * b.angular_velocity + (b.com - p_u).cross(&p);
+        angular += world_inertia(&b.rotation, &body.inertia) * b.angular_velocity
+            + (b.com - p_u).cross(&p);
     }
     Momentum { linear, angular }
 }
@@ -123,7 +133,8 @@ pub fn robot_momentum(model: &RobotModel, k: &ChainKinematics) -> Momentum {
 pub fn object_momentum(model: &RobotModel, k: &ChainKinematics) -> Momentum {
     let o = &k.object;
     let p = o.com_velocity * model.object.mass;
-    let angular = world_inertia(&o.rotation, &model.object.inertia) * o.angular_velocity + (o.com - o.joint).cross(&p);
+    let angular = world_inertia(&o.rotation, &model.object.inertia) * o.angular_velocity
+        + (o.com - o.joint).cross(&p);
     Momentum { linear: p, angular }
 }
 
@@ -157,7 +168,11 @@ mod tests {
         let k = forward(&m, &BaseState::at_rest(), &zeros(3), &zeros(3));
         // p_1 = r_0 + b_0 = (1,0,0); each link adds a = b = 0.2 along x.
         for (b, x) in k.bodies.iter().zip([0.0, 1.0, 1.4, 1.8]) {
-            assert!((b.joint - Vector3::new(x, 0.0, 0.0)).norm() < 1e-15, "{}", b.joint);
+            assert!(
+                (b.joint - Vector3::new(x, 0.0, 0.0)).norm() < 1e-15,
+                "{}",
+                b.joint
+            );
         }
         assert!((k.object.joint - Vector3::new(2.2, 0.0, 0.0)).norm() < 1e-15);
         assert!((k.object.com - Vector3::new(2.7, 0.0, 0.0)).norm() < 1e-15);
@@ -216,7 +231,9 @@ mod tests {
 
     #[test]
     fn inertia_rate_matrix_matches_tensor_product() {
-        let i = inertia_from_vector(&crate::model::InertiaVector::new(3.0, 0.1, -0.2, 4.0, 0.3, 5.0));
+        let i = inertia_from_vector(&crate::model::InertiaVector::new(
+            3.0, 0.1, -0.2, 4.0, 0.3, 5.0,
+        ));
         let w = Vector3::new(0.7, -1.1, 0.4);
         assert!((inertia_rate_matrix(&w) * inertia_to_vector(&i) - i * w).norm() < 1e-15);
     }

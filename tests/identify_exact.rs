@@ -6,7 +6,9 @@ mod common;
 use grapple::estimate::EstimatorKind;
 use grapple::identify::integrate::Rule;
 use grapple::identify::summary::SummaryBuilder;
-use grapple::identify::{Form, IdentifyConfig, Identifier, Method, Parameters, Preset as IdPreset, Sink};
+use grapple::identify::{
+    Form, Identifier, IdentifyConfig, Method, Parameters, Preset as IdPreset, Sink,
+};
 use grapple::model::{Preset, preset};
 use grapple::sim::noise::NoiseLevel;
 use grapple::sim::scenario::Scenario;
@@ -15,7 +17,8 @@ use grapple::telemetry::InertialParameters;
 struct Last(Vec<grapple::identify::EstimateRow>);
 impl Sink for Last {
     fn estimate(&mut self, row: &grapple::identify::EstimateRow) {
-        self.0.retain(|r| !(r.method == row.method && r.estimator == row.estimator));
+        self.0
+            .retain(|r| !(r.method == row.method && r.estimator == row.estimator));
         self.0.push(row.clone());
     }
 }
@@ -27,8 +30,12 @@ fn worst_error(p: &Parameters, truth: &InertialParameters) -> [f64; 3] {
     let a_scale = truth.com.norm();
     let i_scale = truth.inertia.symmetric_eigen().eigenvalues.max();
     let m = ((v[0] - t[0]) / t[0]).abs();
-    let a = (1..4).map(|k| (v[k] - t[k]).abs() / a_scale).fold(0.0, f64::max);
-    let i = (4..10).map(|k| (v[k] - t[k]).abs() / i_scale).fold(0.0, f64::max);
+    let a = (1..4)
+        .map(|k| (v[k] - t[k]).abs() / a_scale)
+        .fold(0.0, f64::max);
+    let i = (4..10)
+        .map(|k| (v[k] - t[k]).abs() / i_scale)
+        .fold(0.0, f64::max);
     [m, a, i]
 }
 
@@ -50,9 +57,16 @@ fn run(p: Preset, form: Form, rule: Rule, duration: f64) -> Vec<(Method, [f64; 3
     let report = id.finish(&mut sink);
     assert!(report.windows > 30, "{} windows", report.windows);
     let o = &truth.object;
-    let ip = InertialParameters { mass: o.mass, com: o.a, inertia: o.inertia };
+    let ip = InertialParameters {
+        mass: o.mass,
+        com: o.a,
+        inertia: o.inertia,
+    };
     let _ = SummaryBuilder::new(1.0);
-    sink.0.iter().map(|r| (r.method, worst_error(&r.parameters, &ip))).collect()
+    sink.0
+        .iter()
+        .map(|r| (r.method, worst_error(&r.parameters, &ip)))
+        .collect()
 }
 
 #[test]

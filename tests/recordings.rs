@@ -17,7 +17,9 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 fn recording(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("recordings").join(name)
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("recordings")
+        .join(name)
 }
 
 /// Writes a fresh simulation of `preset` with `noise` into a temp dir (via the binary).
@@ -31,22 +33,35 @@ fn simulate(args: &[&str], dir: &Path, name: &str) -> PathBuf {
         .arg("--quiet")
         .output()
         .unwrap();
-    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+    assert!(
+        st.status.success(),
+        "{}",
+        String::from_utf8_lossy(&st.stderr)
+    );
     out
 }
 
 /// The true model a recording's scenario metadata carries.
 fn true_model(path: &Path) -> grapple::model::RobotModel {
     let r = grapple::io::mcap_read::McapReader::open(path, Default::default()).unwrap();
-    let meta = r.summary_metadata().into_iter().find(|m| m.name == "grapple.scenario").unwrap();
+    let meta = r
+        .summary_metadata()
+        .into_iter()
+        .find(|m| m.name == "grapple.scenario")
+        .unwrap();
     from_toml_str(&meta.entries["true_model_toml"]).unwrap()
 }
 
 /// Total momentum of the recorded truth, relative to the object's peak momentum.
 fn momentum_ratio(path: &Path) -> (f64, f64) {
     let model = true_model(path);
-    let opts = FileAlignOptions { truth: true, joint_names: model.joint_names(), ..Default::default() };
-    let (mut worst_lin, mut worst_ang, mut peak_lin, mut peak_ang) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
+    let opts = FileAlignOptions {
+        truth: true,
+        joint_names: model.joint_names(),
+        ..Default::default()
+    };
+    let (mut worst_lin, mut worst_ang, mut peak_lin, mut peak_ang) =
+        (0.0f64, 0.0f64, 0.0f64, 0.0f64);
     for s in align_file(path, opts).unwrap() {
         let s = s.unwrap();
         let k = forward(&model, &s.base, &s.joint_position, &s.joint_velocity);
@@ -55,7 +70,8 @@ fn momentum_ratio(path: &Path) -> (f64, f64) {
         worst_ang = worst_ang.max(p.fixed_rows::<3>(3).norm());
         let o = &k.object;
         let pu = o.com_velocity * model.object.mass;
-        let lu = world_inertia(&o.rotation, &model.object.inertia) * o.angular_velocity + o.com.cross(&pu);
+        let lu = world_inertia(&o.rotation, &model.object.inertia) * o.angular_velocity
+            + o.com.cross(&pu);
         peak_lin = peak_lin.max(pu.norm());
         peak_ang = peak_ang.max(lu.norm());
     }
@@ -65,11 +81,22 @@ fn momentum_ratio(path: &Path) -> (f64, f64) {
 #[test]
 fn recorded_truth_conserves_momentum() {
     let dir = tempfile::tempdir().unwrap();
-    let seven = simulate(&["--scenario", "paper-7dof", "--noise", "none"], dir.path(), "clean7.mcap");
+    let seven = simulate(
+        &["--scenario", "paper-7dof", "--noise", "none"],
+        dir.path(),
+        "clean7.mcap",
+    );
     for path in [recording("paper-3dof-clean.mcap"), seven] {
         let (lin, ang) = momentum_ratio(&path);
-        eprintln!("{}: linear {lin:.2e}, angular {ang:.2e} of the object's peak momentum", path.display());
-        assert!(lin < 1e-9 && ang < 1e-9, "{}: {lin:e} {ang:e}", path.display());
+        eprintln!(
+            "{}: linear {lin:.2e}, angular {ang:.2e} of the object's peak momentum",
+            path.display()
+        );
+        assert!(
+            lin < 1e-9 && ang < 1e-9,
+            "{}: {lin:e} {ang:e}",
+            path.display()
+        );
     }
 }
 
@@ -81,9 +108,15 @@ fn halving_the_integration_step_changes_the_final_attitude_by_under_1e9_rad() {
         let mut b = FreeFloating::new(preset(p), CosineAcceleration::default(), h / 2.0);
         // At 99 s the joints are at their widest (at whole even seconds the retraced joint
         // path brings the base back to its start).
-        let (qa, qb) = (a.state_at(99.0).base.orientation, b.state_at(99.0).base.orientation);
+        let (qa, qb) = (
+            a.state_at(99.0).base.orientation,
+            b.state_at(99.0).base.orientation,
+        );
         let d = qa.angle_to(&qb);
-        eprintln!("{p:?}: final attitude moved {d:.2e} rad (total rotation {:.3} rad)", qb.angle());
+        eprintln!(
+            "{p:?}: final attitude moved {d:.2e} rad (total rotation {:.3} rad)",
+            qb.angle()
+        );
         assert!(d < 1e-9, "{p:?}: {d:e}");
     }
 }
@@ -96,13 +129,30 @@ fn halving_the_integration_step_changes_the_final_attitude_by_under_1e9_rad() {
 fn recorded_wrenches_satisfy_newton_euler() {
     let path = recording("paper-3dof-clean.mcap");
     let model = true_model(&path);
-    let opts = FileAlignOptions { truth: true, joint_names: model.joint_names(), ..Default::default() };
-    let samples: Vec<_> = align_file(&path, opts).unwrap().map(|s| s.unwrap()).take(4001).collect();
+    let opts = FileAlignOptions {
+        truth: true,
+        joint_names: model.joint_names(),
+        ..Default::default()
+    };
+    let samples: Vec<_> = align_file(&path, opts)
+        .unwrap()
+        .map(|s| s.unwrap())
+        .take(4001)
+        .collect();
     let n = model.dof();
-    let ks: Vec<_> = samples.iter().map(|s| forward(&model, &s.base, &s.joint_position, &s.joint_velocity)).collect();
-    let ang_u = |i: usize| world_inertia(&ks[i].object.rotation, &model.object.inertia) * ks[i].object.angular_velocity;
-    let ang_n = |i: usize| world_inertia(&ks[i].bodies[n].rotation, &model.body(n).inertia) * ks[i].bodies[n].angular_velocity;
-    let (mut ef, mut en, mut ew, mut pf, mut pn, mut pw) = (0.0f64, 0.0f64, 0.0f64, 0.0f64, 0.0f64, 0.0f64);
+    let ks: Vec<_> = samples
+        .iter()
+        .map(|s| forward(&model, &s.base, &s.joint_position, &s.joint_velocity))
+        .collect();
+    let ang_u = |i: usize| {
+        world_inertia(&ks[i].object.rotation, &model.object.inertia) * ks[i].object.angular_velocity
+    };
+    let ang_n = |i: usize| {
+        world_inertia(&ks[i].bodies[n].rotation, &model.body(n).inertia)
+            * ks[i].bodies[n].angular_velocity
+    };
+    let (mut ef, mut en, mut ew, mut pf, mut pn, mut pw) =
+        (0.0f64, 0.0f64, 0.0f64, 0.0f64, 0.0f64, 0.0f64);
     for i in 1..samples.len() - 1 {
         let h = samples[i + 1].t - samples[i - 1].t;
         let (k, s) = (&ks[i], &samples[i]);
@@ -129,16 +179,42 @@ fn recorded_wrenches_satisfy_newton_euler() {
         let acc_n = (ks[i + 1].bodies[n].com_velocity - ks[i - 1].bodies[n].com_velocity) / h;
         ef = ef.max((acc_n * model.body(n).mass - (f_n - f_u)).norm());
     }
-    eprintln!("Newton-Euler residuals: force {:.2e}, object torque {:.2e}, link torque {:.2e} (of peaks)", ef / pf, en / pn, ew / pw);
-    assert!(ef < 1e-3 * pf && en < 1e-3 * pn && ew < 1e-3 * pw, "{ef} {en} {ew}");
+    eprintln!(
+        "Newton-Euler residuals: force {:.2e}, object torque {:.2e}, link torque {:.2e} (of peaks)",
+        ef / pf,
+        en / pn,
+        ew / pw
+    );
+    assert!(
+        ef < 1e-3 * pf && en < 1e-3 * pn && ew < 1e-3 * pw,
+        "{ef} {en} {ew}"
+    );
 }
 
 #[test]
 fn regenerating_gives_the_same_bytes() {
     let dir = tempfile::tempdir().unwrap();
-    let clean = simulate(&["--scenario", "paper-3dof", "--noise", "none"], dir.path(), "a.mcap");
-    assert!(std::fs::read(&clean).unwrap() == std::fs::read(recording("paper-3dof-clean.mcap")).unwrap());
-    let noisy = simulate(&["--scenario", "paper-7dof", "--noise", "paper", "--seed", "1"], dir.path(), "b.mcap");
+    let clean = simulate(
+        &["--scenario", "paper-3dof", "--noise", "none"],
+        dir.path(),
+        "a.mcap",
+    );
+    assert!(
+        std::fs::read(&clean).unwrap()
+            == std::fs::read(recording("paper-3dof-clean.mcap")).unwrap()
+    );
+    let noisy = simulate(
+        &[
+            "--scenario",
+            "paper-7dof",
+            "--noise",
+            "paper",
+            "--seed",
+            "1",
+        ],
+        dir.path(),
+        "b.mcap",
+    );
     assert!(std::fs::read(&noisy).unwrap() == std::fs::read(recording("paper-7dof.mcap")).unwrap());
 }
 
@@ -146,9 +222,15 @@ fn python() -> Option<PathBuf> {
     let p = std::env::var_os("GRAPPLE_PYTHON")
         .map(PathBuf::from)
         .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join(".venv/bin/python"));
-    let ok = Command::new(&p).args(["-c", "import mcap_ros2.decoder"]).output().is_ok_and(|o| o.status.success());
+    let ok = Command::new(&p)
+        .args(["-c", "import mcap_ros2.decoder"])
+        .output()
+        .is_ok_and(|o| o.status.success());
     if !ok {
-        assert!(std::env::var("CI").as_deref() != Ok("true"), "no Python with mcap-ros2-support: run .ci/run");
+        assert!(
+            std::env::var("CI").as_deref() != Ok("true"),
+            "no Python with mcap-ros2-support: run .ci/run"
+        );
         eprintln!("skipping: no Python with mcap-ros2-support (run .ci/run)");
         return None;
     }
@@ -170,8 +252,17 @@ fn python_reads_every_committed_recording() {
         ("paper-7dof.mcap", Preset::Paper7Dof, "paper", 1),
         ("paper-3dof-clean.mcap", Preset::Paper3Dof, "none", 0),
     ] {
-        let out = Command::new(&py).arg(&script).args(["--max-per-topic", "50"]).arg(recording(file)).output().unwrap();
-        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let out = Command::new(&py)
+            .arg(&script)
+            .args(["--max-per-topic", "50"])
+            .arg(recording(file))
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
         let v: Value = serde_json::from_slice(&out.stdout).unwrap();
         let file_v = &v["files"][0];
         let mut sc = Scenario::preset(p);
@@ -179,17 +270,27 @@ fn python_reads_every_committed_recording() {
         sc.seed = seed;
         let mut expect: BTreeMap<String, Vec<Payload>> = BTreeMap::new();
         let mut counts: BTreeMap<String, u64> = BTreeMap::new();
-        sensors::run(&sc, &preset(p), |s| -> Result<(), ()> {
-            let topic = grapple::io::topics::default_topic(s.channel).to_string();
-            *counts.entry(topic.clone()).or_default() += 1;
-            let e = expect.entry(topic).or_default();
-            if e.len() < 50 {
-                e.push(s.payload);
-            }
-            Ok(())
-        }, |_| {}).unwrap();
+        sensors::run(
+            &sc,
+            &preset(p),
+            |s| -> Result<(), ()> {
+                let topic = grapple::io::topics::default_topic(s.channel).to_string();
+                *counts.entry(topic.clone()).or_default() += 1;
+                let e = expect.entry(topic).or_default();
+                if e.len() < 50 {
+                    e.push(s.payload);
+                }
+                Ok(())
+            },
+            |_| {},
+        )
+        .unwrap();
         for (topic, n) in &counts {
-            assert_eq!(file_v["topics"][topic]["count"].as_u64(), Some(*n), "{file} {topic}");
+            assert_eq!(
+                file_v["topics"][topic]["count"].as_u64(),
+                Some(*n),
+                "{file} {topic}"
+            );
         }
         let mut seen: BTreeMap<String, usize> = BTreeMap::new();
         for m in file_v["messages"].as_array().unwrap() {
@@ -200,8 +301,15 @@ fn python_reads_every_committed_recording() {
                 Payload::Base(b) => {
                     let p = &d["pose"]["pose"];
                     assert_eq!(f(&p["position"]["x"]), b.position.x, "{file} {topic}");
-                    assert_eq!(f(&p["orientation"]["w"]), b.orientation.w, "{file} {topic} #{i} {b:?}");
-                    assert_eq!(f(&d["twist"]["twist"]["angular"]["z"]), b.angular_velocity.z);
+                    assert_eq!(
+                        f(&p["orientation"]["w"]),
+                        b.orientation.w,
+                        "{file} {topic} #{i} {b:?}"
+                    );
+                    assert_eq!(
+                        f(&d["twist"]["twist"]["angular"]["z"]),
+                        b.angular_velocity.z
+                    );
                     assert_eq!(f(&d["twist"]["twist"]["linear"]["y"]), b.linear_velocity.y);
                 }
                 Payload::Joints(j) => {

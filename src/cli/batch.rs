@@ -6,25 +6,33 @@ use std::io::IsTerminal;
 
 pub fn run(a: BatchArgs) -> anyhow::Result<()> {
     let preset = a.preset.clone();
-    let runner = move |path: &std::path::Path, work: &std::path::Path| -> Result<BatchItem, String> {
-        let args = IdentifyArgs {
-            file: path.to_path_buf(),
-            preset: preset.clone(),
-            config: None,
-            model: None,
-            mapping: None,
-            lenient: false,
-            json: false,
-            rerun: None,
-            parquet: Some(work.to_path_buf()),
-            report: Some(work.to_path_buf()),
-            last: None,
-            quiet: true,
+    let runner =
+        move |path: &std::path::Path, work: &std::path::Path| -> Result<BatchItem, String> {
+            let args = IdentifyArgs {
+                file: path.to_path_buf(),
+                preset: preset.clone(),
+                config: None,
+                model: None,
+                mapping: None,
+                lenient: false,
+                json: false,
+                rerun: None,
+                parquet: Some(work.to_path_buf()),
+                report: Some(work.to_path_buf()),
+                last: None,
+                quiet: true,
+            };
+            let outcome = identify::run(args).map_err(|e| format!("{e:#}"))?;
+            Ok(BatchItem {
+                summary: outcome.summary,
+                windows: outcome.report.windows,
+            })
         };
-        let outcome = identify::run(args).map_err(|e| format!("{e:#}"))?;
-        Ok(BatchItem { summary: outcome.summary, windows: outcome.report.windows })
+    let options = BatchOptions {
+        jobs: a.jobs,
+        progress: !a.quiet && std::io::stderr().is_terminal(),
+        plots: true,
     };
-    let options = BatchOptions { jobs: a.jobs, progress: !a.quiet && std::io::stderr().is_terminal(), plots: true };
     let summary = run_batch(&a.inputs, &a.out, &options, &runner)?;
     let failed = summary.status.iter().filter(|s| !s.ok).count();
     println!(

@@ -4,7 +4,9 @@ use super::IdentifyArgs;
 use anyhow::{Context, bail};
 use grapple::align::{FileAlignOptions, align_file};
 use grapple::identify::summary::{SummaryBuilder, render_table};
-use grapple::identify::{EstimateRow, EventRow, IdentifiabilityRow, IdentifyConfig, Identifier, Preset, Sink, SummaryRow};
+use grapple::identify::{
+    EstimateRow, EventRow, IdentifiabilityRow, Identifier, IdentifyConfig, Preset, Sink, SummaryRow,
+};
 use grapple::io::mapping::Mapping;
 use grapple::io::mcap_read::{McapReader, ReadOptions};
 use grapple::model::{RobotModel, from_toml_str, load_model};
@@ -28,14 +30,25 @@ pub struct RecordingFacts {
 
 /// Reads the model attachment, scenario metadata and truth of a recording.
 pub fn recording_facts(path: &Path, lenient: bool) -> anyhow::Result<RecordingFacts> {
-    let reader = McapReader::open(path, ReadOptions { lenient, ..Default::default() })?;
-    let model = match reader.attachment("model.toml")? {
-        Some(bytes) => {
-            let text = String::from_utf8(bytes).with_context(|| format!("{}: attachment model.toml is not UTF-8", path.display()))?;
-            Some(from_toml_str(&text).map_err(|e| anyhow::anyhow!("{}: attachment model.toml: {e}", path.display()))?)
-        }
-        None => None,
-    };
+    let reader = McapReader::open(
+        path,
+        ReadOptions {
+            lenient,
+            ..Default::default()
+        },
+    )?;
+    let model =
+        match reader.attachment("model.toml")? {
+            Some(bytes) => {
+                let text = String::from_utf8(bytes).with_context(|| {
+                    format!("{}: attachment model.toml is not UTF-8", path.display())
+                })?;
+                Some(from_toml_str(&text).map_err(|e| {
+                    anyhow::anyhow!("{}: attachment model.toml: {e}", path.display())
+                })?)
+            }
+            None => None,
+        };
     let scenario = reader
         .summary_metadata()
         .into_iter()
@@ -43,18 +56,29 @@ pub fn recording_facts(path: &Path, lenient: bool) -> anyhow::Result<RecordingFa
         .map(|m| m.entries)
         .unwrap_or_default();
     let mut truth = None;
-    if reader.summary_channels().iter().any(|c| c.topic == "/truth/object_inertia") || reader.summary_channels().is_empty() {
+    if reader
+        .summary_channels()
+        .iter()
+        .any(|c| c.topic == "/truth/object_inertia")
+        || reader.summary_channels().is_empty()
+    {
         for m in reader.messages()?.take(10_000) {
             let Ok(m) = m else { break };
             if m.channel.topic == "/truth/object_inertia" {
-                if let Ok(Payload::Inertia(p)) = grapple::io::ros2::decode(&m.channel.schema_name, &m.data) {
+                if let Ok(Payload::Inertia(p)) =
+                    grapple::io::ros2::decode(&m.channel.schema_name, &m.data)
+                {
                     truth = Some(p);
                 }
                 break;
             }
         }
     }
-    Ok(RecordingFacts { model, scenario, truth })
+    Ok(RecordingFacts {
+        model,
+        scenario,
+        truth,
+    })
 }
 
 /// Sends every row to several sinks.
@@ -79,12 +103,15 @@ impl Sink for Fanout<'_> {
 pub fn config(a: &IdentifyArgs) -> anyhow::Result<(IdentifyConfig, String)> {
     let (mut cfg, name) = match &a.config {
         Some(path) => {
-            let text = std::fs::read_to_string(path).with_context(|| format!("cannot read config {}", path.display()))?;
-            let c = IdentifyConfig::from_toml_str(&text).map_err(|e| anyhow::anyhow!("config {}: {e}", path.display()))?;
+            let text = std::fs::read_to_string(path)
+                .with_context(|| format!("cannot read config {}", path.display()))?;
+            let c = IdentifyConfig::from_toml_str(&text)
+                .map_err(|e| anyhow::anyhow!("config {}: {e}", path.display()))?;
             (c, path.display().to_string())
         }
         None => {
-            let p = Preset::from_name(&a.preset).with_context(|| format!("unknown preset '{}': use grapple or paper", a.preset))?;
+            let p = Preset::from_name(&a.preset)
+                .with_context(|| format!("unknown preset '{}': use grapple or paper", a.preset))?;
             (IdentifyConfig::preset(p), a.preset.clone())
         }
     };
@@ -110,30 +137,44 @@ pub fn run(a: IdentifyArgs) -> anyhow::Result<Outcome> {
         Some(m) => load_model(m).map_err(|e| anyhow::anyhow!("model {}: {e}", m.display()))?,
         None => match facts.model.clone() {
             Some(m) => m,
-            None => bail!("{}: the recording has no model.toml attachment; give one with --model FILE", path.display()),
+            None => bail!(
+                "{}: the recording has no model.toml attachment; give one with --model FILE",
+                path.display()
+            ),
         },
     };
     let (cfg, config_name) = config(&a)?;
     let mapping = match &a.mapping {
-        Some(p) => Some(Mapping::from_file(p).map_err(|e| anyhow::anyhow!("mapping {}: {e}", p.display()))?),
+        Some(p) => Some(
+            Mapping::from_file(p).map_err(|e| anyhow::anyhow!("mapping {}: {e}", p.display()))?,
+        ),
         None => None,
     };
     let options = FileAlignOptions {
-        read: ReadOptions { lenient: a.lenient, ..Default::default() },
+        read: ReadOptions {
+            lenient: a.lenient,
+            ..Default::default()
+        },
         mapping,
         joint_names: model.joint_names(),
         ..Default::default()
     };
     let mut samples = align_file(path, options)?;
     let info = RunInfo {
-        recording: path.file_stem().map_or_else(|| "recording".into(), |s| s.to_string_lossy().into_owned()),
+        recording: path
+            .file_stem()
+            .map_or_else(|| "recording".into(), |s| s.to_string_lossy().into_owned()),
         path: path.clone(),
         scenario: facts.scenario.clone(),
         truth: facts.truth,
         model: model.clone(),
         config_name: config_name.clone(),
         methods: cfg.methods.iter().map(|m| m.name().to_string()).collect(),
-        estimators: cfg.estimators.iter().map(|e| e.name().to_string()).collect(),
+        estimators: cfg
+            .estimators
+            .iter()
+            .map(|e| e.name().to_string())
+            .collect(),
     };
     let mut summary = SummaryBuilder::new(cfg.summary_span);
     let mut series = ReportSeries::default();
@@ -145,7 +186,9 @@ pub fn run(a: IdentifyArgs) -> anyhow::Result<Outcome> {
         Some(target) => match RerunSink::new(RerunTarget::parse(target)?, &info) {
             Ok(s) => Some(s),
             Err(e) => {
-                eprintln!("warning: Rerun sink unavailable ({e}); identification goes on without it");
+                eprintln!(
+                    "warning: Rerun sink unavailable ({e}); identification goes on without it"
+                );
                 None
             }
         },
@@ -177,14 +220,16 @@ pub fn run(a: IdentifyArgs) -> anyhow::Result<Outcome> {
         identifier.finish(&mut sinks)
     };
     let rows = summary.finish(facts.truth.as_ref());
-    let results = RunResults { summary: &rows, report: &report, align_report: samples.report().to_text() };
+    let results = RunResults {
+        summary: &rows,
+        report: &report,
+        align_report: samples.report().to_text(),
+    };
     if let Some(p) = parquet {
         p.finish(&results)?;
     }
-    if let Some(r) = rerun {
-        if let Err(e) = r.finish(&results) {
-            eprintln!("warning: Rerun sink: {e}");
-        }
+    if let Some(Err(e)) = rerun.map(|r| r.finish(&results)) {
+        eprintln!("warning: Rerun sink: {e}");
     }
     if let Some(dir) = &a.report {
         write_report(dir, &info, &results, &series)?;
@@ -201,23 +246,43 @@ pub fn run(a: IdentifyArgs) -> anyhow::Result<Outcome> {
         });
         println!("{}", serde_json::to_string_pretty(&v)?);
     } else {
-        println!("{}: {} windows, config {config_name}, mean over the last {} s", path.display(), report.windows, cfg.summary_span);
+        println!(
+            "{}: {} windows, config {config_name}, mean over the last {} s",
+            path.display(),
+            report.windows,
+            cfg.summary_span
+        );
         print!("{}", render_table(&rows));
         if !report.rejected_counts.is_empty() {
             println!("rejected samples (Hampel): {:?}", report.rejected_counts);
         }
         for ill in &report.ill_conditioned {
-            println!("warning: {} method ill-conditioned from {:.2} s to {:.2} s (condition number up to {:.3e})", ill.method.name(), ill.from, ill.to, ill.worst);
+            println!(
+                "warning: {} method ill-conditioned from {:.2} s to {:.2} s (condition number up to {:.3e})",
+                ill.method.name(),
+                ill.from,
+                ill.to,
+                ill.worst
+            );
         }
     }
     if let Some(at) = samples.stopped_at() {
-        eprintln!("warning: {}: reading stopped at byte {at} (file truncated); results cover the data before it", path.display());
+        eprintln!(
+            "warning: {}: reading stopped at byte {at} (file truncated); results cover the data before it",
+            path.display()
+        );
     }
     if let Some(e) = failure {
         bail!("{e} (results above cover the data before this point)");
     }
     if report.windows == 0 {
-        bail!("{}: no identification window could be formed", path.display());
+        bail!(
+            "{}: no identification window could be formed",
+            path.display()
+        );
     }
-    Ok(Outcome { summary: rows, report })
+    Ok(Outcome {
+        summary: rows,
+        report,
+    })
 }

@@ -166,9 +166,15 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
             };
             identify::run(args)?;
             println!("demo: wrote {}", a.output.display());
-            println!("  Rerun recording: {}", a.output.join("identify.rrd").display());
+            println!(
+                "  Rerun recording: {}",
+                a.output.join("identify.rrd").display()
+            );
             println!("  Parquet tables:  {}", a.output.join("tables").display());
-            println!("  report:          {}", a.output.join("report/summary.md").display());
+            println!(
+                "  report:          {}",
+                a.output.join("report/summary.md").display()
+            );
             Ok(())
         }
     }

@@ -20,7 +20,10 @@ pub struct HampelConfig {
 
 impl Default for HampelConfig {
     fn default() -> Self {
-        Self { half_width: 4, threshold: 5.0 }
+        Self {
+            half_width: 4,
+            threshold: 5.0,
+        }
     }
 }
 
@@ -39,7 +42,11 @@ pub struct Rejected {
 fn median(v: &mut [f64]) -> f64 {
     v.sort_by(f64::total_cmp);
     let n = v.len();
-    if n % 2 == 1 { v[n / 2] } else { 0.5 * (v[n / 2 - 1] + v[n / 2]) }
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
 }
 
 /// Hampel test of element `mid` of `series` (3 components each): the replacement value
@@ -84,7 +91,13 @@ pub struct Conditioner {
 impl Conditioner {
     /// A conditioner with `config`.
     pub fn new(config: HampelConfig) -> Self {
-        Self { config, buffer: VecDeque::new(), rejected: Vec::new(), counts: Default::default(), segment: None }
+        Self {
+            config,
+            buffer: VecDeque::new(),
+            rejected: Vec::new(),
+            counts: Default::default(),
+            segment: None,
+        }
     }
 
     /// Every rejected sample so far, in time order per channel.
@@ -144,24 +157,41 @@ impl Conditioner {
             self.buffer[mid].base.linear_velocity = v;
             self.reject("base.linear_velocity", t, score);
         }
-        let ang: Vec<_> = self.buffer.iter().map(|s| s.base.angular_velocity).collect();
+        let ang: Vec<_> = self
+            .buffer
+            .iter()
+            .map(|s| s.base.angular_velocity)
+            .collect();
         if let Some((v, score)) = hampel(&ang, mid, th) {
             self.buffer[mid].base.angular_velocity = v;
             self.reject("base.angular_velocity", t, score);
         }
         let q_mid = self.buffer[mid].base.orientation;
-        let att: Vec<_> = self.buffer.iter().map(|s| (q_mid.inverse() * s.base.orientation).scaled_axis()).collect();
+        let att: Vec<_> = self
+            .buffer
+            .iter()
+            .map(|s| (q_mid.inverse() * s.base.orientation).scaled_axis())
+            .collect();
         if let Some((v, score)) = hampel(&att, mid, th) {
             self.buffer[mid].base.orientation = q_mid * UnitQuaternion::from_scaled_axis(v);
             self.reject("base.attitude", t, score);
         }
         self.filter_raw(mid, |s| &mut s.raw_wrist, ["wrist.force", "wrist.torque"]);
-        self.filter_raw(mid, |s| &mut s.raw_contact, ["contact.force", "contact.torque"]);
+        self.filter_raw(
+            mid,
+            |s| &mut s.raw_contact,
+            ["contact.force", "contact.torque"],
+        );
     }
 
     /// Tests the raw force samples carried by buffer entry `mid` against the raw samples of
     /// the whole buffer (about the same time span).
-    fn filter_raw(&mut self, mid: usize, field: fn(&mut AlignedSample) -> &mut Vec<TimedWrench>, names: [&'static str; 2]) {
+    fn filter_raw(
+        &mut self,
+        mid: usize,
+        field: fn(&mut AlignedSample) -> &mut Vec<TimedWrench>,
+        names: [&'static str; 2],
+    ) {
         let mut all: Vec<TimedWrench> = Vec::new();
         let mut start = 0;
         for (i, s) in self.buffer.iter_mut().enumerate() {

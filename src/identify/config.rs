@@ -3,10 +3,10 @@
 
 use super::condition::HampelConfig;
 use super::integrate::Rule;
-use super::smooth::SmoothConfig;
 use super::lane::{Form, RowWeights};
 use super::output::Method;
 use super::regressor::Window;
+use super::smooth::SmoothConfig;
 use super::windows::WindowConfig;
 use crate::estimate::EstimatorKind;
 use nalgebra::DMatrix;
@@ -104,7 +104,11 @@ impl IdentifyConfig {
     pub fn preset(p: Preset) -> Self {
         match p {
             Preset::Paper => Self {
-                window: WindowConfig { dt: 0.1, stride: None, rule: Rule::Trapezoid },
+                window: WindowConfig {
+                    dt: 0.1,
+                    stride: None,
+                    rule: Rule::Trapezoid,
+                },
                 hampel: None,
                 smooth: None,
                 form: Form::TwoStep,
@@ -115,7 +119,11 @@ impl IdentifyConfig {
                 condition_threshold: 1e8,
             },
             Preset::Grapple => Self {
-                window: WindowConfig { dt: 0.2, stride: Some(2), rule: Rule::Simpson },
+                window: WindowConfig {
+                    dt: 0.2,
+                    stride: Some(2),
+                    rule: Rule::Simpson,
+                },
                 hampel: Some(HampelConfig::default()),
                 smooth: Some(SmoothConfig::default()),
                 form: Form::OneStep,
@@ -133,7 +141,8 @@ impl IdentifyConfig {
         let f: ConfigFile = toml::from_str(text).map_err(|e| e.to_string())?;
         let preset = match f.preset.as_deref() {
             None => Preset::Grapple,
-            Some(name) => Preset::from_name(name).ok_or_else(|| format!("preset: unknown preset '{name}' (paper, grapple)"))?,
+            Some(name) => Preset::from_name(name)
+                .ok_or_else(|| format!("preset: unknown preset '{name}' (paper, grapple)"))?,
         };
         let mut c = Self::preset(preset);
         if let Some(dt) = f.dt {
@@ -151,13 +160,27 @@ impl IdentifyConfig {
         c.condition_threshold = f.condition_threshold.unwrap_or(c.condition_threshold);
         match f.smooth_half_width {
             Some(0) => c.smooth = None,
-            Some(k) => c.smooth = Some(SmoothConfig { half_width: k, attitude_half_width: k.max(SmoothConfig::default().attitude_half_width), order: 3 }),
+            Some(k) => {
+                c.smooth = Some(SmoothConfig {
+                    half_width: k,
+                    attitude_half_width: k.max(SmoothConfig::default().attitude_half_width),
+                    order: 3,
+                })
+            }
             None => {}
         }
         match f.hampel {
             Some(HampelFile::Enabled(false)) => c.hampel = None,
             Some(HampelFile::Enabled(true)) => c.hampel = Some(HampelConfig::default()),
-            Some(HampelFile::Settings { half_width, threshold }) => c.hampel = Some(HampelConfig { half_width, threshold }),
+            Some(HampelFile::Settings {
+                half_width,
+                threshold,
+            }) => {
+                c.hampel = Some(HampelConfig {
+                    half_width,
+                    threshold,
+                })
+            }
             None => {}
         }
         if c.methods.is_empty() || c.estimators.is_empty() {
@@ -180,11 +203,26 @@ fn rms<'a>(v: impl Iterator<Item = &'a f64>) -> f64 {
 /// One-step row weights per method (index = `Method as usize`): each block scaled to unit
 /// RMS right-hand side over the given windows.
 pub fn row_weights(windows: &[Window]) -> [RowWeights; 2] {
-    let inv = |r: f64| if r > 0.0 && r.is_finite() { 1.0 / r } else { 1.0 };
+    let inv = |r: f64| {
+        if r > 0.0 && r.is_finite() {
+            1.0 / r
+        } else {
+            1.0
+        }
+    };
     let lin = inv(rms(windows.iter().flat_map(|w| w.b1.iter())));
     let mom = inv(rms(windows.iter().flat_map(|w| w.c_momentum.iter())));
     let con = inv(rms(windows.iter().flat_map(|w| w.c_contact.iter())));
-    [RowWeights { linear: lin, angular: mom }, RowWeights { linear: lin, angular: con }]
+    [
+        RowWeights {
+            linear: lin,
+            angular: mom,
+        },
+        RowWeights {
+            linear: lin,
+            angular: con,
+        },
+    ]
 }
 
 /// The weighted one-step regressor rows (6 x 10) of a method, for identifiability tracking.

@@ -40,13 +40,17 @@ impl Step2Normal {
     fn solve(&self, a: &Vector3<f64>) -> DVector<f64> {
         let rhs = self.atc - self.atg * a;
         let m = DMatrix::from_column_slice(6, 6, self.ata.as_slice());
-        crate::estimate::solve_normal_equations(&m, &DVector::from_column_slice(rhs.as_slice()), 1e-12)
+        crate::estimate::solve_normal_equations(
+            &m,
+            &DVector::from_column_slice(rhs.as_slice()),
+            1e-12,
+        )
     }
 }
 
 enum Solvers {
     Two(Box<dyn Estimator>, Box<dyn Estimator>),
-    TwoBatch(Box<dyn Estimator>, Step2Normal),
+    TwoBatch(Box<dyn Estimator>, Box<Step2Normal>),
     One(Box<dyn Estimator>),
 }
 
@@ -63,15 +67,29 @@ impl Lane {
     /// A lane with the paper's Table 5 settings for its estimator.
     pub fn new(method: Method, kind: EstimatorKind, form: Form) -> Self {
         let solvers = match form {
-            Form::TwoStep if kind == EstimatorKind::Ls => Solvers::TwoBatch(build(kind, 4, PaperStep::One), Step2Normal::default()),
-            Form::TwoStep => Solvers::Two(build(kind, 4, PaperStep::One), build(kind, 6, PaperStep::Two)),
+            Form::TwoStep if kind == EstimatorKind::Ls => {
+                Solvers::TwoBatch(build(kind, 4, PaperStep::One), Box::default())
+            }
+            Form::TwoStep => Solvers::Two(
+                build(kind, 4, PaperStep::One),
+                build(kind, 6, PaperStep::Two),
+            ),
             Form::OneStep => Solvers::One(build(kind, 10, PaperStep::Two)),
         };
-        Self { method, kind, solvers }
+        Self {
+            method,
+            kind,
+            solvers,
+        }
     }
 
     /// Feeds a window; returns the estimate after it and any switching events.
-    pub fn update(&mut self, index: u64, w: &Window, weights: RowWeights) -> (EstimateRow, Vec<EventRow>) {
+    pub fn update(
+        &mut self,
+        index: u64,
+        w: &Window,
+        weights: RowWeights,
+    ) -> (EstimateRow, Vec<EventRow>) {
         let (a1, c, g) = match self.method {
             Method::Contact => (w.a1_contact, w.c_contact, w.g_contact),
             Method::Momentum => (w.a1_momentum, w.c_momentum, w.g_momentum),
@@ -81,26 +99,49 @@ impl Lane {
         let method = self.method;
         let mut push = |step: u8, e: Option<crate::estimate::SwitchEvent>| {
             if let Some(event) = e {
-                events.push(EventRow { method, estimator, step, event });
+                events.push(EventRow {
+                    method,
+                    estimator,
+                    step,
+                    event,
+                });
             }
         };
         let (theta, r1, r2, s1, s2) = match &mut self.solvers {
             Solvers::Two(e1, e2) => {
-                let u1 = e1.update(w.t1, &DMatrix::from_column_slice(3, 4, a1.as_slice()), &DVector::from_column_slice(w.b1.as_slice()));
+                let u1 = e1.update(
+                    w.t1,
+                    &DMatrix::from_column_slice(3, 4, a1.as_slice()),
+                    &DVector::from_column_slice(w.b1.as_slice()),
+                );
                 push(1, u1.switch);
                 let th1 = e1.estimate();
                 let a = Vector3::new(th1[1], th1[2], th1[3]);
                 let b2 = c - g * a;
-                let u2 = e2.update(w.t1, &DMatrix::from_column_slice(3, 6, w.a2.as_slice()), &DVector::from_column_slice(b2.as_slice()));
+                let u2 = e2.update(
+                    w.t1,
+                    &DMatrix::from_column_slice(3, 6, w.a2.as_slice()),
+                    &DVector::from_column_slice(b2.as_slice()),
+                );
                 push(2, u2.switch);
                 let th2 = e2.estimate();
                 let mut th = DVector::zeros(10);
                 th.rows_mut(0, 4).copy_from(&th1);
                 th.rows_mut(4, 6).copy_from(&th2);
-                (th, u1.residual.norm(), u2.residual.norm(), e1.active_solver(), e2.active_solver())
+                (
+                    th,
+                    u1.residual.norm(),
+                    u2.residual.norm(),
+                    e1.active_solver(),
+                    e2.active_solver(),
+                )
             }
             Solvers::TwoBatch(e1, n2) => {
-                let u1 = e1.update(w.t1, &DMatrix::from_column_slice(3, 4, a1.as_slice()), &DVector::from_column_slice(w.b1.as_slice()));
+                let u1 = e1.update(
+                    w.t1,
+                    &DMatrix::from_column_slice(3, 4, a1.as_slice()),
+                    &DVector::from_column_slice(w.b1.as_slice()),
+                );
                 let th1 = e1.estimate();
                 let a = Vector3::new(th1[1], th1[2], th1[3]);
                 let r2 = (w.a2 * n2.solve(&a).fixed_rows::<6>(0) - (c - g * a)).norm();
@@ -111,7 +152,13 @@ impl Lane {
                 let mut th = DVector::zeros(10);
                 th.rows_mut(0, 4).copy_from(&th1);
                 th.rows_mut(4, 6).copy_from(&n2.solve(&a));
-                (th, u1.residual.norm(), r2, e1.active_solver(), e1.active_solver())
+                (
+                    th,
+                    u1.residual.norm(),
+                    r2,
+                    e1.active_solver(),
+                    e1.active_solver(),
+                )
             }
             Solvers::One(e) => {
                 let a = super::config::one_step_rows(w, self.method, weights);
@@ -128,7 +175,11 @@ impl Lane {
             }
         };
         let inertia = nalgebra::Vector6::from_iterator(theta.rows(4, 6).iter().copied());
-        let parameters = Parameters::new(theta[0], Vector3::new(theta[1], theta[2], theta[3]), &inertia);
+        let parameters = Parameters::new(
+            theta[0],
+            Vector3::new(theta[1], theta[2], theta[3]),
+            &inertia,
+        );
         let row = EstimateRow {
             t: w.t1,
             window: index,

@@ -14,7 +14,9 @@ pub mod windows;
 
 pub use config::{IdentifyConfig, Preset};
 pub use lane::{Form, Lane, RowWeights};
-pub use output::{EstimateRow, EventRow, IdentifiabilityRow, Method, Parameters, SummaryRow, Verdict};
+pub use output::{
+    EstimateRow, EventRow, IdentifiabilityRow, Method, Parameters, SummaryRow, Verdict,
+};
 
 use crate::align::AlignedSample;
 use crate::estimate::{InformationConfig, InformationTracker};
@@ -107,7 +109,14 @@ impl Identifier {
             .iter()
             .map(|&method| Tracker {
                 method,
-                info: InformationTracker::new(10, InformationConfig { lambda: 1.0, jacobi_scaled: true, threshold: config.condition_threshold }),
+                info: InformationTracker::new(
+                    10,
+                    InformationConfig {
+                        lambda: 1.0,
+                        jacobi_scaled: true,
+                        threshold: config.condition_threshold,
+                    },
+                ),
                 open: None,
             })
             .collect();
@@ -170,7 +179,12 @@ impl Identifier {
     }
 
     fn feed(&mut self, w: &Window, sink: &mut dyn Sink) {
-        let weights = self.weights.unwrap_or([RowWeights { linear: 1.0, angular: 1.0 }; 2]);
+        let weights = self.weights.unwrap_or(
+            [RowWeights {
+                linear: 1.0,
+                angular: 1.0,
+            }; 2],
+        );
         let index = self.report.windows;
         self.report.windows += 1;
         for t in &mut self.trackers {
@@ -178,7 +192,12 @@ impl Identifier {
             let rows = config::one_step_rows(w, t.method, wt);
             t.info.push(&rows);
             let c = t.info.conditioning();
-            let row = IdentifiabilityRow { t: w.t1, method: t.method, condition: c.condition, ill_conditioned: c.ill_conditioned };
+            let row = IdentifiabilityRow {
+                t: w.t1,
+                method: t.method,
+                condition: c.condition,
+                ill_conditioned: c.ill_conditioned,
+            };
             sink.identifiability(&row);
             // The first windows cannot determine ten parameters yet: not a finding.
             let ill = c.ill_conditioned && index >= WARM_UP_WINDOWS;
@@ -187,7 +206,14 @@ impl Identifier {
                     open.to = w.t1;
                     open.worst = open.worst.max(c.condition);
                 }
-                (None, true) => t.open = Some(IllConditioned { method: t.method, from: w.t0, to: w.t1, worst: c.condition }),
+                (None, true) => {
+                    t.open = Some(IllConditioned {
+                        method: t.method,
+                        from: w.t0,
+                        to: w.t1,
+                        worst: c.condition,
+                    })
+                }
                 (Some(_), false) => self.report.ill_conditioned.extend(t.open.take()),
                 (None, false) => {}
             }
@@ -204,11 +230,19 @@ impl Identifier {
 
     /// Flushes the conditioner and returns the run report.
     pub fn finish(mut self, sink: &mut dyn Sink) -> RunReport {
-        let held = self.conditioner.as_mut().map(|c| c.finish()).unwrap_or_default();
+        let held = self
+            .conditioner
+            .as_mut()
+            .map(|c| c.finish())
+            .unwrap_or_default();
         for s in held {
             self.smooth_then_consume(s, sink);
         }
-        let held = self.smoother.as_mut().map(|m| m.finish()).unwrap_or_default();
+        let held = self
+            .smoother
+            .as_mut()
+            .map(|m| m.finish())
+            .unwrap_or_default();
         for s in held {
             self.consume(&s, sink);
         }
@@ -223,7 +257,11 @@ impl Identifier {
         }
         if let Some(c) = &self.conditioner {
             self.report.rejected = c.rejected().to_vec();
-            self.report.rejected_counts = c.counts().iter().map(|(k, v)| (k.to_string(), *v)).collect();
+            self.report.rejected_counts = c
+                .counts()
+                .iter()
+                .map(|(k, v)| (k.to_string(), *v))
+                .collect();
         }
         self.report.windows_skipped = self.windows.skipped();
         self.report.final_estimates = self.last.into_iter().flatten().collect();

@@ -8,7 +8,9 @@ use nalgebra::Vector3;
 use serde::Serialize;
 
 /// The two identification methods.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, serde::Deserialize)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, serde::Deserialize,
+)]
 #[serde(rename_all = "lowercase")]
 pub enum Method {
     /// Momentum conservation (the paper's conventional method).
@@ -28,10 +30,14 @@ impl Method {
 }
 
 /// Names of the ten parameters in output order.
-pub const PARAMETER_NAMES: [&str; 10] = ["m", "ax", "ay", "az", "Ixx", "Ixy", "Ixz", "Iyy", "Iyz", "Izz"];
+pub const PARAMETER_NAMES: [&str; 10] = [
+    "m", "ax", "ay", "az", "Ixx", "Ixy", "Ixz", "Iyy", "Iyz", "Izz",
+];
 
 /// Units of the ten parameters in output order.
-pub const PARAMETER_UNITS: [&str; 10] = ["kg", "m", "m", "m", "kg m^2", "kg m^2", "kg m^2", "kg m^2", "kg m^2", "kg m^2"];
+pub const PARAMETER_UNITS: [&str; 10] = [
+    "kg", "m", "m", "m", "kg m^2", "kg m^2", "kg m^2", "kg m^2", "kg m^2", "kg m^2",
+];
 
 /// Plausibility verdict of an estimate.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -58,31 +64,57 @@ pub struct Parameters {
 impl Parameters {
     /// From `1/m`, `a` and `I#`.
     pub fn new(inverse_mass: f64, com: Vector3<f64>, inertia: &InertiaVector) -> Self {
-        let mass = (inverse_mass > 0.0 && (1.0 / inverse_mass).is_finite()).then(|| 1.0 / inverse_mass);
-        Self { mass, com: com.into(), inertia: (*inertia).into() }
+        let mass =
+            (inverse_mass > 0.0 && (1.0 / inverse_mass).is_finite()).then(|| 1.0 / inverse_mass);
+        Self {
+            mass,
+            com: com.into(),
+            inertia: (*inertia).into(),
+        }
     }
 
     /// The ten values in [`PARAMETER_NAMES`] order (mass NaN-free: 0 when unknown).
     pub fn values(&self) -> [f64; 10] {
         let i = self.inertia;
-        [self.mass.unwrap_or(0.0), self.com[0], self.com[1], self.com[2], i[0], i[1], i[2], i[3], i[4], i[5]]
+        [
+            self.mass.unwrap_or(0.0),
+            self.com[0],
+            self.com[1],
+            self.com[2],
+            i[0],
+            i[1],
+            i[2],
+            i[3],
+            i[4],
+            i[5],
+        ]
     }
 
     /// Checks mass and inertia are physical.
     pub fn verdict(&self) -> Verdict {
         let reason = match self.mass {
             None => "mass estimate is not positive".to_string(),
-            Some(_) => match check_inertia("object", &inertia_from_vector(&InertiaVector::from(self.inertia))) {
+            Some(_) => match check_inertia(
+                "object",
+                &inertia_from_vector(&InertiaVector::from(self.inertia)),
+            ) {
                 Ok(()) => String::new(),
                 Err(e) => format!("inertia {}", e.reason),
             },
         };
-        Verdict { plausible: reason.is_empty(), reason }
+        Verdict {
+            plausible: reason.is_empty(),
+            reason,
+        }
     }
 
     /// The truth in this form.
     pub fn from_truth(t: &InertialParameters) -> Self {
-        Self::new(1.0 / t.mass, t.com, &crate::model::inertia_to_vector(&t.inertia))
+        Self::new(
+            1.0 / t.mass,
+            t.com,
+            &crate::model::inertia_to_vector(&t.inertia),
+        )
     }
 }
 

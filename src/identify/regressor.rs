@@ -34,7 +34,13 @@ pub struct StatePoint {
 }
 
 /// Computes the state point of an aligned sample with the analysis model.
-pub fn state_point(model: &RobotModel, t: f64, base: &BaseState, theta: &DVector<f64>, theta_dot: &DVector<f64>) -> StatePoint {
+pub fn state_point(
+    model: &RobotModel,
+    t: f64,
+    base: &BaseState,
+    theta: &DVector<f64>,
+    theta_dot: &DVector<f64>,
+) -> StatePoint {
     let k = forward(model, base, theta, theta_dot);
     let n = model.dof();
     let o = &k.object;
@@ -47,7 +53,8 @@ pub fn state_point(model: &RobotModel, t: f64, base: &BaseState, theta: &DVector
         grasp_velocity: o.joint_velocity,
         wu_cross_ru: wu.cross_matrix() * ru,
         inertia_rate: ru * inertia_rate_matrix(&(ru.transpose() * wu)),
-        link_n_momentum: world_inertia(&last.rotation, &model.body(n).inertia) * last.angular_velocity,
+        link_n_momentum: world_inertia(&last.rotation, &model.body(n).inertia)
+            * last.angular_velocity,
         robot_linear: mom.linear,
         robot_angular: mom.angular,
         pk_cross_ru: mom.linear.cross_matrix() * ru,
@@ -63,7 +70,12 @@ pub type ContactIntegrand = SVector<f64, 15>;
 pub type WristIntegrand = Vector3<f64>;
 
 /// The contact integrand from a contact reading (object frame) and the rotations at its time.
-pub fn contact_integrand(model: &RobotModel, contact: &Wrench, ru: &Matrix3<f64>, rn: &Matrix3<f64>) -> ContactIntegrand {
+pub fn contact_integrand(
+    model: &RobotModel,
+    contact: &Wrench,
+    ru: &Matrix3<f64>,
+    rn: &Matrix3<f64>,
+) -> ContactIntegrand {
     let f = ru * contact.force;
     let b = rn * model.body(model.dof()).b;
     let g = -(f.cross_matrix() * ru);

@@ -22,7 +22,11 @@ pub struct SmoothConfig {
 
 impl Default for SmoothConfig {
     fn default() -> Self {
-        Self { half_width: 20, attitude_half_width: 50, order: 3 }
+        Self {
+            half_width: 20,
+            attitude_half_width: 50,
+            order: 3,
+        }
     }
 }
 
@@ -31,7 +35,11 @@ impl Default for SmoothConfig {
 fn weights(t: &[f64], mid: usize, order: usize) -> Vec<f64> {
     let n = t.len();
     let p = order.min(n.saturating_sub(1));
-    let scale = t.iter().map(|x| (x - t[mid]).abs()).fold(0.0, f64::max).max(1e-12);
+    let scale = t
+        .iter()
+        .map(|x| (x - t[mid]).abs())
+        .fold(0.0, f64::max)
+        .max(1e-12);
     let v = DMatrix::from_fn(n, p + 1, |i, j| ((t[i] - t[mid]) / scale).powi(j as i32));
     let vtv = v.transpose() * &v;
     match vtv.try_inverse() {
@@ -44,7 +52,9 @@ fn weights(t: &[f64], mid: usize, order: usize) -> Vec<f64> {
 }
 
 fn apply(w: &[f64], v: &[Vector3<f64>]) -> Vector3<f64> {
-    w.iter().zip(v).fold(Vector3::zeros(), |acc, (wi, vi)| acc + vi * *wi)
+    w.iter()
+        .zip(v)
+        .fold(Vector3::zeros(), |acc, (wi, vi)| acc + vi * *wi)
 }
 
 /// Streaming smoother over aligned samples.
@@ -58,7 +68,12 @@ pub struct Smoother {
 impl Smoother {
     /// A smoother with `config`.
     pub fn new(config: SmoothConfig) -> Self {
-        Self { config, raw: VecDeque::new(), emitted: 0, segment: None }
+        Self {
+            config,
+            raw: VecDeque::new(),
+            emitted: 0,
+            segment: None,
+        }
     }
 
     /// Feeds one sample; returns the samples now smoothed.
@@ -85,7 +100,9 @@ impl Smoother {
 
     /// Flushes what is held (end of stream or segment).
     pub fn finish(&mut self) -> Vec<AlignedSample> {
-        let out = (self.emitted..self.raw.len()).map(|i| self.smoothed(i)).collect();
+        let out = (self.emitted..self.raw.len())
+            .map(|i| self.smoothed(i))
+            .collect();
         self.raw.clear();
         self.emitted = 0;
         out
@@ -108,7 +125,10 @@ impl Smoother {
         s.base.angular_velocity = apply(&w, &ang);
         let (w, win) = window(self.config.attitude_half_width);
         let q0 = s.base.orientation;
-        let att: Vec<_> = win.iter().map(|x| (q0.inverse() * x.base.orientation).scaled_axis()).collect();
+        let att: Vec<_> = win
+            .iter()
+            .map(|x| (q0.inverse() * x.base.orientation).scaled_axis())
+            .collect();
         s.base.orientation = q0 * UnitQuaternion::from_scaled_axis(apply(&w, &att));
         s
     }
@@ -120,7 +140,9 @@ mod tests {
 
     #[test]
     fn weights_reproduce_cubics_and_sum_to_one() {
-        let t: Vec<f64> = (0..9).map(|i| i as f64 * 0.1 + 0.03 * (i % 2) as f64).collect();
+        let t: Vec<f64> = (0..9)
+            .map(|i| i as f64 * 0.1 + 0.03 * (i % 2) as f64)
+            .collect();
         for mid in [0, 4, 8] {
             let w = weights(&t, mid, 3);
             assert!((w.iter().sum::<f64>() - 1.0).abs() < 1e-12);
@@ -135,6 +157,5 @@ mod tests {
         let w = weights(&(0..25).map(|i| i as f64).collect::<Vec<_>>(), 12, 3);
         let gain: f64 = w.iter().map(|x| x * x).sum();
         assert!(gain < 0.15, "noise variance gain {gain}");
-
     }
 }

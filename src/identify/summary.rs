@@ -2,20 +2,28 @@
 //! and its error against the truth. Streams: keeps only the rows of the last `span` seconds.
 
 use super::Sink;
-use super::output::{EstimateRow, Method, PARAMETER_NAMES, PARAMETER_UNITS, Parameters, SummaryRow};
+use super::output::{
+    EstimateRow, Method, PARAMETER_NAMES, PARAMETER_UNITS, Parameters, SummaryRow,
+};
 use crate::telemetry::InertialParameters;
 use std::collections::{BTreeMap, VecDeque};
+
+/// The trailing `(t, values)` of one lane.
+type Trail = VecDeque<(f64, [f64; 10])>;
 
 /// Collects the trailing estimates of every lane.
 pub struct SummaryBuilder {
     span: f64,
-    recent: BTreeMap<(Method, &'static str), VecDeque<(f64, [f64; 10])>>,
+    recent: BTreeMap<(Method, &'static str), Trail>,
 }
 
 impl SummaryBuilder {
     /// Averages over the last `span` seconds.
     pub fn new(span: f64) -> Self {
-        Self { span, recent: BTreeMap::new() }
+        Self {
+            span,
+            recent: BTreeMap::new(),
+        }
     }
 
     /// The summary rows, with errors when `truth` is given.
@@ -41,7 +49,11 @@ impl SummaryBuilder {
                             _ => tv[4].abs().max(tv[7].abs()).max(tv[9].abs()),
                         };
                         let e = mean[k] - tv[k];
-                        (Some(tv[k]), (scale > 0.0).then(|| 100.0 * e / scale), Some(e))
+                        (
+                            Some(tv[k]),
+                            (scale > 0.0).then(|| 100.0 * e / scale),
+                            Some(e),
+                        )
                     }
                     None => (None, None, None),
                 };
@@ -76,7 +88,10 @@ impl Sink for SummaryBuilder {
 pub fn render_table(rows: &[SummaryRow]) -> String {
     let mut lanes: Vec<(Method, String)> = Vec::new();
     for r in rows {
-        if !lanes.iter().any(|(m, e)| *m == r.method && *e == r.estimator) {
+        if !lanes
+            .iter()
+            .any(|(m, e)| *m == r.method && *e == r.estimator)
+        {
             lanes.push((r.method, r.estimator.clone()));
         }
     }
@@ -87,9 +102,15 @@ pub fn render_table(rows: &[SummaryRow]) -> String {
     out.push('\n');
     for p in PARAMETER_NAMES {
         let truth = rows.iter().find(|r| r.parameter == p).and_then(|r| r.truth);
-        out += &format!("{:<5} {:>12}", p, truth.map_or("-".to_string(), |t| format!("{t:.6}")));
+        out += &format!(
+            "{:<5} {:>12}",
+            p,
+            truth.map_or("-".to_string(), |t| format!("{t:.6}"))
+        );
         for (m, e) in &lanes {
-            let cell = rows.iter().find(|r| r.parameter == p && r.method == *m && &r.estimator == e);
+            let cell = rows
+                .iter()
+                .find(|r| r.parameter == p && r.method == *m && &r.estimator == e);
             let text = match cell {
                 Some(r) => match r.error_percent {
                     Some(pct) => format!("{:.6} ({:+.3}%)", r.mean, pct),

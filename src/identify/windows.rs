@@ -37,11 +37,17 @@ pub struct WindowBuilder {
 fn slerp(r0: &Matrix3<f64>, r1: &Matrix3<f64>, s: f64) -> Matrix3<f64> {
     let q0 = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(*r0));
     let q1 = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(*r1));
-    q0.try_slerp(&q1, s, 1e-12).unwrap_or(q0).to_rotation_matrix().into_inner()
+    q0.try_slerp(&q1, s, 1e-12)
+        .unwrap_or(q0)
+        .to_rotation_matrix()
+        .into_inner()
 }
 
 /// Linear interpolation of an integrand series at `t` (which lies inside it).
-fn at<T: Copy + std::ops::Add<Output = T> + std::ops::Mul<f64, Output = T>>(series: &VecDeque<(f64, T)>, t: f64) -> Option<T> {
+fn at<T: Copy + std::ops::Add<Output = T> + std::ops::Mul<f64, Output = T>>(
+    series: &VecDeque<(f64, T)>,
+    t: f64,
+) -> Option<T> {
     let j = series.iter().position(|(ti, _)| *ti >= t)?;
     let (t1, v1) = series[j];
     if t1 == t || j == 0 {
@@ -111,7 +117,13 @@ impl WindowBuilder {
             self.segment = Some(s.segment);
             self.reset();
         }
-        let p = regressor::state_point(&self.model, s.t, &s.base, &s.joint_position, &s.joint_velocity);
+        let p = regressor::state_point(
+            &self.model,
+            s.t,
+            &s.base,
+            &s.joint_position,
+            &s.joint_velocity,
+        );
         if let Some(&(_, prev)) = self.states.back() {
             if self.len.is_none() {
                 let h = s.t - prev.t;
@@ -121,21 +133,41 @@ impl WindowBuilder {
             }
             for raw in &s.raw_contact {
                 let u = ((raw.t - prev.t) / (s.t - prev.t)).clamp(0.0, 1.0);
-                let (ru, rn) = (slerp(&prev.object_rotation, &p.object_rotation, u), slerp(&prev.link_rotation, &p.link_rotation, u));
-                self.contact.push_back((raw.t, regressor::contact_integrand(&self.model, &raw.wrench, &ru, &rn)));
+                let (ru, rn) = (
+                    slerp(&prev.object_rotation, &p.object_rotation, u),
+                    slerp(&prev.link_rotation, &p.link_rotation, u),
+                );
+                self.contact.push_back((
+                    raw.t,
+                    regressor::contact_integrand(&self.model, &raw.wrench, &ru, &rn),
+                ));
             }
             for raw in &s.raw_wrist {
                 let u = ((raw.t - prev.t) / (s.t - prev.t)).clamp(0.0, 1.0);
                 let rn = slerp(&prev.link_rotation, &p.link_rotation, u);
-                self.wrist.push_back((raw.t, regressor::wrist_integrand(&self.model, &raw.wrench, &rn)));
+                self.wrist.push_back((
+                    raw.t,
+                    regressor::wrist_integrand(&self.model, &raw.wrench, &rn),
+                ));
             }
         } else {
             // First sample of a segment: only raw samples at its own time count.
             for raw in s.raw_contact.iter().filter(|r| r.t >= s.t) {
-                self.contact.push_back((raw.t, regressor::contact_integrand(&self.model, &raw.wrench, &p.object_rotation, &p.link_rotation)));
+                self.contact.push_back((
+                    raw.t,
+                    regressor::contact_integrand(
+                        &self.model,
+                        &raw.wrench,
+                        &p.object_rotation,
+                        &p.link_rotation,
+                    ),
+                ));
             }
             for raw in s.raw_wrist.iter().filter(|r| r.t >= s.t) {
-                self.wrist.push_back((raw.t, regressor::wrist_integrand(&self.model, &raw.wrench, &p.link_rotation)));
+                self.wrist.push_back((
+                    raw.t,
+                    regressor::wrist_integrand(&self.model, &raw.wrench, &p.link_rotation),
+                ));
             }
         }
         self.states.push_back((self.index, p));
@@ -158,8 +190,17 @@ impl WindowBuilder {
             return None; // wait for the force samples past the window's end
         }
         self.start_index += self.config.stride.unwrap_or(len).max(1);
-        match (span(&self.contact, s0.t, s1.t), span(&self.wrist, s0.t, s1.t)) {
-            (Some((tc, c)), Some((tw, w))) => Some(regressor::window(&s0, &s1, (&tc, &c), (&tw, &w), self.config.rule)),
+        match (
+            span(&self.contact, s0.t, s1.t),
+            span(&self.wrist, s0.t, s1.t),
+        ) {
+            (Some((tc, c)), Some((tw, w))) => Some(regressor::window(
+                &s0,
+                &s1,
+                (&tc, &c),
+                (&tw, &w),
+                self.config.rule,
+            )),
             _ => {
                 self.skipped += 1;
                 None
@@ -168,10 +209,16 @@ impl WindowBuilder {
     }
 
     fn prune(&mut self) {
-        while self.states.front().is_some_and(|(i, _)| *i < self.start_index) {
+        while self
+            .states
+            .front()
+            .is_some_and(|(i, _)| *i < self.start_index)
+        {
             self.states.pop_front();
         }
-        let Some(&(_, first)) = self.states.front() else { return };
+        let Some(&(_, first)) = self.states.front() else {
+            return;
+        };
         for q in [&mut self.contact as &mut dyn Prune, &mut self.wrist] {
             q.prune_before(first.t);
         }

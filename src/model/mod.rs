@@ -94,7 +94,11 @@ pub struct ModelError {
 impl ModelError {
     /// Builds an error for `body`.`field`.
     pub fn new(body: &str, field: &str, reason: impl Into<String>) -> Self {
-        Self { body: body.to_string(), field: field.to_string(), reason: reason.into() }
+        Self {
+            body: body.to_string(),
+            field: field.to_string(),
+            reason: reason.into(),
+        }
     }
 }
 
@@ -106,7 +110,11 @@ impl RobotModel {
 
     /// Body `i` of the chain: 0 the spacecraft, 1..=n the links.
     pub fn body(&self, i: usize) -> &Body {
-        if i == 0 { &self.base } else { &self.links[i - 1].body }
+        if i == 0 {
+            &self.base
+        } else {
+            &self.links[i - 1].body
+        }
     }
 
     /// Joint names in chain order.
@@ -125,14 +133,21 @@ impl RobotModel {
     pub fn validate(&self) -> Result<(), ModelError> {
         check_body(&self.base)?;
         if self.links.is_empty() {
-            return Err(ModelError::new(&self.name, "links", "the model has no links"));
+            return Err(ModelError::new(
+                &self.name,
+                "links",
+                "the model has no links",
+            ));
         }
         for (i, link) in self.links.iter().enumerate() {
             check_body(&link.body)?;
             if !link.axis.iter().all(|x| x.is_finite()) {
                 return Err(ModelError::new(&link.body.name, "axis", "is not finite"));
             }
-            if self.links[..i].iter().any(|l| l.joint_name == link.joint_name) {
+            if self.links[..i]
+                .iter()
+                .any(|l| l.joint_name == link.joint_name)
+            {
                 return Err(ModelError::new(
                     &link.body.name,
                     "joint",
@@ -165,7 +180,11 @@ fn check_body(b: &Body) -> Result<(), ModelError> {
 
 fn check_mass(body: &str, m: f64) -> Result<(), ModelError> {
     if !m.is_finite() || m <= 0.0 {
-        return Err(ModelError::new(body, "mass", format!("must be positive and finite, got {m}")));
+        return Err(ModelError::new(
+            body,
+            "mass",
+            format!("must be positive and finite, got {m}"),
+        ));
     }
     Ok(())
 }
@@ -193,7 +212,10 @@ pub fn check_inertia(body: &str, i: &Matrix3<f64>) -> Result<(), ModelError> {
         return Err(ModelError::new(
             body,
             "inertia",
-            format!("is not positive definite (principal moments {:.6e}, {:.6e}, {:.6e})", eig[0], eig[1], eig[2]),
+            format!(
+                "is not positive definite (principal moments {:.6e}, {:.6e}, {:.6e})",
+                eig[0], eig[1], eig[2]
+            ),
         ));
     }
     for k in 0..3 {
@@ -218,7 +240,14 @@ pub fn inertia_from_vector(v: &InertiaVector) -> Matrix3<f64> {
 
 /// The paper's vector form `[Ixx, Ixy, Ixz, Iyy, Iyz, Izz]` of a symmetric tensor (Eq 17).
 pub fn inertia_to_vector(i: &Matrix3<f64>) -> InertiaVector {
-    InertiaVector::new(i[(0, 0)], i[(0, 1)], i[(0, 2)], i[(1, 1)], i[(1, 2)], i[(2, 2)])
+    InertiaVector::new(
+        i[(0, 0)],
+        i[(0, 1)],
+        i[(0, 2)],
+        i[(1, 1)],
+        i[(1, 2)],
+        i[(2, 2)],
+    )
 }
 
 #[cfg(test)]
@@ -240,7 +269,12 @@ mod tests {
         assert_eq!(e.body, m.links[1].body.name);
         assert!(e.reason.contains("triangle"), "{e}");
         m.links[1].body.inertia = Matrix3::from_diagonal(&Vector3::new(1.0, -1.0, 1.0));
-        assert!(m.validate().unwrap_err().reason.contains("positive definite"));
+        assert!(
+            m.validate()
+                .unwrap_err()
+                .reason
+                .contains("positive definite")
+        );
     }
 
     #[test]
@@ -249,7 +283,12 @@ mod tests {
         m.object.mass = 0.0;
         let e = m.validate().unwrap_err();
         assert_eq!((e.body.as_str(), e.field.as_str()), ("object", "mass"));
-        assert!(joint_axis("link2", Vector3::zeros()).unwrap_err().reason.contains("zero"));
+        assert!(
+            joint_axis("link2", Vector3::zeros())
+                .unwrap_err()
+                .reason
+                .contains("zero")
+        );
     }
 
     #[test]

@@ -41,11 +41,21 @@ fn inertia(d: [f64; 3], p: [f64; 3]) -> Matrix3<f64> {
 }
 
 fn body(name: &str, mass: f64, a: Vector3<f64>, b: Vector3<f64>, i: Matrix3<f64>) -> Body {
-    Body { name: name.to_string(), mass, inertia: i, a, b }
+    Body {
+        name: name.to_string(),
+        mass,
+        inertia: i,
+        a,
+        b,
+    }
 }
 
 fn link(i: usize, axis: Vector3<f64>, body: Body) -> Link {
-    Link { joint_name: format!("joint{i}"), axis: Unit::new_normalize(axis), body }
+    Link {
+        joint_name: format!("joint{i}"),
+        axis: Unit::new_normalize(axis),
+        body,
+    }
 }
 
 /// The true model of a preset.
@@ -63,11 +73,29 @@ fn paper_3dof() -> RobotModel {
     let ab = v(0.2, 0.0, 0.0);
     RobotModel {
         name: "paper-3dof".into(),
-        base: body("spacecraft", 1000.0, v(0.0, 0.0, 0.0), x, inertia([1000.0, 1000.0, 500.0], [0.0; 3])),
+        base: body(
+            "spacecraft",
+            1000.0,
+            v(0.0, 0.0, 0.0),
+            x,
+            inertia([1000.0, 1000.0, 500.0], [0.0; 3]),
+        ),
         links: vec![
-            link(1, z, body("link1", 5.0, ab, ab, inertia([0.1, 0.1, 0.05], [0.0; 3]))),
-            link(2, y, body("link2", 10.0, ab, ab, inertia([0.1, 0.2, 0.2], [0.0; 3]))),
-            link(3, x, body("link3", 5.0, ab, ab, inertia([0.1, 0.1, 0.05], [0.0; 3]))),
+            link(
+                1,
+                z,
+                body("link1", 5.0, ab, ab, inertia([0.1, 0.1, 0.05], [0.0; 3])),
+            ),
+            link(
+                2,
+                y,
+                body("link2", 10.0, ab, ab, inertia([0.1, 0.2, 0.2], [0.0; 3])),
+            ),
+            link(
+                3,
+                x,
+                body("link3", 5.0, ab, ab, inertia([0.1, 0.1, 0.05], [0.0; 3])),
+            ),
         ],
         object: Object {
             name: "object".into(),
@@ -94,16 +122,58 @@ fn paper_7dof() -> RobotModel {
             inertia([905.0, 2340.0, 2550.0], [0.0; 3]),
         ),
         links: vec![
-            link(1, z, body("link1", 6.75, v(0.0, 0.0, 0.043), v(0.135, 0.0, 0.0), small)),
-            link(2, y, body("link2", 6.75, v(0.0, 0.0, 0.032), v(0.135, 0.0, 0.0), small)),
-            link(3, z, body("link3", 16.5, v(0.0, 0.891, 0.041), v(0.0, 0.891, 0.139), long)),
-            link(4, y, body("link4", 16.5, v(0.891, 0.0, 0.041), v(0.891, 0.0, 0.139), long)),
-            link(5, z, body("link5", 6.75, v(0.0, 0.0, 0.041), v(0.0, 0.0, 0.139), small)),
-            link(6, y, body("link6", 6.75, v(0.0, 0.0, 0.05), v(0.0, 0.0, 0.135), small)),
+            link(
+                1,
+                z,
+                body("link1", 6.75, v(0.0, 0.0, 0.043), v(0.135, 0.0, 0.0), small),
+            ),
+            link(
+                2,
+                y,
+                body("link2", 6.75, v(0.0, 0.0, 0.032), v(0.135, 0.0, 0.0), small),
+            ),
+            link(
+                3,
+                z,
+                body(
+                    "link3",
+                    16.5,
+                    v(0.0, 0.891, 0.041),
+                    v(0.0, 0.891, 0.139),
+                    long,
+                ),
+            ),
+            link(
+                4,
+                y,
+                body(
+                    "link4",
+                    16.5,
+                    v(0.891, 0.0, 0.041),
+                    v(0.891, 0.0, 0.139),
+                    long,
+                ),
+            ),
+            link(
+                5,
+                z,
+                body("link5", 6.75, v(0.0, 0.0, 0.041), v(0.0, 0.0, 0.139), small),
+            ),
+            link(
+                6,
+                y,
+                body("link6", 6.75, v(0.0, 0.0, 0.05), v(0.0, 0.0, 0.135), small),
+            ),
             link(
                 7,
                 z,
-                body("link7", 6.57, v(0.0, 0.0, 0.045), v(0.0, 0.08, 0.0), inertia([0.0085, 0.0055, 0.01], [0.0; 3])),
+                body(
+                    "link7",
+                    6.57,
+                    v(0.0, 0.0, 0.045),
+                    v(0.0, 0.08, 0.0),
+                    inertia([0.0085, 0.0055, 0.01], [0.0; 3]),
+                ),
             ),
         ],
         object: Object {

@@ -56,8 +56,16 @@ pub fn total_momentum(model: &RobotModel, k: &ChainKinematics) -> Vector6<f64> {
 ///
 /// With the base at the origin, the momentum is `H [v; w] + h(theta, thetadot)` where `H` is
 /// the composite rigid-body inertia of the frozen system about `p_0`; we solve `H x = -h`.
-pub fn zero_momentum_base_twist(model: &RobotModel, motion: &JointMotion) -> (Vector3<f64>, Vector3<f64>) {
-    let k = forward(model, &BaseState::at_rest(), &motion.position, &motion.velocity);
+pub fn zero_momentum_base_twist(
+    model: &RobotModel,
+    motion: &JointMotion,
+) -> (Vector3<f64>, Vector3<f64>) {
+    let k = forward(
+        model,
+        &BaseState::at_rest(),
+        &motion.position,
+        &motion.velocity,
+    );
     let h = total_momentum(model, &k);
     let mut mass = 0.0;
     let mut first = Vector3::zeros();
@@ -75,17 +83,26 @@ pub fn zero_momentum_base_twist(model: &RobotModel, motion: &JointMotion) -> (Ve
     add(model.object.mass, &model.object.inertia, &k.object);
     let cx = first.cross_matrix();
     let mut hm = Matrix6::zeros();
-    hm.fixed_view_mut::<3, 3>(0, 0).copy_from(&(Matrix3::identity() * mass));
+    hm.fixed_view_mut::<3, 3>(0, 0)
+        .copy_from(&(Matrix3::identity() * mass));
     hm.fixed_view_mut::<3, 3>(0, 3).copy_from(&(-cx));
     hm.fixed_view_mut::<3, 3>(3, 0).copy_from(&cx);
     hm.fixed_view_mut::<3, 3>(3, 3).copy_from(&j);
     let x = hm.lu().solve(&(-h)).unwrap_or_else(Vector6::zeros);
-    (Vector3::new(x[0], x[1], x[2]), Vector3::new(x[3], x[4], x[5]))
+    (
+        Vector3::new(x[0], x[1], x[2]),
+        Vector3::new(x[3], x[4], x[5]),
+    )
 }
 
 /// The system's centre of mass relative to `p_0`, base frame, m (base at the origin, aligned).
 pub fn system_com_in_base(model: &RobotModel, motion: &JointMotion) -> Vector3<f64> {
-    let k = forward(model, &BaseState::at_rest(), &motion.position, &motion.velocity);
+    let k = forward(
+        model,
+        &BaseState::at_rest(),
+        &motion.position,
+        &motion.velocity,
+    );
     let mut first = k.object.com * model.object.mass;
     for (i, b) in k.bodies.iter().enumerate() {
         first += b.com * model.body(i).mass;
@@ -103,7 +120,8 @@ fn accelerations_given(
     base_angular: Vector3<f64>,
 ) -> Accelerations {
     let n = model.dof();
-    let centripetal = |w: &Vector3<f64>, wd: &Vector3<f64>, r: &Vector3<f64>| wd.cross(r) + w.cross(&w.cross(r));
+    let centripetal =
+        |w: &Vector3<f64>, wd: &Vector3<f64>, r: &Vector3<f64>| wd.cross(r) + w.cross(&w.cross(r));
     let mut com = Vec::with_capacity(n + 1);
     let mut angular = Vec::with_capacity(n + 1);
     let b0 = &k.bodies[0];
@@ -113,8 +131,11 @@ fn accelerations_given(
         let prev = &k.bodies[i];
         let cur = &k.bodies[i + 1];
         let axis = prev.rotation * link.axis.into_inner();
-        let wd = angular[i] + axis * motion.acceleration[i] + prev.angular_velocity.cross(&axis) * motion.velocity[i];
-        let pdd = com[i] + centripetal(&prev.angular_velocity, &angular[i], &(cur.joint - prev.com));
+        let wd = angular[i]
+            + axis * motion.acceleration[i]
+            + prev.angular_velocity.cross(&axis) * motion.velocity[i];
+        let pdd =
+            com[i] + centripetal(&prev.angular_velocity, &angular[i], &(cur.joint - prev.com));
         com.push(pdd + centripetal(&cur.angular_velocity, &wd, &(cur.com - cur.joint)));
         angular.push(wd);
     }
@@ -122,14 +143,23 @@ fn accelerations_given(
     let o = &k.object;
     let pdd_u = com[n] + centripetal(&last.angular_velocity, &angular[n], &(o.joint - last.com));
     let object_com = pdd_u + centripetal(&o.angular_velocity, &angular[n], &(o.com - o.joint));
-    Accelerations { com, angular, object_com, base_point }
+    Accelerations {
+        com,
+        angular,
+        object_com,
+        base_point,
+    }
 }
 
 /// Rate of change of the total momentum (linear; angular about the world origin).
 fn momentum_rate(model: &RobotModel, k: &ChainKinematics, acc: &Accelerations) -> Vector6<f64> {
     let mut f = Vector3::zeros();
     let mut t = Vector3::zeros();
-    let mut add = |m: f64, inertia: &Matrix3<f64>, b: &crate::kinematics::BodyKinematics, a: &Vector3<f64>, wd: &Vector3<f64>| {
+    let mut add = |m: f64,
+                   inertia: &Matrix3<f64>,
+                   b: &crate::kinematics::BodyKinematics,
+                   a: &Vector3<f64>,
+                   wd: &Vector3<f64>| {
         let iw = world_inertia(&b.rotation, inertia);
         let w = b.angular_velocity;
         f += a * m;
@@ -137,16 +167,32 @@ fn momentum_rate(model: &RobotModel, k: &ChainKinematics, acc: &Accelerations) -
     };
     for i in 0..=model.dof() {
         let body = model.body(i);
-        add(body.mass, &body.inertia, &k.bodies[i], &acc.com[i], &acc.angular[i]);
+        add(
+            body.mass,
+            &body.inertia,
+            &k.bodies[i],
+            &acc.com[i],
+            &acc.angular[i],
+        );
     }
     let n = model.dof();
-    add(model.object.mass, &model.object.inertia, &k.object, &acc.object_com, &acc.angular[n]);
+    add(
+        model.object.mass,
+        &model.object.inertia,
+        &k.object,
+        &acc.object_com,
+        &acc.angular[n],
+    );
     Vector6::new(f.x, f.y, f.z, t.x, t.y, t.z)
 }
 
 /// All accelerations for prescribed joint motion with no external force or torque: the base
 /// acceleration is the one that keeps the total momentum constant.
-pub fn accelerations(model: &RobotModel, k: &ChainKinematics, motion: &JointMotion) -> Accelerations {
+pub fn accelerations(
+    model: &RobotModel,
+    k: &ChainKinematics,
+    motion: &JointMotion,
+) -> Accelerations {
     let z = Vector3::zeros();
     let c = momentum_rate(model, k, &accelerations_given(model, k, motion, z, z));
     let mut m = Matrix6::zeros();
@@ -154,16 +200,32 @@ pub fn accelerations(model: &RobotModel, k: &ChainKinematics, motion: &JointMoti
     for j in 0..6 {
         e.fill(0.0);
         e[j] = 1.0;
-        let (p, w) = (Vector3::new(e[0], e[1], e[2]), Vector3::new(e[3], e[4], e[5]));
-        m.set_column(j, &(momentum_rate(model, k, &accelerations_given(model, k, motion, p, w)) - c));
+        let (p, w) = (
+            Vector3::new(e[0], e[1], e[2]),
+            Vector3::new(e[3], e[4], e[5]),
+        );
+        m.set_column(
+            j,
+            &(momentum_rate(model, k, &accelerations_given(model, k, motion, p, w)) - c),
+        );
     }
     let x = m.lu().solve(&(-c)).unwrap_or_else(Vector6::zeros);
-    accelerations_given(model, k, motion, Vector3::new(x[0], x[1], x[2]), Vector3::new(x[3], x[4], x[5]))
+    accelerations_given(
+        model,
+        k,
+        motion,
+        Vector3::new(x[0], x[1], x[2]),
+        Vector3::new(x[3], x[4], x[5]),
+    )
 }
 
 /// Newton-Euler for the object and link n: the contact wrench on the object and the wrist
 /// wrench on link n (DESIGN.md section 3), world frame.
-pub fn sensor_wrenches(model: &RobotModel, k: &ChainKinematics, acc: &Accelerations) -> SensorWrenches {
+pub fn sensor_wrenches(
+    model: &RobotModel,
+    k: &ChainKinematics,
+    acc: &Accelerations,
+) -> SensorWrenches {
     let n = model.dof();
     let o = &k.object;
     let wd = acc.angular[n];
@@ -181,6 +243,12 @@ pub fn sensor_wrenches(model: &RobotModel, k: &ChainKinematics, acc: &Accelerati
     let a_n = link.com - link.joint;
     let b_n = o.joint - link.com;
     // Euler about r_n: d(I w)/dt = n_n - a_n x f_n - n_U' - b_n x f_U.
-    let n_n = i_n * acc.angular[n] + w_n.cross(&(i_n * w_n)) + a_n.cross(&f_n) + n_u + b_n.cross(&f_u);
-    SensorWrenches { contact_force: f_u, contact_torque: n_u, wrist_force: f_n, wrist_torque: n_n }
+    let n_n =
+        i_n * acc.angular[n] + w_n.cross(&(i_n * w_n)) + a_n.cross(&f_n) + n_u + b_n.cross(&f_u);
+    SensorWrenches {
+        contact_force: f_u,
+        contact_torque: n_u,
+        wrist_force: f_n,
+        wrist_torque: n_n,
+    }
 }

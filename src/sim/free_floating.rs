@@ -42,7 +42,14 @@ impl FreeFloating {
     pub fn new(model: RobotModel, trajectory: CosineAcceleration, max_step: f64) -> Self {
         let m0 = trajectory.at(model.dof(), 0.0);
         let com_world = dynamics::system_com_in_base(&model, &m0);
-        Self { model, trajectory, max_step, t: 0.0, attitude: UnitQuaternion::identity(), com_world }
+        Self {
+            model,
+            trajectory,
+            max_step,
+            t: 0.0,
+            attitude: UnitQuaternion::identity(),
+            com_world,
+        }
     }
 
     /// The model being simulated.
@@ -95,7 +102,14 @@ impl FreeFloating {
         let kinematics = forward(&self.model, &base, &motion.position, &motion.velocity);
         let accelerations = dynamics::accelerations(&self.model, &kinematics, &motion);
         let wrenches = dynamics::sensor_wrenches(&self.model, &kinematics, &accelerations);
-        TrueState { t: self.t, base, joints: motion, kinematics, accelerations, wrenches }
+        TrueState {
+            t: self.t,
+            base,
+            joints: motion,
+            kinematics,
+            accelerations,
+            wrenches,
+        }
     }
 }
 
@@ -131,13 +145,24 @@ mod tests {
         let b = sim.state_at(1.3);
         let c = sim.state_at(1.3 + h);
         for i in 0..b.kinematics.bodies.len() {
-            let fd = (c.kinematics.bodies[i].com_velocity - a.kinematics.bodies[i].com_velocity) / (2.0 * h);
+            let fd = (c.kinematics.bodies[i].com_velocity - a.kinematics.bodies[i].com_velocity)
+                / (2.0 * h);
             let scale = b.accelerations.com[i].norm().max(1e-3);
-            assert!((fd - b.accelerations.com[i]).norm() < 1e-5 * scale, "body {i}");
-            let fdw = (c.kinematics.bodies[i].angular_velocity - a.kinematics.bodies[i].angular_velocity) / (2.0 * h);
-            assert!((fdw - b.accelerations.angular[i]).norm() < 1e-5 * b.accelerations.angular[i].norm().max(1e-3));
+            assert!(
+                (fd - b.accelerations.com[i]).norm() < 1e-5 * scale,
+                "body {i}"
+            );
+            let fdw = (c.kinematics.bodies[i].angular_velocity
+                - a.kinematics.bodies[i].angular_velocity)
+                / (2.0 * h);
+            assert!(
+                (fdw - b.accelerations.angular[i]).norm()
+                    < 1e-5 * b.accelerations.angular[i].norm().max(1e-3)
+            );
         }
         let fd = (c.kinematics.object.com_velocity - a.kinematics.object.com_velocity) / (2.0 * h);
-        assert!((fd - b.accelerations.object_com).norm() < 1e-5 * b.accelerations.object_com.norm());
+        assert!(
+            (fd - b.accelerations.object_com).norm() < 1e-5 * b.accelerations.object_com.norm()
+        );
     }
 }

@@ -4,7 +4,7 @@
 
 pub mod dynamics;
 pub mod free_floating;
-pub mod trajectory;
 pub mod noise;
 pub mod scenario;
 pub mod sensors;
+pub mod trajectory;

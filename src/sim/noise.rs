@@ -60,7 +60,11 @@ impl NoiseLevel {
 
     /// The noise of a force-sensor channel (contact and wrist wrenches).
     pub fn force_spec(self) -> NoiseSpec {
-        let white = |w| NoiseSpec { white: w, coloured: 0.0, impulses: false };
+        let white = |w| NoiseSpec {
+            white: w,
+            coloured: 0.0,
+            impulses: false,
+        };
         match self {
             Self::None => NoiseSpec::NONE,
             Self::Paper => NoiseSpec::PAPER,
@@ -84,9 +88,17 @@ pub struct NoiseSpec {
 
 impl NoiseSpec {
     /// No noise.
-    pub const NONE: Self = Self { white: 0.0, coloured: 0.0, impulses: false };
+    pub const NONE: Self = Self {
+        white: 0.0,
+        coloured: 0.0,
+        impulses: false,
+    };
     /// The paper's noise: 1% white, 1% coloured, impulses.
-    pub const PAPER: Self = Self { white: 0.01, coloured: 0.01, impulses: true };
+    pub const PAPER: Self = Self {
+        white: 0.01,
+        coloured: 0.01,
+        impulses: true,
+    };
 
     /// True when this adds nothing.
     pub fn is_none(&self) -> bool {
@@ -118,7 +130,14 @@ impl VectorNoise {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         rng.set_stream(stream);
         let delay = (COLOURED_DELAY / period).round().max(1.0) as usize;
-        Self { spec, magnitude, period, delay, rng, history: VecDeque::with_capacity(delay + 1) }
+        Self {
+            spec,
+            magnitude,
+            period,
+            delay,
+            rng,
+            history: VecDeque::with_capacity(delay + 1),
+        }
     }
 
     /// The noise to add to the sample at time `t` (s). Call once per sample, in order.
@@ -130,10 +149,18 @@ impl VectorNoise {
         let mut draw = || -> f64 { StandardNormal.sample(&mut self.rng) };
         let white = [draw(), draw(), draw()];
         let x2 = [draw(), draw(), draw()];
-        let delayed = if self.history.len() == self.delay { self.history.pop_front() } else { None };
+        let delayed = if self.history.len() == self.delay {
+            self.history.pop_front()
+        } else {
+            None
+        };
         self.history.push_back(x2);
         let impulse: f64 = if self.spec.impulses {
-            IMPULSES.iter().filter(|(ti, _)| (t - ti).abs() < self.period / 2.0).map(|(_, s)| s).sum()
+            IMPULSES
+                .iter()
+                .filter(|(ti, _)| (t - ti).abs() < self.period / 2.0)
+                .map(|(_, s)| s)
+                .sum()
         } else {
             0.0
         };
@@ -152,7 +179,11 @@ mod tests {
 
     #[test]
     fn white_noise_has_the_stated_deviation_and_is_seeded() {
-        let spec = NoiseSpec { white: 0.01, coloured: 0.0, impulses: false };
+        let spec = NoiseSpec {
+            white: 0.01,
+            coloured: 0.0,
+            impulses: false,
+        };
         let mut a = VectorNoise::new(spec, [2.0, 4.0, 0.0], 0.005, 7, 1);
         let mut b = VectorNoise::new(spec, [2.0, 4.0, 0.0], 0.005, 7, 1);
         let n = 40_000;
@@ -172,12 +203,19 @@ mod tests {
 
     #[test]
     fn impulses_land_on_one_sample_each() {
-        let spec = NoiseSpec { white: 0.0, coloured: 0.0, impulses: true };
+        let spec = NoiseSpec {
+            white: 0.0,
+            coloured: 0.0,
+            impulses: true,
+        };
         let mut g = VectorNoise::new(spec, [10.0, 1.0, 1.0], 0.005, 1, 0);
         let hits: Vec<(usize, f64)> = (0..20_001)
             .map(|k| (k, g.next(k as f64 * 0.005)[0]))
             .filter(|(_, x)| *x != 0.0)
             .collect();
-        assert_eq!(hits, vec![(6000, 10.0), (7000, -5.0), (8000, 10.0), (11000, -5.0)]);
+        assert_eq!(
+            hits,
+            vec![(6000, 10.0), (7000, -5.0), (8000, 10.0), (11000, -5.0)]
+        );
     }
 }

@@ -24,7 +24,12 @@ pub struct SensorTiming {
 
 impl Default for SensorTiming {
     fn default() -> Self {
-        Self { rate: None, stamp_jitter: 0.0, clock_offset: 0.0, latency: 0.0 }
+        Self {
+            rate: None,
+            stamp_jitter: 0.0,
+            clock_offset: 0.0,
+            latency: 0.0,
+        }
     }
 }
 
@@ -55,7 +60,10 @@ pub struct ModelErrors {
 
 impl Default for ModelErrors {
     fn default() -> Self {
-        Self { base_mass: 0.05, base_centroid: 0.05 }
+        Self {
+            base_mass: 0.05,
+            base_centroid: 0.05,
+        }
     }
 }
 
@@ -147,7 +155,11 @@ impl Scenario {
     /// Checks the numbers are usable for a model with `dof` joints.
     pub fn validate(&self, dof: usize) -> Result<(), String> {
         let pos = |name: &str, v: f64| {
-            if v.is_finite() && v > 0.0 { Ok(()) } else { Err(format!("{name} must be positive and finite, got {v}")) }
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(format!("{name} must be positive and finite, got {v}"))
+            }
         };
         pos("duration", self.duration)?;
         pos("sample_period", self.sample_period)?;
@@ -156,9 +168,20 @@ impl Scenario {
             if let Some(r) = s.rate {
                 pos(&format!("sensors.{name}.rate"), r)?;
             }
-            for (field, v) in [("stamp_jitter", s.stamp_jitter), ("clock_offset", s.clock_offset), ("latency", s.latency)] {
+            for (field, v) in [
+                ("stamp_jitter", s.stamp_jitter),
+                ("clock_offset", s.clock_offset),
+                ("latency", s.latency),
+            ] {
                 if !v.is_finite() || (field != "clock_offset" && v < 0.0) {
-                    return Err(format!("sensors.{name}.{field} must be finite{}, got {v}", if field == "clock_offset" { "" } else { " and not negative" }));
+                    return Err(format!(
+                        "sensors.{name}.{field} must be finite{}, got {v}",
+                        if field == "clock_offset" {
+                            ""
+                        } else {
+                            " and not negative"
+                        }
+                    ));
                 }
             }
         }
@@ -182,7 +205,11 @@ impl Scenario {
 
     /// Whether the attached model carries the errors.
     pub fn errors_applied(&self) -> Option<ModelErrors> {
-        if self.noise != NoiseLevel::None || self.model_errors_without_noise { self.model_errors } else { None }
+        if self.noise != NoiseLevel::None || self.model_errors_without_noise {
+            self.model_errors
+        } else {
+            None
+        }
     }
 }
 
@@ -222,10 +249,12 @@ mod tests {
 
     #[test]
     fn scenario_toml_reads_defaults_and_rejects_unknown_fields() {
-        let s = Scenario::from_toml_str("name = \"x\"\nmodel = \"paper-7dof\"\nnoise = \"B\"\n").unwrap();
+        let s = Scenario::from_toml_str("name = \"x\"\nmodel = \"paper-7dof\"\nnoise = \"B\"\n")
+            .unwrap();
         assert_eq!(s.noise, NoiseLevel::B);
         assert_eq!(s.duration, 100.0);
-        let e = Scenario::from_toml_str("name = \"x\"\nmodel = \"m\"\nnoize = \"B\"\n").unwrap_err();
+        let e =
+            Scenario::from_toml_str("name = \"x\"\nmodel = \"m\"\nnoize = \"B\"\n").unwrap_err();
         assert!(e.contains("noize"), "{e}");
         let mut s = Scenario::preset(Preset::Paper3Dof);
         s.sensors.wrist.rate = Some(-1.0);

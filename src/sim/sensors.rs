@@ -44,10 +44,20 @@ fn peak(acc: &mut [f64; 3], v: &Vector3<f64>) {
 /// about `p_U`), wrist wrench (link n frame, torque about `p_n`).
 pub fn sensor_readings(s: &TrueState) -> (BaseState, Wrench, Wrench) {
     let ru = s.kinematics.object.rotation.transpose();
-    let rn = s.kinematics.bodies.last().map_or(nalgebra::Matrix3::identity(), |b| b.rotation.transpose());
+    let rn = s
+        .kinematics
+        .bodies
+        .last()
+        .map_or(nalgebra::Matrix3::identity(), |b| b.rotation.transpose());
     let w = &s.wrenches;
-    let contact = Wrench { force: ru * w.contact_force, torque: ru * w.contact_torque };
-    let wrist = Wrench { force: rn * w.wrist_force, torque: rn * w.wrist_torque };
+    let contact = Wrench {
+        force: ru * w.contact_force,
+        torque: ru * w.contact_torque,
+    };
+    let wrist = Wrench {
+        force: rn * w.wrist_force,
+        torque: rn * w.wrist_torque,
+    };
     (s.base, contact, wrist)
 }
 
@@ -63,13 +73,17 @@ struct Schedule {
 
 impl Schedule {
     fn time(&self) -> Option<f64> {
-        (self.next < self.count).then(|| self.next as f64 * self.period)
+        (self.next < self.count).then_some(self.next as f64 * self.period)
     }
 }
 
 fn to_ns(start: u64, t: f64) -> u64 {
     let ns = (t * 1e9).round();
-    if ns >= 0.0 { start.saturating_add(ns as u64) } else { start.saturating_sub((-ns) as u64) }
+    if ns >= 0.0 {
+        start.saturating_add(ns as u64)
+    } else {
+        start.saturating_sub((-ns) as u64)
+    }
 }
 
 /// Noise generators of the noisy channels.
@@ -96,66 +110,121 @@ pub fn run<E>(
         SignalMagnitudes::default()
     } else {
         let mut m = SignalMagnitudes::default();
-        pass(scenario, truth, |_, s| {
-            let (b, c, w) = sensor_readings(s);
-            m.attitude = m.attitude.max(b.orientation.angle());
-            peak(&mut m.base_linear, &b.linear_velocity);
-            peak(&mut m.base_angular, &b.angular_velocity);
-            peak(&mut m.contact_force, &c.force);
-            peak(&mut m.contact_torque, &c.torque);
-            peak(&mut m.wrist_force, &w.force);
-            peak(&mut m.wrist_torque, &w.torque);
-            Ok::<(), E>(())
-        }, |_| {})?;
+        pass(
+            scenario,
+            truth,
+            |_, s| {
+                let (b, c, w) = sensor_readings(s);
+                m.attitude = m.attitude.max(b.orientation.angle());
+                peak(&mut m.base_linear, &b.linear_velocity);
+                peak(&mut m.base_angular, &b.angular_velocity);
+                peak(&mut m.contact_force, &c.force);
+                peak(&mut m.contact_torque, &c.torque);
+                peak(&mut m.wrist_force, &w.force);
+                peak(&mut m.wrist_torque, &w.torque);
+                Ok::<(), E>(())
+            },
+            |_| {},
+        )?;
         m
     };
     let seed = scenario.seed;
     let period = |role: Role| 1.0 / scenario.rate(&timing(scenario, role));
-    let noise_for = |spec: NoiseSpec, mag: [f64; 3], role: Role, stream: u64| VectorNoise::new(spec, mag, period(role), seed, stream);
+    let noise_for = |spec: NoiseSpec, mag: [f64; 3], role: Role, stream: u64| {
+        VectorNoise::new(spec, mag, period(role), seed, stream)
+    };
     let mut noises = Noises {
         attitude: noise_for(base_spec, [mags.attitude; 3], Role::Base, 1),
         base_linear: noise_for(base_spec, mags.base_linear, Role::Base, 2),
         base_angular: noise_for(base_spec, mags.base_angular, Role::Base, 3),
-        contact: [noise_for(force_spec, mags.contact_force, Role::Contact, 4), noise_for(force_spec, mags.contact_torque, Role::Contact, 5)],
-        wrist: [noise_for(force_spec, mags.wrist_force, Role::Wrist, 6), noise_for(force_spec, mags.wrist_torque, Role::Wrist, 7)],
+        contact: [
+            noise_for(force_spec, mags.contact_force, Role::Contact, 4),
+            noise_for(force_spec, mags.contact_torque, Role::Contact, 5),
+        ],
+        wrist: [
+            noise_for(force_spec, mags.wrist_force, Role::Wrist, 6),
+            noise_for(force_spec, mags.wrist_torque, Role::Wrist, 7),
+        ],
     };
     let o = &truth.object;
     emit(Sample {
-        channel: Channel { role: Role::ObjectInertia, truth: true },
+        channel: Channel {
+            role: Role::ObjectInertia,
+            truth: true,
+        },
         log_time_ns: scenario.start_time_ns,
         stamp_ns: scenario.start_time_ns,
-        payload: Payload::Inertia(InertialParameters { mass: o.mass, com: o.a, inertia: o.inertia }),
+        payload: Payload::Inertia(InertialParameters {
+            mass: o.mass,
+            com: o.a,
+            inertia: o.inertia,
+        }),
     })?;
     let names = truth.joint_names();
     let start = scenario.start_time_ns;
-    pass(scenario, truth, |sched, s| {
-        let t = s.t;
-        let stamp = t + sched.timing.clock_offset + sched.jitter.as_mut().map_or(0.0, |(d, r)| d.sample(r));
-        let log = to_ns(start, t + sched.timing.latency);
-        let (base, contact, wrist) = sensor_readings(s);
-        let (measured, true_payload) = match sched.role {
-            Role::Base => {
-                let d = noises.attitude.next(t);
-                let mut b = base;
-                b.orientation = base.orientation * UnitQuaternion::from_scaled_axis(Vector3::from(d));
-                b.linear_velocity += Vector3::from(noises.base_linear.next(t));
-                b.angular_velocity += Vector3::from(noises.base_angular.next(t));
-                (Payload::Base(b), Payload::Base(base))
-            }
-            Role::Joints => {
-                let j = JointState { names: names.clone(), position: s.joints.position.clone(), velocity: s.joints.velocity.clone() };
-                (Payload::Joints(j.clone()), Payload::Joints(j))
-            }
-            Role::Wrist | Role::Contact => {
-                let (w, n) = if sched.role == Role::Wrist { (wrist, &mut noises.wrist) } else { (contact, &mut noises.contact) };
-                let noisy = Wrench { force: w.force + Vector3::from(n[0].next(t)), torque: w.torque + Vector3::from(n[1].next(t)) };
-                (Payload::Wrench(noisy), Payload::Wrench(w))
-            }
-            Role::ObjectInertia => unreachable!("not a scheduled sensor"),
-        };
-        emit(Sample { channel: Channel { role: sched.role, truth: false }, log_time_ns: log, stamp_ns: to_ns(start, stamp), payload: measured })?;
-        emit(Sample { channel: Channel { role: sched.role, truth: true }, log_time_ns: log, stamp_ns: to_ns(start, t), payload: true_payload })
-    }, &mut progress)?;
+    pass(
+        scenario,
+        truth,
+        |sched, s| {
+            let t = s.t;
+            let stamp = t
+                + sched.timing.clock_offset
+                + sched.jitter.as_mut().map_or(0.0, |(d, r)| d.sample(r));
+            let log = to_ns(start, t + sched.timing.latency);
+            let (base, contact, wrist) = sensor_readings(s);
+            let (measured, true_payload) = match sched.role {
+                Role::Base => {
+                    let d = noises.attitude.next(t);
+                    let mut b = base;
+                    b.orientation =
+                        base.orientation * UnitQuaternion::from_scaled_axis(Vector3::from(d));
+                    b.linear_velocity += Vector3::from(noises.base_linear.next(t));
+                    b.angular_velocity += Vector3::from(noises.base_angular.next(t));
+                    (Payload::Base(b), Payload::Base(base))
+                }
+                Role::Joints => {
+                    let j = JointState {
+                        names: names.clone(),
+                        position: s.joints.position.clone(),
+                        velocity: s.joints.velocity.clone(),
+                    };
+                    (Payload::Joints(j.clone()), Payload::Joints(j))
+                }
+                Role::Wrist | Role::Contact => {
+                    let (w, n) = if sched.role == Role::Wrist {
+                        (wrist, &mut noises.wrist)
+                    } else {
+                        (contact, &mut noises.contact)
+                    };
+                    let noisy = Wrench {
+                        force: w.force + Vector3::from(n[0].next(t)),
+                        torque: w.torque + Vector3::from(n[1].next(t)),
+                    };
+                    (Payload::Wrench(noisy), Payload::Wrench(w))
+                }
+                Role::ObjectInertia => unreachable!("not a scheduled sensor"),
+            };
+            emit(Sample {
+                channel: Channel {
+                    role: sched.role,
+                    truth: false,
+                },
+                log_time_ns: log,
+                stamp_ns: to_ns(start, stamp),
+                payload: measured,
+            })?;
+            emit(Sample {
+                channel: Channel {
+                    role: sched.role,
+                    truth: true,
+                },
+                log_time_ns: log,
+                stamp_ns: to_ns(start, t),
+                payload: true_payload,
+            })
+        },
+        &mut progress,
+    )?;
     Ok(mags)
 }
 
@@ -175,7 +244,11 @@ fn pass<E>(
     mut each: impl FnMut(&mut Schedule, &TrueState) -> Result<(), E>,
     mut progress: impl FnMut(f64),
 ) -> Result<(), E> {
-    let mut sim = FreeFloating::new(truth.clone(), scenario.trajectory.clone(), scenario.max_step);
+    let mut sim = FreeFloating::new(
+        truth.clone(),
+        scenario.trajectory.clone(),
+        scenario.max_step,
+    );
     let mut schedules: Vec<Schedule> = Role::SENSORS
         .iter()
         .enumerate()
@@ -185,22 +258,31 @@ fn pass<E>(
             let jitter = (timing.stamp_jitter > 0.0).then(|| {
                 let mut rng = ChaCha8Rng::seed_from_u64(scenario.seed);
                 rng.set_stream(100 + i as u64);
-                (Normal::new(0.0, timing.stamp_jitter).expect("validated jitter"), rng)
+                (
+                    Normal::new(0.0, timing.stamp_jitter).expect("validated jitter"),
+                    rng,
+                )
             });
-            Schedule { role, timing, period: 1.0 / rate, next: 0, count: (scenario.duration * rate + 1e-9).floor() as usize + 1, jitter }
+            Schedule {
+                role,
+                timing,
+                period: 1.0 / rate,
+                next: 0,
+                count: (scenario.duration * rate + 1e-9).floor() as usize + 1,
+                jitter,
+            }
         })
         .collect();
     let mut state: Option<TrueState> = None;
     let mut last_report = 0.0;
-    loop {
-        let Some((i, t)) = schedules
+    let next = |schedules: &[Schedule]| {
+        schedules
             .iter()
             .enumerate()
             .filter_map(|(i, s)| s.time().map(|t| (i, t)))
             .min_by(|a, b| a.1.total_cmp(&b.1))
-        else {
-            break;
-        };
+    };
+    while let Some((i, t)) = next(&schedules) {
         if state.as_ref().is_none_or(|s| s.t != t) {
             state = Some(sim.state_at(t));
         }

@@ -17,7 +17,10 @@ pub struct CosineAcceleration {
 impl Default for CosineAcceleration {
     /// Table 3: `2 pi cos(pi t)` rad/s^2 on every joint.
     fn default() -> Self {
-        Self { amplitude: vec![2.0 * std::f64::consts::PI], frequency: vec![0.5] }
+        Self {
+            amplitude: vec![2.0 * std::f64::consts::PI],
+            frequency: vec![0.5],
+        }
     }
 }
 
@@ -35,9 +38,15 @@ pub struct JointMotion {
 impl CosineAcceleration {
     /// Checks the vectors have one entry or `dof` entries, all finite, frequencies positive.
     pub fn validate(&self, dof: usize) -> Result<(), String> {
-        for (name, v) in [("amplitude", &self.amplitude), ("frequency", &self.frequency)] {
+        for (name, v) in [
+            ("amplitude", &self.amplitude),
+            ("frequency", &self.frequency),
+        ] {
             if v.len() != 1 && v.len() != dof {
-                return Err(format!("trajectory.{name} needs 1 or {dof} entries, got {}", v.len()));
+                return Err(format!(
+                    "trajectory.{name} needs 1 or {dof} entries, got {}",
+                    v.len()
+                ));
             }
             if v.iter().any(|x| !x.is_finite()) {
                 return Err(format!("trajectory.{name} has a non-finite entry"));

@@ -9,6 +9,15 @@ use grapple::sim::sensors;
 use grapple::telemetry::{BaseState, Payload, Role, Sample, Wrench};
 use nalgebra::DVector;
 
+/// Samples of one time being gathered: stamp, base, joints, wrist, contact.
+type Pending = (
+    u64,
+    Option<BaseState>,
+    Option<(DVector<f64>, DVector<f64>)>,
+    Option<Wrench>,
+    Option<Wrench>,
+);
+
 /// Runs `scenario` with all sensors at one rate and groups the measured (or truth) samples
 /// of each time into an aligned sample.
 pub fn aligned_samples(
@@ -17,22 +26,9 @@ pub fn aligned_samples(
     use_truth: bool,
 ) -> Vec<AlignedSample> {
     let mut out: Vec<AlignedSample> = Vec::new();
-    let mut cur: Option<(
-        u64,
-        Option<BaseState>,
-        Option<(DVector<f64>, DVector<f64>)>,
-        Option<Wrench>,
-        Option<Wrench>,
-    )> = None;
+    let mut cur: Option<Pending> = None;
     let start = scenario.start_time_ns;
-    let mut flush = |c: &mut Option<(
-        u64,
-        Option<BaseState>,
-        Option<(DVector<f64>, DVector<f64>)>,
-        Option<Wrench>,
-        Option<Wrench>,
-    )>,
-                     out: &mut Vec<AlignedSample>| {
+    let flush = |c: &mut Option<Pending>, out: &mut Vec<AlignedSample>| {
         if let Some((ns, Some(base), Some((p, v)), Some(w), Some(c))) = c.take() {
             let t = (ns - start) as f64 * 1e-9;
             out.push(AlignedSample {

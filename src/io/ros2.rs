@@ -390,6 +390,10 @@ fn find_def(short: &str) -> Option<&'static MsgDef> {
 
 /// The `pkg/msg/Type` of a known top-level schema named `pkg/msg/Type` or `pkg/Type`.
 fn known_schema(name: &str) -> Option<&'static str> {
+    // Fast path, no allocation: the usual full name (called for every message).
+    if let Some(k) = KNOWN_SCHEMAS.iter().copied().find(|k| *k == name) {
+        return Some(k);
+    }
     let short = short_name(name);
     KNOWN_SCHEMAS
         .iter()

@@ -4,9 +4,7 @@ use super::IdentifyArgs;
 use anyhow::{Context, bail};
 use grapple::align::{FileAlignOptions, align_file};
 use grapple::identify::summary::{SummaryBuilder, render_table};
-use grapple::identify::{
-    EstimateRow, EventRow, IdentifiabilityRow, Identifier, IdentifyConfig, Preset, Sink, SummaryRow,
-};
+use grapple::identify::{Fanout, Identifier, IdentifyConfig, Preset, Sink, SummaryRow};
 use grapple::io::mapping::Mapping;
 use grapple::io::mcap_read::{McapReader, ReadOptions};
 use grapple::model::{RobotModel, from_toml_str, load_model};
@@ -79,24 +77,6 @@ pub fn recording_facts(path: &Path, lenient: bool) -> anyhow::Result<RecordingFa
         scenario,
         truth,
     })
-}
-
-/// Sends every row to several sinks.
-struct Fanout<'a>(Vec<&'a mut dyn Sink>);
-
-impl Sink for Fanout<'_> {
-    fn aligned(&mut self, s: &grapple::align::AlignedSample) {
-        self.0.iter_mut().for_each(|k| k.aligned(s));
-    }
-    fn estimate(&mut self, r: &EstimateRow) {
-        self.0.iter_mut().for_each(|k| k.estimate(r));
-    }
-    fn event(&mut self, r: &EventRow) {
-        self.0.iter_mut().for_each(|k| k.event(r));
-    }
-    fn identifiability(&mut self, r: &IdentifiabilityRow) {
-        self.0.iter_mut().for_each(|k| k.identifiability(r));
-    }
 }
 
 /// The configuration the arguments ask for.

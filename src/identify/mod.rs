@@ -41,6 +41,24 @@ pub trait Sink {
 pub struct NullSink;
 impl Sink for NullSink {}
 
+/// Sends every row to several sinks, in order.
+pub struct Fanout<'a>(pub Vec<&'a mut dyn Sink>);
+
+impl Sink for Fanout<'_> {
+    fn aligned(&mut self, s: &AlignedSample) {
+        self.0.iter_mut().for_each(|k| k.aligned(s));
+    }
+    fn estimate(&mut self, r: &EstimateRow) {
+        self.0.iter_mut().for_each(|k| k.estimate(r));
+    }
+    fn event(&mut self, r: &EventRow) {
+        self.0.iter_mut().for_each(|k| k.event(r));
+    }
+    fn identifiability(&mut self, r: &IdentifiabilityRow) {
+        self.0.iter_mut().for_each(|k| k.identifiability(r));
+    }
+}
+
 /// An ill-conditioned stretch of one method's data.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct IllConditioned {

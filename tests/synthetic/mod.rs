@@ -197,23 +197,7 @@ pub fn summary(samples: usize) -> Vec<SummaryRow> {
     b.finish(Some(&truth()))
 }
 
-/// Fans one row stream out to several sinks.
-pub struct Tee<'a>(pub Vec<&'a mut dyn Sink>);
-
-impl Sink for Tee<'_> {
-    fn aligned(&mut self, s: &AlignedSample) {
-        self.0.iter_mut().for_each(|k| k.aligned(s));
-    }
-    fn estimate(&mut self, r: &EstimateRow) {
-        self.0.iter_mut().for_each(|k| k.estimate(r));
-    }
-    fn event(&mut self, r: &EventRow) {
-        self.0.iter_mut().for_each(|k| k.event(r));
-    }
-    fn identifiability(&mut self, r: &IdentifiabilityRow) {
-        self.0.iter_mut().for_each(|k| k.identifiability(r));
-    }
-}
+pub use grapple::identify::Fanout as Tee;
 
 /// Exports a synthetic run of `samples` samples into `dir` (Parquet tables, and the report
 /// when `report_dir` is given). Returns the windows.

@@ -35,6 +35,13 @@ pub fn recording_facts(path: &Path, lenient: bool) -> anyhow::Result<RecordingFa
             ..Default::default()
         },
     )?;
+    if reader.summary_channels().is_empty() {
+        // No summary: make sure the file holds readable messages before anything else, so
+        // a cut or corrupt file is reported as such rather than as a missing attachment.
+        if let Some(Err(e)) = reader.messages()?.next() {
+            return Err(e.into());
+        }
+    }
     let model =
         match reader.attachment("model.toml")? {
             Some(bytes) => {

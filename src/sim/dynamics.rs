@@ -195,20 +195,27 @@ pub fn accelerations(
 ) -> Accelerations {
     let z = Vector3::zeros();
     let c = momentum_rate(model, k, &accelerations_given(model, k, motion, z, z));
+    // The rate is affine in the base acceleration, through the composite rigid-body inertia
+    // of the whole system: every centre of mass gets pddot_0 + wdot_0 x (r_i - p_0).
+    let p0 = k.bodies[0].joint;
     let mut m = Matrix6::zeros();
-    let mut e = Vector6::zeros();
-    for j in 0..6 {
-        e.fill(0.0);
-        e[j] = 1.0;
-        let (p, w) = (
-            Vector3::new(e[0], e[1], e[2]),
-            Vector3::new(e[3], e[4], e[5]),
-        );
-        m.set_column(
-            j,
-            &(momentum_rate(model, k, &accelerations_given(model, k, motion, p, w)) - c),
-        );
+    let mut add = |mass: f64, inertia: &Matrix3<f64>, b: &crate::kinematics::BodyKinematics| {
+        let rx = b.com.cross_matrix();
+        let dx = (b.com - p0).cross_matrix();
+        let mut blk = m.fixed_view_mut::<3, 3>(0, 0);
+        blk += Matrix3::identity() * mass;
+        let mut blk = m.fixed_view_mut::<3, 3>(0, 3);
+        blk -= dx * mass;
+        let mut blk = m.fixed_view_mut::<3, 3>(3, 0);
+        blk += rx * mass;
+        let mut blk = m.fixed_view_mut::<3, 3>(3, 3);
+        blk += world_inertia(&b.rotation, inertia) - rx * dx * mass;
+    };
+    for (i, b) in k.bodies.iter().enumerate() {
+        let body = model.body(i);
+        add(body.mass, &body.inertia, b);
     }
+    add(model.object.mass, &model.object.inertia, &k.object);
     let x = m.lu().solve(&(-c)).unwrap_or_else(Vector6::zeros);
     accelerations_given(
         model,

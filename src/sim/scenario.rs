@@ -115,7 +115,7 @@ fn default_period() -> f64 {
     0.005
 }
 fn default_step() -> f64 {
-    0.005 / 4.0
+    0.005 / 2.0
 }
 fn default_noise() -> NoiseLevel {
     NoiseLevel::Paper

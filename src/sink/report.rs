@@ -125,7 +125,13 @@ pub fn summary_markdown(info: &RunInfo, results: &RunResults) -> String {
         info.methods.join(", "),
         info.estimators.join(", ")
     );
-    for (k, v) in &info.scenario {
+    // Multi-line or machine-readable entries (the full JSON, the true model's TOML) stay
+    // in the recording's metadata and the Parquet file metadata, not in the prose.
+    for (k, v) in info
+        .scenario
+        .iter()
+        .filter(|(k, v)| *k != "json" && !v.contains('\n'))
+    {
         let _ = writeln!(s, "- scenario {k}: {v}");
     }
     let _ = writeln!(

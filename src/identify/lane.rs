@@ -84,11 +84,14 @@ impl Lane {
     }
 
     /// Feeds a window; returns the estimate after it and any switching events.
+    /// `one_step` is the window's weighted one-step regressor for this lane's method
+    /// ([`super::config::one_step_rows`]), used by the one-step form.
     pub fn update(
         &mut self,
         index: u64,
         w: &Window,
         weights: RowWeights,
+        one_step: &DMatrix<f64>,
     ) -> (EstimateRow, Vec<EventRow>) {
         let (a1, c, g) = match self.method {
             Method::Contact => (w.a1_contact, w.c_contact, w.g_contact),
@@ -161,13 +164,12 @@ impl Lane {
                 )
             }
             Solvers::One(e) => {
-                let a = super::config::one_step_rows(w, self.method, weights);
                 let mut b = DVector::zeros(6);
                 for r in 0..3 {
                     b[r] = w.b1[r] * weights.linear;
                     b[3 + r] = c[r] * weights.angular;
                 }
-                let u = e.update(w.t1, &a, &b);
+                let u = e.update(w.t1, one_step, &b);
                 push(1, u.switch);
                 let r1 = u.residual.rows(0, 3).norm() / weights.linear;
                 let r2 = u.residual.rows(3, 3).norm() / weights.angular;

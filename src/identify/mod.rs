@@ -205,10 +205,12 @@ impl Identifier {
         );
         let index = self.report.windows;
         self.report.windows += 1;
+        // The weighted one-step rows of each method (index `Method as usize`), built once per
+        // window for the identifiability trackers and the one-step lanes.
+        let rows = [Method::Momentum, Method::Contact]
+            .map(|m| config::one_step_rows(w, m, weights[m as usize]));
         for t in &mut self.trackers {
-            let wt = weights[t.method as usize];
-            let rows = config::one_step_rows(w, t.method, wt);
-            t.info.push(&rows);
+            t.info.push(&rows[t.method as usize]);
             let c = t.info.conditioning();
             let row = IdentifiabilityRow {
                 t: w.t1,
@@ -237,7 +239,8 @@ impl Identifier {
             }
         }
         for (i, lane) in self.lanes.iter_mut().enumerate() {
-            let (row, events) = lane.update(index, w, weights[lane.method as usize]);
+            let m = lane.method as usize;
+            let (row, events) = lane.update(index, w, weights[m], &rows[m]);
             for e in &events {
                 sink.event(e);
             }

@@ -83,9 +83,8 @@ impl Sink for SummaryBuilder {
     }
 }
 
-/// Renders summary rows as the paper's Table 6: one line per parameter, one column group
-/// (mean, error %) per method x estimator.
-pub fn render_table(rows: &[SummaryRow]) -> String {
+/// The lanes (method, estimator) of summary rows, in first-seen order.
+pub fn lanes(rows: &[SummaryRow]) -> Vec<(Method, String)> {
     let mut lanes: Vec<(Method, String)> = Vec::new();
     for r in rows {
         if !lanes
@@ -95,6 +94,13 @@ pub fn render_table(rows: &[SummaryRow]) -> String {
             lanes.push((r.method, r.estimator.clone()));
         }
     }
+    lanes
+}
+
+/// Renders summary rows as the paper's Table 6: one line per parameter, one column group
+/// (mean, error %) per method x estimator.
+pub fn render_table(rows: &[SummaryRow]) -> String {
+    let lanes = lanes(rows);
     let mut out = format!("{:<5} {:>12}", "param", "truth");
     for (m, e) in &lanes {
         out += &format!(" | {:>24}", format!("{} {}", m.name(), e));

@@ -69,15 +69,7 @@ pub fn write_report(
 
 /// Table 6 as Markdown: one line per parameter, one column per lane with `mean (error %)`.
 pub fn table6_markdown(rows: &[SummaryRow]) -> String {
-    let mut lanes: Vec<(Method, String)> = Vec::new();
-    for r in rows {
-        if !lanes
-            .iter()
-            .any(|(m, e)| *m == r.method && *e == r.estimator)
-        {
-            lanes.push((r.method, r.estimator.clone()));
-        }
-    }
+    let lanes = crate::identify::summary::lanes(rows);
     let mut s = String::from("| parameter | unit | truth |");
     for (m, e) in &lanes {
         let _ = write!(s, " {} {} |", m.name(), e);

@@ -255,6 +255,7 @@ fn simulating_runner(path: &Path, work: &Path) -> Result<BatchItem, String> {
         summary: &rows,
         report: &report,
         align_report: String::new(),
+        topics: Default::default(),
     };
     pq.finish(&results).map_err(|e| e.to_string())?;
     write_report(work, &info, &results, &series).map_err(|e| e.to_string())?;

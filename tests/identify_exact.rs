@@ -40,10 +40,22 @@ fn worst_error(p: &Parameters, truth: &InertialParameters) -> [f64; 3] {
 }
 
 fn run(p: Preset, form: Form, rule: Rule, duration: f64) -> Vec<(Method, [f64; 3])> {
+    run_sampled(p, form, rule, duration, 0.005)
+}
+
+/// As [`run`], with the scenario sampled every `period` s instead of the presets' 5 ms.
+fn run_sampled(
+    p: Preset,
+    form: Form,
+    rule: Rule,
+    duration: f64,
+    period: f64,
+) -> Vec<(Method, [f64; 3])> {
     let truth = preset(p);
     let mut sc = Scenario::preset(p);
     sc.noise = NoiseLevel::None;
     sc.duration = duration;
+    sc.sample_period = period;
     let samples = common::aligned_samples(&sc, &truth, false);
     let mut cfg = IdentifyConfig::preset(IdPreset::Paper);
     cfg.form = form;
@@ -99,5 +111,30 @@ fn noise_free_batch_ls_is_exact_7dof() {
         let tol = if m == Method::Momentum { 1e-9 } else { 1e-3 };
         assert!(e.iter().all(|x| *x < tol), "{m:?}: {e:?}");
         eprintln!("7dof {m:?} trapezoid {e:?}");
+    }
+}
+
+/// The contact method's trapezoid error is the rule's own truncation error: halving the
+/// sample period divides it by 4 (h^2) on every parameter group, and at 400 Hz it is under
+/// 1e-4. At the presets' 200 Hz it is 1.8e-4 (3-DOF) and 3.7e-4 (7-DOF) on inertia, as
+/// DESIGN.md section 3 measured; Simpson's rule removes it (the tests above).
+#[test]
+fn trapezoid_error_is_second_order_in_the_sample_period() {
+    for p in [Preset::Paper3Dof, Preset::Paper7Dof] {
+        let contact = |h: f64| {
+            run_sampled(p, Form::TwoStep, Rule::Trapezoid, 4.0, h)
+                .into_iter()
+                .find(|(m, _)| *m == Method::Contact)
+                .map(|(_, e)| e)
+                .expect("contact lane")
+        };
+        let (coarse, fine) = (contact(0.005), contact(0.0025));
+        for k in 0..3 {
+            let ratio = coarse[k] / fine[k];
+            assert!((3.8..4.2).contains(&ratio), "{p:?} group {k}: ratio {ratio}");
+        }
+        assert!(coarse[2] > 1e-4, "{p:?}: 200 Hz inertia error {coarse:?}");
+        assert!(fine.iter().all(|e| *e < 1e-4), "{p:?}: 400 Hz {fine:?}");
+        eprintln!("{p:?} trapezoid 200 Hz {coarse:?}, 400 Hz {fine:?}");
     }
 }

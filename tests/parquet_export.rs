@@ -186,6 +186,7 @@ fn child_export(dir: &Path) {
             summary: &rows,
             report: &report,
             align_report: String::new(),
+            topics: Default::default(),
         })
         .unwrap();
         run += 1;
@@ -297,6 +298,7 @@ fn report_of_a_simulated_run() {
         summary: &rows,
         report: &report,
         align_report: String::new(),
+        topics: Default::default(),
     };
     let tables = pq.finish(&results).unwrap();
     assert_eq!(tables.rows("estimates"), Some(report.windows * 4));

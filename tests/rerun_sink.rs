@@ -190,6 +190,7 @@ fn bench_save_against_no_sink_7dof() {
             summary: &[],
             report: &report,
             align_report: String::new(),
+            topics: Default::default(),
         })
         .expect("finish");
         best[1] = best[1].min(t.elapsed().as_secs_f64());

@@ -108,6 +108,18 @@ pub fn config(a: &IdentifyArgs) -> anyhow::Result<(IdentifyConfig, String)> {
     Ok((cfg, name))
 }
 
+/// One line per topic field with rejected samples: count, first and last time.
+fn rejection_lines(results: &RunResults) -> String {
+    let mut out = String::new();
+    for g in results.rejection_groups() {
+        out += &format!(
+            "spike filter: {} sample(s) of {} {} replaced by the window median, {:.3} s to {:.3} s\n",
+            g.count, g.source.topic, g.source.field, g.first, g.last
+        );
+    }
+    out
+}
+
 /// What one identification produced.
 pub struct Outcome {
     /// Table 6 rows.
@@ -211,6 +223,15 @@ pub fn run(a: IdentifyArgs) -> anyhow::Result<Outcome> {
         summary: &rows,
         report: &report,
         align_report: samples.report().to_text(),
+        topics: samples
+            .roles()
+            .map(|rm| {
+                rm.roles
+                    .iter()
+                    .map(|(role, rt)| (role.name().to_string(), rt.topic.clone()))
+                    .collect()
+            })
+            .unwrap_or_default(),
     };
     if let Some(p) = parquet {
         p.finish(&results)?;
@@ -229,6 +250,17 @@ pub fn run(a: IdentifyArgs) -> anyhow::Result<Outcome> {
             "summary": rows,
             "windows": report.windows,
             "rejected": report.rejected_counts,
+            "rejected_samples": report.rejected.iter().map(|r| {
+                let src = results.source_of(r.channel);
+                serde_json::json!({
+                    "channel": r.channel,
+                    "topic": src.topic,
+                    "field": src.field,
+                    "t": r.t,
+                    "time_ns": r.time_ns,
+                    "score": r.score,
+                })
+            }).collect::<Vec<_>>(),
             "ill_conditioned": report.ill_conditioned,
         });
         println!("{}", serde_json::to_string_pretty(&v)?);
@@ -240,9 +272,7 @@ pub fn run(a: IdentifyArgs) -> anyhow::Result<Outcome> {
             cfg.summary_span
         );
         print!("{}", render_table(&rows));
-        if !report.rejected_counts.is_empty() {
-            println!("rejected samples (Hampel): {:?}", report.rejected_counts);
-        }
+        print!("{}", rejection_lines(&results));
         for ill in &report.ill_conditioned {
             println!(
                 "warning: {} method ill-conditioned from {:.2} s to {:.2} s (condition number up to {:.3e})",

@@ -35,6 +35,8 @@ pub struct Rejected {
     pub channel: &'static str,
     /// Time, s on the aligned timeline.
     pub t: f64,
+    /// Absolute time of the sample, ns since the Unix epoch (the recording's clock).
+    pub time_ns: u64,
     /// Largest deviation from the median, in scaled MADs.
     pub score: f64,
 }
@@ -110,9 +112,19 @@ impl Conditioner {
         &self.counts
     }
 
-    fn reject(&mut self, channel: &'static str, t: f64, score: f64) {
+    /// Records a rejection at timeline time `t`; `anchor` is a buffered sample whose
+    /// `(t, time_ns)` pair converts `t` to the recording's clock.
+    fn reject(&mut self, anchor: usize, channel: &'static str, t: f64, score: f64) {
+        let a = &self.buffer[anchor];
+        let offset_ns = ((t - a.t) * 1e9).round() as i128;
+        let time_ns = (a.time_ns as i128 + offset_ns).clamp(0, u64::MAX as i128) as u64;
         *self.counts.entry(channel).or_default() += 1;
-        self.rejected.push(Rejected { channel, t, score });
+        self.rejected.push(Rejected {
+            channel,
+            t,
+            time_ns,
+            score,
+        });
     }
 
     /// Feeds one sample; returns the samples that are now conditioned (delayed).
@@ -155,7 +167,7 @@ impl Conditioner {
         let lin: Vec<_> = self.buffer.iter().map(|s| s.base.linear_velocity).collect();
         if let Some((v, score)) = hampel(&lin, mid, th) {
             self.buffer[mid].base.linear_velocity = v;
-            self.reject("base.linear_velocity", t, score);
+            self.reject(mid, "base.linear_velocity", t, score);
         }
         let ang: Vec<_> = self
             .buffer
@@ -164,7 +176,7 @@ impl Conditioner {
             .collect();
         if let Some((v, score)) = hampel(&ang, mid, th) {
             self.buffer[mid].base.angular_velocity = v;
-            self.reject("base.angular_velocity", t, score);
+            self.reject(mid, "base.angular_velocity", t, score);
         }
         let q_mid = self.buffer[mid].base.orientation;
         let att: Vec<_> = self
@@ -174,7 +186,7 @@ impl Conditioner {
             .collect();
         if let Some((v, score)) = hampel(&att, mid, th) {
             self.buffer[mid].base.orientation = q_mid * UnitQuaternion::from_scaled_axis(v);
-            self.reject("base.attitude", t, score);
+            self.reject(mid, "base.attitude", t, score);
         }
         self.filter_raw(mid, |s| &mut s.raw_wrist, ["wrist.force", "wrist.torque"]);
         self.filter_raw(
@@ -220,7 +232,7 @@ impl Conditioner {
             field(&mut self.buffer[mid])[j - start] = w;
         }
         for (c, t, s) in hits {
-            self.reject(c, t, s);
+            self.reject(mid, c, t, s);
         }
     }
 }

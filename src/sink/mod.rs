@@ -42,4 +42,72 @@ pub struct RunResults<'a> {
     pub report: &'a RunReport,
     /// The aligner's report as text.
     pub align_report: String,
+    /// The topic each role was read from (`base` -> `/spacecraft/odom`), as resolved by the
+    /// reader; empty when the run had no recording behind it.
+    pub topics: BTreeMap<String, String>,
+}
+
+/// Where a rejected sample came from in the recording: topic and ROS 2 message field.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct SampleSource {
+    /// Topic, e.g. `/spacecraft/odom`; the channel's role name when the topic is unknown.
+    pub topic: String,
+    /// Message field, e.g. `twist.twist.angular`; empty for an unknown channel.
+    pub field: String,
+}
+
+/// The rejected samples of one topic field, summarised.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RejectionGroup {
+    /// Topic and field.
+    pub source: SampleSource,
+    /// Samples replaced.
+    pub count: usize,
+    /// First and last rejection, s on the aligned timeline.
+    pub first: f64,
+    /// Last rejection, s.
+    pub last: f64,
+    /// Largest score, scaled MADs.
+    pub worst: f64,
+}
+
+impl RunResults<'_> {
+    /// The rejected samples grouped by topic and field, in topic order.
+    pub fn rejection_groups(&self) -> Vec<RejectionGroup> {
+        let mut groups: BTreeMap<(String, String), RejectionGroup> = BTreeMap::new();
+        for r in &self.report.rejected {
+            let source = self.source_of(r.channel);
+            let key = (source.topic.clone(), source.field.clone());
+            let g = groups.entry(key).or_insert(RejectionGroup {
+                source,
+                count: 0,
+                first: f64::INFINITY,
+                last: f64::NEG_INFINITY,
+                worst: 0.0,
+            });
+            g.count += 1;
+            g.first = g.first.min(r.t);
+            g.last = g.last.max(r.t);
+            g.worst = g.worst.max(r.score);
+        }
+        groups.into_values().collect()
+    }
+
+    /// The topic and message field of a conditioning channel (`base.angular_velocity`).
+    pub fn source_of(&self, channel: &str) -> SampleSource {
+        match crate::io::topics::ros_field(channel) {
+            Some((role, field)) => SampleSource {
+                topic: self
+                    .topics
+                    .get(role.name())
+                    .cloned()
+                    .unwrap_or_else(|| role.name().to_string()),
+                field: field.to_string(),
+            },
+            None => SampleSource {
+                topic: channel.to_string(),
+                field: String::new(),
+            },
+        }
+    }
 }

@@ -217,8 +217,14 @@ impl ParquetSink {
         }
         let mut rejections = self.table("rejections", schema::rejections())?;
         for r in &results.report.rejected {
+            let src = results.source_of(r.channel);
             rejections.push(|row| {
-                row.str(r.channel).f64(r.t).f64(r.score);
+                row.str(r.channel)
+                    .str(&src.topic)
+                    .str(&src.field)
+                    .f64(r.t)
+                    .i64(i64::try_from(r.time_ns).unwrap_or(i64::MAX))
+                    .f64(r.score);
             })?;
         }
         let mut ill = self.table("ill_conditioned", schema::ill_conditioned())?;

@@ -105,6 +105,44 @@ pub fn table6_markdown(rows: &[SummaryRow]) -> String {
     s
 }
 
+/// Most rejected samples listed one by one in the report; the rest are in
+/// `tables/rejections.parquet`.
+const LISTED_REJECTIONS: usize = 40;
+
+/// The spike filter's rejections: per topic field, then the first samples one by one with
+/// their recording stamps.
+fn rejections_markdown(results: &RunResults) -> String {
+    let mut s = String::from(
+        "\n## Samples replaced by the spike filter\n\n| topic | field | samples | first (s) | last (s) | worst score (MADs) |\n|---|---|---|---|---|---|\n",
+    );
+    for g in results.rejection_groups() {
+        let _ = writeln!(
+            s,
+            "| `{}` | `{}` | {} | {:.3} | {:.3} | {:.1} |",
+            g.source.topic, g.source.field, g.count, g.first, g.last, g.worst
+        );
+    }
+    let mut all: Vec<_> = results.report.rejected.iter().collect();
+    all.sort_by(|a, b| a.t.total_cmp(&b.t));
+    s += "\n| t (s) | stamp (ns) | topic | field | score (MADs) |\n|---|---|---|---|---|\n";
+    for r in all.iter().take(LISTED_REJECTIONS) {
+        let src = results.source_of(r.channel);
+        let _ = writeln!(
+            s,
+            "| {:.3} | {} | `{}` | `{}` | {:.1} |",
+            r.t, r.time_ns, src.topic, src.field, r.score
+        );
+    }
+    if all.len() > LISTED_REJECTIONS {
+        let _ = writeln!(
+            s,
+            "\n{} more in `rejections.parquet` of the tables.",
+            all.len() - LISTED_REJECTIONS
+        );
+    }
+    s
+}
+
 /// The text of `summary.md` of one run, without the list of plots.
 pub fn summary_markdown(info: &RunInfo, results: &RunResults) -> String {
     let r = results.report;
@@ -140,11 +178,8 @@ pub fn summary_markdown(info: &RunInfo, results: &RunResults) -> String {
     } else {
         s += &table6_markdown(results.summary);
     }
-    if !r.rejected_counts.is_empty() {
-        s += "\n## Rejected samples per channel\n\n| channel | samples |\n|---|---|\n";
-        for (c, n) in &r.rejected_counts {
-            let _ = writeln!(s, "| {c} | {n} |");
-        }
+    if !r.rejected.is_empty() {
+        s += &rejections_markdown(results);
     }
     s += "\n## Ill-conditioned stretches\n\n";
     if r.ill_conditioned.is_empty() {

@@ -44,7 +44,8 @@ EXPECTED_TYPES = {
     "identifiability": {"condition": pa.float64(), "ill_conditioned": pa.bool_()},
     "summary": {"parameter": pa.string(), "mean": pa.float64(), "truth": pa.float64(),
                 "error_percent": pa.float64()},
-    "rejections": {"channel": pa.string(), "score": pa.float64()},
+    "rejections": {"channel": pa.string(), "topic": pa.string(), "field": pa.string(),
+                   "time_ns": pa.int64(), "score": pa.float64()},
     "ill_conditioned": {"from": pa.float64(), "worst_condition": pa.float64()},
 }
 UNITS = {
@@ -73,6 +74,12 @@ def check_table(path, name, rows, recording):
         check(md.get(b"frame") == b"base", "telemetry.base_wx: frame")
     table = f.read()
     check(table.num_rows == rows, f"{name}: read {table.num_rows} rows")
+    if name == "rejections" and rows:
+        first = table.to_pylist()[0]
+        want = {"channel": "base.angular_velocity", "topic": "/sc/odom",
+                "field": "twist.twist.angular", "time_ns": 1_700_000_030_000_000_000}
+        got = {k: first[k] for k in want}
+        check(got == want, f"rejections first row {got}, expected {want}")
     n = sql(f"SELECT count(*) FROM read_parquet('{path}')").fetchone()[0]
     check(n == rows, f"{name}: DuckDB counts {n}, expected {rows}")
     return f.metadata.num_row_groups

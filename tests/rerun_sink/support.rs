@@ -142,6 +142,7 @@ pub fn run_with(target: RerunTarget, seconds: f64, midway: impl FnOnce()) -> (Co
         summary: &[],
         report: &report,
         align_report: "synthetic".into(),
+        topics: Default::default(),
     };
     let warnings = tee.sink.warnings();
     tee.sink.finish(&results).expect("finish");

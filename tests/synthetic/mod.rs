@@ -172,11 +172,13 @@ pub fn report(windows: u64) -> RunReport {
             Rejected {
                 channel: "base.angular_velocity",
                 t: 30.0,
+                time_ns: 1_700_000_030_000_000_000,
                 score: 12.5,
             },
             Rejected {
                 channel: "base.angular_velocity",
                 t: 35.0,
+                time_ns: 1_700_000_035_000_000_000,
                 score: 8.0,
             },
         ],
@@ -233,6 +235,7 @@ pub fn export(
         summary: &rows,
         report: &report,
         align_report: "aligned: synthetic".into(),
+        topics: BTreeMap::from([("base".to_string(), "/sc/odom".to_string())]),
     };
     pq.finish(&results).map_err(|e| e.to_string())?;
     if let Some(r) = report_dir {

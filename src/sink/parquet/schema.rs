@@ -161,7 +161,10 @@ pub fn summary() -> Schema {
 pub fn rejections() -> Schema {
     Schema::new(vec![
         text("channel"),
+        text("topic"),
+        text("field"),
         f64c("t", "s", ""),
+        field("time_ns", DataType::Int64, false, "ns", ""),
         f64c("score", "scaled MAD", ""),
     ])
 }

@@ -27,8 +27,11 @@ pub(super) fn send_summary(rec: &RecordingStream, r: &RunResults) -> Result<(), 
         "\n{} windows, {} skipped\n\n",
         r.report.windows, r.report.windows_skipped
     ));
-    for (ch, n) in &r.report.rejected_counts {
-        md.push_str(&format!("* {ch}: {n} samples rejected\n"));
+    for g in r.rejection_groups() {
+        md.push_str(&format!(
+            "* `{}` `{}`: {} samples replaced by the spike filter, {:.3}-{:.3} s\n",
+            g.source.topic, g.source.field, g.count, g.first, g.last
+        ));
     }
     for s in &r.report.ill_conditioned {
         md.push_str(&format!(

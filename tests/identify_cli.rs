@@ -90,8 +90,72 @@ fn grapple_preset_meets_its_accuracy_under_paper_noise() {
                 worst(&m),
                 worst(&e)
             );
+            check_impulses_reported(&v, scenario, seed);
         }
     }
+}
+
+/// The paper's noise puts an impulse on the one sample at 30, 35, 40 and 55 s of every
+/// noisy channel (DESIGN.md section 5). Each must be reported once, with its topic, message
+/// field and recording stamp; false alarms stay rare.
+fn check_impulses_reported(v: &Value, scenario: &str, seed: &str) {
+    let start_ns = 1_767_225_600_000_000_000i64; // the presets' start_time_ns, 2026-01-01
+    let expected = [
+        ("base.attitude", "/spacecraft/odom", "pose.pose.orientation"),
+        (
+            "base.linear_velocity",
+            "/spacecraft/odom",
+            "twist.twist.linear",
+        ),
+        (
+            "base.angular_velocity",
+            "/spacecraft/odom",
+            "twist.twist.angular",
+        ),
+        ("wrist.force", "/wrist/wrench", "wrench.force"),
+        ("wrist.torque", "/wrist/wrench", "wrench.torque"),
+        ("contact.force", "/object/contact_wrench", "wrench.force"),
+        ("contact.torque", "/object/contact_wrench", "wrench.torque"),
+    ];
+    let rows = v["rejected_samples"].as_array().unwrap();
+    let mut others = 0;
+    for r in rows {
+        let t = r["t"].as_f64().unwrap();
+        let stamp = r["time_ns"].as_i64().unwrap();
+        assert!(
+            (stamp - start_ns - (t * 1e9).round() as i64).abs() < 1000,
+            "{scenario} {seed}: stamp {stamp} does not match t {t}"
+        );
+        let (ch, topic, field) = expected
+            .iter()
+            .find(|e| r["channel"] == e.0)
+            .unwrap_or_else(|| panic!("unknown channel in {r}"));
+        assert_eq!(
+            (r["topic"].as_str(), r["field"].as_str()),
+            (Some(*topic), Some(*field)),
+            "{ch}"
+        );
+        if ![30.0, 35.0, 40.0, 55.0]
+            .iter()
+            .any(|i| (t - i).abs() < 1e-6)
+        {
+            others += 1;
+        }
+    }
+    for (ch, _, _) in expected {
+        for impulse in [30.0, 35.0, 40.0, 55.0] {
+            let n = rows
+                .iter()
+                .filter(|r| r["channel"] == ch && (r["t"].as_f64().unwrap() - impulse).abs() < 1e-6)
+                .count();
+            assert_eq!(
+                n, 1,
+                "{scenario} {seed}: {ch} impulse at {impulse} s reported {n} times"
+            );
+        }
+    }
+    assert!(others <= 5, "{scenario} {seed}: {others} false alarms");
+    eprintln!("{scenario} seed {seed}: 28 impulses reported, {others} other samples replaced");
 }
 
 #[test]

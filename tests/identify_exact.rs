@@ -131,7 +131,10 @@ fn trapezoid_error_is_second_order_in_the_sample_period() {
         let (coarse, fine) = (contact(0.005), contact(0.0025));
         for k in 0..3 {
             let ratio = coarse[k] / fine[k];
-            assert!((3.8..4.2).contains(&ratio), "{p:?} group {k}: ratio {ratio}");
+            assert!(
+                (3.8..4.2).contains(&ratio),
+                "{p:?} group {k}: ratio {ratio}"
+            );
         }
         assert!(coarse[2] > 1e-4, "{p:?}: 200 Hz inertia error {coarse:?}");
         assert!(fine.iter().all(|e| *e < 1e-4), "{p:?}: 400 Hz {fine:?}");

@@ -67,7 +67,7 @@ pub struct ConfigFile {
 pub enum HampelFile {
     /// `hampel = false` disables it, `true` uses defaults.
     Enabled(bool),
-    /// `[hampel] half_width = 4, threshold = 5.0`.
+    /// `[hampel] half_width = 15, threshold = 8.0`.
     Settings {
         /// Samples each side.
         half_width: usize,

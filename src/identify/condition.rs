@@ -68,7 +68,7 @@ fn robust_trend(col: &[f64], mid: usize, scratch: &mut Vec<f64>) -> impl Fn(usiz
         for (g, node) in nodes.iter_mut().enumerate() {
             let mut idx: Vec<usize> = (g * n / 3..(g + 1) * n / 3).filter(|&j| j != mid).collect();
             // An odd group has a middle sample, where a monotone stretch puts its median.
-            if idx.len() % 2 == 0 {
+            if idx.len().is_multiple_of(2) {
                 idx.pop();
             }
             scratch.clear();

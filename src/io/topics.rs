@@ -159,6 +159,23 @@ impl Frames {
     }
 }
 
+/// The role and ROS 2 message field behind a conditioning channel name
+/// (`base.angular_velocity` -> `(Base, "twist.twist.angular")`), so a rejected sample can be
+/// reported with the topic and field a Foxglove or ROS user would look at.
+pub fn ros_field(channel: &str) -> Option<(Role, &'static str)> {
+    Some(match channel {
+        "base.attitude" => (Role::Base, "pose.pose.orientation"),
+        "base.position" => (Role::Base, "pose.pose.position"),
+        "base.linear_velocity" => (Role::Base, "twist.twist.linear"),
+        "base.angular_velocity" => (Role::Base, "twist.twist.angular"),
+        "wrist.force" => (Role::Wrist, "wrench.force"),
+        "wrist.torque" => (Role::Wrist, "wrench.torque"),
+        "contact.force" => (Role::Contact, "wrench.force"),
+        "contact.torque" => (Role::Contact, "wrench.torque"),
+        _ => return None,
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -209,21 +226,4 @@ mod tests {
         assert_eq!(f.child_frame(Role::Base), Some("base_link"));
         assert_eq!(f.child_frame(Role::Wrist), None);
     }
-}
-
-/// The role and ROS 2 message field behind a conditioning channel name
-/// (`base.angular_velocity` -> `(Base, "twist.twist.angular")`), so a rejected sample can be
-/// reported with the topic and field a Foxglove or ROS user would look at.
-pub fn ros_field(channel: &str) -> Option<(Role, &'static str)> {
-    Some(match channel {
-        "base.attitude" => (Role::Base, "pose.pose.orientation"),
-        "base.position" => (Role::Base, "pose.pose.position"),
-        "base.linear_velocity" => (Role::Base, "twist.twist.linear"),
-        "base.angular_velocity" => (Role::Base, "twist.twist.angular"),
-        "wrist.force" => (Role::Wrist, "wrench.force"),
-        "wrist.torque" => (Role::Wrist, "wrench.torque"),
-        "contact.force" => (Role::Contact, "wrench.force"),
-        "contact.torque" => (Role::Contact, "wrench.torque"),
-        _ => return None,
-    })
 }

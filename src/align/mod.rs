@@ -8,6 +8,8 @@
 //! * Gaps: consecutive samples of a role further apart than `max_gap_periods` periods
 //!   are not bridged; the stream splits into segments (`AlignedSample::segment`).
 //! * Out-of-order samples are re-sorted within `reorder_window_s`; later ones are dropped.
+//! * A header stamp that leaves its topic's usual offset to log time by more than
+//!   `max_stamp_skew_s` is dropped as an outlier (the file pipeline's check).
 //!   Exact duplicates (same role, same time) and samples with NaN/Inf are dropped.
 //! * Raw wrist and contact samples with time in `(previous t, t]` travel with each sample
 //!   (after a segment break: since the previous timeline point).
@@ -77,10 +79,15 @@ pub struct AlignConfig {
     pub max_events: usize,
     /// Cap on raw wrench samples held per role between two timeline points.
     pub max_raw: usize,
+    /// A header stamp further than this from its topic's usual offset to log time is an
+    /// outlier and is dropped (file readers only), s. One far-future stamp would otherwise
+    /// make every later sample of its topic late.
+    pub max_stamp_skew_s: f64,
 }
 
 impl Default for AlignConfig {
-    /// Base stamps, gaps > 5 periods, 50 ms reorder window, 5 events per kind.
+    /// Base stamps, gaps > 5 periods, 50 ms reorder window, 5 events per kind, stamps
+    /// within 1 s of their topic's usual offset to log time.
     fn default() -> Self {
         Self {
             period_s: None,
@@ -88,6 +95,7 @@ impl Default for AlignConfig {
             reorder_window_s: 0.05,
             max_events: 5,
             max_raw: 100_000,
+            max_stamp_skew_s: 1.0,
         }
     }
 }

@@ -59,6 +59,36 @@ pub enum PipelineError {
 /// scan goes).
 const RESOLVE_AFTER: usize = 256;
 
+/// Recent `header stamp - log time` offsets of one topic (or of all), ns.
+#[derive(Debug, Default)]
+struct SkewTracker {
+    recent: VecDeque<i64>,
+}
+
+impl SkewTracker {
+    /// Offsets kept for the reference.
+    const KEEP: usize = 15;
+
+    /// The median of the recent offsets, once there are three.
+    fn reference(&self) -> Option<i64> {
+        if self.recent.len() < 3 {
+            return None;
+        }
+        let mut v: Vec<i64> = self.recent.iter().copied().collect();
+        v.sort_unstable();
+        Some(v[v.len() / 2])
+    }
+
+    /// Remembers an offset (outliers included, so a lasting clock change is followed
+    /// after about `KEEP / 2` samples).
+    fn observe(&mut self, offset: i64) {
+        if self.recent.len() == Self::KEEP {
+            self.recent.pop_front();
+        }
+        self.recent.push_back(offset);
+    }
+}
+
 /// The aligned samples of a file, streamed.
 #[derive(Debug)]
 pub struct AlignedFile {
@@ -67,6 +97,8 @@ pub struct AlignedFile {
     options: FileAlignOptions,
     roles: Option<RoleMap>,
     by_channel: HashMap<u16, Option<(Role, TimeSource, i64)>>,
+    skew: HashMap<u16, SkewTracker>,
+    skew_all: SkewTracker,
     held: VecDeque<RawMessage>,
     aligner: Aligner,
     stopped_at: Option<u64>,
@@ -87,6 +119,8 @@ pub fn align_file(
         options,
         roles: None,
         by_channel: HashMap::new(),
+        skew: HashMap::new(),
+        skew_all: SkewTracker::default(),
         held: VecDeque::new(),
         aligner,
         stopped_at: None,
@@ -174,6 +208,9 @@ impl AlignedFile {
                     TimeSource::Header => d.stamp_ns.filter(|s| *s != 0).unwrap_or(m.log_time_ns),
                     TimeSource::Log => m.log_time_ns,
                 };
+                if timestamps == TimeSource::Header && self.stamp_is_outlier(m, role, raw) {
+                    return;
+                }
                 let t = (raw as i128 - offset as i128).clamp(0, u64::MAX as i128) as u64;
                 self.aligner.push(role, t, &d.payload);
             }
@@ -184,6 +221,34 @@ impl AlignedFile {
                 e.to_string(),
             ),
         }
+    }
+
+    /// Checks a header stamp against its topic's usual offset to log time (or, for a
+    /// topic's first samples, every topic's); records and drops an outlier.
+    fn stamp_is_outlier(&mut self, m: &RawMessage, role: Role, stamp: u64) -> bool {
+        let offset = (stamp as i128 - m.log_time_ns as i128)
+            .clamp(i64::MIN as i128, i64::MAX as i128) as i64;
+        let own = self.skew.entry(m.channel.id).or_default();
+        let reference = own.reference().or_else(|| self.skew_all.reference());
+        own.observe(offset);
+        let limit = (self.options.align.max_stamp_skew_s.max(0.0) * 1e9) as i64;
+        let outlier =
+            reference.is_some_and(|r| offset.saturating_sub(r).unsigned_abs() > limit as u64);
+        if !outlier {
+            self.skew_all.observe(offset);
+            return false;
+        }
+        let r = reference.unwrap_or(0);
+        let rep = self.aligner.report_mut();
+        rep.role_mut(role).received += 1;
+        rep.record_with(EventKind::StampOutlier, role, m.log_time_ns, || {
+            format!(
+                "header stamp {stamp} ns is {:+.3} s from log time, the topic's usual offset is {:+.3} s",
+                offset as f64 * 1e-9,
+                r as f64 * 1e-9
+            )
+        });
+        true
     }
 
     fn pull(&mut self) -> Result<bool, PipelineError> {

@@ -26,6 +26,9 @@ pub enum EventKind {
     RawOverflow,
     /// A message of a sensor role that could not be decoded (pipeline only).
     Undecodable,
+    /// A header stamp far from its topic's usual offset to log time was dropped
+    /// (pipeline only).
+    StampOutlier,
 }
 
 /// One instance of a decision.

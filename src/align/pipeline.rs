@@ -59,24 +59,25 @@ pub enum PipelineError {
 /// scan goes).
 const RESOLVE_AFTER: usize = 256;
 
-/// Recent `header stamp - log time` offsets of one topic (or of all), ns.
+/// Recent `header stamp - log time` offsets of one topic (or of all), ns, and their
+/// median, refreshed every few samples (a clock offset drifts slowly; sorting per message
+/// would cost more than the decode).
 #[derive(Debug, Default)]
 struct SkewTracker {
     recent: VecDeque<i64>,
+    median: Option<i64>,
+    since_refresh: usize,
 }
 
 impl SkewTracker {
     /// Offsets kept for the reference.
     const KEEP: usize = 15;
+    /// Observations between two refreshes of the median.
+    const REFRESH: usize = 8;
 
     /// The median of the recent offsets, once there are three.
     fn reference(&self) -> Option<i64> {
-        if self.recent.len() < 3 {
-            return None;
-        }
-        let mut v: Vec<i64> = self.recent.iter().copied().collect();
-        v.sort_unstable();
-        Some(v[v.len() / 2])
+        self.median
     }
 
     /// Remembers an offset (outliers included, so a lasting clock change is followed
@@ -86,6 +87,18 @@ impl SkewTracker {
             self.recent.pop_front();
         }
         self.recent.push_back(offset);
+        self.since_refresh += 1;
+        if self.recent.len() >= 3 && (self.median.is_none() || self.since_refresh >= Self::REFRESH)
+        {
+            let mut v = [0i64; Self::KEEP];
+            let n = self.recent.len();
+            for (slot, x) in v.iter_mut().zip(&self.recent) {
+                *slot = *x;
+            }
+            v[..n].sort_unstable();
+            self.median = Some(v[n / 2]);
+            self.since_refresh = 0;
+        }
     }
 }
 

@@ -212,3 +212,38 @@ fn bad_input_is_a_sentence_and_a_non_zero_exit() {
     assert!(err.contains("duration"), "{err}");
     assert!(!dir.path().join("x.mcap").exists());
 }
+
+/// The report's configuration block is the complete effective configuration: fed back with
+/// `--config`, it reproduces the run's Table 6 exactly (here the paper preset with a
+/// shorter summary span, so the block must carry both).
+#[test]
+fn the_reports_configuration_repeats_the_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let rec = Path::new(env!("CARGO_MANIFEST_DIR")).join("recordings/paper-3dof.mcap");
+    let report = dir.path().join("report");
+    let first = identify_json(
+        &rec,
+        &[
+            "--preset",
+            "paper",
+            "--last",
+            "5",
+            "--report",
+            report.to_str().unwrap(),
+        ],
+    );
+    let md = std::fs::read_to_string(report.join("summary.md")).unwrap();
+    let block = md
+        .split("```toml\n")
+        .nth(1)
+        .unwrap()
+        .split("```")
+        .next()
+        .unwrap();
+    assert!(block.contains("summary_span = 5.0"), "{block}");
+    let cfg = dir.path().join("repeat.toml");
+    std::fs::write(&cfg, block).unwrap();
+    let again = identify_json(&rec, &["--config", cfg.to_str().unwrap()]);
+    assert_eq!(first["summary"], again["summary"]);
+    assert_eq!(first["windows"], again["windows"]);
+}

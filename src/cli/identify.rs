@@ -168,6 +168,7 @@ pub fn run(a: IdentifyArgs) -> anyhow::Result<Outcome> {
         truth: facts.truth,
         model: model.clone(),
         config_name: config_name.clone(),
+        config_toml: cfg.to_toml(),
         methods: cfg.methods.iter().map(|m| m.name().to_string()).collect(),
         estimators: cfg
             .estimators

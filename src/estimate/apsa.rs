@@ -8,6 +8,7 @@ use std::collections::VecDeque;
 
 /// Settings of [`Apsa`].
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct ApsaConfig {
     /// Step size `mu` (> 0). Default 1e-5 (Table 5, step 1).
     pub mu: f64,

@@ -21,6 +21,7 @@ pub enum SwitchRule {
 
 /// Settings of [`Hybrid`].
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct HybridConfig {
     /// The RLS stage (its `theta0` is the hybrid's initial estimate).
     pub rls: RlsConfig,

@@ -7,6 +7,7 @@ use serde::{Deserialize, Serialize};
 
 /// Settings of [`BatchLs`].
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct LsConfig {
     /// Relative singular-value tolerance of the pseudo-inverse fallback (of the
     /// Jacobi-scaled normal matrix): directions below `rcond * sigma_max` are dropped.

@@ -19,6 +19,7 @@ mod hybrid;
 mod information;
 mod ls;
 mod rls;
+mod settings;
 mod tls;
 mod util;
 
@@ -27,6 +28,7 @@ pub use hybrid::{Hybrid, HybridConfig, SwitchRule};
 pub use information::{Conditioning, InformationConfig, InformationTracker};
 pub use ls::{BatchLs, LsConfig, solve_normal_equations};
 pub use rls::{InitialCovariance, Rls, RlsConfig};
+pub use settings::{StepSettings, Tuning};
 pub use tls::{ColumnScaling, Tls, TlsConfig, TlsMode, tls_svd};
 pub use util::stack_scaled;
 
@@ -195,29 +197,9 @@ pub enum PaperStep {
 }
 
 /// Builds an estimator of `kind` for `dim` parameters with the paper's Table 5 settings
-/// for `step`. LS and batch TLS have no tunables there and use their defaults; recursive
-/// TLS takes the step's RLS forgetting factor.
+/// for `step` (see [`StepSettings::paper`]).
 pub fn build(kind: EstimatorKind, dim: usize, step: PaperStep) -> Box<dyn Estimator> {
-    let (rls, apsa, hybrid) = match step {
-        PaperStep::One => (
-            RlsConfig::paper_step1(),
-            ApsaConfig::paper_step1(),
-            HybridConfig::paper_step1(),
-        ),
-        PaperStep::Two => (
-            RlsConfig::paper_step2(),
-            ApsaConfig::paper_step2(),
-            HybridConfig::paper_step2(),
-        ),
-    };
-    match kind {
-        EstimatorKind::Ls => Box::new(BatchLs::new(dim, LsConfig::default())),
-        EstimatorKind::Rls => Box::new(Rls::new(dim, rls)),
-        EstimatorKind::Apsa => Box::new(Apsa::new(dim, apsa)),
-        EstimatorKind::RlsApsa => Box::new(Hybrid::new(dim, hybrid)),
-        EstimatorKind::Tls => Box::new(Tls::new(dim, TlsConfig::batch())),
-        EstimatorKind::Rtls => Box::new(Tls::new(dim, TlsConfig::recursive(rls.lambda))),
-    }
+    StepSettings::paper(step).build(kind, dim)
 }
 
 #[cfg(test)]

@@ -19,6 +19,7 @@ use serde::{Deserialize, Serialize};
 
 /// How the initial covariance `P0` is chosen.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
 pub enum InitialCovariance {
     /// `P0 = delta * I`.
     Scaled(f64),
@@ -66,6 +67,7 @@ impl InitialCovariance {
 
 /// Settings of [`Rls`].
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct RlsConfig {
     /// Forgetting factor in (0, 1]; 1 = no forgetting. Default 0.999 (Table 5, step 1).
     pub lambda: f64,

@@ -16,6 +16,7 @@ use serde::{Deserialize, Serialize};
 
 /// Column scaling of the augmented matrix `[A b]`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
 pub enum ColumnScaling {
     /// No scaling: right when all columns carry the same noise level.
     Identity,
@@ -29,6 +30,7 @@ pub enum ColumnScaling {
 
 /// How the smallest eigenvector is found.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
 pub enum TlsMode {
     /// Full symmetric eigen-decomposition at every update ("tls").
     Exact,
@@ -41,6 +43,7 @@ pub enum TlsMode {
 
 /// Settings of [`Tls`].
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct TlsConfig {
     /// Forgetting factor in (0, 1] on the information matrix. Default 1.
     pub lambda: f64,

@@ -8,7 +8,7 @@ use super::output::Method;
 use super::regressor::Window;
 use super::smooth::SmoothConfig;
 use super::windows::WindowConfig;
-use crate::estimate::EstimatorKind;
+use crate::estimate::{EstimatorKind, StepSettings, Tuning};
 use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
 
@@ -41,7 +41,8 @@ pub struct ConfigFile {
     pub preset: Option<String>,
     /// Window length, s.
     pub dt: Option<f64>,
-    /// Samples between window starts (sliding windows); absent = hop.
+    /// Samples between window starts (sliding windows); 0 = disjoint windows; absent =
+    /// the preset's.
     pub stride: Option<usize>,
     /// `trapezoid` or `simpson`.
     pub rule: Option<Rule>,
@@ -59,6 +60,11 @@ pub struct ConfigFile {
     pub smooth_half_width: Option<usize>,
     /// Condition number above which a stretch is reported as ill-conditioned.
     pub condition_threshold: Option<f64>,
+    /// Windows used to fix the one-step row weights before estimation starts.
+    pub weight_windows: Option<usize>,
+    /// Estimator settings over Table 5: `[tuning.<estimator>]` for both steps,
+    /// `[tuning.step1.<estimator>]` / `[tuning.step2.<estimator>]` for one.
+    pub tuning: Option<toml::Table>,
 }
 
 /// Hampel settings in the TOML form.
@@ -97,6 +103,8 @@ pub struct IdentifyConfig {
     pub summary_span: f64,
     /// Ill-conditioning threshold on the Jacobi-scaled information matrix.
     pub condition_threshold: f64,
+    /// Estimator settings per step (Table 5 in both presets).
+    pub tuning: Tuning,
 }
 
 impl IdentifyConfig {
@@ -117,6 +125,7 @@ impl IdentifyConfig {
                 weight_windows: 1,
                 summary_span: 10.0,
                 condition_threshold: 1e8,
+                tuning: Tuning::default(),
             },
             Preset::Grapple => Self {
                 window: WindowConfig {
@@ -132,8 +141,41 @@ impl IdentifyConfig {
                 weight_windows: 10,
                 summary_span: 10.0,
                 condition_threshold: 1e8,
+                tuning: Tuning::default(),
             },
         }
+    }
+
+    /// The complete configuration as TOML that [`Self::from_toml_str`] reads back to the
+    /// same settings (every key written, the tuning in full), for reports and for
+    /// re-running an analysis exactly.
+    pub fn to_toml(&self) -> String {
+        let hampel = match self.hampel {
+            None => HampelFile::Enabled(false),
+            Some(h) => HampelFile::Settings {
+                half_width: h.half_width,
+                threshold: h.threshold,
+            },
+        };
+        let tuning = toml::Value::try_from(&self.tuning)
+            .ok()
+            .and_then(|v| v.as_table().cloned());
+        let file = ConfigFile {
+            preset: Some("grapple".into()),
+            dt: Some(self.window.dt),
+            stride: Some(self.window.stride.unwrap_or(0)),
+            rule: Some(self.window.rule),
+            form: Some(self.form),
+            methods: Some(self.methods.clone()),
+            estimators: Some(self.estimators.clone()),
+            hampel: Some(hampel),
+            summary_span: Some(self.summary_span),
+            smooth_half_width: Some(self.smooth.map_or(0, |s| s.half_width)),
+            condition_threshold: Some(self.condition_threshold),
+            weight_windows: Some(self.weight_windows),
+            tuning,
+        };
+        toml::to_string(&file).unwrap_or_default()
     }
 
     /// Reads a TOML configuration on top of its preset.
@@ -151,13 +193,23 @@ impl IdentifyConfig {
             }
             c.window.dt = dt;
         }
-        c.window.stride = f.stride.or(c.window.stride);
+        match f.stride {
+            Some(0) => c.window.stride = None,
+            Some(n) => c.window.stride = Some(n),
+            None => {}
+        }
         c.window.rule = f.rule.unwrap_or(c.window.rule);
         c.form = f.form.unwrap_or(c.form);
         c.methods = f.methods.unwrap_or(c.methods);
         c.estimators = f.estimators.unwrap_or(c.estimators);
         c.summary_span = f.summary_span.unwrap_or(c.summary_span);
         c.condition_threshold = f.condition_threshold.unwrap_or(c.condition_threshold);
+        if let Some(n) = f.weight_windows {
+            if n == 0 {
+                return Err("weight_windows: must be at least 1".into());
+            }
+            c.weight_windows = n;
+        }
         match f.smooth_half_width {
             Some(0) => c.smooth = None,
             Some(k) => {
@@ -183,10 +235,98 @@ impl IdentifyConfig {
             }
             None => {}
         }
+        if let Some(h) = &c.hampel
+            && (h.half_width == 0 || !(h.threshold.is_finite() && h.threshold > 0.0))
+        {
+            return Err(format!(
+                "hampel: half_width must be at least 1 and threshold positive, got {} and {}",
+                h.half_width, h.threshold
+            ));
+        }
+        if let Some(t) = &f.tuning {
+            apply_tuning(&mut c.tuning, t)?;
+        }
+        c.tuning.validate().map_err(|e| format!("tuning.{e}"))?;
         if c.methods.is_empty() || c.estimators.is_empty() {
             return Err("methods and estimators must not be empty".into());
         }
         Ok(c)
+    }
+}
+
+/// Applies a `[tuning]` table: estimator tables at its top level to both steps first, then
+/// those under `step1` / `step2` to their step. Each table overlays the current settings
+/// key by key (nested tables merge), so `[tuning.rls-apsa] two_way = true` changes only
+/// that flag.
+fn apply_tuning(tuning: &mut Tuning, table: &toml::Table) -> Result<(), String> {
+    for (key, value) in table.iter().filter(|(k, _)| !k.starts_with("step")) {
+        for step in [&mut tuning.step1, &mut tuning.step2] {
+            overlay_estimator(step, key, value, &format!("tuning.{key}"))?;
+        }
+    }
+    for (key, value) in table.iter().filter(|(k, _)| k.starts_with("step")) {
+        let step = match key.as_str() {
+            "step1" => &mut tuning.step1,
+            "step2" => &mut tuning.step2,
+            _ => return Err(format!("tuning.{key}: unknown step (step1, step2)")),
+        };
+        let Some(inner) = value.as_table() else {
+            return Err(format!(
+                "tuning.{key}: must be a table of estimator settings"
+            ));
+        };
+        for (name, v) in inner {
+            overlay_estimator(step, name, v, &format!("tuning.{key}.{name}"))?;
+        }
+    }
+    Ok(())
+}
+
+/// Overlays the settings of estimator `name` in `step` with `patch`.
+fn overlay_estimator(
+    step: &mut StepSettings,
+    name: &str,
+    patch: &toml::Value,
+    path: &str,
+) -> Result<(), String> {
+    let mut all = toml::Value::try_from(&*step).map_err(|e| format!("{path}: {e}"))?;
+    let root = all.as_table_mut().expect("settings serialize to a table");
+    let Some(current) = root.get_mut(name) else {
+        return Err(format!(
+            "{path}: unknown estimator '{name}' (ls, rls, apsa, rls-apsa, tls, rtls)"
+        ));
+    };
+    if !patch.is_table() {
+        return Err(format!("{path}: must be a table of settings"));
+    }
+    merge(current, patch);
+    *step = all
+        .try_into()
+        .map_err(|e: toml::de::Error| format!("{path}: {}", e.message()))?;
+    Ok(())
+}
+
+/// Merges `patch` into `base`: tables key by key, recursively; anything else replaces. A
+/// one-key base table whose key the patch does not name is an enum variant
+/// (`{ auto = { factor = 1e6 } }`): the patch picks another variant and replaces it.
+fn merge(base: &mut toml::Value, patch: &toml::Value) {
+    match (base, patch) {
+        (toml::Value::Table(b), toml::Value::Table(p))
+            if b.len() == 1 && !p.keys().any(|k| b.contains_key(k)) =>
+        {
+            *b = p.clone();
+        }
+        (toml::Value::Table(b), toml::Value::Table(p)) => {
+            for (k, v) in p {
+                match b.get_mut(k) {
+                    Some(slot) if slot.is_table() && v.is_table() => merge(slot, v),
+                    _ => {
+                        b.insert(k.clone(), v.clone());
+                    }
+                }
+            }
+        }
+        (b, p) => *b = p.clone(),
     }
 }
 
@@ -245,3 +385,7 @@ pub fn one_step_rows(w: &Window, method: Method, weights: RowWeights) -> DMatrix
     }
     a
 }
+
+#[cfg(test)]
+#[path = "config_tests.rs"]
+mod tests;

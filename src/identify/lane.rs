@@ -3,7 +3,7 @@
 
 use super::output::{EstimateRow, EventRow, Method, Parameters};
 use super::regressor::Window;
-use crate::estimate::{Estimator, EstimatorKind, PaperStep, build};
+use crate::estimate::{Estimator, EstimatorKind, Tuning};
 use nalgebra::{DMatrix, DVector, Vector3};
 use serde::{Deserialize, Serialize};
 
@@ -64,17 +64,15 @@ pub struct Lane {
 }
 
 impl Lane {
-    /// A lane with the paper's Table 5 settings for its estimator.
-    pub fn new(method: Method, kind: EstimatorKind, form: Form) -> Self {
+    /// A lane with `tuning`'s settings for its estimator (step 1 and step 2 in the
+    /// two-step form, step 2's for the one-step form).
+    pub fn new(method: Method, kind: EstimatorKind, form: Form, tuning: &Tuning) -> Self {
         let solvers = match form {
             Form::TwoStep if kind == EstimatorKind::Ls => {
-                Solvers::TwoBatch(build(kind, 4, PaperStep::One), Box::default())
+                Solvers::TwoBatch(tuning.step1.build(kind, 4), Box::default())
             }
-            Form::TwoStep => Solvers::Two(
-                build(kind, 4, PaperStep::One),
-                build(kind, 6, PaperStep::Two),
-            ),
-            Form::OneStep => Solvers::One(build(kind, 10, PaperStep::Two)),
+            Form::TwoStep => Solvers::Two(tuning.step1.build(kind, 4), tuning.step2.build(kind, 6)),
+            Form::OneStep => Solvers::One(tuning.step2.build(kind, 10)),
         };
         Self {
             method,

@@ -119,7 +119,7 @@ impl Identifier {
         let mut lanes = Vec::new();
         for &m in &config.methods {
             for &e in &config.estimators {
-                lanes.push(Lane::new(m, e, config.form));
+                lanes.push(Lane::new(m, e, config.form, &config.tuning));
             }
         }
         let trackers = config

@@ -27,6 +27,9 @@ pub struct RunInfo {
     pub model: RobotModel,
     /// Identification preset or config name.
     pub config_name: String,
+    /// The complete effective configuration as TOML (`grapple identify --config` reads it
+    /// back to the same settings).
+    pub config_toml: String,
     /// Method names run, e.g. `["contact", "momentum"]`.
     pub methods: Vec<String>,
     /// Estimator names run, e.g. `["ls", "rls", "rls-apsa", "tls"]`.

@@ -93,7 +93,8 @@ pub const TABLES: [&str; 8] = [
 ];
 
 /// The file key-value metadata of a run: `grapple.recording`, `grapple.recording_path`,
-/// `grapple.scenario` (JSON object), `grapple.config`, `grapple.methods`,
+/// `grapple.scenario` (JSON object), `grapple.config`, `grapple.config_toml` (the
+/// effective configuration), `grapple.methods`,
 /// `grapple.estimators`, `grapple.truth` (JSON, when known), `grapple.version`.
 pub fn file_metadata(info: &RunInfo) -> Vec<(String, String)> {
     let mut md = vec![
@@ -107,6 +108,7 @@ pub fn file_metadata(info: &RunInfo) -> Vec<(String, String)> {
             serde_json::to_string(&info.scenario).unwrap_or_default(),
         ),
         ("grapple.config".to_string(), info.config_name.clone()),
+        ("grapple.config_toml".to_string(), info.config_toml.clone()),
         ("grapple.methods".to_string(), info.methods.join(",")),
         ("grapple.estimators".to_string(), info.estimators.join(",")),
         (

@@ -204,6 +204,13 @@ pub fn summary_markdown(info: &RunInfo, results: &RunResults) -> String {
             results.align_report.trim_end()
         );
     }
+    if !info.config_toml.is_empty() {
+        let _ = write!(
+            s,
+            "\n## Configuration\n\nThe complete effective settings; save as a file and pass it to `grapple identify --config` to repeat this analysis.\n\n```toml\n{}\n```\n",
+            info.config_toml.trim_end()
+        );
+    }
     s
 }
 

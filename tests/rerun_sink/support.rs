@@ -102,6 +102,7 @@ pub fn info(truth: &grapple::model::RobotModel, cfg: &IdentifyConfig) -> RunInfo
         }),
         model: truth.clone(),
         config_name: "paper".into(),
+        config_toml: cfg.to_toml(),
         methods: cfg.methods.iter().map(|m| m.name().to_string()).collect(),
         estimators: cfg
             .estimators

@@ -47,6 +47,7 @@ pub fn info(name: &str) -> RunInfo {
         truth: Some(truth()),
         model: preset(Preset::Paper3Dof),
         config_name: "paper".into(),
+        config_toml: "dt = 0.1\n".into(),
         methods: vec!["contact".into(), "momentum".into()],
         estimators: vec!["rls".into(), "rls-apsa".into()],
     }

@@ -113,7 +113,7 @@ fn rejection_lines(results: &RunResults) -> String {
     let mut out = String::new();
     for g in results.rejection_groups() {
         out += &format!(
-            "spike filter: {} sample(s) of {} {} replaced by the window median, {:.3} s to {:.3} s\n",
+            "spike filter: {} sample(s) of {} {} replaced by the robust local trend, {:.3} s to {:.3} s\n",
             g.count, g.source.topic, g.source.field, g.first, g.last
         );
     }

@@ -14,6 +14,7 @@
 //! | `identifiability/{method}` | log10 of the condition number, per window |
 //! | `plausibility/{method}/{estimator}` | 1 when the estimate is physical, else 0 |
 //! | `events/switches` | text log: one entry per solver switch |
+//! | `events/spikes` | text log: one warning per sample the spike filter replaced, at its time (topic, field, score, stamp; at most 1000) |
 //! | `events/plausibility`, `events/conditioning` | text log: an estimate became (im)plausible, a method's data became ill- or well-conditioned |
 //! | `telemetry/base/{angular,linear}_velocity`, `telemetry/joints/{position,velocity}`, `telemetry/{wrist,contact}/{force,torque}` | the aligned samples, several values per row |
 //! | `scene/...` | the 3D scene ([`scene`]), at most 10 frames per second |
@@ -262,6 +263,7 @@ impl RerunSink {
             s.lanes.finish();
             s.columns.flush(rec)?;
             s.scene.flush(rec)?;
+            summary::send_rejections(rec, results)?;
             summary::send_summary(rec, results)?;
             Ok(())
         });

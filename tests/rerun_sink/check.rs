@@ -43,6 +43,7 @@ pub fn check_contents(bin: &Path, file: &Path, c: &Counts) {
         assert_eq!(rows(&format!("/identifiability/{m}")), *n);
     }
     assert_eq!(rows("/events/switches"), c.events);
+    assert_eq!(rows("/events/spikes"), c.rejections);
     assert_eq!(
         ctype("/events/switches", "TextLog:text"),
         "rerun.components.Text"

@@ -51,6 +51,8 @@ pub struct Counts {
     pub aligned: u64,
     pub estimates: BTreeMap<(String, String), u64>,
     pub events: u64,
+    /// Samples the spike filter replaced (the run injects two spikes).
+    pub rejections: u64,
     pub identifiability: BTreeMap<String, u64>,
     pub windows: BTreeMap<u64, ()>,
 }
@@ -118,9 +120,13 @@ pub fn run_with(target: RerunTarget, seconds: f64, midway: impl FnOnce()) -> (Co
     let truth = preset(Preset::Paper3Dof);
     let mut sc = Scenario::preset(Preset::Paper3Dof);
     sc.duration = seconds;
-    let samples = crate::common::aligned_samples(&sc, &truth, false);
+    let mut samples = crate::common::aligned_samples(&sc, &truth, false);
+    // Two spikes for the spike filter to report (at 0.5 s and 1 s).
+    samples[100].base.angular_velocity.x += 1.0;
+    samples[200].raw_contact[0].wrench.force.y += 1e4;
     let mut cfg = IdentifyConfig::preset(IdPreset::Paper);
     cfg.estimators = vec![EstimatorKind::Rls, EstimatorKind::RlsApsa];
+    cfg.hampel = Some(Default::default());
     let sink = RerunSink::new(target, &info(&truth, &cfg)).expect("sink");
     let mut tee = Tee {
         sink,
@@ -139,6 +145,8 @@ pub fn run_with(target: RerunTarget, seconds: f64, midway: impl FnOnce()) -> (Co
     }
     let report = id.finish(&mut tee);
     assert!(report.windows > 0);
+    tee.counts.rejections = report.rejected.len() as u64;
+    assert!(tee.counts.rejections >= 2, "{:?}", report.rejected);
     let results = RunResults {
         summary: &[],
         report: &report,

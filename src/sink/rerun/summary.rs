@@ -1,8 +1,30 @@
 //! The end-of-run summary: a markdown document at `summary`.
 
 use super::RerunError;
+use super::columns::TIMELINE;
 use crate::sink::RunResults;
-use ::rerun::RecordingStream;
+use ::rerun::{RecordingStream, TextLog, TextLogLevel};
+
+/// Most spike-filter rejections logged one by one (the Parquet table has them all).
+const MAX_REJECTIONS: usize = 1000;
+
+/// One warning at `events/spikes` per sample the spike filter replaced, at its time, naming
+/// the topic, message field, score and recording stamp.
+pub(super) fn send_rejections(rec: &RecordingStream, r: &RunResults) -> Result<(), RerunError> {
+    for x in r.report.rejected.iter().take(MAX_REJECTIONS) {
+        let src = r.source_of(x.channel);
+        rec.set_duration_secs(TIMELINE, x.t);
+        rec.log(
+            "events/spikes",
+            &TextLog::new(format!(
+                "spike filter replaced {} {} ({:.1} MADs off, stamp {} ns)",
+                src.topic, src.field, x.score, x.time_ns
+            ))
+            .with_level(TextLogLevel::WARN),
+        )?;
+    }
+    Ok(())
+}
 
 /// The summary table as a markdown document at `summary`, with the run report's window
 /// counts, rejected samples, ill-conditioned stretches and the aligner's report.

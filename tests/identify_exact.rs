@@ -5,6 +5,7 @@ mod common;
 
 use grapple::estimate::EstimatorKind;
 use grapple::identify::integrate::Rule;
+use grapple::identify::regressor::ContactFrame;
 use grapple::identify::summary::SummaryBuilder;
 use grapple::identify::{
     Form, Identifier, IdentifyConfig, Method, Parameters, Preset as IdPreset, Sink,
@@ -40,7 +41,7 @@ fn worst_error(p: &Parameters, truth: &InertialParameters) -> [f64; 3] {
 }
 
 fn run(p: Preset, form: Form, rule: Rule, duration: f64) -> Vec<(Method, [f64; 3])> {
-    run_sampled(p, form, rule, duration, 0.005)
+    run_with(p, form, rule, duration, 0.005, ContactFrame::World, |_| {})
 }
 
 /// As [`run`], with the scenario sampled every `period` s instead of the presets' 5 ms.
@@ -51,15 +52,31 @@ fn run_sampled(
     duration: f64,
     period: f64,
 ) -> Vec<(Method, [f64; 3])> {
+    run_with(p, form, rule, duration, period, ContactFrame::World, |_| {})
+}
+
+/// The general run: contact equations in `frame`, every aligned sample passed through
+/// `alter` first.
+fn run_with(
+    p: Preset,
+    form: Form,
+    rule: Rule,
+    duration: f64,
+    period: f64,
+    frame: ContactFrame,
+    alter: impl Fn(&mut grapple::align::AlignedSample),
+) -> Vec<(Method, [f64; 3])> {
     let truth = preset(p);
     let mut sc = Scenario::preset(p);
     sc.noise = NoiseLevel::None;
     sc.duration = duration;
     sc.sample_period = period;
-    let samples = common::aligned_samples(&sc, &truth, false);
+    let mut samples = common::aligned_samples(&sc, &truth, false);
+    samples.iter_mut().for_each(alter);
     let mut cfg = IdentifyConfig::preset(IdPreset::Paper);
     cfg.form = form;
     cfg.window.rule = rule;
+    cfg.window.contact_frame = frame;
     cfg.estimators = vec![EstimatorKind::Ls];
     let mut id = Identifier::new(truth.clone(), cfg);
     let mut sink = Last(Vec::new());
@@ -140,4 +157,54 @@ fn trapezoid_error_is_second_order_in_the_sample_period() {
         assert!(fine.iter().all(|e| *e < 1e-4), "{p:?}: 400 Hz {fine:?}");
         eprintln!("{p:?} trapezoid 200 Hz {coarse:?}, 400 Hz {fine:?}");
     }
+}
+
+/// The object-frame contact equations identify noise-free data as exactly as the world
+/// form (Simpson: under 1e-6), in both forms and on both presets.
+#[test]
+fn object_frame_contact_method_is_exact() {
+    for p in [Preset::Paper3Dof, Preset::Paper7Dof] {
+        for form in [Form::TwoStep, Form::OneStep] {
+            let errs = run_with(
+                p,
+                form,
+                Rule::Simpson,
+                4.0,
+                0.005,
+                ContactFrame::Object,
+                |_| {},
+            );
+            let (_, e) = errs.iter().find(|(m, _)| *m == Method::Contact).unwrap();
+            assert!(e.iter().all(|x| *x < 1e-6), "{p:?} {form:?}: {e:?}");
+            eprintln!("{p:?} {form:?} object frame {e:?}");
+        }
+    }
+}
+
+/// The object-frame contact method never uses the base attitude: a wrong, jittery attitude
+/// (a 0.3 rad offset plus a 10 mrad wobble at 37 Hz) leaves its estimate exact, while the
+/// world form is thrown off. The momentum method is unaffected too: with zero total
+/// momentum, rotating every world vector by the same wrong attitude keeps its equations.
+#[test]
+fn object_frame_contact_method_ignores_the_base_attitude() {
+    let wrong = |s: &mut grapple::align::AlignedSample| {
+        let wobble = 0.01 * (2.0 * std::f64::consts::PI * 37.0 * s.t).sin();
+        let r = nalgebra::UnitQuaternion::from_scaled_axis(nalgebra::Vector3::new(
+            0.3 + wobble,
+            -wobble,
+            0.5 * wobble,
+        ));
+        s.base.orientation = r * s.base.orientation;
+    };
+    let p = Preset::Paper7Dof;
+    let run = |frame| run_with(p, Form::OneStep, Rule::Simpson, 4.0, 0.005, frame, wrong);
+    let (object, world) = (run(ContactFrame::Object), run(ContactFrame::World));
+    let get = |v: &[(Method, [f64; 3])], m| v.iter().find(|(k, _)| *k == m).unwrap().1;
+    let o = get(&object, Method::Contact);
+    assert!(o.iter().all(|x| *x < 1e-6), "object frame {o:?}");
+    let w = get(&world, Method::Contact);
+    assert!(w.iter().any(|x| *x > 1e-3), "world frame {w:?}");
+    let m = get(&object, Method::Momentum);
+    assert!(m.iter().all(|x| *x < 1e-9), "momentum {m:?}");
+    eprintln!("wrong attitude: object frame {o:?}, world frame {w:?}, momentum {m:?}");
 }

@@ -5,7 +5,7 @@ use super::condition::HampelConfig;
 use super::integrate::Rule;
 use super::lane::{Form, RowWeights};
 use super::output::Method;
-use super::regressor::Window;
+use super::regressor::{ContactFrame, Window};
 use super::smooth::SmoothConfig;
 use super::windows::WindowConfig;
 use crate::estimate::{EstimatorKind, StepSettings, Tuning};
@@ -48,6 +48,8 @@ pub struct ConfigFile {
     pub rule: Option<Rule>,
     /// `two-step` or `one-step`.
     pub form: Option<Form>,
+    /// `world` or `object`: the frame of the contact method's equations.
+    pub contact_frame: Option<ContactFrame>,
     /// Methods to run.
     pub methods: Option<Vec<Method>>,
     /// Estimators to run (`ls`, `rls`, `apsa`, `rls-apsa`, `tls`, `rtls`).
@@ -58,6 +60,9 @@ pub struct ConfigFile {
     pub summary_span: Option<f64>,
     /// Savitzky-Golay half-width (samples) for the base channels; 0 disables.
     pub smooth_half_width: Option<usize>,
+    /// Savitzky-Golay half-width (samples) for the base attitude; absent = the larger of
+    /// `smooth_half_width` and 50; 0 leaves the attitude unsmoothed.
+    pub smooth_attitude_half_width: Option<usize>,
     /// Condition number above which a stretch is reported as ill-conditioned.
     pub condition_threshold: Option<f64>,
     /// Windows used to fix the one-step row weights before estimation starts.
@@ -116,6 +121,7 @@ impl IdentifyConfig {
                     dt: 0.1,
                     stride: None,
                     rule: Rule::Trapezoid,
+                    contact_frame: ContactFrame::World,
                 },
                 hampel: None,
                 smooth: None,
@@ -132,6 +138,7 @@ impl IdentifyConfig {
                     dt: 0.2,
                     stride: Some(2),
                     rule: Rule::Simpson,
+                    contact_frame: ContactFrame::Object,
                 },
                 hampel: Some(HampelConfig::default()),
                 smooth: Some(SmoothConfig::default()),
@@ -166,11 +173,13 @@ impl IdentifyConfig {
             stride: Some(self.window.stride.unwrap_or(0)),
             rule: Some(self.window.rule),
             form: Some(self.form),
+            contact_frame: Some(self.window.contact_frame),
             methods: Some(self.methods.clone()),
             estimators: Some(self.estimators.clone()),
             hampel: Some(hampel),
             summary_span: Some(self.summary_span),
             smooth_half_width: Some(self.smooth.map_or(0, |s| s.half_width)),
+            smooth_attitude_half_width: self.smooth.map(|s| s.attitude_half_width),
             condition_threshold: Some(self.condition_threshold),
             weight_windows: Some(self.weight_windows),
             tuning,
@@ -200,6 +209,7 @@ impl IdentifyConfig {
         }
         c.window.rule = f.rule.unwrap_or(c.window.rule);
         c.form = f.form.unwrap_or(c.form);
+        c.window.contact_frame = f.contact_frame.unwrap_or(c.window.contact_frame);
         c.methods = f.methods.unwrap_or(c.methods);
         c.estimators = f.estimators.unwrap_or(c.estimators);
         c.summary_span = f.summary_span.unwrap_or(c.summary_span);
@@ -220,6 +230,9 @@ impl IdentifyConfig {
                 })
             }
             None => {}
+        }
+        if let (Some(k), Some(sm)) = (f.smooth_attitude_half_width, c.smooth.as_mut()) {
+            sm.attitude_half_width = k;
         }
         match f.hampel {
             Some(HampelFile::Enabled(false)) => c.hampel = None,
@@ -350,27 +363,17 @@ pub fn row_weights(windows: &[Window]) -> [RowWeights; 2] {
             1.0
         }
     };
-    let lin = inv(rms(windows.iter().flat_map(|w| w.b1.iter())));
-    let mom = inv(rms(windows.iter().flat_map(|w| w.c_momentum.iter())));
-    let con = inv(rms(windows.iter().flat_map(|w| w.c_contact.iter())));
-    [
-        RowWeights {
-            linear: lin,
-            angular: mom,
-        },
-        RowWeights {
-            linear: lin,
-            angular: con,
-        },
-    ]
+    let weights = |m: Method| RowWeights {
+        linear: inv(rms(windows.iter().flat_map(|w| w.rows(m).b1.iter()))),
+        angular: inv(rms(windows.iter().flat_map(|w| w.rows(m).c.iter()))),
+    };
+    [weights(Method::Momentum), weights(Method::Contact)]
 }
 
 /// The weighted one-step regressor rows (6 x 10) of a method, for identifiability tracking.
 pub fn one_step_rows(w: &Window, method: Method, weights: RowWeights) -> DMatrix<f64> {
-    let (a1, g) = match method {
-        Method::Contact => (w.a1_contact, w.g_contact),
-        Method::Momentum => (w.a1_momentum, w.g_momentum),
-    };
+    let rows = w.rows(method);
+    let (a1, g, a2) = (rows.a1, rows.g, rows.a2);
     let mut a = DMatrix::zeros(6, 10);
     for r in 0..3 {
         for k in 0..4 {
@@ -380,7 +383,7 @@ pub fn one_step_rows(w: &Window, method: Method, weights: RowWeights) -> DMatrix
             a[(3 + r, 1 + k)] = g[(r, k)] * weights.angular;
         }
         for k in 0..6 {
-            a[(3 + r, 4 + k)] = w.a2[(r, k)] * weights.angular;
+            a[(3 + r, 4 + k)] = a2[(r, k)] * weights.angular;
         }
     }
     a

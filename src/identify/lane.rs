@@ -91,10 +91,8 @@ impl Lane {
         weights: RowWeights,
         one_step: &DMatrix<f64>,
     ) -> (EstimateRow, Vec<EventRow>) {
-        let (a1, c, g) = match self.method {
-            Method::Contact => (w.a1_contact, w.c_contact, w.g_contact),
-            Method::Momentum => (w.a1_momentum, w.c_momentum, w.g_momentum),
-        };
+        let rows = *w.rows(self.method);
+        let (a1, c, g) = (rows.a1, rows.c, rows.g);
         let mut events = Vec::new();
         let estimator = self.kind.name();
         let method = self.method;
@@ -113,7 +111,7 @@ impl Lane {
                 let u1 = e1.update(
                     w.t1,
                     &DMatrix::from_column_slice(3, 4, a1.as_slice()),
-                    &DVector::from_column_slice(w.b1.as_slice()),
+                    &DVector::from_column_slice(rows.b1.as_slice()),
                 );
                 push(1, u1.switch);
                 let th1 = e1.estimate();
@@ -121,7 +119,7 @@ impl Lane {
                 let b2 = c - g * a;
                 let u2 = e2.update(
                     w.t1,
-                    &DMatrix::from_column_slice(3, 6, w.a2.as_slice()),
+                    &DMatrix::from_column_slice(3, 6, rows.a2.as_slice()),
                     &DVector::from_column_slice(b2.as_slice()),
                 );
                 push(2, u2.switch);
@@ -141,13 +139,13 @@ impl Lane {
                 let u1 = e1.update(
                     w.t1,
                     &DMatrix::from_column_slice(3, 4, a1.as_slice()),
-                    &DVector::from_column_slice(w.b1.as_slice()),
+                    &DVector::from_column_slice(rows.b1.as_slice()),
                 );
                 let th1 = e1.estimate();
                 let a = Vector3::new(th1[1], th1[2], th1[3]);
-                let r2 = (w.a2 * n2.solve(&a).fixed_rows::<6>(0) - (c - g * a)).norm();
-                let at = w.a2.transpose();
-                n2.ata += at * w.a2;
+                let r2 = (rows.a2 * n2.solve(&a).fixed_rows::<6>(0) - (c - g * a)).norm();
+                let at = rows.a2.transpose();
+                n2.ata += at * rows.a2;
                 n2.atc += at * c;
                 n2.atg += at * g;
                 let mut th = DVector::zeros(10);
@@ -164,7 +162,7 @@ impl Lane {
             Solvers::One(e) => {
                 let mut b = DVector::zeros(6);
                 for r in 0..3 {
-                    b[r] = w.b1[r] * weights.linear;
+                    b[r] = rows.b1[r] * weights.linear;
                     b[3 + r] = c[r] * weights.angular;
                 }
                 let u = e.update(w.t1, one_step, &b);

@@ -1,6 +1,21 @@
 //! The identification equations of DESIGN.md section 3 in their consistent form: per-sample
 //! quantities (kinematic state, force integrands) and the per-window deltas and integrals
-//! that make the regressor rows of both methods. World frame; SI units.
+//! that make the regressor rows of both methods. World frame unless [`ContactFrame::Object`]
+//! asks for the contact method in the object frame; SI units.
+//!
+//! The object-frame contact form writes Newton-Euler for the object (with link n, rigidly
+//! attached by the grasp) in the object frame U, with `w` and `v` the object's angular
+//! velocity and the grasp point's velocity in U, `f` the contact force in U:
+//!
+//! ```text
+//! linear:  (1/m) int f dt - (delta [w]x + int [w]x[w]x dt) a = delta v + int w x v dt
+//! angular: (delta #(w) + int [w]x #(w) dt) I# - (int [f]x dt) a
+//!             = int (R_Un (n_n - a_n x f_n) - b_n x f) dt - delta(I_n w) - int w x (I_n w) dt
+//! ```
+//!
+//! (`I_n`, `a_n`, `b_n` in U; `R_Un` the constant grasp rotation from link n to U). Every
+//! term is a body-frame quantity, so the base attitude cancels out of it: the measured
+//! attitude, its noise and its smoothing play no part in the contact method.
 
 use super::integrate::{Rule, integrate};
 use crate::kinematics::{BaseState, forward, inertia_rate_matrix, robot_momentum, world_inertia};
@@ -31,6 +46,60 @@ pub struct StatePoint {
     pub object_rotation: Matrix3<f64>,
     /// `R_n` (link n -> world).
     pub link_rotation: Matrix3<f64>,
+    /// The object's angular velocity in its own frame, rad/s.
+    pub body_angular_velocity: Vector3<f64>,
+    /// The grasp point's velocity in the object frame, m/s.
+    pub body_grasp_velocity: Vector3<f64>,
+    /// Link n's own angular momentum in the object frame, kg m^2/s.
+    pub body_link_n_momentum: Vector3<f64>,
+}
+
+/// Integrand of the object-frame kinematic integrals at one aligned sample:
+/// `.0 = [[w]x[w]x (9, column-major), w x v (3), w x (I_n w) (3)]`,
+/// `.1 = [w]x #(w) (18, column-major)`.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct BodyIntegrand(pub SVector<f64, 15>, pub SVector<f64, 18>);
+
+impl std::ops::Add for BodyIntegrand {
+    type Output = Self;
+    fn add(self, o: Self) -> Self {
+        Self(self.0 + o.0, self.1 + o.1)
+    }
+}
+
+impl std::ops::Mul<f64> for BodyIntegrand {
+    type Output = Self;
+    fn mul(self, k: f64) -> Self {
+        Self(self.0 * k, self.1 * k)
+    }
+}
+
+/// Which frame the contact method's equations are written in.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ContactFrame {
+    /// The world (inertial) frame, as in the paper and DESIGN.md section 3.
+    #[default]
+    World,
+    /// The object's own frame (module docs): independent of the base attitude.
+    Object,
+}
+
+impl StatePoint {
+    /// The object-frame kinematic integrand at this sample.
+    pub fn body_integrand(&self) -> BodyIntegrand {
+        let w = self.body_angular_velocity;
+        let wx = w.cross_matrix();
+        let mut k = BodyIntegrand::default();
+        k.0.fixed_rows_mut::<9>(0)
+            .copy_from_slice((wx * wx).as_slice());
+        k.0.fixed_rows_mut::<3>(9)
+            .copy_from(&w.cross(&self.body_grasp_velocity));
+        k.0.fixed_rows_mut::<3>(12)
+            .copy_from(&w.cross(&self.body_link_n_momentum));
+        k.1.copy_from_slice((wx * inertia_rate_matrix(&w)).as_slice());
+        k
+    }
 }
 
 /// Computes the state point of an aligned sample with the analysis model.
@@ -48,18 +117,22 @@ pub fn state_point(
     let wu = o.angular_velocity;
     let mom = robot_momentum(model, &k);
     let last = &k.bodies[n];
+    let link_n_momentum =
+        world_inertia(&last.rotation, &model.body(n).inertia) * last.angular_velocity;
     StatePoint {
         t,
         grasp_velocity: o.joint_velocity,
         wu_cross_ru: wu.cross_matrix() * ru,
         inertia_rate: ru * inertia_rate_matrix(&(ru.transpose() * wu)),
-        link_n_momentum: world_inertia(&last.rotation, &model.body(n).inertia)
-            * last.angular_velocity,
+        link_n_momentum,
         robot_linear: mom.linear,
         robot_angular: mom.angular,
         pk_cross_ru: mom.linear.cross_matrix() * ru,
         object_rotation: ru,
         link_rotation: last.rotation,
+        body_angular_velocity: ru.transpose() * wu,
+        body_grasp_velocity: ru.transpose() * o.joint_velocity,
+        body_link_n_momentum: ru.transpose() * link_n_momentum,
     }
 }
 
@@ -69,16 +142,27 @@ pub type ContactIntegrand = SVector<f64, 15>;
 /// Integrand of one wrist sample: `n_n - a_n x f_n`, N m.
 pub type WristIntegrand = Vector3<f64>;
 
-/// The contact integrand from a contact reading (object frame) and the rotations at its time.
+/// The contact integrand from a contact reading (object frame) and the rotations at its
+/// time, in `frame`: world (`R_U`, `R_n` from the measured attitude chain) or the object's
+/// own (only `R_U^T R_n`, the constant grasp rotation, is used).
 pub fn contact_integrand(
     model: &RobotModel,
     contact: &Wrench,
     ru: &Matrix3<f64>,
     rn: &Matrix3<f64>,
+    frame: ContactFrame,
 ) -> ContactIntegrand {
-    let f = ru * contact.force;
-    let b = rn * model.body(model.dof()).b;
-    let g = -(f.cross_matrix() * ru);
+    let (f, b, g) = match frame {
+        ContactFrame::World => {
+            let f = ru * contact.force;
+            (f, rn * model.body(model.dof()).b, -(f.cross_matrix() * ru))
+        }
+        ContactFrame::Object => {
+            let f = contact.force;
+            let run = ru.transpose() * rn;
+            (f, run * model.body(model.dof()).b, -f.cross_matrix())
+        }
+    };
     let mut v = ContactIntegrand::zeros();
     v.fixed_rows_mut::<3>(0).copy_from(&f);
     v.fixed_rows_mut::<3>(3).copy_from(&(-b.cross(&f)));
@@ -86,46 +170,73 @@ pub fn contact_integrand(
     v
 }
 
-/// The wrist integrand from a wrist reading (link n frame, torque about `p_n`).
-pub fn wrist_integrand(model: &RobotModel, wrist: &Wrench, rn: &Matrix3<f64>) -> WristIntegrand {
-    let f = rn * wrist.force;
-    let a = rn * model.body(model.dof()).a;
-    rn * wrist.torque - a.cross(&f)
+/// The wrist integrand from a wrist reading (link n frame, torque about `p_n`), in world
+/// or, for [`ContactFrame::Object`], in the object frame.
+pub fn wrist_integrand(
+    model: &RobotModel,
+    wrist: &Wrench,
+    ru: &Matrix3<f64>,
+    rn: &Matrix3<f64>,
+    frame: ContactFrame,
+) -> WristIntegrand {
+    let local = wrist.torque - model.body(model.dof()).a.cross(&wrist.force);
+    match frame {
+        ContactFrame::World => rn * local,
+        ContactFrame::Object => ru.transpose() * rn * local,
+    }
+}
+
+/// One method's regressor rows for one window (DESIGN.md section 3 notation).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MethodRows {
+    /// Step-1 right-hand side, m/s (`delta pdot_U`; object frame: `delta v + int w x v dt`).
+    pub b1: Vector3<f64>,
+    /// Step-1 regressor of `[1/m, a]`.
+    pub a1: Matrix3x4<f64>,
+    /// Step-2 regressor of `I#`.
+    pub a2: Matrix3x6<f64>,
+    /// Step-2 right-hand side without its centroid term, kg m^2/s: `b2 = c - G a`.
+    pub c: Vector3<f64>,
+    /// Step-2 centroid term `G`.
+    pub g: Matrix3<f64>,
 }
 
 /// Everything one window contributes to the regressors, both methods.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Window {
-    /// Start and end, s.
+    /// Start, s.
     pub t0: f64,
     /// End, s.
     pub t1: f64,
-    /// `b1 = delta pdot_U`, m/s.
-    pub b1: Vector3<f64>,
-    /// Step-1 regressor of the contact method, `[int f_U dt, -delta([w_U]x R_U)]`.
-    pub a1_contact: Matrix3x4<f64>,
-    /// Step-1 regressor of the momentum method, `[-delta P_K, -delta([w_U]x R_U)]`.
-    pub a1_momentum: Matrix3x4<f64>,
-    /// Step-2 regressor `delta(R_U #(R_U^T w_U))`, shared by both methods.
-    pub a2: Matrix3x6<f64>,
-    /// Contact method: `b2 = c - G a` with `c = int(n_n - a_n x f_n - b_n x f_U) dt - delta(I_n^w w_n)`.
-    pub c_contact: Vector3<f64>,
-    /// Contact method: `G = -int [f_U]x R_U dt`.
-    pub g_contact: Matrix3<f64>,
-    /// Momentum method: `c = -delta L_K^p`.
-    pub c_momentum: Vector3<f64>,
-    /// Momentum method: `G = delta([P_K]x R_U)`.
-    pub g_momentum: Matrix3<f64>,
+    /// The contact method's rows (in the frame the window was built in).
+    pub contact: MethodRows,
+    /// The momentum method's rows (world frame).
+    pub momentum: MethodRows,
+}
+
+impl Window {
+    /// The rows of `method`.
+    pub fn rows(&self, method: super::output::Method) -> &MethodRows {
+        match method {
+            super::output::Method::Contact => &self.contact,
+            super::output::Method::Momentum => &self.momentum,
+        }
+    }
 }
 
 /// Builds a window from its two end states and the integrand samples spanning it (each
-/// list starts at `t0` and ends at `t1`, endpoints already interpolated).
+/// list starts at `t0` and ends at `t1`, endpoints already interpolated). For
+/// [`ContactFrame::Object`], `body` holds the object-frame kinematic integrand at every
+/// aligned sample of the window, endpoints included (ignored for the world frame); the
+/// force integrands must have been built in the same frame.
 pub fn window(
     s0: &StatePoint,
     s1: &StatePoint,
     contact: (&[f64], &[ContactIntegrand]),
     wrist: (&[f64], &[WristIntegrand]),
+    body: (&[f64], &[BodyIntegrand]),
     rule: Rule,
+    frame: ContactFrame,
 ) -> Window {
     let ic = integrate(contact.0, contact.1, rule);
     let iw = integrate(wrist.0, wrist.1, rule);
@@ -133,21 +244,52 @@ pub fn window(
     let bf_int = Vector3::new(ic[3], ic[4], ic[5]);
     let g = Matrix3::from_column_slice(&ic.as_slice()[6..15]);
     let d_wr = s1.wu_cross_ru - s0.wu_cross_ru;
+    let mut a1m = Matrix3x4::zeros();
+    a1m.set_column(0, &(-(s1.robot_linear - s0.robot_linear)));
+    a1m.fixed_view_mut::<3, 3>(0, 1).copy_from(&(-d_wr));
+    let a2_world = s1.inertia_rate - s0.inertia_rate;
+    let momentum = MethodRows {
+        b1: s1.grasp_velocity - s0.grasp_velocity,
+        a1: a1m,
+        a2: a2_world,
+        c: -(s1.robot_angular - s0.robot_angular),
+        g: s1.pk_cross_ru - s0.pk_cross_ru,
+    };
     let mut a1c = Matrix3x4::zeros();
     a1c.set_column(0, &f_int);
-    a1c.fixed_view_mut::<3, 3>(0, 1).copy_from(&(-d_wr));
-    let mut a1m = a1c;
-    a1m.set_column(0, &(-(s1.robot_linear - s0.robot_linear)));
+    let contact = match frame {
+        ContactFrame::World => {
+            a1c.fixed_view_mut::<3, 3>(0, 1).copy_from(&(-d_wr));
+            MethodRows {
+                b1: momentum.b1,
+                a1: a1c,
+                a2: a2_world,
+                c: iw + bf_int - (s1.link_n_momentum - s0.link_n_momentum),
+                g,
+            }
+        }
+        ContactFrame::Object => {
+            let k = integrate(body.0, body.1, rule);
+            let ww = Matrix3::from_column_slice(&k.0.as_slice()[0..9]);
+            let wv = Vector3::new(k.0[9], k.0[10], k.0[11]);
+            let w_hn = Vector3::new(k.0[12], k.0[13], k.0[14]);
+            let w_iw = Matrix3x6::from_column_slice(k.1.as_slice());
+            let (w0, w1) = (s0.body_angular_velocity, s1.body_angular_velocity);
+            let d_wx = w1.cross_matrix() - w0.cross_matrix();
+            a1c.fixed_view_mut::<3, 3>(0, 1).copy_from(&(-(d_wx + ww)));
+            MethodRows {
+                b1: s1.body_grasp_velocity - s0.body_grasp_velocity + wv,
+                a1: a1c,
+                a2: inertia_rate_matrix(&w1) - inertia_rate_matrix(&w0) + w_iw,
+                c: iw + bf_int - (s1.body_link_n_momentum - s0.body_link_n_momentum) - w_hn,
+                g,
+            }
+        }
+    };
     Window {
         t0: s0.t,
         t1: s1.t,
-        b1: s1.grasp_velocity - s0.grasp_velocity,
-        a1_contact: a1c,
-        a1_momentum: a1m,
-        a2: s1.inertia_rate - s0.inertia_rate,
-        c_contact: iw + bf_int - (s1.link_n_momentum - s0.link_n_momentum),
-        g_contact: g,
-        c_momentum: -(s1.robot_angular - s0.robot_angular),
-        g_momentum: s1.pk_cross_ru - s0.pk_cross_ru,
+        contact,
+        momentum,
     }
 }

@@ -1,8 +1,11 @@
 //! Savitzky-Golay smoothing of the base channels (attitude, linear and angular velocity)
 //! before any differencing. The motion is smooth and oversampled (0.5 Hz manoeuvre at
 //! 200 Hz), while base-rate noise at the window ends is what dominates the contact
-//! method's error (DESIGN.md section 8): a local cubic over +-`half_width` samples keeps the
-//! signal (exact for cubics) and divides white noise by about sqrt(half_width).
+//! method's error (DESIGN.md section 8): a local cubic over +-`half_width` samples keeps
+//! a cubic exactly and divides white noise by about sqrt(half_width). It is not free: the
+//! manoeuvre's harmonics are bent too. On noise-free `paper-7dof` the grapple preset's
+//! object-frame contact LS moves by 0.005% (mass), 0.08 mm and 0.03% (inertia) at ±10,
+//! by 0.07%, 1.1 mm and 0.4% at ±20; under the paper's noise ±10 gives the smallest error.
 //! Delays the stream by `half_width` samples; holds `2 half_width + 1` samples.
 
 use crate::align::AlignedSample;
@@ -23,7 +26,7 @@ pub struct SmoothConfig {
 impl Default for SmoothConfig {
     fn default() -> Self {
         Self {
-            half_width: 20,
+            half_width: 10,
             attitude_half_width: 50,
             order: 3,
         }

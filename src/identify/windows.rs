@@ -3,7 +3,7 @@
 //! samples inside each window with interpolated endpoints. Holds only one window of data.
 
 use super::integrate::Rule;
-use super::regressor::{self, ContactIntegrand, StatePoint, Window, WristIntegrand};
+use super::regressor::{self, ContactFrame, ContactIntegrand, StatePoint, Window, WristIntegrand};
 use crate::align::AlignedSample;
 use crate::model::RobotModel;
 use nalgebra::{Matrix3, Rotation3, UnitQuaternion};
@@ -16,8 +16,10 @@ pub struct WindowConfig {
     pub dt: f64,
     /// Samples between window starts; `None` hops (stride = window length).
     pub stride: Option<usize>,
-    /// Force integration rule.
+    /// Force integration rule (also for the object-frame kinematic integrals).
     pub rule: Rule,
+    /// The frame of the contact method's equations.
+    pub contact_frame: ContactFrame,
 }
 
 /// Builds windows from a stream of aligned samples.
@@ -124,6 +126,7 @@ impl WindowBuilder {
             &s.joint_position,
             &s.joint_velocity,
         );
+        let frame = self.config.contact_frame;
         if let Some(&(_, prev)) = self.states.back() {
             if self.len.is_none() {
                 let h = s.t - prev.t;
@@ -139,15 +142,18 @@ impl WindowBuilder {
                 );
                 self.contact.push_back((
                     raw.t,
-                    regressor::contact_integrand(&self.model, &raw.wrench, &ru, &rn),
+                    regressor::contact_integrand(&self.model, &raw.wrench, &ru, &rn, frame),
                 ));
             }
             for raw in &s.raw_wrist {
                 let u = ((raw.t - prev.t) / (s.t - prev.t)).clamp(0.0, 1.0);
-                let rn = slerp(&prev.link_rotation, &p.link_rotation, u);
+                let (ru, rn) = (
+                    slerp(&prev.object_rotation, &p.object_rotation, u),
+                    slerp(&prev.link_rotation, &p.link_rotation, u),
+                );
                 self.wrist.push_back((
                     raw.t,
-                    regressor::wrist_integrand(&self.model, &raw.wrench, &rn),
+                    regressor::wrist_integrand(&self.model, &raw.wrench, &ru, &rn, frame),
                 ));
             }
         } else {
@@ -160,13 +166,20 @@ impl WindowBuilder {
                         &raw.wrench,
                         &p.object_rotation,
                         &p.link_rotation,
+                        frame,
                     ),
                 ));
             }
             for raw in s.raw_wrist.iter().filter(|r| r.t >= s.t) {
                 self.wrist.push_back((
                     raw.t,
-                    regressor::wrist_integrand(&self.model, &raw.wrench, &p.link_rotation),
+                    regressor::wrist_integrand(
+                        &self.model,
+                        &raw.wrench,
+                        &p.object_rotation,
+                        &p.link_rotation,
+                        frame,
+                    ),
                 ));
             }
         }
@@ -189,18 +202,32 @@ impl WindowBuilder {
         if (last_c < s1.t || last_w < s1.t) && newest <= s1.t {
             return None; // wait for the force samples past the window's end
         }
-        self.start_index += self.config.stride.unwrap_or(len).max(1);
+        let step = self.config.stride.unwrap_or(len).max(1);
+        self.start_index += step;
         match (
             span(&self.contact, s0.t, s1.t),
             span(&self.wrist, s0.t, s1.t),
         ) {
-            (Some((tc, c)), Some((tw, w))) => Some(regressor::window(
-                &s0,
-                &s1,
-                (&tc, &c),
-                (&tw, &w),
-                self.config.rule,
-            )),
+            (Some((tc, c)), Some((tw, w))) => {
+                let (tb, b): (Vec<f64>, Vec<_>) = match self.config.contact_frame {
+                    ContactFrame::World => (Vec::new(), Vec::new()),
+                    ContactFrame::Object => self
+                        .states
+                        .iter()
+                        .filter(|(i, _)| (self.start_index - step..=end).contains(i))
+                        .map(|(_, p)| (p.t, p.body_integrand()))
+                        .unzip(),
+                };
+                Some(regressor::window(
+                    &s0,
+                    &s1,
+                    (&tc, &c),
+                    (&tw, &w),
+                    (&tb, &b),
+                    self.config.rule,
+                    self.config.contact_frame,
+                ))
+            }
             _ => {
                 self.skipped += 1;
                 None

@@ -46,14 +46,24 @@ pub struct Rejected {
     pub score: f64,
 }
 
+/// The median of `v` (reorders it; linear time).
 fn median(v: &mut [f64]) -> f64 {
-    v.sort_by(f64::total_cmp);
     let n = v.len();
+    let (lower, m, _) = v.select_nth_unstable_by(n / 2, f64::total_cmp);
+    let m = *m;
     if n % 2 == 1 {
-        v[n / 2]
+        m
     } else {
-        0.5 * (v[n / 2 - 1] + v[n / 2])
+        0.5 * (lower.iter().copied().fold(f64::NEG_INFINITY, f64::max) + m)
     }
+}
+
+/// Buffers reused by every Hampel test (no allocation per sample).
+#[derive(Default)]
+struct Scratch {
+    col: Vec<f64>,
+    res: Vec<f64>,
+    group: Vec<f64>,
 }
 
 /// The robust local trend of one component: the parabola through the medians of three
@@ -66,14 +76,16 @@ fn robust_trend(col: &[f64], mid: usize, scratch: &mut Vec<f64>) -> impl Fn(usiz
     let mut nodes = [(0.0, 0.0); 3];
     if n >= 7 {
         for (g, node) in nodes.iter_mut().enumerate() {
-            let mut idx: Vec<usize> = (g * n / 3..(g + 1) * n / 3).filter(|&j| j != mid).collect();
+            let (lo, hi) = (g * n / 3, (g + 1) * n / 3);
+            let mut count = hi - lo - usize::from((lo..hi).contains(&mid));
             // An odd group has a middle sample, where a monotone stretch puts its median.
-            if idx.len().is_multiple_of(2) {
-                idx.pop();
+            if count.is_multiple_of(2) {
+                count -= 1;
             }
             scratch.clear();
-            scratch.extend(idx.iter().map(|&j| col[j]));
-            *node = (idx[idx.len() / 2] as f64, median(scratch));
+            scratch.extend((lo..hi).filter(|&j| j != mid).take(count).map(|j| col[j]));
+            let middle = (lo..hi).filter(|&j| j != mid).nth(count / 2).unwrap_or(lo);
+            *node = (middle as f64, median(scratch));
         }
     } else {
         scratch.clear();
@@ -93,21 +105,32 @@ fn robust_trend(col: &[f64], mid: usize, scratch: &mut Vec<f64>) -> impl Fn(usiz
 /// Hampel test of element `mid` of `series` (3 components each, evenly spaced), after
 /// removing a robust local parabola so that a steep but smooth signal is not mistaken for a
 /// spike: the replacement value and its score, or `None` if it is not an outlier.
-fn hampel(series: &[Vector3<f64>], mid: usize, threshold: f64) -> Option<(Vector3<f64>, f64)> {
+fn hampel(
+    series: &[Vector3<f64>],
+    mid: usize,
+    threshold: f64,
+    scratch: &mut Scratch,
+) -> Option<(Vector3<f64>, f64)> {
     if series.len() < 3 {
         return None;
     }
     let mut out = series[mid];
     let mut worst = 0.0f64;
-    let mut scratch = Vec::with_capacity(series.len());
+    let Scratch {
+        col, res, group, ..
+    } = scratch;
     for k in 0..3 {
-        let col: Vec<f64> = series.iter().map(|v| v[k]).collect();
-        let line = robust_trend(&col, mid, &mut scratch);
-        let mut res: Vec<f64> = col.iter().enumerate().map(|(j, x)| x - line(j)).collect();
+        col.clear();
+        col.extend(series.iter().map(|v| v[k]));
+        let line = robust_trend(col, mid, group);
+        res.clear();
+        res.extend(col.iter().enumerate().map(|(j, x)| x - line(j)));
         let r_mid = res[mid];
-        let med = median(&mut res);
-        let mut dev: Vec<f64> = res.iter().map(|e| (e - med).abs()).collect();
-        let mad = 1.4826 * median(&mut dev);
+        let med = median(res);
+        for e in res.iter_mut() {
+            *e = (*e - med).abs();
+        }
+        let mad = 1.4826 * median(res);
         let d = (r_mid - med).abs();
         let scale = col.iter().map(|x| x.abs()).fold(0.0, f64::max);
         let score = if mad > 1e-9 * scale {
@@ -132,6 +155,10 @@ pub struct Conditioner {
     rejected: Vec<Rejected>,
     counts: std::collections::BTreeMap<&'static str, usize>,
     segment: Option<usize>,
+    scratch: Scratch,
+    series: Vec<Vector3<f64>>,
+    torques: Vec<Vector3<f64>>,
+    raw: Vec<TimedWrench>,
 }
 
 impl Conditioner {
@@ -143,6 +170,10 @@ impl Conditioner {
             rejected: Vec::new(),
             counts: Default::default(),
             segment: None,
+            scratch: Scratch::default(),
+            series: Vec::new(),
+            torques: Vec::new(),
+            raw: Vec::new(),
         }
     }
 
@@ -208,27 +239,29 @@ impl Conditioner {
     fn filter_at(&mut self, mid: usize) {
         let th = self.config.threshold;
         let t = self.buffer[mid].t;
-        let lin: Vec<_> = self.buffer.iter().map(|s| s.base.linear_velocity).collect();
-        if let Some((v, score)) = hampel(&lin, mid, th) {
+        self.series.clear();
+        self.series
+            .extend(self.buffer.iter().map(|s| s.base.linear_velocity));
+        if let Some((v, score)) = hampel(&self.series, mid, th, &mut self.scratch) {
             self.buffer[mid].base.linear_velocity = v;
             self.reject(mid, "base.linear_velocity", t, score);
         }
-        let ang: Vec<_> = self
-            .buffer
-            .iter()
-            .map(|s| s.base.angular_velocity)
-            .collect();
-        if let Some((v, score)) = hampel(&ang, mid, th) {
+        self.series.clear();
+        self.series
+            .extend(self.buffer.iter().map(|s| s.base.angular_velocity));
+        if let Some((v, score)) = hampel(&self.series, mid, th, &mut self.scratch) {
             self.buffer[mid].base.angular_velocity = v;
             self.reject(mid, "base.angular_velocity", t, score);
         }
         let q_mid = self.buffer[mid].base.orientation;
-        let att: Vec<_> = self
-            .buffer
-            .iter()
-            .map(|s| (q_mid.inverse() * s.base.orientation).scaled_axis())
-            .collect();
-        if let Some((v, score)) = hampel(&att, mid, th) {
+        let q_inv = q_mid.inverse();
+        self.series.clear();
+        self.series.extend(
+            self.buffer
+                .iter()
+                .map(|s| (q_inv * s.base.orientation).scaled_axis()),
+        );
+        if let Some((v, score)) = hampel(&self.series, mid, th, &mut self.scratch) {
             self.buffer[mid].base.orientation = q_mid * UnitQuaternion::from_scaled_axis(v);
             self.reject(mid, "base.attitude", t, score);
         }
@@ -248,7 +281,8 @@ impl Conditioner {
         field: fn(&mut AlignedSample) -> &mut Vec<TimedWrench>,
         names: [&'static str; 2],
     ) {
-        let mut all: Vec<TimedWrench> = Vec::new();
+        let mut all = std::mem::take(&mut self.raw);
+        all.clear();
         let mut start = 0;
         for (i, s) in self.buffer.iter_mut().enumerate() {
             if i == mid {
@@ -262,19 +296,25 @@ impl Conditioner {
         for j in start..start + count {
             let lo = j.saturating_sub(k);
             let hi = (j + k + 1).min(all.len());
-            let f: Vec<_> = all[lo..hi].iter().map(|w| w.wrench.force).collect();
-            let tq: Vec<_> = all[lo..hi].iter().map(|w| w.wrench.torque).collect();
+            self.series.clear();
+            self.series
+                .extend(all[lo..hi].iter().map(|w| w.wrench.force));
+            self.torques.clear();
+            self.torques
+                .extend(all[lo..hi].iter().map(|w| w.wrench.torque));
             let mut w = all[j];
-            if let Some((v, s)) = hampel(&f, j - lo, self.config.threshold) {
+            let th = self.config.threshold;
+            if let Some((v, s)) = hampel(&self.series, j - lo, th, &mut self.scratch) {
                 w.wrench.force = v;
                 hits.push((names[0], w.t, s));
             }
-            if let Some((v, s)) = hampel(&tq, j - lo, self.config.threshold) {
+            if let Some((v, s)) = hampel(&self.torques, j - lo, th, &mut self.scratch) {
                 w.wrench.torque = v;
                 hits.push((names[1], w.t, s));
             }
             field(&mut self.buffer[mid])[j - start] = w;
         }
+        self.raw = all;
         for (c, t, s) in hits {
             self.reject(mid, c, t, s);
         }
@@ -313,7 +353,8 @@ mod tests {
         let th = HampelConfig::default().threshold;
         let mut flagged = Vec::new();
         for mid in k..series.len() - k {
-            if let Some((v, _)) = hampel(&series[mid - k..=mid + k], k, th) {
+            if let Some((v, _)) = hampel(&series[mid - k..=mid + k], k, th, &mut Scratch::default())
+            {
                 flagged.push(mid);
                 assert!(
                     (v - truth(mid)).amax() < 4.0,

@@ -18,7 +18,8 @@ pub enum Preset {
     /// The paper: two-step, trapezoid, no conditioning, RLS and RLS-APSA with Table 5.
     Paper,
     /// grapple's default: Hampel spike rejection, Savitzky-Golay smoothing of the base
-    /// channels, Simpson, 0.2 s windows sliding by 2 samples, the one-step form; LS, RLS, TLS.
+    /// channels, the object-frame contact form, Simpson, 0.2 s windows sliding by 2 samples, the
+    /// one-step form; LS and RLS.
     Grapple,
 }
 
@@ -144,7 +145,7 @@ impl IdentifyConfig {
                 smooth: Some(SmoothConfig::default()),
                 form: Form::OneStep,
                 methods: vec![Method::Contact, Method::Momentum],
-                estimators: vec![EstimatorKind::Ls, EstimatorKind::Rls, EstimatorKind::Tls],
+                estimators: vec![EstimatorKind::Ls, EstimatorKind::Rls],
                 weight_windows: 10,
                 summary_span: 10.0,
                 condition_threshold: 1e8,

@@ -7,10 +7,25 @@ use std::path::Path;
 /// Writes `n` messages on two channels, uncompressed (`compression = None`) or zstd chunks
 /// of about 4 KiB; returns the file bytes.
 fn write_recording(path: &Path, n: u32, compression: Option<mcap::Compression>) -> Vec<u8> {
+    write_chunked(path, n, compression, 4096)
+}
+
+/// The payload of message `i` (what [`write_chunked`] writes).
+fn payload(i: u32) -> Vec<u8> {
+    (0..(40 + i % 23)).map(|k| (k * 7 + i) as u8).collect()
+}
+
+/// As [`write_recording`], with chunks of about `chunk` bytes before compression.
+fn write_chunked(
+    path: &Path,
+    n: u32,
+    compression: Option<mcap::Compression>,
+    chunk: u64,
+) -> Vec<u8> {
     let file = std::fs::File::create(path).expect("create");
     let opts = mcap::WriteOptions::new()
         .compression(compression)
-        .chunk_size(Some(4096));
+        .chunk_size(Some(chunk));
     let mut w = opts.create(std::io::BufWriter::new(file)).expect("writer");
     let schema = w
         .add_schema("geometry_msgs/msg/WrenchStamped", "ros2msg", b"")
@@ -22,7 +37,7 @@ fn write_recording(path: &Path, n: u32, compression: Option<mcap::Compression>) 
         .add_channel(schema, "/object/contact_wrench", "cdr", &BTreeMap::new())
         .expect("channel");
     for i in 0..n {
-        let data: Vec<u8> = (0..(40 + i % 23)).map(|k| (k * 7 + i) as u8).collect();
+        let data = payload(i);
         let header = mcap::records::MessageHeader {
             channel_id: if i % 3 == 0 { b } else { a },
             sequence: i,
@@ -67,6 +82,34 @@ fn record_ends(bytes: &[u8]) -> (Vec<u64>, Vec<(u64, usize)>) {
     }
     ends.sort_unstable();
     (ends, chunks)
+}
+
+/// Reads a cut file and checks that what came back is a prefix of what was written: the
+/// sequence numbers `0..n` in order, each with its exact payload. Returns `n` and the error.
+fn read_prefix(path: &Path) -> (usize, Option<ReadError>) {
+    let reader = McapReader::open(path, ReadOptions::default()).expect("open");
+    let mut n = 0u32;
+    for m in reader.messages().expect("messages") {
+        match m {
+            Ok(m) => {
+                assert_eq!(
+                    m.sequence,
+                    n,
+                    "{}: message {n} out of place",
+                    path.display()
+                );
+                assert_eq!(
+                    m.data,
+                    payload(n),
+                    "{}: message {n} corrupted",
+                    path.display()
+                );
+                n += 1;
+            }
+            Err(e) => return (n as usize, Some(e)),
+        }
+    }
+    (n as usize, None)
 }
 
 fn read_all(path: &Path, options: ReadOptions) -> (usize, Option<ReadError>, Vec<String>) {
@@ -163,7 +206,7 @@ fn truncated_uncompressed_recovers_every_complete_message() {
 }
 
 #[test]
-fn truncated_zstd_recovers_complete_chunks() {
+fn truncated_zstd_recovers_complete_chunks_and_whole_blocks() {
     let dir = tempfile::tempdir().expect("tempdir");
     let full = dir.path().join("full.mcap");
     let bytes = write_recording(&full, 600, Some(mcap::Compression::Zstd));
@@ -194,13 +237,22 @@ fn truncated_zstd_recovers_complete_chunks() {
             continue;
         }
         std::fs::write(&cut_path, &bytes[..cut]).expect("write cut");
-        let (n, err, _) = read_all(&cut_path, ReadOptions::default());
-        let expected: usize = chunks
+        let (n, err) = read_prefix(&cut_path);
+        let complete: usize = chunks
             .iter()
             .filter(|c| c.1 <= cut as u64)
             .map(|c| c.2)
             .sum();
-        assert_eq!(n, expected, "cut at {cut}");
+        // The chunk the cut falls in gives up what its whole zstd blocks hold (4 KiB chunks
+        // are one block, so usually nothing, all of it when only the frame's end is cut).
+        let in_cut = chunks
+            .iter()
+            .find(|c| c.0 < cut as u64 && (cut as u64) < c.1)
+            .map_or(0, |c| c.2);
+        assert!(
+            (complete..=complete + in_cut).contains(&n),
+            "cut at {cut}: {n} recovered, complete chunks hold {complete}"
+        );
         assert!(
             err.as_ref().is_some_and(ReadError::is_truncation),
             "cut at {cut}: {err:?}"
@@ -328,4 +380,47 @@ fn random_corruption_never_panics() {
             let _ = grapple::io::inspect::inspect(&bad, &Default::default());
         }
     }
+}
+
+/// A cut inside a 1 MiB zstd or lz4 chunk (several compressed blocks) still gives up the
+/// messages of the blocks before the cut: a power loss costs at most one block, not a
+/// whole chunk.
+#[test]
+fn cut_compressed_chunk_gives_up_its_complete_blocks() {
+    for c in [mcap::Compression::Zstd, mcap::Compression::Lz4] {
+        cut_chunk_at_60_percent(c);
+    }
+}
+
+fn cut_chunk_at_60_percent(compression: mcap::Compression) {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let full = dir.path().join("full.mcap");
+    let bytes = write_chunked(&full, 40_000, Some(compression), 1 << 20);
+    let summary = mcap::Summary::read(&bytes)
+        .expect("summary")
+        .expect("summary");
+    let first = &summary.chunk_indexes[0];
+    let in_first: usize = summary
+        .read_message_indexes(&bytes, first)
+        .expect("idx")
+        .values()
+        .map(Vec::len)
+        .sum();
+    assert!(summary.chunk_indexes.len() >= 2, "want two chunks at least");
+    let second = &summary.chunk_indexes[1];
+    let cut = (second.chunk_start_offset + second.chunk_length * 6 / 10) as usize;
+    let cut_path = dir.path().join("cut.mcap");
+    std::fs::write(&cut_path, &bytes[..cut]).expect("write cut");
+    let (n, err) = read_prefix(&cut_path);
+    let err = err.expect("a truncation error");
+    assert!(err.is_truncation(), "{err}");
+    assert!(
+        n > in_first,
+        "{n} recovered, the first chunk alone holds {in_first}"
+    );
+    assert!(err.to_string().contains("recovered from it"), "{err}");
+    eprintln!(
+        "cut at 60% of chunk 2: {} of its messages recovered; {err}",
+        n - in_first
+    );
 }

@@ -151,6 +151,33 @@ pub(crate) fn chunk_header(body: &[u8]) -> Option<(u64, u64, String, usize)> {
     Some((start, end, comp, 32 + clen + 8))
 }
 
+/// The decompressible prefix of a cut chunk's record area: the records themselves when
+/// uncompressed, else every byte the `zstd` or `lz4` frame decoder yields before the data
+/// runs out (whole compressed blocks). `None` for a compression grapple cannot read.
+fn decompress_prefix(compression: &str, data: &[u8]) -> Option<Vec<u8>> {
+    fn drain(mut r: impl Read) -> Vec<u8> {
+        let mut out = Vec::new();
+        let mut buf = [0u8; 1 << 16];
+        while out.len() < MAX_CHUNK as usize {
+            match r.read(&mut buf) {
+                Ok(0) | Err(_) => break,
+                Ok(n) => out.extend_from_slice(&buf[..n]),
+            }
+        }
+        out
+    }
+    match compression {
+        "" => Some(data.to_vec()),
+        "zstd" => Some(
+            zstd::stream::read::Decoder::new(data)
+                .map(drain)
+                .unwrap_or_default(),
+        ),
+        "lz4" => Some(lz4::Decoder::new(data).map(drain).unwrap_or_default()),
+        _ => None,
+    }
+}
+
 /// Parses the complete records at the start of an uncompressed chunk's record area.
 fn salvage_records(
     records: &[u8],
@@ -279,21 +306,29 @@ impl LinearMessages {
                 && let Some((start, end, comp, rec_off)) = chunk_header(&partial)
             {
                 {
-                    if comp.is_empty() {
-                        let recs = partial.get(rec_off..).unwrap_or(&[]);
-                        let msgs = salvage_records(recs, &mut self.reg, &mut self.warnings);
-                        detail = format!(
-                            "inside chunk at byte {} (log time {start} .. {end} ns); {} messages recovered from it",
-                            self.pos,
-                            msgs.len()
-                        );
-                        self.pending.extend(msgs);
-                        self.sync_channels();
-                    } else {
-                        detail = format!(
-                            "inside {comp} chunk at byte {} (log time {start} .. {end} ns); its messages are lost",
-                            self.pos
-                        );
+                    let recs = partial.get(rec_off..).unwrap_or(&[]);
+                    match decompress_prefix(&comp, recs) {
+                        Some(plain) => {
+                            let msgs = salvage_records(&plain, &mut self.reg, &mut self.warnings);
+                            let what = if comp.is_empty() {
+                                "chunk"
+                            } else {
+                                comp.as_str()
+                            };
+                            detail = format!(
+                                "inside {what} chunk at byte {} (log time {start} .. {end} ns); {} messages recovered from it",
+                                self.pos,
+                                msgs.len()
+                            );
+                            self.pending.extend(msgs);
+                            self.sync_channels();
+                        }
+                        None => {
+                            detail = format!(
+                                "inside {comp} chunk at byte {} (log time {start} .. {end} ns); its messages are lost (unknown compression)",
+                                self.pos
+                            );
+                        }
                     }
                 }
             }

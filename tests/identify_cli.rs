@@ -48,6 +48,7 @@ fn error(v: &Value, method: &str, estimator: &str, parameter: &str) -> (f64, f64
 #[test]
 fn grapple_preset_meets_its_accuracy_under_paper_noise() {
     let dir = tempfile::tempdir().unwrap();
+    let (mut covered, mut intervals) = (0, 0);
     for scenario in ["paper-3dof", "paper-7dof"] {
         for seed in ["1", "2", "3"] {
             let path = simulate(
@@ -91,8 +92,21 @@ fn grapple_preset_meets_its_accuracy_under_paper_noise() {
                 worst(&e)
             );
             check_impulses_reported(&v, scenario, seed);
+            for r in v["summary"].as_array().unwrap() {
+                if r["method"] == "contact" && r["estimator"] == "ls" {
+                    let ci = r["ci95"].as_f64().expect("contact ls has a 95% interval");
+                    assert!(ci > 0.0, "{r}");
+                    intervals += 1;
+                    covered += usize::from(r["error_abs"].as_f64().unwrap().abs() <= ci);
+                }
+            }
         }
     }
+    // The batch-means intervals are honest: nominally 95%, measured 92% over 100
+    // parameter x seed cases while this was written; 80% leaves room for 60 cases.
+    eprintln!("95% intervals cover the truth in {covered} of {intervals} cases");
+    assert_eq!(intervals, 60);
+    assert!(covered >= 48, "{covered} of {intervals}");
 }
 
 /// The paper's noise puts an impulse on the one sample at 30, 35, 40 and 55 s of every

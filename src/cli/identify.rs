@@ -219,7 +219,8 @@ pub fn run(a: IdentifyArgs) -> anyhow::Result<Outcome> {
         }
         identifier.finish(&mut sinks)
     };
-    let rows = summary.finish(facts.truth.as_ref());
+    let mut rows = summary.finish(facts.truth.as_ref());
+    grapple::identify::summary::attach_uncertainty(&mut rows, &report.uncertainty);
     let results = RunResults {
         summary: &rows,
         report: &report,

@@ -15,6 +15,7 @@
 //! [`Update`]) and never reach the state.
 
 mod apsa;
+pub mod batch_means;
 mod hybrid;
 mod information;
 mod ls;

@@ -68,6 +68,8 @@ pub struct ConfigFile {
     pub condition_threshold: Option<f64>,
     /// Windows used to fix the one-step row weights before estimation starts.
     pub weight_windows: Option<usize>,
+    /// Batch length of the batch-means 95% intervals (one-step LS lanes), s; 0 = none.
+    pub batch_s: Option<f64>,
     /// Estimator settings over Table 5: `[tuning.<estimator>]` for both steps,
     /// `[tuning.step1.<estimator>]` / `[tuning.step2.<estimator>]` for one.
     pub tuning: Option<toml::Table>,
@@ -111,6 +113,8 @@ pub struct IdentifyConfig {
     pub condition_threshold: f64,
     /// Estimator settings per step (Table 5 in both presets).
     pub tuning: Tuning,
+    /// Batch length for the batch-means 95% intervals of one-step LS lanes, s; 0 = none.
+    pub batch_s: f64,
 }
 
 impl IdentifyConfig {
@@ -133,6 +137,7 @@ impl IdentifyConfig {
                 summary_span: 10.0,
                 condition_threshold: 1e8,
                 tuning: Tuning::default(),
+                batch_s: 10.0,
             },
             Preset::Grapple => Self {
                 window: WindowConfig {
@@ -150,6 +155,7 @@ impl IdentifyConfig {
                 summary_span: 10.0,
                 condition_threshold: 1e8,
                 tuning: Tuning::default(),
+                batch_s: 10.0,
             },
         }
     }
@@ -183,6 +189,7 @@ impl IdentifyConfig {
             smooth_attitude_half_width: self.smooth.map(|s| s.attitude_half_width),
             condition_threshold: Some(self.condition_threshold),
             weight_windows: Some(self.weight_windows),
+            batch_s: Some(self.batch_s),
             tuning,
         };
         toml::to_string(&file).unwrap_or_default()
@@ -215,6 +222,12 @@ impl IdentifyConfig {
         c.estimators = f.estimators.unwrap_or(c.estimators);
         c.summary_span = f.summary_span.unwrap_or(c.summary_span);
         c.condition_threshold = f.condition_threshold.unwrap_or(c.condition_threshold);
+        if let Some(b) = f.batch_s {
+            if !(b.is_finite() && b >= 0.0) {
+                return Err(format!("batch_s: must be >= 0, got {b}"));
+            }
+            c.batch_s = b;
+        }
         if let Some(n) = f.weight_windows {
             if n == 0 {
                 return Err("weight_windows: must be at least 1".into());

@@ -54,6 +54,64 @@ enum Solvers {
     One(Box<dyn Estimator>),
 }
 
+/// Batch means of a one-step LS lane: a fresh batch LS per `period` seconds of windows,
+/// whose estimates give the full-data estimate's 95% interval
+/// ([`crate::estimate::batch_means`]).
+struct Segments {
+    period: f64,
+    index: Option<i64>,
+    current: Option<(Box<dyn Estimator>, usize)>,
+    /// Most windows any closed batch had.
+    largest: usize,
+    done: Vec<Vec<f64>>,
+    tuning: crate::estimate::StepSettings,
+}
+
+impl Segments {
+    /// Closes the current batch; it counts if it has at least half the windows of the
+    /// largest batch so far (and 10), so a short tail at the end does not.
+    fn close(&mut self) {
+        if let Some((est, n)) = self.current.take()
+            && n >= (self.largest / 2).max(10)
+        {
+            self.largest = self.largest.max(n);
+            let th = est.estimate();
+            let inertia = nalgebra::Vector6::from_iterator(th.rows(4, 6).iter().copied());
+            let p = Parameters::new(th[0], Vector3::new(th[1], th[2], th[3]), &inertia);
+            self.done.push(p.values().to_vec());
+        }
+    }
+
+    fn push(&mut self, t: f64, a: &DMatrix<f64>, b: &DVector<f64>) {
+        let k = (t / self.period).floor() as i64;
+        if self.index != Some(k) {
+            self.close();
+            self.index = Some(k);
+            self.current = Some((self.tuning.build(EstimatorKind::Ls, 10), 0));
+        }
+        if let Some((est, n)) = &mut self.current {
+            est.update(t, a, b);
+            *n += 1;
+        }
+    }
+}
+
+/// The 95% interval of a lane's final estimate, by batch means.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct LaneUncertainty {
+    /// Method.
+    pub method: Method,
+    /// Estimator.
+    pub estimator: &'static str,
+    /// Batches (recording segments) behind the interval.
+    pub batches: usize,
+    /// Batch length, s.
+    pub batch_s: f64,
+    /// Half-width of the 95% interval of each of the ten parameters, in their units
+    /// ([`super::output::PARAMETER_NAMES`] order).
+    pub half_width_95: Vec<f64>,
+}
+
 /// One method x estimator pipeline.
 pub struct Lane {
     /// Method.
@@ -61,12 +119,20 @@ pub struct Lane {
     /// Estimator.
     pub kind: EstimatorKind,
     solvers: Solvers,
+    segments: Option<Segments>,
 }
 
 impl Lane {
     /// A lane with `tuning`'s settings for its estimator (step 1 and step 2 in the
-    /// two-step form, step 2's for the one-step form).
-    pub fn new(method: Method, kind: EstimatorKind, form: Form, tuning: &Tuning) -> Self {
+    /// two-step form, step 2's for the one-step form). A one-step LS lane also keeps batch
+    /// means over `batch_s`-second segments when it is given (see [`Lane::uncertainty`]).
+    pub fn new(
+        method: Method,
+        kind: EstimatorKind,
+        form: Form,
+        tuning: &Tuning,
+        batch_s: Option<f64>,
+    ) -> Self {
         let solvers = match form {
             Form::TwoStep if kind == EstimatorKind::Ls => {
                 Solvers::TwoBatch(tuning.step1.build(kind, 4), Box::default())
@@ -74,11 +140,38 @@ impl Lane {
             Form::TwoStep => Solvers::Two(tuning.step1.build(kind, 4), tuning.step2.build(kind, 6)),
             Form::OneStep => Solvers::One(tuning.step2.build(kind, 10)),
         };
+        let segments = batch_s
+            .filter(|p| *p > 0.0 && p.is_finite())
+            .filter(|_| kind == EstimatorKind::Ls && form == Form::OneStep)
+            .map(|period| Segments {
+                period,
+                index: None,
+                current: None,
+                largest: 0,
+                done: Vec::new(),
+                tuning: tuning.step2.clone(),
+            });
         Self {
             method,
             kind,
             solvers,
+            segments,
         }
+    }
+
+    /// Closes the batches and returns the 95% interval of the final estimate, when the
+    /// lane kept batch means and had at least three full batches.
+    pub fn uncertainty(&mut self) -> Option<LaneUncertainty> {
+        let seg = self.segments.as_mut()?;
+        seg.close();
+        let half = crate::estimate::batch_means::half_width_95(&seg.done)?;
+        Some(LaneUncertainty {
+            method: self.method,
+            estimator: self.kind.name(),
+            batches: seg.done.len(),
+            batch_s: seg.period,
+            half_width_95: half,
+        })
     }
 
     /// Feeds a window; returns the estimate after it and any switching events.
@@ -164,6 +257,9 @@ impl Lane {
                 for r in 0..3 {
                     b[r] = rows.b1[r] * weights.linear;
                     b[3 + r] = c[r] * weights.angular;
+                }
+                if let Some(seg) = &mut self.segments {
+                    seg.push(w.t1, one_step, &b);
                 }
                 let u = e.update(w.t1, one_step, &b);
                 push(1, u.switch);

@@ -87,6 +87,8 @@ pub struct RunReport {
     pub ill_conditioned: Vec<IllConditioned>,
     /// Final estimate of every lane.
     pub final_estimates: Vec<EstimateRow>,
+    /// 95% intervals by batch means, for the lanes that keep them (one-step LS).
+    pub uncertainty: Vec<lane::LaneUncertainty>,
 }
 
 /// Windows before the identifiability check reports anything.
@@ -119,7 +121,13 @@ impl Identifier {
         let mut lanes = Vec::new();
         for &m in &config.methods {
             for &e in &config.estimators {
-                lanes.push(Lane::new(m, e, config.form, &config.tuning));
+                lanes.push(Lane::new(
+                    m,
+                    e,
+                    config.form,
+                    &config.tuning,
+                    Some(config.batch_s),
+                ));
             }
         }
         let trackers = config
@@ -286,6 +294,11 @@ impl Identifier {
         }
         self.report.windows_skipped = self.windows.skipped();
         self.report.final_estimates = self.last.into_iter().flatten().collect();
+        self.report.uncertainty = self
+            .lanes
+            .iter_mut()
+            .filter_map(Lane::uncertainty)
+            .collect();
         self.report
     }
 }

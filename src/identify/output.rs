@@ -189,4 +189,7 @@ pub struct SummaryRow {
     pub error_percent: Option<f64>,
     /// Absolute error in the parameter's unit.
     pub error_abs: Option<f64>,
+    /// Half-width of the 95% interval of the lane's estimate (batch means), in the
+    /// parameter's unit; for lanes that keep batch means (one-step LS).
+    pub ci95: Option<f64>,
 }

@@ -66,6 +66,7 @@ impl SummaryBuilder {
                     truth: t,
                     error_percent: err_pct,
                     error_abs: err_abs,
+                    ci95: None,
                 });
             }
         }
@@ -80,6 +81,32 @@ impl Sink for SummaryBuilder {
         while q.front().is_some_and(|(t, _)| *t < row.t - self.span) {
             q.pop_front();
         }
+    }
+}
+
+/// Fills each row's `ci95` from the run's batch-means intervals (matching method and
+/// estimator).
+pub fn attach_uncertainty(rows: &mut [SummaryRow], intervals: &[super::lane::LaneUncertainty]) {
+    for r in rows.iter_mut() {
+        let k = PARAMETER_NAMES.iter().position(|p| *p == r.parameter);
+        r.ci95 = intervals
+            .iter()
+            .find(|u| u.method == r.method && u.estimator == r.estimator)
+            .zip(k)
+            .and_then(|(u, k)| u.half_width_95.get(k).copied());
+    }
+}
+
+/// An interval half-width with three significant digits (`0.227`, `3.02e-4`).
+pub fn format_ci(ci: f64) -> String {
+    if (0.01..1e4).contains(&ci.abs()) {
+        format!(
+            "±{:.*}",
+            (2 - ci.abs().log10().floor() as i32).max(0) as usize,
+            ci
+        )
+    } else {
+        format!("±{ci:.2e}")
     }
 }
 
@@ -101,9 +128,14 @@ pub fn lanes(rows: &[SummaryRow]) -> Vec<(Method, String)> {
 /// (mean, error %) per method x estimator.
 pub fn render_table(rows: &[SummaryRow]) -> String {
     let lanes = lanes(rows);
+    let width = if rows.iter().any(|r| r.ci95.is_some()) {
+        36
+    } else {
+        24
+    };
     let mut out = format!("{:<5} {:>12}", "param", "truth");
     for (m, e) in &lanes {
-        out += &format!(" | {:>24}", format!("{} {}", m.name(), e));
+        out += &format!(" | {:>width$}", format!("{} {}", m.name(), e));
     }
     out.push('\n');
     for p in PARAMETER_NAMES {
@@ -118,13 +150,19 @@ pub fn render_table(rows: &[SummaryRow]) -> String {
                 .iter()
                 .find(|r| r.parameter == p && r.method == *m && &r.estimator == e);
             let text = match cell {
-                Some(r) => match r.error_percent {
-                    Some(pct) => format!("{:.6} ({:+.3}%)", r.mean, pct),
-                    None => format!("{:.6}", r.mean),
-                },
+                Some(r) => {
+                    let mut t = format!("{:.6}", r.mean);
+                    if let Some(ci) = r.ci95 {
+                        t += &format!(" {}", format_ci(ci));
+                    }
+                    if let Some(pct) = r.error_percent {
+                        t += &format!(" ({pct:+.3}%)");
+                    }
+                    t
+                }
                 None => "-".into(),
             };
-            out += &format!(" | {text:>24}");
+            out += &format!(" | {text:>width$}");
         }
         out.push('\n');
     }

@@ -214,7 +214,8 @@ impl ParquetSink {
                     .f64(r.mean);
                 row.opt_f64(r.truth)
                     .opt_f64(r.error_percent)
-                    .opt_f64(r.error_abs);
+                    .opt_f64(r.error_abs)
+                    .opt_f64(r.ci95);
             })?;
         }
         let mut rejections = self.table("rejections", schema::rejections())?;

@@ -92,10 +92,16 @@ pub fn table6_markdown(rows: &[SummaryRow]) -> String {
                 .iter()
                 .find(|r| r.parameter == *p && r.method == *m && &r.estimator == e);
             let text = match cell {
-                Some(r) if r.error_percent.is_some() => {
-                    format!("{:.4} ({:+.2}%)", r.mean, r.error_percent.unwrap_or(0.0))
+                Some(r) => {
+                    let mut t = format!("{:.4}", r.mean);
+                    if let Some(ci) = r.ci95 {
+                        t += &format!(" {}", crate::identify::summary::format_ci(ci));
+                    }
+                    if let Some(pct) = r.error_percent {
+                        t += &format!(" ({pct:+.2}%)");
+                    }
+                    t
                 }
-                Some(r) => format!("{:.4}", r.mean),
                 None => "-".into(),
             };
             let _ = write!(s, " {text} |");
@@ -172,7 +178,7 @@ pub fn summary_markdown(info: &RunInfo, results: &RunResults) -> String {
     let total: usize = r.rejected_counts.values().sum();
     let _ = writeln!(s, "- rejected samples (spike filter): {total}");
     s += "\n## Table 6: mean over the last span and error against truth\n\n";
-    s += "Errors: relative to the true value for mass and principal inertias, to |a_U| for the centroid, to the largest principal inertia for products of inertia.\n\n";
+    s += "Errors: relative to the true value for mass and principal inertias, to |a_U| for the centroid, to the largest principal inertia for products of inertia. ± is the 95% interval of the lane's estimate by batch means (one-step LS lanes: the spread of the estimates of consecutive recording segments). It covers random error only; a bias every segment shares, such as the momentum method's spacecraft-model error, is not in it.\n\n";
     if results.summary.is_empty() {
         s += "(no estimates)\n";
     } else {

@@ -154,6 +154,7 @@ pub fn summary() -> Schema {
         field("truth", DataType::Float64, true, "column unit", "object"),
         field("error_percent", DataType::Float64, true, "%", ""),
         field("error_abs", DataType::Float64, true, "column unit", ""),
+        field("ci95", DataType::Float64, true, "column unit", ""),
     ])
 }
 

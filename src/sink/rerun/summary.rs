@@ -30,17 +30,19 @@ pub(super) fn send_rejections(rec: &RecordingStream, r: &RunResults) -> Result<(
 /// counts, rejected samples, ill-conditioned stretches and the aligner's report.
 pub(super) fn send_summary(rec: &RecordingStream, r: &RunResults) -> Result<(), RerunError> {
     let mut md = String::from(
-        "# Summary\n\n| method | estimator | parameter | mean | truth | error % |\n|---|---|---|---|---|---|\n",
+        "# Summary\n\n| method | estimator | parameter | mean | 95% (batch means) | truth | error % |\n|---|---|---|---|---|---|---|\n",
     );
     let f = |x: Option<f64>| x.map(|v| format!("{v:.6}")).unwrap_or_else(|| "-".into());
     for s in r.summary {
         md.push_str(&format!(
-            "| {} | {} | {} ({}) | {:.6} | {} | {} |\n",
+            "| {} | {} | {} ({}) | {:.6} | {} | {} | {} |\n",
             s.method.name(),
             s.estimator,
             s.parameter,
             s.unit,
             s.mean,
+            s.ci95
+                .map_or("-".into(), crate::identify::summary::format_ci),
             f(s.truth),
             f(s.error_percent)
         ));

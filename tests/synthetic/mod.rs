@@ -190,6 +190,7 @@ pub fn report(windows: u64) -> RunReport {
             worst: 1e9,
         }],
         final_estimates: Vec::new(),
+        uncertainty: Vec::new(),
     }
 }
 

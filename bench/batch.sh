@@ -3,19 +3,12 @@
 # `grapple batch --jobs 2` against `--jobs 1` in the same run.
 #
 # usage: bench/batch.sh [N=20] [DURATION_S=20]
-# Needs the `batch` subcommand (`grapple batch DIR --out OUT --jobs N`). Until the CLI has
-# it, falls back to the library-level measurement in tests/batch.rs, which drives
-# grapple::batch::run_batch with a runner that simulates and identifies in-process.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 N=${1:-20}
 DUR=${2:-20}
 cargo build --release --bin grapple >&2
 G=target/release/grapple
-if ! "$G" batch --help >/dev/null 2>&1; then
-    echo "grapple batch is not wired yet; library-level benchmark instead" >&2
-    exec cargo test --release --test batch -- --ignored --nocapture batch_speedup_jobs2_vs_jobs1
-fi
 W=$(mktemp -d)
 trap 'rm -rf "$W"' EXIT
 "$G" simulate --seeds "1..$N" --duration "$DUR" -o "$W/rec" --quiet

@@ -12,11 +12,7 @@ mod support;
 
 use check::check_contents;
 
-use grapple::identify::{Identifier, IdentifyConfig, Preset as IdPreset, Sink};
-use grapple::model::{Preset, preset};
-use grapple::sim::scenario::Scenario;
-use grapple::sink::RunResults;
-use grapple::sink::rerun::{RerunSink, RerunTarget};
+use grapple::sink::rerun::RerunTarget;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::{Duration, Instant};
@@ -151,61 +147,6 @@ fn targets_parse() {
     for bad in ["", "save=", "connect=", "show", "save"] {
         assert!(RerunTarget::parse(bad).is_err(), "{bad}");
     }
-}
-
-/// The benchmark: identification of 100 s of paper-7dof (grapple preset) with
-/// `--rerun save=` against no sink, in the same run, and the `.rrd` size. Run it with
-/// `cargo test --release --test rerun_sink -- --ignored --nocapture bench`
-/// (`GRAPPLE_BENCH_SECONDS` changes the length).
-#[test]
-#[ignore]
-fn bench_save_against_no_sink_7dof() {
-    let seconds: f64 = std::env::var("GRAPPLE_BENCH_SECONDS")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(100.0);
-    let truth = preset(Preset::Paper7Dof);
-    let mut sc = Scenario::preset(Preset::Paper7Dof);
-    sc.duration = seconds;
-    let samples = common::aligned_samples(&sc, &truth, false);
-    let cfg = IdentifyConfig::preset(IdPreset::Grapple);
-    let identify = |sink: &mut dyn Sink| {
-        let mut id = Identifier::new(truth.clone(), cfg.clone());
-        for s in &samples {
-            id.push(s.clone(), sink);
-        }
-        id.finish(sink)
-    };
-    let file = Path::new(env!("CARGO_TARGET_TMPDIR")).join("rerun_sink_bench_7dof.rrd");
-    let mut best = [f64::INFINITY; 2];
-    for _ in 0..3 {
-        let t = Instant::now();
-        let _ = identify(&mut grapple::identify::NullSink);
-        best[0] = best[0].min(t.elapsed().as_secs_f64());
-        let t = Instant::now();
-        let mut sink =
-            RerunSink::new(RerunTarget::Save(file.clone()), &info(&truth, &cfg)).expect("sink");
-        let report = identify(&mut sink);
-        sink.finish(&RunResults {
-            summary: &[],
-            report: &report,
-            align_report: String::new(),
-            topics: Default::default(),
-        })
-        .expect("finish");
-        best[1] = best[1].min(t.elapsed().as_secs_f64());
-    }
-    let size = std::fs::metadata(&file).map(|m| m.len()).unwrap_or(0);
-    println!(
-        "paper-7dof {seconds} s, {} samples, {} lanes: no sink {:.3} s, --rerun save= {:.3} s, ratio {:.2}, .rrd {:.1} MB ({:.0} kB/s of recording)",
-        samples.len(),
-        cfg.methods.len() * cfg.estimators.len(),
-        best[0],
-        best[1],
-        best[1] / best[0],
-        size as f64 / 1e6,
-        size as f64 / 1e3 / seconds
-    );
 }
 
 #[test]

@@ -103,6 +103,9 @@ pub fn config(a: &IdentifyArgs) -> anyhow::Result<(IdentifyConfig, String)> {
         }
     };
     if let Some(last) = a.last {
+        if !(last.is_finite() && last > 0.0) {
+            bail!("--last: must be a positive number of seconds, got {last}");
+        }
         cfg.summary_span = last;
     }
     Ok((cfg, name))

@@ -221,7 +221,19 @@ impl IdentifyConfig {
         c.methods = f.methods.unwrap_or(c.methods);
         c.estimators = f.estimators.unwrap_or(c.estimators);
         c.summary_span = f.summary_span.unwrap_or(c.summary_span);
+        if !(c.summary_span.is_finite() && c.summary_span > 0.0) {
+            return Err(format!(
+                "summary_span: must be positive, got {}",
+                c.summary_span
+            ));
+        }
         c.condition_threshold = f.condition_threshold.unwrap_or(c.condition_threshold);
+        if !(c.condition_threshold.is_finite() && c.condition_threshold > 1.0) {
+            return Err(format!(
+                "condition_threshold: must be above 1, got {}",
+                c.condition_threshold
+            ));
+        }
         if let Some(b) = f.batch_s {
             if !(b.is_finite() && b >= 0.0) {
                 return Err(format!("batch_s: must be >= 0, got {b}"));

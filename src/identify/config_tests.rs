@@ -66,6 +66,10 @@ fn bad_tuning_names_the_field() {
     assert_eq!(e, "tuning.step1.rls.lambda: must be in (0, 1], got 1.5");
     let e = error("[hampel]\nhalf_width = 0\nthreshold = 8.0\n");
     assert!(e.starts_with("hampel:"), "{e}");
+    assert!(error("summary_span = nan\n").starts_with("summary_span:"));
+    assert!(error("condition_threshold = -1.0\n").starts_with("condition_threshold:"));
+    assert!(error("batch_s = -10.0\n").starts_with("batch_s:"));
+    assert!(error("[tuning.rls-apsa]\nrho_1 = inf\n").contains("rho_1"));
 }
 
 #[test]

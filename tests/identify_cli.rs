@@ -261,3 +261,41 @@ fn the_reports_configuration_repeats_the_run() {
     assert_eq!(first["summary"], again["summary"]);
     assert_eq!(first["windows"], again["windows"]);
 }
+
+/// `--from` / `--to` restrict identification to a stretch of the recording (e.g. after the
+/// capture): 40 s of the noise-free recording identify to within the smoothing's own
+/// bias (0.05%), the window count is that of 40 s, and a stretch past the end or an empty
+/// one is a clear error and a non-zero exit.
+#[test]
+fn from_and_to_restrict_identification_to_a_stretch() {
+    let rec = Path::new(env!("CARGO_MANIFEST_DIR")).join("recordings/paper-3dof-clean.mcap");
+    let full = identify_json(&rec, &[]);
+    let part = identify_json(&rec, &["--from", "50", "--to", "90"]);
+    let (nf, np) = (
+        full["windows"].as_u64().unwrap(),
+        part["windows"].as_u64().unwrap(),
+    );
+    let ratio = np as f64 / nf as f64;
+    assert!((0.38..0.41).contains(&ratio), "{np} of {nf} windows");
+    for p in ["m", "Ixx", "Iyy", "Izz"] {
+        let (pct, _) = error(&part, "contact", "ls", p);
+        assert!(pct.abs() < 0.05, "{p}: {pct}%");
+    }
+    let o = grapple(&["identify", rec.to_str().unwrap(), "--from", "200"]);
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("no identification window could be formed between 200 s and the end"),
+        "{err}"
+    );
+    let o = grapple(&[
+        "identify",
+        rec.to_str().unwrap(),
+        "--from",
+        "60",
+        "--to",
+        "20",
+    ]);
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--from 60 s must come before --to 20 s"));
+}

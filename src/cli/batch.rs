@@ -20,6 +20,8 @@ pub fn run(a: BatchArgs) -> anyhow::Result<()> {
                 parquet: Some(work.to_path_buf()),
                 report: Some(work.to_path_buf()),
                 last: None,
+                from: None,
+                to: None,
                 quiet: true,
             };
             let outcome = identify::run(args).map_err(|e| format!("{e:#}"))?;

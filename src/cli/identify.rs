@@ -102,6 +102,18 @@ pub fn config(a: &IdentifyArgs) -> anyhow::Result<(IdentifyConfig, String)> {
             (IdentifyConfig::preset(p), a.preset.clone())
         }
     };
+    if let (Some(f), Some(t)) = (a.from, a.to)
+        && !(f < t)
+    {
+        bail!("--from {f} s must come before --to {t} s");
+    }
+    for (name, v) in [("--from", a.from), ("--to", a.to)] {
+        if let Some(v) = v
+            && !v.is_finite()
+        {
+            bail!("{name}: must be a number of seconds, got {v}");
+        }
+    }
     if let Some(last) = a.last {
         if !(last.is_finite() && last > 0.0) {
             bail!("--last: must be a positive number of seconds, got {last}");
@@ -211,8 +223,14 @@ pub fn run(a: IdentifyArgs) -> anyhow::Result<Outcome> {
             list.push(r);
         }
         let mut sinks = Fanout(list);
+        let (from, to) = (
+            a.from.unwrap_or(f64::NEG_INFINITY),
+            a.to.unwrap_or(f64::INFINITY),
+        );
         for s in samples.by_ref() {
             match s {
+                Ok(s) if s.t < from => {}
+                Ok(s) if s.t > to => break,
                 Ok(s) => identifier.push(s, &mut sinks),
                 Err(e) => {
                     failure = Some(e);
@@ -298,8 +316,16 @@ pub fn run(a: IdentifyArgs) -> anyhow::Result<Outcome> {
         bail!("{e} (results above cover the data before this point)");
     }
     if report.windows == 0 {
+        let range = match (a.from, a.to) {
+            (None, None) => String::new(),
+            (f, t) => format!(
+                " between {} and {}",
+                f.map_or("the start".into(), |f| format!("{f} s")),
+                t.map_or("the end".into(), |t| format!("{t} s"))
+            ),
+        };
         bail!(
-            "{}: no identification window could be formed",
+            "{}: no identification window could be formed{range}",
             path.display()
         );
     }

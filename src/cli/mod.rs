@@ -125,6 +125,13 @@ pub struct IdentifyArgs {
     /// Summary span: mean over the last this many seconds.
     #[arg(long)]
     pub last: Option<f64>,
+    /// Identify from this time on, s after the recording's first aligned sample (e.g. the
+    /// moment of capture); earlier samples are read but not used.
+    #[arg(long, allow_negative_numbers = true)]
+    pub from: Option<f64>,
+    /// Identify up to this time, s after the first aligned sample.
+    #[arg(long, allow_negative_numbers = true)]
+    pub to: Option<f64>,
     /// Print nothing (batch runs).
     #[arg(skip)]
     pub quiet: bool,
@@ -162,6 +169,8 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
                 parquet: Some(a.output.join("tables")),
                 report: Some(a.output.join("report")),
                 last: None,
+                from: None,
+                to: None,
                 quiet: false,
             };
             identify::run(args)?;

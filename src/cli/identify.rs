@@ -102,17 +102,17 @@ pub fn config(a: &IdentifyArgs) -> anyhow::Result<(IdentifyConfig, String)> {
             (IdentifyConfig::preset(p), a.preset.clone())
         }
     };
-    if let (Some(f), Some(t)) = (a.from, a.to)
-        && !(f < t)
-    {
-        bail!("--from {f} s must come before --to {t} s");
-    }
     for (name, v) in [("--from", a.from), ("--to", a.to)] {
         if let Some(v) = v
             && !v.is_finite()
         {
             bail!("{name}: must be a number of seconds, got {v}");
         }
+    }
+    if let (Some(f), Some(t)) = (a.from, a.to)
+        && f >= t
+    {
+        bail!("--from {f} s must come before --to {t} s");
     }
     if let Some(last) = a.last {
         if !(last.is_finite() && last > 0.0) {

@@ -285,7 +285,14 @@ impl InspectReport {
         for m in &self.metadata {
             s += &format!("  metadata {}: {} entries\n", m.name, m.entries.len());
             for (k, v) in &m.entries {
-                s += &format!("    {k} = {v}\n");
+                // Long or multi-line values (the scenario JSON, the true model) are in
+                // `--json`; the text view keeps one line per entry.
+                let lines = v.lines().count();
+                if lines > 1 || v.len() > 100 {
+                    s += &format!("    {k} = ({} bytes, {lines} lines; see --json)\n", v.len());
+                } else {
+                    s += &format!("    {k} = {v}\n");
+                }
             }
         }
         if let Some(e) = &self.role_error {

@@ -161,8 +161,11 @@ fn check_apsa(prefix: &str, c: &ApsaConfig) -> Result<(), String> {
     if !(c.eps.is_finite() && c.eps >= 0.0) {
         return Err(format!("{prefix}.eps: must be >= 0, got {}", c.eps));
     }
-    if c.memory == 0 {
-        return Err(format!("{prefix}.memory: must be at least 1"));
+    if !(1..=1000).contains(&c.memory) {
+        return Err(format!(
+            "{prefix}.memory: must be 1 to 1000 blocks, got {}",
+            c.memory
+        ));
     }
     Ok(())
 }
@@ -211,7 +214,7 @@ mod tests {
         t.step2.rls_apsa.apsa.memory = 0;
         assert_eq!(
             t.validate().unwrap_err(),
-            "step2.rls-apsa.apsa.memory: must be at least 1"
+            "step2.rls-apsa.apsa.memory: must be 1 to 1000 blocks, got 0"
         );
         let mut t = Tuning::default();
         t.step1.rls.lambda = 0.0;

@@ -59,7 +59,12 @@ fn bad_tuning_names_the_field() {
     let e = error("[tuning.rls]\nlamda = 0.9\n");
     assert!(e.starts_with("tuning.rls:") && e.contains("lamda"), "{e}");
     let e = error("[tuning.step1.apsa]\nmemory = 0\n");
-    assert_eq!(e, "tuning.step1.apsa.memory: must be at least 1");
+    assert_eq!(
+        e,
+        "tuning.step1.apsa.memory: must be 1 to 1000 blocks, got 0"
+    );
+    let e = error("[tuning.apsa]\nmemory = 1000000000\n");
+    assert!(e.contains("memory: must be 1 to 1000"), "{e}");
     let e = error("[tuning.step3.rls]\nlambda = 0.9\n");
     assert!(e.starts_with("tuning.step3: unknown step"), "{e}");
     let e = error("[tuning.rls]\nlambda = 1.5\n");

@@ -205,8 +205,8 @@ impl IdentifyConfig {
         };
         let mut c = Self::preset(preset);
         if let Some(dt) = f.dt {
-            if !(dt.is_finite() && dt > 0.0) {
-                return Err(format!("dt: must be positive, got {dt}"));
+            if !(dt.is_finite() && dt > 0.0 && dt <= 60.0) {
+                return Err(format!("dt: must be in (0, 60] s, got {dt}"));
             }
             c.window.dt = dt;
         }
@@ -241,8 +241,8 @@ impl IdentifyConfig {
             c.batch_s = b;
         }
         if let Some(n) = f.weight_windows {
-            if n == 0 {
-                return Err("weight_windows: must be at least 1".into());
+            if !(1..=100_000).contains(&n) {
+                return Err(format!("weight_windows: must be 1 to 100000, got {n}"));
             }
             c.weight_windows = n;
         }
@@ -260,6 +260,14 @@ impl IdentifyConfig {
         if let (Some(k), Some(sm)) = (f.smooth_attitude_half_width, c.smooth.as_mut()) {
             sm.attitude_half_width = k;
         }
+        if let Some(sm) = &c.smooth
+            && sm.half_width.max(sm.attitude_half_width) > 1000
+        {
+            return Err(format!(
+                "smooth_half_width / smooth_attitude_half_width: at most 1000 samples, got {} and {}",
+                sm.half_width, sm.attitude_half_width
+            ));
+        }
         match f.hampel {
             Some(HampelFile::Enabled(false)) => c.hampel = None,
             Some(HampelFile::Enabled(true)) => c.hampel = Some(HampelConfig::default()),
@@ -275,10 +283,11 @@ impl IdentifyConfig {
             None => {}
         }
         if let Some(h) = &c.hampel
-            && (h.half_width == 0 || !(h.threshold.is_finite() && h.threshold > 0.0))
+            && (!(1..=1000).contains(&h.half_width)
+                || !(h.threshold.is_finite() && h.threshold > 0.0))
         {
             return Err(format!(
-                "hampel: half_width must be at least 1 and threshold positive, got {} and {}",
+                "hampel: half_width must be 1 to 1000 and threshold positive, got {} and {}",
                 h.half_width, h.threshold
             ));
         }

@@ -72,6 +72,8 @@ fn bad_tuning_names_the_field() {
     let e = error("[hampel]\nhalf_width = 0\nthreshold = 8.0\n");
     assert!(e.starts_with("hampel:"), "{e}");
     assert!(error("summary_span = nan\n").starts_with("summary_span:"));
+    assert!(error("smooth_half_width = 100000\n").starts_with("smooth_half_width"));
+    assert!(error("dt = 1e9\n").starts_with("dt:"));
     assert!(error("condition_threshold = -1.0\n").starts_with("condition_threshold:"));
     assert!(error("batch_s = -10.0\n").starts_with("batch_s:"));
     assert!(error("[tuning.rls-apsa]\nrho_1 = inf\n").contains("rho_1"));

@@ -283,8 +283,7 @@ impl IdentifyConfig {
             None => {}
         }
         if let Some(h) = &c.hampel
-            && (!(1..=1000).contains(&h.half_width)
-                || !(h.threshold.is_finite() && h.threshold > 0.0))
+            && !((1..=1000).contains(&h.half_width) && h.threshold.is_finite() && h.threshold > 0.0)
         {
             return Err(format!(
                 "hampel: half_width must be 1 to 1000 and threshold positive, got {} and {}",

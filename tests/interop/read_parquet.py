@@ -9,6 +9,7 @@ batch's Hive-partitioned dataset. Exits non-zero with a message on the first fai
 """
 import json
 import sys
+import tomllib
 
 import duckdb
 import pyarrow as pa
@@ -43,7 +44,7 @@ EXPECTED_TYPES = {
     "events": {"t": pa.float64(), "from_solver": pa.string(), "update_index": pa.int64()},
     "identifiability": {"condition": pa.float64(), "ill_conditioned": pa.bool_()},
     "summary": {"parameter": pa.string(), "mean": pa.float64(), "truth": pa.float64(),
-                "error_percent": pa.float64()},
+                "error_percent": pa.float64(), "ci95": pa.float64()},
     "rejections": {"channel": pa.string(), "topic": pa.string(), "field": pa.string(),
                    "time_ns": pa.int64(), "score": pa.float64()},
     "ill_conditioned": {"from": pa.float64(), "worst_condition": pa.float64()},
@@ -63,6 +64,8 @@ def check_table(path, name, rows, recording):
     check(kv.get("grapple.recording") == recording, f"{name}: recording metadata {kv.get('grapple.recording')}")
     check(kv.get("grapple.table") == name, f"{name}: table metadata")
     json.loads(kv["grapple.scenario"])
+    # The effective configuration travels as TOML that any TOML reader takes.
+    check(isinstance(tomllib.loads(kv["grapple.config_toml"]), dict), f"{name}: config_toml")
     schema = f.schema_arrow
     for col, ty in EXPECTED_TYPES[name].items():
         check(schema.field(col).type == ty, f"{name}.{col}: type {schema.field(col).type}, expected {ty}")

@@ -47,7 +47,8 @@ pub fn info(name: &str) -> RunInfo {
         truth: Some(truth()),
         model: preset(Preset::Paper3Dof),
         config_name: "paper".into(),
-        config_toml: "dt = 0.1\n".into(),
+        config_toml: grapple::identify::IdentifyConfig::preset(grapple::identify::Preset::Grapple)
+            .to_toml(),
         methods: vec!["contact".into(), "momentum".into()],
         estimators: vec!["rls".into(), "rls-apsa".into()],
     }

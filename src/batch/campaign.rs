@@ -38,11 +38,20 @@ pub struct CampaignRow {
     pub worst_error_percent: Option<f64>,
     /// The recording with the worst error.
     pub worst_recording: Option<String>,
+    /// Fraction of the recordings with truth and a 95% interval whose interval covers the
+    /// truth (a check that the intervals are honest: about 0.95 over a large campaign).
+    pub ci95_coverage: Option<f64>,
 }
 
 /// Groups the per-recording summary rows `(recording, rows)` into campaign rows.
 pub fn campaign_rows(per_recording: &[(String, Vec<SummaryRow>)]) -> Vec<CampaignRow> {
-    type Acc = (Vec<f64>, Vec<f64>, Vec<(f64, String)>, &'static str);
+    type Acc = (
+        Vec<f64>,
+        Vec<f64>,
+        Vec<(f64, String)>,
+        &'static str,
+        (usize, usize),
+    );
     let mut groups: BTreeMap<(Method, String, usize), Acc> = BTreeMap::new();
     for (rec, rows) in per_recording {
         for r in rows {
@@ -52,7 +61,7 @@ pub fn campaign_rows(per_recording: &[(String, Vec<SummaryRow>)]) -> Vec<Campaig
                 .unwrap_or(PARAMETER_NAMES.len());
             let g = groups
                 .entry((r.method, r.estimator.clone(), k))
-                .or_insert_with(|| (Vec::new(), Vec::new(), Vec::new(), r.unit));
+                .or_insert_with(|| (Vec::new(), Vec::new(), Vec::new(), r.unit, (0, 0)));
             if r.mean.is_finite() {
                 g.0.push(r.mean);
             }
@@ -60,35 +69,42 @@ pub fn campaign_rows(per_recording: &[(String, Vec<SummaryRow>)]) -> Vec<Campaig
             if let Some(e) = r.error_percent.filter(|e| e.is_finite()) {
                 g.2.push((e, rec.clone()));
             }
+            if let (Some(err), Some(ci)) = (r.error_abs, r.ci95) {
+                g.4.1 += 1;
+                g.4.0 += usize::from(err.abs() <= ci);
+            }
         }
     }
     let mean = |v: &[f64]| (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64);
     groups
         .into_iter()
-        .map(|((method, estimator, k), (means, truths, errs, unit))| {
-            let m = mean(&means).unwrap_or(f64::NAN);
-            let std = if means.len() > 1 {
-                (means.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (means.len() - 1) as f64)
-                    .sqrt()
-            } else {
-                0.0
-            };
-            let e: Vec<f64> = errs.iter().map(|x| x.0).collect();
-            let worst = errs.iter().max_by(|a, b| a.0.abs().total_cmp(&b.0.abs()));
-            CampaignRow {
-                method,
-                estimator,
-                parameter: PARAMETER_NAMES.get(k).map_or("?".into(), |p| p.to_string()),
-                unit: unit.to_string(),
-                recordings: means.len(),
-                mean: m,
-                std,
-                truth_mean: mean(&truths),
-                mean_error_percent: mean(&e),
-                worst_error_percent: worst.map(|w| w.0),
-                worst_recording: worst.map(|w| w.1.clone()),
-            }
-        })
+        .map(
+            |((method, estimator, k), (means, truths, errs, unit, cover))| {
+                let m = mean(&means).unwrap_or(f64::NAN);
+                let std = if means.len() > 1 {
+                    (means.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (means.len() - 1) as f64)
+                        .sqrt()
+                } else {
+                    0.0
+                };
+                let e: Vec<f64> = errs.iter().map(|x| x.0).collect();
+                let worst = errs.iter().max_by(|a, b| a.0.abs().total_cmp(&b.0.abs()));
+                CampaignRow {
+                    method,
+                    estimator,
+                    parameter: PARAMETER_NAMES.get(k).map_or("?".into(), |p| p.to_string()),
+                    unit: unit.to_string(),
+                    recordings: means.len(),
+                    mean: m,
+                    std,
+                    truth_mean: mean(&truths),
+                    mean_error_percent: mean(&e),
+                    worst_error_percent: worst.map(|w| w.0),
+                    worst_recording: worst.map(|w| w.1.clone()),
+                    ci95_coverage: (cover.1 > 0).then(|| cover.0 as f64 / cover.1 as f64),
+                }
+            },
+        )
         .collect()
 }
 
@@ -124,6 +140,7 @@ pub fn write_tables(
         f("mean_error_percent", "%"),
         f("worst_error_percent", "%"),
         field("worst_recording", DataType::Utf8, true, "", ""),
+        f("ci95_coverage", "1"),
     ]);
     let mut t = TableWriter::create(&out.join("campaign_summary.parquet"), schema, &md, &opts)
         .map_err(table_err)?;
@@ -140,6 +157,7 @@ pub fn write_tables(
                 .opt_f64(r.mean_error_percent)
                 .opt_f64(r.worst_error_percent);
             row.opt_str(r.worst_recording.as_deref());
+            row.opt_f64(r.ci95_coverage);
         })
         .map_err(table_err)?;
     }
@@ -212,12 +230,12 @@ pub fn markdown(
         );
     }
     s += "\n## Per method x estimator x parameter over the recordings\n\n";
-    s += "| method | estimator | parameter | unit | n | mean | std | truth | mean error % | worst error % | worst recording |\n";
-    s += "|---|---|---|---|---|---|---|---|---|---|---|\n";
+    s += "| method | estimator | parameter | unit | n | mean | std | truth | mean error % | worst error % | worst recording | 95% interval covers truth |\n";
+    s += "|---|---|---|---|---|---|---|---|---|---|---|---|\n";
     for r in campaign {
         let _ = writeln!(
             s,
-            "| {} | {} | {} | {} | {} | {:.5} | {:.5} | {} | {} | {} | {} |",
+            "| {} | {} | {} | {} | {} | {:.5} | {:.5} | {} | {} | {} | {} | {} |",
             r.method.name(),
             r.estimator,
             r.parameter,
@@ -228,7 +246,9 @@ pub fn markdown(
             r.truth_mean.map_or("-".into(), |t| format!("{t:.5}")),
             opt(r.mean_error_percent, 2),
             opt(r.worst_error_percent, 2),
-            r.worst_recording.as_deref().unwrap_or("-")
+            r.worst_recording.as_deref().unwrap_or("-"),
+            r.ci95_coverage
+                .map_or("-".into(), |c| format!("{:.0}%", 100.0 * c))
         );
     }
     s += "\n![error distribution](error_distribution.png) ([svg](error_distribution.svg))\n";
@@ -293,5 +313,42 @@ pub fn error_figure(per_recording: &[(String, Vec<SummaryRow>)]) -> Figure {
         x_label: "recording index".into(),
         columns: 5,
         panels,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn row(mean: f64, ci95: Option<f64>) -> SummaryRow {
+        SummaryRow {
+            method: Method::Contact,
+            estimator: "ls".into(),
+            parameter: "m",
+            unit: "kg",
+            mean,
+            truth: Some(100.0),
+            error_percent: Some(mean - 100.0),
+            error_abs: Some(mean - 100.0),
+            ci95,
+        }
+    }
+
+    /// Coverage counts the recordings whose interval holds the truth, among those that
+    /// have both an interval and truth.
+    #[test]
+    fn ci95_coverage_is_the_fraction_of_intervals_holding_the_truth() {
+        let runs = vec![
+            ("a".to_string(), vec![row(100.2, Some(0.3))]),
+            ("b".to_string(), vec![row(99.5, Some(0.3))]),
+            ("c".to_string(), vec![row(100.1, Some(0.1))]),
+            ("d".to_string(), vec![row(100.0, None)]),
+        ];
+        let c = campaign_rows(&runs);
+        assert_eq!(c.len(), 1);
+        assert_eq!(c[0].ci95_coverage, Some(2.0 / 3.0));
+        assert_eq!(c[0].recordings, 4);
+        let none = campaign_rows(&[("a".to_string(), vec![row(100.0, None)])]);
+        assert_eq!(none[0].ci95_coverage, None);
     }
 }

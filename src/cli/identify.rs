@@ -175,21 +175,9 @@ pub fn run(a: IdentifyArgs) -> anyhow::Result<Outcome> {
     };
     let mut samples = align_file(path, options)?;
     let info = RunInfo {
-        recording: path
-            .file_stem()
-            .map_or_else(|| "recording".into(), |s| s.to_string_lossy().into_owned()),
-        path: path.clone(),
         scenario: facts.scenario.clone(),
         truth: facts.truth,
-        model: model.clone(),
-        config_name: config_name.clone(),
-        config_toml: cfg.to_toml(),
-        methods: cfg.methods.iter().map(|m| m.name().to_string()).collect(),
-        estimators: cfg
-            .estimators
-            .iter()
-            .map(|e| e.name().to_string())
-            .collect(),
+        ..RunInfo::new(path, model.clone(), &config_name, &cfg)
     };
     let mut summary = SummaryBuilder::new(cfg.summary_span);
     let mut series = ReportSeries::default();

@@ -36,6 +36,36 @@ pub struct RunInfo {
     pub estimators: Vec<String>,
 }
 
+impl RunInfo {
+    /// The run of `cfg` (named `config_name`) on the recording at `path` with the analysis
+    /// `model`: recording name from the file stem, configuration fields from `cfg`, no
+    /// scenario metadata and no truth (set those with struct update when known).
+    pub fn new(
+        path: &std::path::Path,
+        model: RobotModel,
+        config_name: &str,
+        cfg: &crate::identify::IdentifyConfig,
+    ) -> Self {
+        Self {
+            recording: path
+                .file_stem()
+                .map_or_else(|| "recording".into(), |s| s.to_string_lossy().into_owned()),
+            path: path.to_path_buf(),
+            scenario: BTreeMap::new(),
+            truth: None,
+            model,
+            config_name: config_name.to_string(),
+            config_toml: cfg.to_toml(),
+            methods: cfg.methods.iter().map(|m| m.name().to_string()).collect(),
+            estimators: cfg
+                .estimators
+                .iter()
+                .map(|e| e.name().to_string())
+                .collect(),
+        }
+    }
+}
+
 /// End-of-run results handed to every sink's `finish`.
 #[derive(Debug, Clone)]
 pub struct RunResults<'a> {

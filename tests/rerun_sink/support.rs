@@ -94,23 +94,18 @@ impl Sink for Tee {
 pub fn info(truth: &grapple::model::RobotModel, cfg: &IdentifyConfig) -> RunInfo {
     let o = &truth.object;
     RunInfo {
-        recording: "synthetic-3dof".into(),
-        path: PathBuf::from("synthetic-3dof.mcap"),
         scenario: BTreeMap::from([("preset".to_string(), "paper-3dof".to_string())]),
         truth: Some(InertialParameters {
             mass: o.mass,
             com: o.a,
             inertia: o.inertia,
         }),
-        model: truth.clone(),
-        config_name: "paper".into(),
-        config_toml: cfg.to_toml(),
-        methods: cfg.methods.iter().map(|m| m.name().to_string()).collect(),
-        estimators: cfg
-            .estimators
-            .iter()
-            .map(|e| e.name().to_string())
-            .collect(),
+        ..RunInfo::new(
+            Path::new("synthetic-3dof.mcap"),
+            truth.clone(),
+            "paper",
+            cfg,
+        )
     }
 }
 

@@ -3,12 +3,13 @@
 #![allow(dead_code)]
 
 use grapple::align::{AlignedSample, TimedWrench};
+use grapple::estimate::EstimatorKind;
 use grapple::estimate::{Solver, SwitchCriterion, SwitchEvent};
 use grapple::identify::condition::Rejected;
 use grapple::identify::summary::SummaryBuilder;
 use grapple::identify::{
-    EstimateRow, EventRow, IdentifiabilityRow, IllConditioned, Method, Parameters, RunReport, Sink,
-    SummaryRow,
+    EstimateRow, EventRow, IdentifiabilityRow, IdentifyConfig, IllConditioned, Method, Parameters,
+    Preset as IdPreset, RunReport, Sink, SummaryRow,
 };
 use grapple::model::{Preset, preset};
 use grapple::sink::RunInfo;
@@ -37,20 +38,20 @@ pub fn truth() -> InertialParameters {
 
 /// A run info for `name`.
 pub fn info(name: &str) -> RunInfo {
+    let mut cfg = IdentifyConfig::preset(IdPreset::Paper);
+    cfg.estimators = vec![EstimatorKind::Rls, EstimatorKind::RlsApsa];
     RunInfo {
-        recording: name.to_string(),
-        path: Path::new("/data").join(format!("{name}.mcap")),
         scenario: BTreeMap::from([
             ("seed".to_string(), "7".to_string()),
             ("noise".to_string(), "paper".to_string()),
         ]),
         truth: Some(truth()),
-        model: preset(Preset::Paper3Dof),
-        config_name: "paper".into(),
-        config_toml: grapple::identify::IdentifyConfig::preset(grapple::identify::Preset::Grapple)
-            .to_toml(),
-        methods: vec!["contact".into(), "momentum".into()],
-        estimators: vec!["rls".into(), "rls-apsa".into()],
+        ..RunInfo::new(
+            &Path::new("/data").join(format!("{name}.mcap")),
+            preset(Preset::Paper3Dof),
+            "paper",
+            &cfg,
+        )
     }
 }
 

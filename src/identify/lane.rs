@@ -75,9 +75,7 @@ impl Segments {
             && n >= (self.largest / 2).max(10)
         {
             self.largest = self.largest.max(n);
-            let th = est.estimate();
-            let inertia = nalgebra::Vector6::from_iterator(th.rows(4, 6).iter().copied());
-            let p = Parameters::new(th[0], Vector3::new(th[1], th[2], th[3]), &inertia);
+            let p = Parameters::from_theta(&est.estimate());
             self.done.push(p.values().to_vec());
         }
     }
@@ -125,13 +123,13 @@ pub struct Lane {
 impl Lane {
     /// A lane with `tuning`'s settings for its estimator (step 1 and step 2 in the
     /// two-step form, step 2's for the one-step form). A one-step LS lane also keeps batch
-    /// means over `batch_s`-second segments when it is given (see [`Lane::uncertainty`]).
+    /// means over `batch_s`-second segments unless it is 0 (see [`Lane::uncertainty`]).
     pub fn new(
         method: Method,
         kind: EstimatorKind,
         form: Form,
         tuning: &Tuning,
-        batch_s: Option<f64>,
+        batch_s: f64,
     ) -> Self {
         let solvers = match form {
             Form::TwoStep if kind == EstimatorKind::Ls => {
@@ -140,7 +138,7 @@ impl Lane {
             Form::TwoStep => Solvers::Two(tuning.step1.build(kind, 4), tuning.step2.build(kind, 6)),
             Form::OneStep => Solvers::One(tuning.step2.build(kind, 10)),
         };
-        let segments = batch_s
+        let segments = Some(batch_s)
             .filter(|p| *p > 0.0 && p.is_finite())
             .filter(|_| kind == EstimatorKind::Ls && form == Form::OneStep)
             .map(|period| Segments {
@@ -184,7 +182,7 @@ impl Lane {
         weights: RowWeights,
         one_step: &DMatrix<f64>,
     ) -> (EstimateRow, Vec<EventRow>) {
-        let rows = *w.rows(self.method);
+        let rows = w.rows(self.method);
         let (a1, c, g) = (rows.a1, rows.c, rows.g);
         let mut events = Vec::new();
         let estimator = self.kind.name();
@@ -268,12 +266,7 @@ impl Lane {
                 (e.estimate(), r1, r2, e.active_solver(), e.active_solver())
             }
         };
-        let inertia = nalgebra::Vector6::from_iterator(theta.rows(4, 6).iter().copied());
-        let parameters = Parameters::new(
-            theta[0],
-            Vector3::new(theta[1], theta[2], theta[3]),
-            &inertia,
-        );
+        let parameters = Parameters::from_theta(&theta);
         let row = EstimateRow {
             t: w.t1,
             window: index,

@@ -121,13 +121,7 @@ impl Identifier {
         let mut lanes = Vec::new();
         for &m in &config.methods {
             for &e in &config.estimators {
-                lanes.push(Lane::new(
-                    m,
-                    e,
-                    config.form,
-                    &config.tuning,
-                    Some(config.batch_s),
-                ));
+                lanes.push(Lane::new(m, e, config.form, &config.tuning, config.batch_s));
             }
         }
         let trackers = config

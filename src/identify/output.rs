@@ -73,6 +73,31 @@ impl Parameters {
         }
     }
 
+    /// The scale each parameter's error is stated against when these are the true values
+    /// (DESIGN's "object scale"): the mass for the mass, `|a_U|` for the centroid
+    /// components, each principal inertia for itself, the largest of `|Ixx|, |Iyy|, |Izz|`
+    /// for the products. One definition for the summary table and the viewer.
+    pub fn error_scales(&self) -> [f64; 10] {
+        let v = self.values();
+        let a = (v[1] * v[1] + v[2] * v[2] + v[3] * v[3]).sqrt();
+        let i = v[4].abs().max(v[7].abs()).max(v[9].abs());
+        std::array::from_fn(|k| match k {
+            0 | 4 | 7 | 9 => v[k].abs(),
+            1..=3 => a,
+            _ => i,
+        })
+    }
+
+    /// From the ten values of a solver's `theta = [1/m, a, I#]`.
+    pub fn from_theta(theta: &nalgebra::DVector<f64>) -> Self {
+        let inertia = nalgebra::Vector6::from_iterator(theta.rows(4, 6).iter().copied());
+        Self::new(
+            theta[0],
+            Vector3::new(theta[1], theta[2], theta[3]),
+            &inertia,
+        )
+    }
+
     /// The ten values in [`PARAMETER_NAMES`] order (mass NaN-free: 0 when unknown).
     pub fn values(&self) -> [f64; 10] {
         let i = self.inertia;

@@ -142,48 +142,52 @@ pub type ContactIntegrand = SVector<f64, 15>;
 /// Integrand of one wrist sample: `n_n - a_n x f_n`, N m.
 pub type WristIntegrand = Vector3<f64>;
 
-/// The contact integrand from a contact reading (object frame) and the rotations at its
-/// time, in `frame`: world (`R_U`, `R_n` from the measured attitude chain) or the object's
-/// own (only `R_U^T R_n`, the constant grasp rotation, is used).
+/// The world-frame contact integrand from a contact reading (object frame) and the
+/// rotations `R_U`, `R_n` at its time (from the measured attitude chain).
 pub fn contact_integrand(
     model: &RobotModel,
     contact: &Wrench,
     ru: &Matrix3<f64>,
     rn: &Matrix3<f64>,
-    frame: ContactFrame,
 ) -> ContactIntegrand {
-    let (f, b, g) = match frame {
-        ContactFrame::World => {
-            let f = ru * contact.force;
-            (f, rn * model.body(model.dof()).b, -(f.cross_matrix() * ru))
-        }
-        ContactFrame::Object => {
-            let f = contact.force;
-            let run = ru.transpose() * rn;
-            (f, run * model.body(model.dof()).b, -f.cross_matrix())
-        }
-    };
+    let f = ru * contact.force;
+    contact_layout(
+        &f,
+        &(rn * model.body(model.dof()).b),
+        &(-(f.cross_matrix() * ru)),
+    )
+}
+
+/// The object-frame contact integrand: the reading as it is, `b_n` through the constant
+/// grasp rotation (`R_U^T R_n = G^T`, since `R_U = R_n G`).
+pub fn contact_integrand_object(model: &RobotModel, contact: &Wrench) -> ContactIntegrand {
+    let f = contact.force;
+    let b = model.object.grasp_rotation.inverse() * model.body(model.dof()).b;
+    contact_layout(&f, &b, &(-f.cross_matrix()))
+}
+
+/// `[f (3), -b x f (3), g (9, column-major)]`.
+fn contact_layout(f: &Vector3<f64>, b: &Vector3<f64>, g: &Matrix3<f64>) -> ContactIntegrand {
     let mut v = ContactIntegrand::zeros();
-    v.fixed_rows_mut::<3>(0).copy_from(&f);
-    v.fixed_rows_mut::<3>(3).copy_from(&(-b.cross(&f)));
+    v.fixed_rows_mut::<3>(0).copy_from(f);
+    v.fixed_rows_mut::<3>(3).copy_from(&(-b.cross(f)));
     v.fixed_rows_mut::<9>(6).copy_from_slice(g.as_slice());
     v
 }
 
-/// The wrist integrand from a wrist reading (link n frame, torque about `p_n`), in world
-/// or, for [`ContactFrame::Object`], in the object frame.
-pub fn wrist_integrand(
-    model: &RobotModel,
-    wrist: &Wrench,
-    ru: &Matrix3<f64>,
-    rn: &Matrix3<f64>,
-    frame: ContactFrame,
-) -> WristIntegrand {
-    let local = wrist.torque - model.body(model.dof()).a.cross(&wrist.force);
-    match frame {
-        ContactFrame::World => rn * local,
-        ContactFrame::Object => ru.transpose() * rn * local,
-    }
+/// `n_n - a_n x f_n` of a wrist reading (link n frame, torque about `p_n`), N m.
+fn wrist_local(model: &RobotModel, wrist: &Wrench) -> Vector3<f64> {
+    wrist.torque - model.body(model.dof()).a.cross(&wrist.force)
+}
+
+/// The world-frame wrist integrand, with `R_n` at the reading's time.
+pub fn wrist_integrand(model: &RobotModel, wrist: &Wrench, rn: &Matrix3<f64>) -> WristIntegrand {
+    rn * wrist_local(model, wrist)
+}
+
+/// The object-frame wrist integrand (through the constant grasp rotation).
+pub fn wrist_integrand_object(model: &RobotModel, wrist: &Wrench) -> WristIntegrand {
+    model.object.grasp_rotation.inverse() * wrist_local(model, wrist)
 }
 
 /// One method's regressor rows for one window (DESIGN.md section 3 notation).

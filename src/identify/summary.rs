@@ -41,13 +41,7 @@ impl SummaryBuilder {
             for k in 0..10 {
                 let (t, err_pct, err_abs) = match &truth {
                     Some(tp) => {
-                        let tv = tp.values();
-                        let scale = match k {
-                            0 => tv[0].abs(),
-                            1..=3 => (tv[1] * tv[1] + tv[2] * tv[2] + tv[3] * tv[3]).sqrt(),
-                            4 | 7 | 9 => tv[k].abs(),
-                            _ => tv[4].abs().max(tv[7].abs()).max(tv[9].abs()),
-                        };
+                        let (tv, scale) = (tp.values(), tp.error_scales()[k]);
                         let e = mean[k] - tv[k];
                         (
                             Some(tv[k]),

@@ -3,7 +3,9 @@
 //! samples inside each window with interpolated endpoints. Holds only one window of data.
 
 use super::integrate::Rule;
-use super::regressor::{self, ContactFrame, ContactIntegrand, StatePoint, Window, WristIntegrand};
+use super::regressor::{
+    self, BodyIntegrand, ContactFrame, ContactIntegrand, StatePoint, Window, WristIntegrand,
+};
 use crate::align::AlignedSample;
 use crate::model::RobotModel;
 use nalgebra::{Matrix3, Rotation3, UnitQuaternion};
@@ -31,6 +33,8 @@ pub struct WindowBuilder {
     states: VecDeque<(usize, StatePoint)>,
     contact: VecDeque<(f64, ContactIntegrand)>,
     wrist: VecDeque<(f64, WristIntegrand)>,
+    /// Object-frame kinematic integrands at the aligned samples (object frame only).
+    body: VecDeque<(f64, BodyIntegrand)>,
     index: usize,
     start_index: usize,
     skipped: usize,
@@ -89,6 +93,7 @@ impl WindowBuilder {
             states: VecDeque::new(),
             contact: VecDeque::new(),
             wrist: VecDeque::new(),
+            body: VecDeque::new(),
             index: 0,
             start_index: 0,
             skipped: 0,
@@ -109,6 +114,7 @@ impl WindowBuilder {
         self.states.clear();
         self.contact.clear();
         self.wrist.clear();
+        self.body.clear();
         self.index = 0;
         self.start_index = 0;
     }
@@ -126,62 +132,52 @@ impl WindowBuilder {
             &s.joint_position,
             &s.joint_velocity,
         );
-        let frame = self.config.contact_frame;
-        if let Some(&(_, prev)) = self.states.back() {
-            if self.len.is_none() {
-                let h = s.t - prev.t;
-                if h > 0.0 {
-                    self.len = Some(((self.config.dt / h).round() as usize).max(1));
+        let prev = self.states.back().map(|&(_, q)| q);
+        if let Some(q) = prev
+            && self.len.is_none()
+            && s.t > q.t
+        {
+            self.len = Some(((self.config.dt / (s.t - q.t)).round() as usize).max(1));
+        }
+        // Raw samples since the previous aligned sample; a segment's first sample keeps
+        // only those at its own time. The attitude chain at a raw sample's time is the slerp
+        // between the two aligned samples around it (world frame only: the object-frame
+        // integrands need no attitude).
+        let q = prev.unwrap_or(p);
+        let keep = |t: f64| prev.is_some() || t >= s.t;
+        let frac = |t: f64| {
+            if s.t > q.t {
+                ((t - q.t) / (s.t - q.t)).clamp(0.0, 1.0)
+            } else {
+                0.0
+            }
+        };
+        for raw in s.raw_contact.iter().filter(|r| keep(r.t)) {
+            let v = match self.config.contact_frame {
+                ContactFrame::World => {
+                    let u = frac(raw.t);
+                    let ru = slerp(&q.object_rotation, &p.object_rotation, u);
+                    let rn = slerp(&q.link_rotation, &p.link_rotation, u);
+                    regressor::contact_integrand(&self.model, &raw.wrench, &ru, &rn)
                 }
-            }
-            for raw in &s.raw_contact {
-                let u = ((raw.t - prev.t) / (s.t - prev.t)).clamp(0.0, 1.0);
-                let (ru, rn) = (
-                    slerp(&prev.object_rotation, &p.object_rotation, u),
-                    slerp(&prev.link_rotation, &p.link_rotation, u),
-                );
-                self.contact.push_back((
-                    raw.t,
-                    regressor::contact_integrand(&self.model, &raw.wrench, &ru, &rn, frame),
-                ));
-            }
-            for raw in &s.raw_wrist {
-                let u = ((raw.t - prev.t) / (s.t - prev.t)).clamp(0.0, 1.0);
-                let (ru, rn) = (
-                    slerp(&prev.object_rotation, &p.object_rotation, u),
-                    slerp(&prev.link_rotation, &p.link_rotation, u),
-                );
-                self.wrist.push_back((
-                    raw.t,
-                    regressor::wrist_integrand(&self.model, &raw.wrench, &ru, &rn, frame),
-                ));
-            }
-        } else {
-            // First sample of a segment: only raw samples at its own time count.
-            for raw in s.raw_contact.iter().filter(|r| r.t >= s.t) {
-                self.contact.push_back((
-                    raw.t,
-                    regressor::contact_integrand(
-                        &self.model,
-                        &raw.wrench,
-                        &p.object_rotation,
-                        &p.link_rotation,
-                        frame,
-                    ),
-                ));
-            }
-            for raw in s.raw_wrist.iter().filter(|r| r.t >= s.t) {
-                self.wrist.push_back((
-                    raw.t,
-                    regressor::wrist_integrand(
-                        &self.model,
-                        &raw.wrench,
-                        &p.object_rotation,
-                        &p.link_rotation,
-                        frame,
-                    ),
-                ));
-            }
+                ContactFrame::Object => {
+                    regressor::contact_integrand_object(&self.model, &raw.wrench)
+                }
+            };
+            self.contact.push_back((raw.t, v));
+        }
+        for raw in s.raw_wrist.iter().filter(|r| keep(r.t)) {
+            let v = match self.config.contact_frame {
+                ContactFrame::World => {
+                    let rn = slerp(&q.link_rotation, &p.link_rotation, frac(raw.t));
+                    regressor::wrist_integrand(&self.model, &raw.wrench, &rn)
+                }
+                ContactFrame::Object => regressor::wrist_integrand_object(&self.model, &raw.wrench),
+            };
+            self.wrist.push_back((raw.t, v));
+        }
+        if self.config.contact_frame == ContactFrame::Object {
+            self.body.push_back((p.t, p.body_integrand()));
         }
         self.states.push_back((self.index, p));
         self.index += 1;
@@ -202,21 +198,15 @@ impl WindowBuilder {
         if (last_c < s1.t || last_w < s1.t) && newest <= s1.t {
             return None; // wait for the force samples past the window's end
         }
-        let step = self.config.stride.unwrap_or(len).max(1);
-        self.start_index += step;
+        self.start_index += self.config.stride.unwrap_or(len).max(1);
         match (
             span(&self.contact, s0.t, s1.t),
             span(&self.wrist, s0.t, s1.t),
         ) {
             (Some((tc, c)), Some((tw, w))) => {
-                let (tb, b): (Vec<f64>, Vec<_>) = match self.config.contact_frame {
+                let (tb, b) = match self.config.contact_frame {
                     ContactFrame::World => (Vec::new(), Vec::new()),
-                    ContactFrame::Object => self
-                        .states
-                        .iter()
-                        .filter(|(i, _)| (self.start_index - step..=end).contains(i))
-                        .map(|(_, p)| (p.t, p.body_integrand()))
-                        .unzip(),
+                    ContactFrame::Object => span(&self.body, s0.t, s1.t)?,
                 };
                 Some(regressor::window(
                     &s0,
@@ -246,7 +236,11 @@ impl WindowBuilder {
         let Some(&(_, first)) = self.states.front() else {
             return;
         };
-        for q in [&mut self.contact as &mut dyn Prune, &mut self.wrist] {
+        for q in [
+            &mut self.contact as &mut dyn Prune,
+            &mut self.wrist,
+            &mut self.body,
+        ] {
             q.prune_before(first.t);
         }
     }

@@ -7,7 +7,6 @@ use super::scene::{TRUTH_COLOR, method_color};
 use crate::estimate::SwitchCriterion;
 use crate::identify::output::PARAMETER_NAMES;
 use crate::identify::{EstimateRow, EventRow, IdentifiabilityRow, Method, Parameters};
-use crate::model::inertia_from_vector;
 use ::rerun::{RecordingStream, TextLog, TextLogLevel};
 
 /// Recording time between two rows of a lane's series (and of the truth and the
@@ -41,12 +40,12 @@ struct Ident {
     last_t: Option<f64>,
 }
 
-/// Truth and scales for the error series.
+/// Truth and scales for the error series ([`Parameters::error_scales`], as in the
+/// summary table).
 #[derive(Clone, Copy)]
 struct Truth {
     p: Parameters,
-    a_norm: f64,
-    i_max: f64,
+    scales: [f64; 10],
 }
 
 /// The lane table.
@@ -62,16 +61,9 @@ pub(super) struct Lanes {
 impl Lanes {
     /// Lanes of a run with this truth and these estimators (for colours).
     pub(super) fn new(truth: Option<Parameters>, estimators: Vec<String>) -> Self {
-        let truth = truth.map(|p| {
-            let i = inertia_from_vector(&p.inertia.into())
-                .symmetric_eigen()
-                .eigenvalues
-                .max();
-            Truth {
-                p,
-                a_norm: nalgebra::Vector3::from(p.com).norm(),
-                i_max: i,
-            }
+        let truth = truth.map(|p| Truth {
+            p,
+            scales: p.error_scales(),
         });
         Self {
             truth,
@@ -194,18 +186,13 @@ impl Lane {
         v: &[f64; 10],
         truth: Option<Truth>,
     ) -> Result<(), RerunError> {
-        let lane = self;
-        for (k, id) in lane.est.iter().enumerate() {
+        for (k, id) in self.est.iter().enumerate() {
             cols.push(rec, *id, row.t, &[v[k]])?;
         }
-        if let (Some(t), Some(err)) = (truth, lane.err) {
+        if let (Some(t), Some(err)) = (truth, self.err) {
             let tv = t.p.values();
             for (k, id) in err.iter().enumerate() {
-                let scale = match k {
-                    0 | 4 | 7 | 9 => tv[k].abs(),
-                    1..=3 => t.a_norm,
-                    _ => t.i_max,
-                };
+                let scale = t.scales[k];
                 let e = if scale > 0.0 {
                     100.0 * (v[k] - tv[k]) / scale
                 } else {
@@ -214,18 +201,17 @@ impl Lane {
                 cols.push(rec, *id, row.t, &[e])?;
             }
         }
-        cols.push(rec, lane.res[0], row.t, &[row.residual_step1])?;
-        cols.push(rec, lane.res[1], row.t, &[row.residual_step2])?;
+        cols.push(rec, self.res[0], row.t, &[row.residual_step1])?;
+        cols.push(rec, self.res[1], row.t, &[row.residual_step2])?;
         let ok = row.verdict.plausible;
-        cols.push(rec, lane.plausible, row.t, &[if ok { 1.0 } else { 0.0 }])
+        cols.push(rec, self.plausible, row.t, &[if ok { 1.0 } else { 0.0 }])
     }
 
     /// A text log entry when the plausibility verdict changes.
     fn verdict(&mut self, rec: &RecordingStream, row: &EstimateRow) -> Result<(), RerunError> {
-        let lane = self;
         let ok = row.verdict.plausible;
-        if lane.last_plausible != Some(ok) {
-            if lane.last_plausible.is_some() || !ok {
+        if self.last_plausible != Some(ok) {
+            if self.last_plausible.is_some() || !ok {
                 let (text, level) = if ok {
                     (
                         format!(
@@ -249,7 +235,7 @@ impl Lane {
                 rec.set_duration_secs(TIMELINE, row.t);
                 rec.log("events/plausibility", &TextLog::new(text).with_level(level))?;
             }
-            lane.last_plausible = Some(ok);
+            self.last_plausible = Some(ok);
         }
         Ok(())
     }
@@ -262,10 +248,9 @@ impl Lane {
         row: &EstimateRow,
         v: &[f64; 10],
     ) -> Result<(), RerunError> {
-        let lane = self;
         // Step 1 moves mass and centroid; step 2 the inertia. In the one-step form the
         // only events are step 1's and the step-2 solver follows them.
-        let pending = std::mem::take(&mut lane.pending);
+        let pending = std::mem::take(&mut self.pending);
         let step2_reported = pending.iter().any(|e| e.step == 2);
         for e in pending {
             let follows = e.step == 1 && !step2_reported && row.solver_step2 == e.event.to;
@@ -275,17 +260,17 @@ impl Lane {
                 _ => 4..10,
             };
             for k in params {
-                let id = match lane.marks[k] {
+                let id = match self.marks[k] {
                     Some(id) => id,
                     None => {
-                        let (m, est, p) = (lane.method.name(), lane.estimator, PARAMETER_NAMES[k]);
+                        let (m, est, p) = (self.method.name(), self.estimator, PARAMETER_NAMES[k]);
                         let style = Style::Points {
                             name: format!("{m} {est} switch"),
-                            color: lane.color,
+                            color: self.color,
                         };
                         let id = cols.add(format!("estimates/{p}/switches/{m}/{est}"), 1, style);
                         cols.send_styles(rec)?;
-                        lane.marks[k] = Some(id);
+                        self.marks[k] = Some(id);
                         id
                     }
                 };

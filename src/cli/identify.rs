@@ -115,10 +115,9 @@ pub fn config(a: &IdentifyArgs) -> anyhow::Result<(IdentifyConfig, String)> {
         bail!("--from {f} s must come before --to {t} s");
     }
     if let Some(last) = a.last {
-        if !(last.is_finite() && last > 0.0) {
-            bail!("--last: must be a positive number of seconds, got {last}");
-        }
         cfg.summary_span = last;
+        cfg.validate()
+            .map_err(|e| anyhow::anyhow!("--last {last}: {e}"))?;
     }
     Ok((cfg, name))
 }

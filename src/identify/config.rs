@@ -204,12 +204,7 @@ impl IdentifyConfig {
                 .ok_or_else(|| format!("preset: unknown preset '{name}' (paper, grapple)"))?,
         };
         let mut c = Self::preset(preset);
-        if let Some(dt) = f.dt {
-            if !(dt.is_finite() && dt > 0.0 && dt <= 60.0) {
-                return Err(format!("dt: must be in (0, 60] s, got {dt}"));
-            }
-            c.window.dt = dt;
-        }
+        c.window.dt = f.dt.unwrap_or(c.window.dt);
         match f.stride {
             Some(0) => c.window.stride = None,
             Some(n) => c.window.stride = Some(n),
@@ -221,52 +216,22 @@ impl IdentifyConfig {
         c.methods = f.methods.unwrap_or(c.methods);
         c.estimators = f.estimators.unwrap_or(c.estimators);
         c.summary_span = f.summary_span.unwrap_or(c.summary_span);
-        if !(c.summary_span.is_finite() && c.summary_span > 0.0) {
-            return Err(format!(
-                "summary_span: must be positive, got {}",
-                c.summary_span
-            ));
-        }
         c.condition_threshold = f.condition_threshold.unwrap_or(c.condition_threshold);
-        if !(c.condition_threshold.is_finite() && c.condition_threshold > 1.0) {
-            return Err(format!(
-                "condition_threshold: must be above 1, got {}",
-                c.condition_threshold
-            ));
-        }
-        if let Some(b) = f.batch_s {
-            if !(b.is_finite() && b >= 0.0) {
-                return Err(format!("batch_s: must be >= 0, got {b}"));
-            }
-            c.batch_s = b;
-        }
-        if let Some(n) = f.weight_windows {
-            if !(1..=100_000).contains(&n) {
-                return Err(format!("weight_windows: must be 1 to 100000, got {n}"));
-            }
-            c.weight_windows = n;
-        }
+        c.batch_s = f.batch_s.unwrap_or(c.batch_s);
+        c.weight_windows = f.weight_windows.unwrap_or(c.weight_windows);
         match f.smooth_half_width {
             Some(0) => c.smooth = None,
             Some(k) => {
                 c.smooth = Some(SmoothConfig {
                     half_width: k,
                     attitude_half_width: k.max(SmoothConfig::default().attitude_half_width),
-                    order: 3,
+                    ..SmoothConfig::default()
                 })
             }
             None => {}
         }
         if let (Some(k), Some(sm)) = (f.smooth_attitude_half_width, c.smooth.as_mut()) {
             sm.attitude_half_width = k;
-        }
-        if let Some(sm) = &c.smooth
-            && sm.half_width.max(sm.attitude_half_width) > 1000
-        {
-            return Err(format!(
-                "smooth_half_width / smooth_attitude_half_width: at most 1000 samples, got {} and {}",
-                sm.half_width, sm.attitude_half_width
-            ));
         }
         match f.hampel {
             Some(HampelFile::Enabled(false)) => c.hampel = None,
@@ -282,6 +247,51 @@ impl IdentifyConfig {
             }
             None => {}
         }
+        if let Some(t) = &f.tuning {
+            apply_tuning(&mut c.tuning, t)?;
+        }
+        c.validate()?;
+        Ok(c)
+    }
+
+    /// Checks every value the pipeline divides by, sizes buffers with or loops over; the
+    /// error names the key (`summary_span: must be positive, got -3`). Also bounds sizes so
+    /// that a typo cannot exhaust memory or make a run quadratic.
+    pub fn validate(&self) -> Result<(), String> {
+        let c = self;
+        let dt = c.window.dt;
+        if !(dt.is_finite() && dt > 0.0 && dt <= 60.0) {
+            return Err(format!("dt: must be in (0, 60] s, got {dt}"));
+        }
+        if !(c.summary_span.is_finite() && c.summary_span > 0.0) {
+            return Err(format!(
+                "summary_span: must be positive, got {}",
+                c.summary_span
+            ));
+        }
+        if !(c.condition_threshold.is_finite() && c.condition_threshold > 1.0) {
+            return Err(format!(
+                "condition_threshold: must be above 1, got {}",
+                c.condition_threshold
+            ));
+        }
+        if !(c.batch_s.is_finite() && c.batch_s >= 0.0) {
+            return Err(format!("batch_s: must be >= 0, got {}", c.batch_s));
+        }
+        if !(1..=100_000).contains(&c.weight_windows) {
+            return Err(format!(
+                "weight_windows: must be 1 to 100000, got {}",
+                c.weight_windows
+            ));
+        }
+        if let Some(sm) = &c.smooth
+            && sm.half_width.max(sm.attitude_half_width) > 1000
+        {
+            return Err(format!(
+                "smooth_half_width / smooth_attitude_half_width: at most 1000 samples, got {} and {}",
+                sm.half_width, sm.attitude_half_width
+            ));
+        }
         if let Some(h) = &c.hampel
             && !((1..=1000).contains(&h.half_width) && h.threshold.is_finite() && h.threshold > 0.0)
         {
@@ -290,14 +300,11 @@ impl IdentifyConfig {
                 h.half_width, h.threshold
             ));
         }
-        if let Some(t) = &f.tuning {
-            apply_tuning(&mut c.tuning, t)?;
-        }
         c.tuning.validate().map_err(|e| format!("tuning.{e}"))?;
         if c.methods.is_empty() || c.estimators.is_empty() {
             return Err("methods and estimators must not be empty".into());
         }
-        Ok(c)
+        Ok(())
     }
 }
 

@@ -57,19 +57,23 @@ pub fn recording_facts(path: &Path, lenient: bool) -> anyhow::Result<RecordingFa
     let scenario = reader
         .summary_metadata()
         .into_iter()
-        .find(|m| m.name == "grapple.scenario")
+        .find(|m| m.name == grapple::io::topics::SCENARIO_METADATA_NAME)
         .map(|m| m.entries)
         .unwrap_or_default();
+    let truth_topic = grapple::io::topics::default_topic(grapple::telemetry::Channel {
+        role: grapple::telemetry::Role::ObjectInertia,
+        truth: true,
+    });
     let mut truth = None;
     if reader
         .summary_channels()
         .iter()
-        .any(|c| c.topic == "/truth/object_inertia")
+        .any(|c| c.topic == truth_topic)
         || reader.summary_channels().is_empty()
     {
         for m in reader.messages()?.take(10_000) {
             let Ok(m) = m else { break };
-            if m.channel.topic == "/truth/object_inertia" {
+            if m.channel.topic == truth_topic {
                 if let Ok(Payload::Inertia(p)) =
                     grapple::io::ros2::decode(&m.channel.schema_name, &m.data)
                 {

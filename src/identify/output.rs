@@ -88,6 +88,15 @@ impl Parameters {
         })
     }
 
+    /// [`Self::values`] with the mass NaN while it is unknown (for plots and series).
+    pub fn values_nan_mass(&self) -> [f64; 10] {
+        let mut v = self.values();
+        if self.mass.is_none() {
+            v[0] = f64::NAN;
+        }
+        v
+    }
+
     /// From the ten values of a solver's `theta = [1/m, a, I#]`.
     pub fn from_theta(theta: &nalgebra::DVector<f64>) -> Self {
         let inertia = nalgebra::Vector6::from_iterator(theta.rows(4, 6).iter().copied());

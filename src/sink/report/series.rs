@@ -52,11 +52,6 @@ impl<T: Clone> Decimated<T> {
         }
         v
     }
-
-    /// Items offered so far.
-    pub fn seen(&self) -> u64 {
-        self.seen
-    }
 }
 
 /// One kept point of a lane.
@@ -76,10 +71,6 @@ pub struct SeriesPoint {
 pub struct SwitchMark {
     /// Time, s.
     pub t: f64,
-    /// Step (1 or 2).
-    pub step: u8,
-    /// Solver names before and after.
-    pub from_to: (String, String),
 }
 
 /// The decimated series of one lane (method x estimator).
@@ -144,27 +135,11 @@ impl ReportSeries {
             .map(Decimated::items)
             .unwrap_or_default()
     }
-
-    /// Time span `(first, last)` over all lanes, when anything was collected.
-    pub fn span(&self) -> Option<(f64, f64)> {
-        let mut span: Option<(f64, f64)> = None;
-        for l in self.lanes.values() {
-            for p in l.points.items() {
-                let s = span.get_or_insert((p.t, p.t));
-                s.0 = s.0.min(p.t);
-                s.1 = s.1.max(p.t);
-            }
-        }
-        span
-    }
 }
 
 impl Sink for ReportSeries {
     fn estimate(&mut self, row: &EstimateRow) {
-        let mut values = row.parameters.values();
-        if row.parameters.mass.is_none() {
-            values[0] = f64::NAN;
-        }
+        let values = row.parameters.values_nan_mass();
         let p = SeriesPoint {
             t: row.t,
             values,
@@ -178,11 +153,7 @@ impl Sink for ReportSeries {
         let lane = self.lane(row.method, row.estimator);
         if lane.switches.len() < cap {
             let e = &row.event;
-            lane.switches.push(SwitchMark {
-                t: e.t,
-                step: row.step,
-                from_to: (e.from.name().into(), e.to.name().into()),
-            });
+            lane.switches.push(SwitchMark { t: e.t });
         }
     }
 

@@ -150,10 +150,7 @@ impl Lanes {
         row: &EstimateRow,
     ) -> Result<(), RerunError> {
         let i = self.lane(cols, rec, row.method, row.estimator)?;
-        let mut v = row.parameters.values();
-        if row.parameters.mass.is_none() {
-            v[0] = f64::NAN;
-        }
+        let v = row.parameters.values_nan_mass();
         let due =
             |last: Option<f64>| last.is_none_or(|l| row.t >= l + SERIES_PERIOD * (1.0 - 1e-6));
         let lane_due = !self.lanes[i].pending.is_empty() || due(self.lanes[i].last_t);

@@ -102,6 +102,15 @@ impl SkewTracker {
     }
 }
 
+/// How one channel's messages are read.
+#[derive(Debug)]
+struct ChannelState {
+    role: Role,
+    timestamps: TimeSource,
+    clock_offset_ns: i64,
+    skew: SkewTracker,
+}
+
 /// The aligned samples of a file, streamed.
 #[derive(Debug)]
 pub struct AlignedFile {
@@ -109,9 +118,11 @@ pub struct AlignedFile {
     messages: Messages,
     options: FileAlignOptions,
     roles: Option<RoleMap>,
-    by_channel: HashMap<u16, Option<(Role, TimeSource, i64)>>,
-    skew: HashMap<u16, SkewTracker>,
+    /// Per channel id: its role and clock, or `None` for a channel no role reads.
+    channels: HashMap<u16, Option<ChannelState>>,
     skew_all: SkewTracker,
+    /// `max_stamp_skew_s` in ns.
+    skew_limit_ns: u64,
     held: VecDeque<RawMessage>,
     aligner: Aligner,
     stopped_at: Option<u64>,
@@ -126,14 +137,15 @@ pub fn align_file(
     let reader = McapReader::open(path.as_ref(), options.read)?;
     let messages = reader.messages()?;
     let aligner = Aligner::new(options.align.clone(), options.joint_names.clone());
+    let skew_limit_ns = (options.align.max_stamp_skew_s.max(0.0) * 1e9) as u64;
     let mut f = AlignedFile {
         file: path.as_ref().display().to_string(),
         messages,
         options,
         roles: None,
-        by_channel: HashMap::new(),
-        skew: HashMap::new(),
+        channels: HashMap::new(),
         skew_all: SkewTracker::default(),
+        skew_limit_ns,
         held: VecDeque::new(),
         aligner,
         stopped_at: None,
@@ -206,25 +218,48 @@ impl AlignedFile {
 
     fn feed(&mut self, m: &RawMessage) {
         let Some(roles) = &self.roles else { return };
-        let entry = *self.by_channel.entry(m.channel.id).or_insert_with(|| {
-            roles
-                .role_of(&m.channel.topic)
-                .map(|r| (r.channel.role, r.timestamps, r.clock_offset_ns))
+        let state = self.channels.entry(m.channel.id).or_insert_with(|| {
+            roles.role_of(&m.channel.topic).map(|r| ChannelState {
+                role: r.channel.role,
+                timestamps: r.timestamps,
+                clock_offset_ns: r.clock_offset_ns,
+                skew: SkewTracker::default(),
+            })
         });
-        let Some((role, timestamps, offset)) = entry else {
-            return;
-        };
+        let Some(state) = state else { return };
+        let role = state.role;
         match decode_any(&m.channel.message_encoding, &m.channel.schema_name, &m.data) {
             Ok(d) => {
-                let raw = match timestamps {
-                    // A zero stamp means the publisher never set it: use log time.
-                    TimeSource::Header => d.stamp_ns.filter(|s| *s != 0).unwrap_or(m.log_time_ns),
-                    TimeSource::Log => m.log_time_ns,
-                };
-                if timestamps == TimeSource::Header && self.stamp_is_outlier(m, role, raw) {
-                    return;
+                let header = state.timestamps == TimeSource::Header;
+                // A missing (or never set) header stamp falls back to log time.
+                let raw = d.stamp_ns.filter(|_| header).unwrap_or(m.log_time_ns);
+                let t =
+                    (raw as i128 - state.clock_offset_ns as i128).clamp(0, u64::MAX as i128) as u64;
+                if header && d.stamp_ns.is_some() {
+                    let offset = (raw as i128 - m.log_time_ns as i128)
+                        .clamp(i64::MIN as i128, i64::MAX as i128)
+                        as i64;
+                    let reference = state.skew.reference().or_else(|| self.skew_all.reference());
+                    state.skew.observe(offset);
+                    match reference {
+                        Some(r) if offset.saturating_sub(r).unsigned_abs() > self.skew_limit_ns => {
+                            self.aligner.report_mut().dropped(
+                                EventKind::StampOutlier,
+                                role,
+                                m.log_time_ns,
+                                || {
+                                    format!(
+                                        "header stamp {raw} ns is {:+.3} s from log time, the topic's usual offset is {:+.3} s",
+                                        offset as f64 * 1e-9,
+                                        r as f64 * 1e-9
+                                    )
+                                },
+                            );
+                            return;
+                        }
+                        _ => self.skew_all.observe(offset),
+                    }
                 }
-                let t = (raw as i128 - offset as i128).clamp(0, u64::MAX as i128) as u64;
                 self.aligner.push(role, t, &d.payload);
             }
             Err(e) => self.aligner.report_mut().record(
@@ -234,34 +269,6 @@ impl AlignedFile {
                 e.to_string(),
             ),
         }
-    }
-
-    /// Checks a header stamp against its topic's usual offset to log time (or, for a
-    /// topic's first samples, every topic's); records and drops an outlier.
-    fn stamp_is_outlier(&mut self, m: &RawMessage, role: Role, stamp: u64) -> bool {
-        let offset = (stamp as i128 - m.log_time_ns as i128)
-            .clamp(i64::MIN as i128, i64::MAX as i128) as i64;
-        let own = self.skew.entry(m.channel.id).or_default();
-        let reference = own.reference().or_else(|| self.skew_all.reference());
-        own.observe(offset);
-        let limit = (self.options.align.max_stamp_skew_s.max(0.0) * 1e9) as i64;
-        let outlier =
-            reference.is_some_and(|r| offset.saturating_sub(r).unsigned_abs() > limit as u64);
-        if !outlier {
-            self.skew_all.observe(offset);
-            return false;
-        }
-        let r = reference.unwrap_or(0);
-        let rep = self.aligner.report_mut();
-        rep.role_mut(role).received += 1;
-        rep.record_with(EventKind::StampOutlier, role, m.log_time_ns, || {
-            format!(
-                "header stamp {stamp} ns is {:+.3} s from log time, the topic's usual offset is {:+.3} s",
-                offset as f64 * 1e-9,
-                r as f64 * 1e-9
-            )
-        });
-        true
     }
 
     fn pull(&mut self) -> Result<bool, PipelineError> {

@@ -111,6 +111,19 @@ impl AlignReport {
         }
     }
 
+    /// Counts a sample of `role` that was received and dropped before reaching the role's
+    /// buffers (the file pipeline's checks), and records why.
+    pub(crate) fn dropped(
+        &mut self,
+        kind: EventKind,
+        role: Role,
+        time_ns: u64,
+        detail: impl FnOnce() -> String,
+    ) {
+        self.role_mut(role).received += 1;
+        self.record_with(kind, role, time_ns, detail);
+    }
+
     /// How many decisions of `kind` were taken for `role`.
     pub fn count(&self, role: Role, kind: EventKind) -> u64 {
         self.roles

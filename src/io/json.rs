@@ -179,7 +179,7 @@ pub fn decode_json(schema_name: &str, data: &[u8]) -> Result<Decoded, JsonError>
     let header = |payload| -> Result<Decoded, JsonError> {
         Ok(Decoded {
             payload,
-            stamp_ns: Some(c.stamp(&v)?),
+            stamp_ns: Some(c.stamp(&v)?).filter(|s| *s != 0),
             frame_id: c.string(&v, "header.frame_id"),
             child_frame_id: c.string(&v, "child_frame_id"),
         })

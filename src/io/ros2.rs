@@ -103,7 +103,8 @@ pub enum DecodeError {
 pub struct Decoded {
     /// The content.
     pub payload: Payload,
-    /// `header.stamp`, ns since the Unix epoch (`None`: the type has no header).
+    /// `header.stamp`, ns since the Unix epoch (`None`: the type has no header, or the
+    /// publisher left the stamp at zero, i.e. never set it).
     pub stamp_ns: Option<u64>,
     /// `header.frame_id` (`None`: the type has no header).
     pub frame_id: Option<String>,
@@ -237,7 +238,7 @@ pub fn decode_message(schema_name: &str, data: &[u8]) -> Result<Decoded, DecodeE
     let with_header = |payload, h: Header, child| -> Result<Decoded, DecodeError> {
         Ok(Decoded {
             payload,
-            stamp_ns: Some(ns_from_time(schema, h.stamp)?),
+            stamp_ns: Some(ns_from_time(schema, h.stamp)?).filter(|s| *s != 0),
             frame_id: Some(h.frame_id),
             child_frame_id: child,
         })

@@ -155,15 +155,10 @@ pub(crate) fn chunk_header(body: &[u8]) -> Option<(u64, u64, String, usize)> {
 /// uncompressed, else every byte the `zstd` or `lz4` frame decoder yields before the data
 /// runs out (whole compressed blocks). `None` for a compression grapple cannot read.
 fn decompress_prefix(compression: &str, data: &[u8]) -> Option<Vec<u8>> {
-    fn drain(mut r: impl Read) -> Vec<u8> {
+    fn drain(r: impl Read) -> Vec<u8> {
+        // Everything decoded before the data ran out (the error) stays in `out`.
         let mut out = Vec::new();
-        let mut buf = [0u8; 1 << 16];
-        while out.len() < MAX_CHUNK as usize {
-            match r.read(&mut buf) {
-                Ok(0) | Err(_) => break,
-                Ok(n) => out.extend_from_slice(&buf[..n]),
-            }
-        }
+        let _ = r.take(MAX_CHUNK).read_to_end(&mut out);
         out
     }
     match compression {

@@ -1,7 +1,6 @@
 //! Batch runs: a failing recording is reported and the others finish; the Hive dataset and
 //! campaign tables; the interop check of every table with pyarrow and DuckDB.
 
-mod common;
 mod synthetic;
 
 use grapple::batch::{BatchItem, BatchOptions, run_batch};

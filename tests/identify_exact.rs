@@ -6,7 +6,6 @@ mod common;
 use grapple::estimate::EstimatorKind;
 use grapple::identify::integrate::Rule;
 use grapple::identify::regressor::ContactFrame;
-use grapple::identify::summary::SummaryBuilder;
 use grapple::identify::{
     Form, Identifier, IdentifyConfig, Method, Parameters, Preset as IdPreset, Sink,
 };
@@ -91,7 +90,6 @@ fn run_with(
         com: o.a,
         inertia: o.inertia,
     };
-    let _ = SummaryBuilder::new(1.0);
     sink.0
         .iter()
         .map(|r| (r.method, worst_error(&r.parameters, &ip)))

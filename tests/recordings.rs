@@ -9,7 +9,7 @@ use grapple::sim::free_floating::FreeFloating;
 use grapple::sim::scenario::Scenario;
 use grapple::sim::sensors;
 use grapple::sim::trajectory::CosineAcceleration;
-use grapple::telemetry::{Payload, Role};
+use grapple::telemetry::Payload;
 use nalgebra::Vector3;
 use serde_json::Value;
 use std::collections::BTreeMap;
@@ -22,7 +22,7 @@ fn recording(name: &str) -> PathBuf {
         .join(name)
 }
 
-/// Writes a fresh simulation of `preset` with `noise` into a temp dir (via the binary).
+/// Runs `grapple simulate ARGS -o DIR/NAME --quiet` and returns the recording's path.
 fn simulate(args: &[&str], dir: &Path, name: &str) -> PathBuf {
     let out = dir.join(name);
     let st = Command::new(env!("CARGO_BIN_EXE_grapple"))
@@ -325,6 +325,5 @@ fn python_reads_every_committed_recording() {
             *i += 1;
         }
         assert!(seen.values().all(|&c| c == 50 || c == 1), "{seen:?}");
-        let _ = Role::Base;
     }
 }

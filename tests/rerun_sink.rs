@@ -84,8 +84,10 @@ fn streams_to_a_live_grpc_server() {
 }
 
 /// The child: identifies 2 s into `GRAPPLE_RERUN_CHILD_URL`, killing process
-/// `GRAPPLE_RERUN_CHILD_KILL` (if set) halfway; a no-op when run by the harness.
+/// `GRAPPLE_RERUN_CHILD_KILL` (if set) halfway. Not a test of its own: the tests below run
+/// it in a child process (`--ignored --exact child_run`).
 #[test]
+#[ignore = "child process of the viewer tests; they run it with --ignored"]
 fn child_run() {
     let Ok(url) = std::env::var("GRAPPLE_RERUN_CHILD_URL") else {
         return;

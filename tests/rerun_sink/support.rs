@@ -300,7 +300,13 @@ impl Drop for Server {
 /// and stderr.
 pub fn child(name: &str, env: &[(&str, String)]) -> (String, String) {
     let mut c = Command::new(std::env::current_exe().unwrap());
-    c.args([name, "--exact", "--nocapture", "--test-threads=1"]);
+    c.args([
+        name,
+        "--exact",
+        "--ignored",
+        "--nocapture",
+        "--test-threads=1",
+    ]);
     for (k, v) in env {
         c.env(k, v);
     }

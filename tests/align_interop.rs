@@ -8,38 +8,16 @@
 //! the functions below. Base values sit on the timeline (its stamps), so they are exact.
 //! Slerp of a rotation about a fixed axis is linear in the angle: the same bound applies.
 
+mod common;
+
 use grapple::align::{AlignConfig, AlignedSample, EventKind, FileAlignOptions, align_file};
 use grapple::io::mapping::Mapping;
 use grapple::telemetry::Role;
 use nalgebra::{UnitQuaternion, Vector3};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Command;
 
 const T0: u64 = 1_700_000_000;
-
-fn python() -> Option<PathBuf> {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let candidates = [
-        std::env::var_os("GRAPPLE_PYTHON").map(PathBuf::from),
-        Some(root.join(".venv/bin/python")),
-    ];
-    for p in candidates.into_iter().flatten() {
-        let ok = Command::new(&p)
-            .args(["-c", "import mcap_ros2.writer, mcap.writer"])
-            .status()
-            .is_ok_and(|s| s.success());
-        if ok {
-            return Some(p);
-        }
-    }
-    if std::env::var("CI").as_deref() == Ok("true") {
-        panic!(
-            "CI=true but no Python with mcap and mcap-ros2-support (set GRAPPLE_PYTHON or create .venv)"
-        );
-    }
-    eprintln!("SKIPPED: no Python with mcap-ros2-support (GRAPPLE_PYTHON or .venv/bin/python)");
-    None
-}
 
 fn base(
     t: f64,
@@ -134,7 +112,9 @@ fn align(path: &Path) -> (Vec<AlignedSample>, grapple::align::AlignReport) {
 
 #[test]
 fn python_written_recording_aligns_to_analytic_truth() {
-    let Some(py) = python() else { return };
+    let Some(py) = common::python_with(&["mcap_ros2.writer", "mcap.writer"]) else {
+        return;
+    };
     let dir = tempfile::tempdir().expect("tempdir");
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/interop/write_analytic.py");
     let st = Command::new(py)

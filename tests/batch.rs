@@ -1,6 +1,8 @@
 //! Batch runs: a failing recording is reported and the others finish; the Hive dataset and
 //! campaign tables; the interop check of every table with pyarrow and DuckDB.
 
+mod common;
+
 mod synthetic;
 
 use grapple::batch::{BatchItem, BatchOptions, run_batch};
@@ -141,28 +143,9 @@ fn failing_recording_is_reported_and_the_others_finish() {
     );
 }
 
-fn python() -> Option<PathBuf> {
-    let p = std::env::var_os("GRAPPLE_PYTHON")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join(".venv/bin/python"));
-    let ok = std::process::Command::new(&p)
-        .args(["-c", "import pyarrow, duckdb"])
-        .output()
-        .is_ok_and(|o| o.status.success());
-    ok.then_some(p)
-}
-
 #[test]
 fn every_table_reads_in_pyarrow_and_duckdb() {
-    let Some(py) = python() else {
-        if std::env::var("CI").as_deref() == Ok("true") {
-            panic!(
-                "CI=true but no Python with pyarrow and duckdb (set GRAPPLE_PYTHON or create .venv)"
-            );
-        }
-        eprintln!(
-            "notice: skipping the pyarrow/DuckDB interop test: no Python with pyarrow and duckdb"
-        );
+    let Some(py) = common::python_with(&["pyarrow", "duckdb"]) else {
         return;
     };
     let tmp = tempfile::tempdir().unwrap();

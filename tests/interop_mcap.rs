@@ -5,6 +5,8 @@
 //! (`python3 -m venv .venv && .venv/bin/pip install mcap mcap-ros2-support`). Without it the
 //! test is skipped, except under `CI=true`, where it fails.
 
+mod common;
+
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -22,30 +24,6 @@ const MODEL: &str = "[robot]\nname = \"interop\"\n";
 /// The reader script.
 fn script() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/interop/read_mcap.py")
-}
-
-/// A Python that imports `mcap` and `mcap_ros2`, or `None` (after the skip notice; under
-/// `CI=true`, a panic instead).
-fn python_or_skip() -> Option<PathBuf> {
-    let candidate = std::env::var_os("GRAPPLE_PYTHON")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join(".venv/bin/python"));
-    let ok = Command::new(&candidate)
-        .args(["-c", "import mcap.reader, mcap_ros2.decoder"])
-        .output()
-        .is_ok_and(|o| o.status.success());
-    if ok {
-        return Some(candidate);
-    }
-    let why = format!(
-        "no Python with the `mcap` and `mcap-ros2-support` packages at {} (set GRAPPLE_PYTHON)",
-        candidate.display()
-    );
-    if std::env::var("CI").as_deref() == Ok("true") {
-        panic!("{why}; run `.ci/run` to set up the CI environment");
-    }
-    eprintln!("skipping MCAP interop test: {why}");
-    None
 }
 
 /// Runs the reader script on `paths` with extra `args` and parses its JSON output.
@@ -217,7 +195,7 @@ fn check_payload(d: &Value, s: &Sample, frames: &Frames) {
 
 #[test]
 fn official_readers_decode_every_value() {
-    let Some(python) = python_or_skip() else {
+    let Some(python) = common::python_with(&["mcap.reader", "mcap_ros2.decoder"]) else {
         return;
     };
     let dir = tempfile::tempdir().unwrap();
@@ -298,7 +276,7 @@ fn official_readers_decode_every_value() {
 
 #[test]
 fn reader_script_counts_topics_of_several_files() {
-    let Some(python) = python_or_skip() else {
+    let Some(python) = common::python_with(&["mcap.reader", "mcap_ros2.decoder"]) else {
         return;
     };
     let dir = tempfile::tempdir().unwrap();

@@ -1,6 +1,8 @@
 //! The committed sample recordings: physics invariants from their recorded truth, exact
 //! regeneration, and decoding by the official Python readers.
 
+mod common;
+
 use grapple::align::{FileAlignOptions, align_file};
 use grapple::kinematics::{forward, world_inertia};
 use grapple::model::{Preset, from_toml_str, preset};
@@ -218,25 +220,6 @@ fn regenerating_gives_the_same_bytes() {
     assert!(std::fs::read(&noisy).unwrap() == std::fs::read(recording("paper-7dof.mcap")).unwrap());
 }
 
-fn python() -> Option<PathBuf> {
-    let p = std::env::var_os("GRAPPLE_PYTHON")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join(".venv/bin/python"));
-    let ok = Command::new(&p)
-        .args(["-c", "import mcap_ros2.decoder"])
-        .output()
-        .is_ok_and(|o| o.status.success());
-    if !ok {
-        assert!(
-            std::env::var("CI").as_deref() != Ok("true"),
-            "no Python with mcap-ros2-support: run .ci/run"
-        );
-        eprintln!("skipping: no Python with mcap-ros2-support (run .ci/run)");
-        return None;
-    }
-    Some(p)
-}
-
 fn f(v: &Value) -> f64 {
     v.as_f64().unwrap()
 }
@@ -245,7 +228,9 @@ fn f(v: &Value) -> f64 {
 /// match what grapple writes, and the first 50 values per topic match a fresh simulation.
 #[test]
 fn python_reads_every_committed_recording() {
-    let Some(py) = python() else { return };
+    let Some(py) = common::python_with(&["mcap_ros2.decoder"]) else {
+        return;
+    };
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/interop/read_mcap.py");
     for (file, p, noise, seed) in [
         ("paper-3dof.mcap", Preset::Paper3Dof, "paper", 1),

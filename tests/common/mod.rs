@@ -71,3 +71,32 @@ pub fn aligned_samples(
     flush(&mut cur, &mut out);
     out
 }
+
+/// A Python (`GRAPPLE_PYTHON`, else the `.venv` that `.ci/run` creates) that imports every
+/// module of `modules`. Without one the interop test is skipped with a notice, except under
+/// `CI=true`, where it fails: CI must not pass an interop test it did not run.
+pub fn python_with(modules: &[&str]) -> Option<std::path::PathBuf> {
+    let p = std::env::var_os("GRAPPLE_PYTHON")
+        .map(std::path::PathBuf::from)
+        .unwrap_or_else(|| {
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(".venv/bin/python")
+        });
+    let ok = std::process::Command::new(&p)
+        .args(["-c", &format!("import {}", modules.join(", "))])
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if ok {
+        return Some(p);
+    }
+    let why = format!(
+        "no Python importing {} at {} (set GRAPPLE_PYTHON or run .ci/run)",
+        modules.join(", "),
+        p.display()
+    );
+    assert!(
+        std::env::var("CI").as_deref() != Ok("true"),
+        "CI=true but {why}"
+    );
+    eprintln!("skipping: {why}");
+    None
+}

@@ -1,8 +1,10 @@
 //! `grapple identify` end to end on simulated recordings: the grapple preset's accuracy under
 //! the paper's noise (both presets, three seeds), and a recording without joint motion.
 
+mod common;
+
 use serde_json::Value;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Command;
 
 fn grapple(args: &[&str]) -> std::process::Output {
@@ -10,15 +12,6 @@ fn grapple(args: &[&str]) -> std::process::Output {
         .args(args)
         .output()
         .unwrap()
-}
-
-fn simulate(dir: &Path, name: &str, args: &[&str]) -> PathBuf {
-    let out = dir.join(name);
-    let mut all = vec!["simulate", "--quiet", "-o", out.to_str().unwrap()];
-    all.extend_from_slice(args);
-    let o = grapple(&all);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    out
 }
 
 fn identify_json(path: &Path, extra: &[&str]) -> Value {
@@ -51,7 +44,7 @@ fn grapple_preset_meets_its_accuracy_under_paper_noise() {
     let (mut covered, mut intervals) = (0, 0);
     for scenario in ["paper-3dof", "paper-7dof"] {
         for seed in ["1", "2", "3"] {
-            let path = simulate(
+            let path = common::simulate(
                 dir.path(),
                 &format!("{scenario}-{seed}.mcap"),
                 &["--scenario", scenario, "--noise", "paper", "--seed", seed],
@@ -177,7 +170,7 @@ fn joints_at_rest_give_an_identifiability_warning_and_no_nan() {
     let dir = tempfile::tempdir().unwrap();
     let sc = dir.path().join("still.toml");
     std::fs::write(&sc, "name = \"still\"\nmodel = \"paper-3dof\"\nduration = 10.0\nnoise = \"none\"\n[trajectory]\namplitude = [0.0]\nfrequency = [0.5]\n").unwrap();
-    let path = simulate(
+    let path = common::simulate(
         dir.path(),
         "still.mcap",
         &["--scenario", sc.to_str().unwrap()],

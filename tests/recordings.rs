@@ -24,25 +24,6 @@ fn recording(name: &str) -> PathBuf {
         .join(name)
 }
 
-/// Runs `grapple simulate ARGS -o DIR/NAME --quiet` and returns the recording's path.
-fn simulate(args: &[&str], dir: &Path, name: &str) -> PathBuf {
-    let out = dir.join(name);
-    let st = Command::new(env!("CARGO_BIN_EXE_grapple"))
-        .arg("simulate")
-        .args(args)
-        .arg("-o")
-        .arg(&out)
-        .arg("--quiet")
-        .output()
-        .unwrap();
-    assert!(
-        st.status.success(),
-        "{}",
-        String::from_utf8_lossy(&st.stderr)
-    );
-    out
-}
-
 /// The true model a recording's scenario metadata carries.
 fn true_model(path: &Path) -> grapple::model::RobotModel {
     let r = grapple::io::mcap_read::McapReader::open(path, Default::default()).unwrap();
@@ -83,10 +64,10 @@ fn momentum_ratio(path: &Path) -> (f64, f64) {
 #[test]
 fn recorded_truth_conserves_momentum() {
     let dir = tempfile::tempdir().unwrap();
-    let seven = simulate(
-        &["--scenario", "paper-7dof", "--noise", "none"],
+    let seven = common::simulate(
         dir.path(),
         "clean7.mcap",
+        &["--scenario", "paper-7dof", "--noise", "none"],
     );
     for path in [recording("paper-3dof-clean.mcap"), seven] {
         let (lin, ang) = momentum_ratio(&path);
@@ -196,16 +177,18 @@ fn recorded_wrenches_satisfy_newton_euler() {
 #[test]
 fn regenerating_gives_the_same_bytes() {
     let dir = tempfile::tempdir().unwrap();
-    let clean = simulate(
-        &["--scenario", "paper-3dof", "--noise", "none"],
+    let clean = common::simulate(
         dir.path(),
         "a.mcap",
+        &["--scenario", "paper-3dof", "--noise", "none"],
     );
     assert!(
         std::fs::read(&clean).unwrap()
             == std::fs::read(recording("paper-3dof-clean.mcap")).unwrap()
     );
-    let noisy = simulate(
+    let noisy = common::simulate(
+        dir.path(),
+        "b.mcap",
         &[
             "--scenario",
             "paper-7dof",
@@ -214,8 +197,6 @@ fn regenerating_gives_the_same_bytes() {
             "--seed",
             "1",
         ],
-        dir.path(),
-        "b.mcap",
     );
     assert!(std::fs::read(&noisy).unwrap() == std::fs::read(recording("paper-7dof.mcap")).unwrap());
 }

@@ -100,3 +100,19 @@ pub fn python_with(modules: &[&str]) -> Option<std::path::PathBuf> {
     eprintln!("skipping: {why}");
     None
 }
+
+/// Runs `grapple simulate ARGS -o DIR/NAME --quiet` (the built binary) and returns the
+/// recording's path; fails the test with the binary's stderr if it fails.
+pub fn simulate(dir: &std::path::Path, name: &str, args: &[&str]) -> std::path::PathBuf {
+    let out = dir.join(name);
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_grapple"))
+        .arg("simulate")
+        .args(args)
+        .arg("-o")
+        .arg(&out)
+        .arg("--quiet")
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    out
+}

@@ -149,9 +149,11 @@ fn rejections_markdown(results: &RunResults) -> String {
     s
 }
 
-/// The text of `summary.md` of one run, without the list of plots.
-pub fn summary_markdown(info: &RunInfo, results: &RunResults) -> String {
-    let r = results.report;
+/// The head of a run's summary: title, recording, configuration, methods and estimators,
+/// and the scenario's one-line entries (multi-line or machine-readable entries, the full
+/// JSON and the true model's TOML, stay in the recording's and the Parquet metadata).
+/// Also the viewer's `summary` document while the run is going.
+pub fn header_markdown(info: &RunInfo) -> String {
     let mut s = format!("# Identification report: {}\n\n", info.recording);
     let _ = writeln!(s, "- recording: `{}`", info.path.display());
     let _ = writeln!(s, "- configuration: {}", info.config_name);
@@ -161,8 +163,6 @@ pub fn summary_markdown(info: &RunInfo, results: &RunResults) -> String {
         info.methods.join(", "),
         info.estimators.join(", ")
     );
-    // Multi-line or machine-readable entries (the full JSON, the true model's TOML) stay
-    // in the recording's metadata and the Parquet file metadata, not in the prose.
     for (k, v) in info
         .scenario
         .iter()
@@ -170,6 +170,13 @@ pub fn summary_markdown(info: &RunInfo, results: &RunResults) -> String {
     {
         let _ = writeln!(s, "- scenario {k}: {v}");
     }
+    s
+}
+
+/// The text of `summary.md` of one run, without the list of plots.
+pub fn summary_markdown(info: &RunInfo, results: &RunResults) -> String {
+    let r = results.report;
+    let mut s = header_markdown(info);
     let _ = writeln!(
         s,
         "- windows: {} processed, {} skipped (missing force samples)",

@@ -122,7 +122,7 @@ pub struct RerunSink {
     rec: Option<RecordingStream>,
     health: Arc<Health>,
     save: bool,
-    model: crate::model::RobotModel,
+    info: RunInfo,
     columns: Columns,
     scene: Scene,
     lanes: Lanes,
@@ -148,7 +148,7 @@ impl RerunSink {
             rec: opened.rec,
             health: opened.health,
             save: matches!(target, RerunTarget::Save(_)),
-            model: info.model.clone(),
+            info: info.clone(),
             columns: Columns::default(),
             scene: Scene::new(&info.model, shown),
             lanes: Lanes::new(truth, info.estimators.clone()),
@@ -161,19 +161,7 @@ impl RerunSink {
             blueprint::blueprint(&info.methods, info.truth.is_some())
                 .send(rec, ::rerun::blueprint::BlueprintActivation::default())?;
             Scene::send_static(rec)?;
-            let scenario: String = info
-                .scenario
-                .iter()
-                .map(|(k, v)| format!("| {k} | {v} |\n"))
-                .collect();
-            let doc = format!(
-                "# {}\n\n`{}`\n\nconfig `{}`, methods {}, estimators {}\n\n| scenario | |\n|---|---|\n{scenario}",
-                info.recording,
-                info.path.display(),
-                info.config_name,
-                info.methods.join(", "),
-                info.estimators.join(", ")
-            );
+            let doc = crate::sink::report::header_markdown(info);
             rec.log_static(
                 "summary",
                 &::rerun::TextDocument::new(doc).with_media_type(::rerun::MediaType::markdown()),
@@ -230,7 +218,7 @@ impl RerunSink {
             width: 1.5,
         };
         let rgbc = [[230, 80, 80], [80, 200, 80], [80, 130, 240]];
-        let names = self.model.joint_names();
+        let names = self.info.model.joint_names();
         let palette: Vec<[u8; 3]> = (0..names.len())
             .map(|i| lanes::shade([90, 160, 255], i, names.len().max(1)))
             .collect();
@@ -264,7 +252,13 @@ impl RerunSink {
             s.columns.flush(rec)?;
             s.scene.flush(rec)?;
             summary::send_rejections(rec, results)?;
-            summary::send_summary(rec, results)?;
+            rec.log_static(
+                "summary",
+                &::rerun::TextDocument::new(crate::sink::report::summary_markdown(
+                    &s.info, results,
+                ))
+                .with_media_type(::rerun::MediaType::markdown()),
+            )?;
             Ok(())
         });
         let Some(rec) = self.rec.take() else {
@@ -310,7 +304,7 @@ impl Sink for RerunSink {
                 me.columns.push(rec, *id, s.t, v)?;
             }
             let truth = me.lanes.truth().copied();
-            me.scene.sample(rec, &me.model, truth.as_ref(), s)?;
+            me.scene.sample(rec, &me.info.model, truth.as_ref(), s)?;
             if me.last_flush.is_none_or(|l| s.t >= l + FLUSH_PERIOD) {
                 me.last_flush = Some(s.t);
                 me.columns.flush(rec)?;

@@ -1,4 +1,5 @@
-//! The end-of-run summary: a markdown document at `summary`.
+//! The end-of-run logs besides the summary document (which is the report's
+//! [`crate::sink::report::summary_markdown`]): the spike filter's rejections.
 
 use super::RerunError;
 use super::columns::TIMELINE;
@@ -23,53 +24,5 @@ pub(super) fn send_rejections(rec: &RecordingStream, r: &RunResults) -> Result<(
             .with_level(TextLogLevel::WARN),
         )?;
     }
-    Ok(())
-}
-
-/// The summary table as a markdown document at `summary`, with the run report's window
-/// counts, rejected samples, ill-conditioned stretches and the aligner's report.
-pub(super) fn send_summary(rec: &RecordingStream, r: &RunResults) -> Result<(), RerunError> {
-    let mut md = String::from(
-        "# Summary\n\n| method | estimator | parameter | mean | 95% (batch means) | truth | error % |\n|---|---|---|---|---|---|---|\n",
-    );
-    let f = |x: Option<f64>| x.map(|v| format!("{v:.6}")).unwrap_or_else(|| "-".into());
-    for s in r.summary {
-        md.push_str(&format!(
-            "| {} | {} | {} ({}) | {:.6} | {} | {} | {} |\n",
-            s.method.name(),
-            s.estimator,
-            s.parameter,
-            s.unit,
-            s.mean,
-            s.ci95
-                .map_or("-".into(), crate::identify::summary::format_ci),
-            f(s.truth),
-            f(s.error_percent)
-        ));
-    }
-    md.push_str(&format!(
-        "\n{} windows, {} skipped\n\n",
-        r.report.windows, r.report.windows_skipped
-    ));
-    for g in r.rejection_groups() {
-        md.push_str(&format!(
-            "* `{}` `{}`: {} samples replaced by the spike filter, {:.3}-{:.3} s\n",
-            g.source.topic, g.source.field, g.count, g.first, g.last
-        ));
-    }
-    for s in &r.report.ill_conditioned {
-        md.push_str(&format!(
-            "* {}: ill-conditioned {:.2}-{:.2} s (worst {:.3e})\n",
-            s.method.name(),
-            s.from,
-            s.to,
-            s.worst
-        ));
-    }
-    md.push_str(&format!("\n## Aligner\n\n```\n{}\n```\n", r.align_report));
-    rec.log_static(
-        "summary",
-        &::rerun::TextDocument::new(md).with_media_type(::rerun::MediaType::markdown()),
-    )?;
     Ok(())
 }

@@ -237,40 +237,52 @@ impl Conditioner {
     }
 
     fn filter_at(&mut self, mid: usize) {
-        let th = self.config.threshold;
-        let t = self.buffer[mid].t;
-        self.series.clear();
-        self.series
-            .extend(self.buffer.iter().map(|s| s.base.linear_velocity));
-        if let Some((v, score)) = hampel(&self.series, mid, th, &mut self.scratch) {
-            self.buffer[mid].base.linear_velocity = v;
-            self.reject(mid, "base.linear_velocity", t, score);
-        }
-        self.series.clear();
-        self.series
-            .extend(self.buffer.iter().map(|s| s.base.angular_velocity));
-        if let Some((v, score)) = hampel(&self.series, mid, th, &mut self.scratch) {
-            self.buffer[mid].base.angular_velocity = v;
-            self.reject(mid, "base.angular_velocity", t, score);
-        }
+        self.filter_base(
+            mid,
+            "base.linear_velocity",
+            |s| s.base.linear_velocity,
+            |s, v| s.base.linear_velocity = v,
+        );
+        self.filter_base(
+            mid,
+            "base.angular_velocity",
+            |s| s.base.angular_velocity,
+            |s, v| s.base.angular_velocity = v,
+        );
+        // The attitude as rotation vectors relative to the tested sample.
         let q_mid = self.buffer[mid].base.orientation;
         let q_inv = q_mid.inverse();
-        self.series.clear();
-        self.series.extend(
-            self.buffer
-                .iter()
-                .map(|s| (q_inv * s.base.orientation).scaled_axis()),
+        self.filter_base(
+            mid,
+            "base.attitude",
+            |s| (q_inv * s.base.orientation).scaled_axis(),
+            |s, v| s.base.orientation = q_mid * UnitQuaternion::from_scaled_axis(v),
         );
-        if let Some((v, score)) = hampel(&self.series, mid, th, &mut self.scratch) {
-            self.buffer[mid].base.orientation = q_mid * UnitQuaternion::from_scaled_axis(v);
-            self.reject(mid, "base.attitude", t, score);
-        }
         self.filter_raw(mid, |s| &mut s.raw_wrist, ["wrist.force", "wrist.torque"]);
         self.filter_raw(
             mid,
             |s| &mut s.raw_contact,
             ["contact.force", "contact.torque"],
         );
+    }
+
+    /// Tests one base channel of buffer entry `mid` (`get` reads it as a 3-vector from
+    /// each buffered sample, `set` writes the replacement back) and records a rejection.
+    fn filter_base(
+        &mut self,
+        mid: usize,
+        channel: &'static str,
+        get: impl Fn(&AlignedSample) -> Vector3<f64>,
+        set: impl FnOnce(&mut AlignedSample, Vector3<f64>),
+    ) {
+        self.series.clear();
+        self.series.extend(self.buffer.iter().map(get));
+        let th = self.config.threshold;
+        if let Some((v, score)) = hampel(&self.series, mid, th, &mut self.scratch) {
+            set(&mut self.buffer[mid], v);
+            let t = self.buffer[mid].t;
+            self.reject(mid, channel, t, score);
+        }
     }
 
     /// Tests the raw force samples carried by buffer entry `mid` against the raw samples of

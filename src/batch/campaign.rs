@@ -45,13 +45,16 @@ pub struct CampaignRow {
 
 /// Groups the per-recording summary rows `(recording, rows)` into campaign rows.
 pub fn campaign_rows(per_recording: &[(String, Vec<SummaryRow>)]) -> Vec<CampaignRow> {
-    type Acc = (
-        Vec<f64>,
-        Vec<f64>,
-        Vec<(f64, String)>,
-        &'static str,
-        (usize, usize),
-    );
+    /// What one method x estimator x parameter collects over the recordings.
+    #[derive(Default)]
+    struct Acc {
+        means: Vec<f64>,
+        truths: Vec<f64>,
+        errors: Vec<(f64, String)>,
+        unit: &'static str,
+        /// (intervals holding the truth, intervals with truth)
+        covered: (usize, usize),
+    }
     let mut groups: BTreeMap<(Method, String, usize), Acc> = BTreeMap::new();
     for (rec, rows) in per_recording {
         for r in rows {
@@ -61,50 +64,58 @@ pub fn campaign_rows(per_recording: &[(String, Vec<SummaryRow>)]) -> Vec<Campaig
                 .unwrap_or(PARAMETER_NAMES.len());
             let g = groups
                 .entry((r.method, r.estimator.clone(), k))
-                .or_insert_with(|| (Vec::new(), Vec::new(), Vec::new(), r.unit, (0, 0)));
+                .or_insert_with(|| Acc {
+                    unit: r.unit,
+                    ..Acc::default()
+                });
             if r.mean.is_finite() {
-                g.0.push(r.mean);
+                g.means.push(r.mean);
             }
-            g.1.extend(r.truth);
+            g.truths.extend(r.truth);
             if let Some(e) = r.error_percent.filter(|e| e.is_finite()) {
-                g.2.push((e, rec.clone()));
+                g.errors.push((e, rec.clone()));
             }
             if let (Some(err), Some(ci)) = (r.error_abs, r.ci95) {
-                g.4.1 += 1;
-                g.4.0 += usize::from(err.abs() <= ci);
+                g.covered.1 += 1;
+                g.covered.0 += usize::from(err.abs() <= ci);
             }
         }
     }
     let mean = |v: &[f64]| (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64);
     groups
         .into_iter()
-        .map(
-            |((method, estimator, k), (means, truths, errs, unit, cover))| {
-                let m = mean(&means).unwrap_or(f64::NAN);
-                let std = if means.len() > 1 {
-                    (means.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (means.len() - 1) as f64)
-                        .sqrt()
-                } else {
-                    0.0
-                };
-                let e: Vec<f64> = errs.iter().map(|x| x.0).collect();
-                let worst = errs.iter().max_by(|a, b| a.0.abs().total_cmp(&b.0.abs()));
-                CampaignRow {
-                    method,
-                    estimator,
-                    parameter: PARAMETER_NAMES.get(k).map_or("?".into(), |p| p.to_string()),
-                    unit: unit.to_string(),
-                    recordings: means.len(),
-                    mean: m,
-                    std,
-                    truth_mean: mean(&truths),
-                    mean_error_percent: mean(&e),
-                    worst_error_percent: worst.map(|w| w.0),
-                    worst_recording: worst.map(|w| w.1.clone()),
-                    ci95_coverage: (cover.1 > 0).then(|| cover.0 as f64 / cover.1 as f64),
-                }
-            },
-        )
+        .map(|((method, estimator, k), g)| {
+            let Acc {
+                means,
+                truths,
+                errors: errs,
+                unit,
+                covered: cover,
+            } = g;
+            let m = mean(&means).unwrap_or(f64::NAN);
+            let std = if means.len() > 1 {
+                (means.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (means.len() - 1) as f64)
+                    .sqrt()
+            } else {
+                0.0
+            };
+            let e: Vec<f64> = errs.iter().map(|x| x.0).collect();
+            let worst = errs.iter().max_by(|a, b| a.0.abs().total_cmp(&b.0.abs()));
+            CampaignRow {
+                method,
+                estimator,
+                parameter: PARAMETER_NAMES.get(k).map_or("?".into(), |p| p.to_string()),
+                unit: unit.to_string(),
+                recordings: means.len(),
+                mean: m,
+                std,
+                truth_mean: mean(&truths),
+                mean_error_percent: mean(&e),
+                worst_error_percent: worst.map(|w| w.0),
+                worst_recording: worst.map(|w| w.1.clone()),
+                ci95_coverage: (cover.1 > 0).then(|| cover.0 as f64 / cover.1 as f64),
+            }
+        })
         .collect()
 }
 

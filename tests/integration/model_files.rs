@@ -1,7 +1,7 @@
 //! Robot model files: the shipped TOML and URDF presets, round trips, the errors every rule
 //! produces, garbage input, and the JSON Schema against the Rust structs.
 //!
-//! `GRAPPLE_WRITE_MODEL_FILES=1 cargo test --test model_files` rewrites
+//! `GRAPPLE_WRITE_MODEL_FILES=1 cargo test --test integration model_files::` rewrites
 //! `recordings/models/*.{toml,urdf}` from the presets before checking them.
 
 use grapple::model::*;

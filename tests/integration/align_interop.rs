@@ -8,7 +8,7 @@
 //! the functions below. Base values sit on the timeline (its stamps), so they are exact.
 //! Slerp of a rotation about a fixed axis is linear in the angle: the same bound applies.
 
-mod common;
+use crate::common;
 
 use grapple::align::{AlignConfig, AlignedSample, EventKind, FileAlignOptions, align_file};
 use grapple::io::mapping::Mapping;

@@ -2,8 +2,8 @@
 //! drop; a SIGKILLed exporter never leaves an incomplete file under a final name; a report of
 //! a simulated run.
 
-mod common;
-mod synthetic;
+use crate::common;
+use crate::synthetic;
 
 use grapple::sink::parquet::{ParquetOptions, ParquetSink, TABLES};
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
@@ -207,7 +207,7 @@ fn killed_export_leaves_only_complete_files() {
         let mut child = std::process::Command::new(&exe)
             .args([
                 "--exact",
-                "killed_export_leaves_only_complete_files",
+                "parquet_export::killed_export_leaves_only_complete_files",
                 "--test-threads=1",
             ])
             .env(CHILD_ENV, dir.path())

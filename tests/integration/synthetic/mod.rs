@@ -1,6 +1,5 @@
 //! Synthetic rows for the sink tests: aligned samples, estimates that converge to the truth,
 //! switching events, identifiability, a run report; no simulator, no CLI.
-#![allow(dead_code)]
 
 use grapple::align::{AlignedSample, TimedWrench};
 use grapple::estimate::EstimatorKind;

@@ -1,7 +1,7 @@
 //! `grapple identify` end to end on simulated recordings: the grapple preset's accuracy under
 //! the paper's noise (both presets, three seeds), and a recording without joint motion.
 
-mod common;
+use crate::common;
 
 use serde_json::Value;
 use std::path::Path;

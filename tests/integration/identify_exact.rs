@@ -1,7 +1,7 @@
 //! Noise-free data identifies exactly (DESIGN.md section 3): batch LS on both methods, both
 //! presets, against the true parameters, in the two-step and one-step forms.
 
-mod common;
+use crate::common;
 
 use grapple::estimate::EstimatorKind;
 use grapple::identify::integrate::Rule;

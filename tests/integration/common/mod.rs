@@ -1,6 +1,5 @@
 //! Test helpers: simulate a scenario straight into aligned samples (no file in between),
 //! for physics tests that must not depend on the I/O stack.
-#![allow(dead_code)]
 
 use grapple::align::{AlignedSample, TimedWrench};
 use grapple::model::RobotModel;

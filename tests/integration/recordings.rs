@@ -1,7 +1,7 @@
 //! The committed sample recordings: physics invariants from their recorded truth, exact
 //! regeneration, and decoding by the official Python readers.
 
-mod common;
+use crate::common;
 
 use grapple::align::{FileAlignOptions, align_file};
 use grapple::kinematics::{forward, world_inertia};

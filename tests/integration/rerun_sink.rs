@@ -4,10 +4,8 @@
 //! `tests/interop/rerun_check.py`); a live `rerun --serve-grpc` receives a streamed run;
 //! a run with no viewer listening finishes with exactly one warning.
 
-#[path = "rerun_sink/check.rs"]
 mod check;
-mod common;
-#[path = "rerun_sink/support.rs"]
+use crate::common;
 mod support;
 
 use check::check_contents;
@@ -85,7 +83,7 @@ fn streams_to_a_live_grpc_server() {
 
 /// The child: identifies 2 s into `GRAPPLE_RERUN_CHILD_URL`, killing process
 /// `GRAPPLE_RERUN_CHILD_KILL` (if set) halfway. Not a test of its own: the tests below run
-/// it in a child process (`--ignored --exact child_run`).
+/// it in a child process (`--ignored --exact rerun_sink::child_run`).
 #[test]
 #[ignore = "child process of the viewer tests; they run it with --ignored"]
 fn child_run() {
@@ -114,7 +112,7 @@ fn child_run() {
 #[test]
 fn no_viewer_listening_gives_one_warning_and_identification_goes_on() {
     let url = format!("rerun+http://127.0.0.1:{}/proxy", free_port());
-    let (out, err) = child("child_run", &[("GRAPPLE_RERUN_CHILD_URL", url)]);
+    let (out, err) = child("rerun_sink::child_run", &[("GRAPPLE_RERUN_CHILD_URL", url)]);
     assert_one_warning(&out, &err);
 }
 
@@ -127,7 +125,7 @@ fn viewer_going_away_gives_one_warning_and_identification_goes_on() {
         ("GRAPPLE_RERUN_CHILD_URL", server.url()),
         ("GRAPPLE_RERUN_CHILD_KILL", server.child.id().to_string()),
     ];
-    let (out, err) = child("child_run", &env);
+    let (out, err) = child("rerun_sink::child_run", &env);
     assert_one_warning(&out, &err);
 }
 
@@ -154,7 +152,7 @@ fn targets_parse() {
 #[test]
 fn spawn_without_a_viewer_on_path_gives_one_warning_and_identification_goes_on() {
     let (out, err) = child(
-        "child_run",
+        "rerun_sink::child_run",
         &[
             ("GRAPPLE_RERUN_CHILD_URL", "spawn".into()),
             ("PATH", String::new()),

@@ -1,9 +1,9 @@
 //! Batch runs: a failing recording is reported and the others finish; the Hive dataset and
 //! campaign tables; the interop check of every table with pyarrow and DuckDB.
 
-mod common;
+use crate::common;
 
-mod synthetic;
+use crate::synthetic;
 
 use grapple::batch::{BatchItem, BatchOptions, run_batch};
 use std::path::{Path, PathBuf};

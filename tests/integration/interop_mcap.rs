@@ -5,7 +5,7 @@
 //! (`python3 -m venv .venv && .venv/bin/pip install mcap mcap-ros2-support`). Without it the
 //! test is skipped, except under `CI=true`, where it fails.
 
-mod common;
+use crate::common;
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};

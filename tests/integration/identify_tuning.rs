@@ -2,7 +2,7 @@
 //! switching threshold can never be met stays RLS (no switch events, estimates equal to the
 //! RLS lane's bit for bit), while Table 5's threshold switches.
 
-mod common;
+use crate::common;
 
 use grapple::identify::{EstimateRow, EventRow, Identifier, IdentifyConfig, Sink};
 use grapple::model::{Preset, preset};

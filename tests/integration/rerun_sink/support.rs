@@ -1,6 +1,5 @@
-//! Helpers of tests/rerun_sink.rs: the Rerun CLI and server, a short identification run
+//! Helpers of tests/integration/rerun_sink.rs: the Rerun CLI and server, a short identification run
 //! into a sink, readers of a saved `.rrd`, child processes.
-#![allow(dead_code)]
 
 use grapple::align::AlignedSample;
 use grapple::estimate::EstimatorKind;

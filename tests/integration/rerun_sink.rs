@@ -5,7 +5,6 @@
 //! a run with no viewer listening finishes with exactly one warning.
 
 mod check;
-use crate::common;
 mod support;
 
 use check::check_contents;

@@ -4,7 +4,7 @@
 use super::report::{AlignReport, EventKind};
 use crate::telemetry::{BaseState, Role, Wrench};
 use nalgebra::DVector;
-use std::collections::{BTreeMap, VecDeque};
+use std::collections::VecDeque;
 
 /// A role's value at one time, joints already in model order.
 #[derive(Debug, Clone, PartialEq)]
@@ -79,7 +79,8 @@ pub(crate) enum Bracket<'a> {
 #[derive(Debug)]
 pub(crate) struct RoleStream {
     pub role: Role,
-    reorder: BTreeMap<u64, Value>,
+    /// Samples not yet released, sorted by time (nearly always appended at the back).
+    reorder: VecDeque<(u64, Value)>,
     newest: Option<u64>,
     released: Option<u64>,
     pub history: VecDeque<Stamped>,
@@ -96,7 +97,7 @@ impl RoleStream {
     pub fn new(role: Role, window_ns: u64, gap_factor: f64, max_raw: usize) -> Self {
         Self {
             role,
-            reorder: BTreeMap::new(),
+            reorder: VecDeque::new(),
             newest: None,
             released: None,
             history: VecDeque::new(),
@@ -135,7 +136,12 @@ impl RoleStream {
                 return;
             }
         }
-        if self.reorder.contains_key(&t) {
+        // Sorted: in-order data lands at the back after one comparison.
+        let at = match self.reorder.back() {
+            Some((b, _)) if *b < t => self.reorder.len(),
+            _ => self.reorder.partition_point(|(s, _)| *s < t),
+        };
+        if self.reorder.get(at).is_some_and(|(s, _)| *s == t) {
             rep.record(
                 EventKind::Duplicate,
                 role,
@@ -151,7 +157,7 @@ impl RoleStream {
                 format!("{} ns before the newest", n - t)
             });
         }
-        self.reorder.insert(t, v);
+        self.reorder.insert(at, (t, v));
         self.newest = Some(self.newest.map_or(t, |n| n.max(t)));
     }
 
@@ -160,14 +166,14 @@ impl RoleStream {
         self.newest
     }
 
-    /// Releases every buffered sample with time `<= upto`.
-    pub fn release(&mut self, upto: u64, rep: &mut AlignReport) -> Vec<u64> {
-        let mut out = Vec::new();
-        while let Some(entry) = self.reorder.first_entry() {
-            if *entry.key() > upto {
+    /// Releases every buffered sample with time `<= upto`, appending the released times
+    /// to `out`; returns how many were released.
+    pub fn release(&mut self, upto: u64, rep: &mut AlignReport, out: &mut Vec<u64>) -> usize {
+        let before = out.len();
+        while self.reorder.front().is_some_and(|(t, _)| *t <= upto) {
+            let Some((t, v)) = self.reorder.pop_front() else {
                 break;
-            }
-            let (t, v) = entry.remove_entry();
+            };
             if let Some(prev) = self.released {
                 let dt = t - prev;
                 if self.period_ns.is_none() {
@@ -203,7 +209,7 @@ impl RoleStream {
             });
             out.push(t);
         }
-        out
+        out.len() - before
     }
 
     /// Samples held in all buffers.

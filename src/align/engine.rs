@@ -25,6 +25,8 @@ pub struct Aligner {
     report: AlignReport,
     finished: bool,
     window_ns: u64,
+    /// Scratch for the times one release hands over.
+    released: Vec<u64>,
 }
 
 fn index(role: Role) -> Option<usize> {
@@ -60,6 +62,7 @@ impl Aligner {
             report,
             finished: false,
             window_ns: window,
+            released: Vec::new(),
         }
     }
 
@@ -133,33 +136,39 @@ impl Aligner {
             .max()
             .unwrap_or(0);
         let upto = newest.saturating_sub(self.window_ns);
-        let mut any = false;
-        for k in 0..self.streams.len() {
-            let released = self.streams[k].release(upto, &mut self.report);
-            any |= !released.is_empty();
-            self.after_release(Role::SENSORS[k], released);
-        }
-        if any {
+        if self.release_all(upto) {
             self.process();
         }
     }
 
-    fn after_release(&mut self, role: Role, released: Vec<u64>) {
-        if role == Role::Base {
-            if self.config.period_s.is_none() {
-                self.timeline.extend(released);
-            } else if self.next_fixed.is_none() {
-                self.next_fixed = released.first().copied();
+    /// Releases every stream up to `upto` and feeds the base's times to the timeline;
+    /// true when anything was released.
+    fn release_all(&mut self, upto: u64) -> bool {
+        let mut any = false;
+        for k in 0..self.streams.len() {
+            self.released.clear();
+            let n = self.streams[k].release(upto, &mut self.report, &mut self.released);
+            any |= n > 0;
+            if Role::SENSORS[k] == Role::Base {
+                if self.config.period_s.is_none() {
+                    self.timeline.extend(self.released.iter().copied());
+                } else if self.next_fixed.is_none() {
+                    self.next_fixed = self.released.first().copied();
+                }
             }
         }
+        any
     }
 
-    /// Model-order indices into a message's names; `Err(name)` for a missing joint.
-    fn remap(&mut self, names: &[String]) -> Result<Vec<usize>, String> {
-        if let Some((n, p)) = &self.perm
-            && n.as_slice() == names
+    /// Model-order indices into a message's names; `Err(name)` for a missing joint. The
+    /// permutation is cached for the last name list seen.
+    fn remap(&mut self, names: &[String]) -> Result<&[usize], String> {
+        if self
+            .perm
+            .as_ref()
+            .is_some_and(|(n, _)| n.as_slice() == names)
         {
-            return Ok(p.clone());
+            return Ok(self.perm.as_ref().map_or(&[], |(_, p)| p.as_slice()));
         }
         let wanted = self.recording_names.as_ref().unwrap_or(&self.joint_names);
         let p: Vec<usize> = if wanted.is_empty() {
@@ -170,8 +179,8 @@ impl Aligner {
                 .map(|w| names.iter().position(|n| n == w).ok_or_else(|| w.clone()))
                 .collect::<Result<_, _>>()?
         };
-        self.perm = Some((names.to_vec(), p.clone()));
-        Ok(p)
+        self.perm = Some((names.to_vec(), p));
+        Ok(self.perm.as_ref().map_or(&[], |(_, p)| p.as_slice()))
     }
 
     /// Samples held in the aligner's buffers (reorder windows, histories, raw wrenches,
@@ -192,10 +201,7 @@ impl Aligner {
         if self.finished {
             return;
         }
-        for i in 0..self.streams.len() {
-            let released = self.streams[i].release(u64::MAX, &mut self.report);
-            self.after_release(Role::SENSORS[i], released);
-        }
+        self.release_all(u64::MAX);
         self.finished = true;
         self.process();
         self.report.segments = if self.report.emitted > 0 {

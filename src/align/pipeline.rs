@@ -6,7 +6,7 @@ use crate::io::mapping::{Mapping, MappingError, RoleMap, TimeSource, resolve};
 use crate::io::mcap_read::{ChannelInfo, McapReader, Messages, RawMessage, ReadError, ReadOptions};
 use crate::io::ros2::KNOWN_SCHEMAS;
 use crate::telemetry::Role;
-use std::collections::{HashMap, VecDeque};
+use std::collections::{BTreeMap, VecDeque};
 use std::path::Path;
 
 /// Options of [`align_file`].
@@ -119,7 +119,8 @@ pub struct AlignedFile {
     options: FileAlignOptions,
     roles: Option<RoleMap>,
     /// Per channel id: its role and clock, or `None` for a channel no role reads.
-    channels: HashMap<u16, Option<ChannelState>>,
+    /// Per channel id (a `BTreeMap`: a handful of small keys, found faster than by SipHash).
+    channels: BTreeMap<u16, Option<ChannelState>>,
     skew_all: SkewTracker,
     /// `max_stamp_skew_s` in ns.
     skew_limit_ns: u64,
@@ -143,7 +144,7 @@ pub fn align_file(
         messages,
         options,
         roles: None,
-        channels: HashMap::new(),
+        channels: BTreeMap::new(),
         skew_all: SkewTracker::default(),
         skew_limit_ns,
         held: VecDeque::new(),

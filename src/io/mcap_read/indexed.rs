@@ -6,7 +6,7 @@ use super::{
     read_at,
 };
 use mcap::records::{Record, op};
-use std::collections::{BTreeMap, HashMap, VecDeque};
+use std::collections::{BTreeMap, VecDeque};
 use std::fs::File;
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -15,7 +15,7 @@ use std::sync::Arc;
 #[derive(Debug, Default, Clone)]
 pub(crate) struct SummaryData {
     pub channels: BTreeMap<u16, Arc<ChannelInfo>>,
-    pub schemas: HashMap<u16, super::SchemaInfo>,
+    pub schemas: BTreeMap<u16, super::SchemaInfo>,
     pub chunks: Vec<ChunkLoc>,
     pub chunk_lengths: Vec<u64>,
     pub attachments: Vec<AttachmentInfo>,
@@ -126,14 +126,14 @@ pub struct IndexedMessages {
     next_chunk: usize,
     loaded: Vec<VecDeque<RawMessage>>,
     reg: Registry,
-    pub(crate) channels: HashMap<u16, Arc<ChannelInfo>>,
+    pub(crate) channels: BTreeMap<u16, Arc<ChannelInfo>>,
     pub(crate) warnings: Vec<String>,
     done: bool,
 }
 
 impl IndexedMessages {
     pub(crate) fn new(file: File, path: PathBuf, s: &SummaryData, options: ReadOptions) -> Self {
-        let channels: HashMap<u16, Arc<ChannelInfo>> =
+        let channels: BTreeMap<u16, Arc<ChannelInfo>> =
             s.channels.iter().map(|(k, v)| (*k, v.clone())).collect();
         let reg = Registry {
             schemas: s.schemas.clone(),

@@ -7,7 +7,7 @@ use super::{
 };
 use mcap::records::{Record, op};
 use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
-use std::collections::{HashMap, VecDeque};
+use std::collections::{BTreeMap, VecDeque};
 use std::fs::File;
 use std::io::{BufReader, Read};
 use std::path::{Path, PathBuf};
@@ -19,8 +19,8 @@ const MAX_CHUNK: u64 = 1 << 30;
 /// Schemas and channels seen so far.
 #[derive(Debug, Default)]
 pub(crate) struct Registry {
-    pub schemas: HashMap<u16, SchemaInfo>,
-    pub channels: HashMap<u16, Arc<ChannelInfo>>,
+    pub schemas: BTreeMap<u16, SchemaInfo>,
+    pub channels: BTreeMap<u16, Arc<ChannelInfo>>,
 }
 
 impl Registry {
@@ -220,7 +220,7 @@ pub struct LinearMessages {
     done: bool,
     pending: VecDeque<RawMessage>,
     final_error: Option<ReadError>,
-    pub(crate) channels: HashMap<u16, Arc<ChannelInfo>>,
+    pub(crate) channels: BTreeMap<u16, Arc<ChannelInfo>>,
     reg: Registry,
     pub(crate) warnings: Vec<String>,
     pub(crate) attachments: Vec<AttachmentInfo>,
@@ -240,7 +240,7 @@ impl LinearMessages {
             done: false,
             pending: VecDeque::new(),
             final_error: None,
-            channels: HashMap::new(),
+            channels: BTreeMap::new(),
             reg: Registry::default(),
             warnings: Vec::new(),
             attachments: Vec::new(),

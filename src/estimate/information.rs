@@ -115,7 +115,7 @@ impl InformationTracker {
         let (hi, lo) = if p == 0 {
             (0.0, 0.0)
         } else {
-            let e = m.symmetric_eigen().eigenvalues;
+            let e = m.symmetric_eigenvalues();
             (e.max().max(0.0), e.min().max(0.0))
         };
         // Eigenvalues below rounding level of the largest count as zero.

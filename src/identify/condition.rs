@@ -130,9 +130,17 @@ fn hampel(
         for e in res.iter_mut() {
             *e = (*e - med).abs();
         }
-        let mad = 1.4826 * median(res);
         let d = (r_mid - med).abs();
         let scale = col.iter().map(|x| x.abs()).fold(0.0, f64::max);
+        // Nearly every sample passes: decide that without the MAD's selection. The median
+        // of the deviations is at least `y` when at most (n - 1) / 2 of them fall below
+        // it; then the MAD exceeds 1e-9 scale and d / MAD <= threshold, so the full test
+        // below would not flag the sample either (the 1e-12 covers the rounding of y).
+        let y = (d / threshold).max(2e-9 * scale) / 1.4826 * (1.0 + 1e-12);
+        if res.iter().filter(|e| **e < y).count() <= (res.len() - 1) / 2 {
+            continue;
+        }
+        let mad = 1.4826 * median(res);
         let score = if mad > 1e-9 * scale {
             d / mad
         } else if d > 1e-6 * scale {
@@ -376,6 +384,95 @@ mod tests {
             }
         }
         assert_eq!(flagged, vec![300, 900, 1500]);
+    }
+
+    /// The test by definition, medians by sorting: what `hampel` must return bit for bit
+    /// (its shortcut only skips the MAD of samples that cannot be flagged).
+    fn hampel_by_sorting(
+        series: &[Vector3<f64>],
+        mid: usize,
+        threshold: f64,
+    ) -> Option<(Vector3<f64>, f64)> {
+        let sorted_median = |v: &[f64]| {
+            let mut v = v.to_vec();
+            v.sort_by(f64::total_cmp);
+            let n = v.len();
+            if n % 2 == 1 {
+                v[n / 2]
+            } else {
+                0.5 * (v[n / 2 - 1] + v[n / 2])
+            }
+        };
+        let mut out = series[mid];
+        let mut worst = 0.0f64;
+        for k in 0..3 {
+            let col: Vec<f64> = series.iter().map(|v| v[k]).collect();
+            let mut group = Vec::new();
+            let line = robust_trend(&col, mid, &mut group);
+            let res: Vec<f64> = col.iter().enumerate().map(|(j, x)| x - line(j)).collect();
+            let med = sorted_median(&res);
+            let dev: Vec<f64> = res.iter().map(|e| (e - med).abs()).collect();
+            let mad = 1.4826 * sorted_median(&dev);
+            let d = (res[mid] - med).abs();
+            let scale = col.iter().map(|x| x.abs()).fold(0.0, f64::max);
+            let score = if mad > 1e-9 * scale {
+                d / mad
+            } else if d > 1e-6 * scale {
+                f64::INFINITY
+            } else {
+                0.0
+            };
+            if score > threshold {
+                out[k] = line(mid) + med;
+                worst = worst.max(score);
+            }
+        }
+        (worst > 0.0).then_some((out, worst.min(f64::MAX)))
+    }
+
+    /// On noisy windows of odd and even length, with spikes of every size around the
+    /// threshold, flat (zero-MAD) stretches and thresholds from 0.5 to 20, the filter
+    /// agrees with the definition exactly: same flags, replacements and scores.
+    #[test]
+    fn filter_equals_the_definition_on_random_windows() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        let noise = Normal::new(0.0, 1.0).unwrap();
+        let (mut flagged, mut passed) = (0, 0);
+        let mut scratch = Scratch::default();
+        for case in 0..4000 {
+            let n = 4 + case % 31;
+            let mid = case % n;
+            let flat = case % 7 == 0;
+            let mut series: Vec<Vector3<f64>> = (0..n)
+                .map(|j| {
+                    let trend = Vector3::new(0.2 * j as f64, 3.0, -((j * j) as f64) * 0.01);
+                    if flat {
+                        trend
+                    } else {
+                        trend + Vector3::from_fn(|_, _| noise.sample(&mut rng))
+                    }
+                })
+                .collect();
+            let spike = (case % 13) as f64 * 0.8 * noise.sample(&mut rng);
+            series[mid][case % 3] += spike;
+            let threshold = [0.5, 2.0, 3.0, 5.0, 8.0, 20.0][case % 6];
+            let got = hampel(&series, mid, threshold, &mut scratch);
+            let want = hampel_by_sorting(&series, mid, threshold);
+            assert_eq!(
+                got, want,
+                "case {case}: n {n}, mid {mid}, threshold {threshold}"
+            );
+            if got.is_some() {
+                flagged += 1
+            } else {
+                passed += 1
+            }
+        }
+        // both outcomes are exercised in quantity
+        assert!(
+            flagged > 500 && passed > 500,
+            "{flagged} flagged, {passed} passed"
+        );
     }
 
     /// The trend reproduces a monotone parabola exactly whichever sample is tested, and a spike on

@@ -342,6 +342,8 @@ mod tests {
             error_percent: Some(mean - 100.0),
             error_abs: Some(mean - 100.0),
             ci95,
+            physical: crate::identify::Physical::Yes,
+            physical_reason: None,
         }
     }
 

@@ -15,7 +15,7 @@ pub mod windows;
 pub use config::{IdentifyConfig, Preset};
 pub use lane::{Form, Lane, RowWeights};
 pub use output::{
-    EstimateRow, EventRow, IdentifiabilityRow, Method, Parameters, SummaryRow, Verdict,
+    EstimateRow, EventRow, IdentifiabilityRow, Method, Parameters, Physical, SummaryRow, Verdict,
 };
 
 use crate::align::AlignedSample;

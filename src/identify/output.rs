@@ -226,4 +226,37 @@ pub struct SummaryRow {
     /// Half-width of the 95% interval of the lane's estimate (batch means), in the
     /// parameter's unit; for lanes that keep batch means (one-step LS).
     pub ci95: Option<f64>,
+    /// Whether the lane's summary estimate (its ten means together) is a physical body;
+    /// the same on every row of a lane ([`Physical`]).
+    pub physical: Physical,
+    /// How far from physical, when it is not (`physical` marginal or no).
+    pub physical_reason: Option<String>,
+}
+
+/// Physical consistency of an estimate: positive mass, and an inertia about the centroid
+/// that is positive definite and satisfies the triangle inequality (each principal moment
+/// at most the sum of the other two).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Physical {
+    /// A physical body.
+    Yes,
+    /// Outside the physical set by less than the estimate's uncertainty (the 95% interval
+    /// where the lane has one, else 1% of the largest principal moment): a body at the
+    /// edge, such as a thin plate, estimated with noise. Project it before using it as a
+    /// model.
+    Marginal,
+    /// Clearly not a physical body (or the mass is not positive).
+    No,
+}
+
+impl Physical {
+    /// `yes`, `marginal` or `no`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Physical::Yes => "yes",
+            Physical::Marginal => "marginal",
+            Physical::No => "no",
+        }
+    }
 }

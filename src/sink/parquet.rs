@@ -215,7 +215,9 @@ impl ParquetSink {
                 row.opt_f64(r.truth)
                     .opt_f64(r.error_percent)
                     .opt_f64(r.error_abs)
-                    .opt_f64(r.ci95);
+                    .opt_f64(r.ci95)
+                    .str(r.physical.name())
+                    .opt_str(r.physical_reason.as_deref());
             })?;
         }
         let mut rejections = self.table("rejections", schema::rejections())?;

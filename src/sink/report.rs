@@ -108,6 +108,37 @@ pub fn table6_markdown(rows: &[SummaryRow]) -> String {
         }
         s.push('\n');
     }
+    s += "| physical | | |";
+    for (m, e) in &lanes {
+        let r = rows.iter().find(|r| r.method == *m && &r.estimator == e);
+        let _ = write!(
+            s,
+            " {} |",
+            r.map_or("-", |r| match r.physical {
+                crate::identify::Physical::No => "**no**",
+                p => p.name(),
+            })
+        );
+    }
+    s.push('\n');
+    let mut reasons = String::new();
+    for (m, e) in &lanes {
+        if let Some(why) = rows
+            .iter()
+            .find(|r| r.method == *m && &r.estimator == e)
+            .and_then(|r| r.physical_reason.as_deref())
+        {
+            let _ = writeln!(reasons, "- {} {e}: {why}", m.name());
+        }
+    }
+    if !reasons.is_empty() {
+        s += "\nPhysical: positive mass, and an inertia about the centroid that is positive \
+              definite with each principal moment at most the sum of the other two. *Marginal*: \
+              outside by less than the estimate's uncertainty (a body at the edge, such as a \
+              thin plate, estimated with noise; project it before using it as a model). *No*: \
+              not usable as an inertia model.\n\n";
+        s += &reasons;
+    }
     s
 }
 

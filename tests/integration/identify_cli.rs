@@ -64,6 +64,25 @@ fn grapple_preset_meets_its_accuracy_under_paper_noise() {
                 m("m").0,
                 m("Ixx").0
             );
+            // A physical body (or, for the 3-DOF object, a thin plate exactly on the
+            // triangle inequality, at most marginally outside); the momentum method's
+            // indefinite 3-DOF inertia is called out.
+            let physical = |method: &str| {
+                let r = v["summary"]
+                    .as_array()
+                    .unwrap()
+                    .iter()
+                    .find(|r| r["method"] == method && r["estimator"] == "ls");
+                r.unwrap()["physical"].as_str().unwrap().to_string()
+            };
+            assert!(
+                ["yes", "marginal"].contains(&physical("contact").as_str()),
+                "{scenario} {seed}: contact ls {}",
+                physical("contact")
+            );
+            if scenario == "paper-3dof" {
+                assert_eq!(physical("momentum"), "no", "{scenario} {seed}");
+            }
             assert!(e("m").0.abs() < 1.0, "{scenario} {seed} mass");
             for p in ["ax", "ay", "az"] {
                 assert!(e(p).1.abs() < 5e-3, "{scenario} {seed} {p}");

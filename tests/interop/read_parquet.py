@@ -44,7 +44,8 @@ EXPECTED_TYPES = {
     "events": {"t": pa.float64(), "from_solver": pa.string(), "update_index": pa.int64()},
     "identifiability": {"condition": pa.float64(), "ill_conditioned": pa.bool_()},
     "summary": {"parameter": pa.string(), "mean": pa.float64(), "truth": pa.float64(),
-                "error_percent": pa.float64(), "ci95": pa.float64()},
+                "error_percent": pa.float64(), "ci95": pa.float64(),
+                "physical": pa.string(), "physical_reason": pa.string()},
     "rejections": {"channel": pa.string(), "topic": pa.string(), "field": pa.string(),
                    "time_ns": pa.int64(), "score": pa.float64()},
     "ill_conditioned": {"from": pa.float64(), "worst_condition": pa.float64()},
@@ -83,6 +84,15 @@ def check_table(path, name, rows, recording):
                 "field": "twist.twist.angular", "time_ns": 1_700_000_030_000_000_000}
         got = {k: first[k] for k in want}
         check(got == want, f"rejections first row {got}, expected {want}")
+    if name == "summary" and rows:
+        # one verdict per lane, from the closed set, with a reason exactly when not "yes"
+        lanes = sql(f"""
+            SELECT method, estimator, count(DISTINCT physical), min(physical),
+                   bool_and((physical = 'yes') = (physical_reason IS NULL))
+            FROM read_parquet('{path}') GROUP BY ALL
+        """).fetchall()
+        check(all(l[2] == 1 and l[3] in ("yes", "marginal", "no") and l[4] for l in lanes),
+              f"summary.physical per lane {lanes}")
     n = sql(f"SELECT count(*) FROM read_parquet('{path}')").fetchone()[0]
     check(n == rows, f"{name}: DuckDB counts {n}, expected {rows}")
     return f.metadata.num_row_groups

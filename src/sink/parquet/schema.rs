@@ -155,6 +155,8 @@ pub fn summary() -> Schema {
         field("error_percent", DataType::Float64, true, "%", ""),
         field("error_abs", DataType::Float64, true, "column unit", ""),
         field("ci95", DataType::Float64, true, "column unit", ""),
+        text("physical"),
+        field("physical_reason", DataType::Utf8, true, "", ""),
     ])
 }
 

@@ -4,7 +4,7 @@
 
 use super::{BatchError, RecordingStatus};
 use crate::identify::output::{PARAMETER_NAMES, PARAMETER_UNITS};
-use crate::identify::{Method, SummaryRow};
+use crate::identify::{Method, Physical, SummaryRow};
 use crate::sink::parquet::schema::field;
 use crate::sink::parquet::{ParquetOptions, TableWriter};
 use crate::sink::report::{Figure, Line, Panel, plot};
@@ -41,6 +41,11 @@ pub struct CampaignRow {
     /// Fraction of the recordings with truth and a 95% interval whose interval covers the
     /// truth (a check that the intervals are honest: about 0.95 over a large campaign).
     pub ci95_coverage: Option<f64>,
+    /// Recordings whose lane estimate is a physical body ([`Physical::Yes`]).
+    pub physical: usize,
+    /// Recordings whose lane estimate is outside the physical set by less than its
+    /// uncertainty ([`Physical::Marginal`]).
+    pub marginal: usize,
 }
 
 /// Groups the per-recording summary rows `(recording, rows)` into campaign rows.
@@ -54,6 +59,8 @@ pub fn campaign_rows(per_recording: &[(String, Vec<SummaryRow>)]) -> Vec<Campaig
         unit: &'static str,
         /// (intervals holding the truth, intervals with truth)
         covered: (usize, usize),
+        /// (physical, marginal) verdicts
+        physical: (usize, usize),
     }
     let mut groups: BTreeMap<(Method, String, usize), Acc> = BTreeMap::new();
     for (rec, rows) in per_recording {
@@ -79,6 +86,8 @@ pub fn campaign_rows(per_recording: &[(String, Vec<SummaryRow>)]) -> Vec<Campaig
                 g.covered.1 += 1;
                 g.covered.0 += usize::from(err.abs() <= ci);
             }
+            g.physical.0 += usize::from(r.physical == Physical::Yes);
+            g.physical.1 += usize::from(r.physical == Physical::Marginal);
         }
     }
     let mean = |v: &[f64]| (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64);
@@ -91,6 +100,7 @@ pub fn campaign_rows(per_recording: &[(String, Vec<SummaryRow>)]) -> Vec<Campaig
                 errors: errs,
                 unit,
                 covered: cover,
+                physical,
             } = g;
             let m = mean(&means).unwrap_or(f64::NAN);
             let std = if means.len() > 1 {
@@ -114,6 +124,8 @@ pub fn campaign_rows(per_recording: &[(String, Vec<SummaryRow>)]) -> Vec<Campaig
                 worst_error_percent: worst.map(|w| w.0),
                 worst_recording: worst.map(|w| w.1.clone()),
                 ci95_coverage: (cover.1 > 0).then(|| cover.0 as f64 / cover.1 as f64),
+                physical: physical.0,
+                marginal: physical.1,
             }
         })
         .collect()
@@ -152,6 +164,8 @@ pub fn write_tables(
         f("worst_error_percent", "%"),
         field("worst_recording", DataType::Utf8, true, "", ""),
         f("ci95_coverage", "1"),
+        field("physical", DataType::Int64, false, "1", ""),
+        field("marginal", DataType::Int64, false, "1", ""),
     ]);
     let mut t = TableWriter::create(&out.join("campaign_summary.parquet"), schema, &md, &opts)
         .map_err(table_err)?;
@@ -168,7 +182,9 @@ pub fn write_tables(
                 .opt_f64(r.mean_error_percent)
                 .opt_f64(r.worst_error_percent);
             row.opt_str(r.worst_recording.as_deref());
-            row.opt_f64(r.ci95_coverage);
+            row.opt_f64(r.ci95_coverage)
+                .i64(r.physical as i64)
+                .i64(r.marginal as i64);
         })
         .map_err(table_err)?;
     }
@@ -241,12 +257,12 @@ pub fn markdown(
         );
     }
     s += "\n## Per method x estimator x parameter over the recordings\n\n";
-    s += "| method | estimator | parameter | unit | n | mean | std | truth | mean error % | worst error % | worst recording | 95% interval covers truth |\n";
-    s += "|---|---|---|---|---|---|---|---|---|---|---|---|\n";
+    s += "| method | estimator | parameter | unit | n | mean | std | truth | mean error % | worst error % | worst recording | 95% interval covers truth | physical (marginal) |\n";
+    s += "|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
     for r in campaign {
         let _ = writeln!(
             s,
-            "| {} | {} | {} | {} | {} | {:.5} | {:.5} | {} | {} | {} | {} | {} |",
+            "| {} | {} | {} | {} | {} | {:.5} | {:.5} | {} | {} | {} | {} | {} | {} ({}) |",
             r.method.name(),
             r.estimator,
             r.parameter,
@@ -259,7 +275,9 @@ pub fn markdown(
             opt(r.worst_error_percent, 2),
             r.worst_recording.as_deref().unwrap_or("-"),
             r.ci95_coverage
-                .map_or("-".into(), |c| format!("{:.0}%", 100.0 * c))
+                .map_or("-".into(), |c| format!("{:.0}%", 100.0 * c)),
+            r.physical,
+            r.marginal
         );
     }
     s += "\n![error distribution](error_distribution.png) ([svg](error_distribution.svg))\n";
@@ -363,5 +381,27 @@ mod tests {
         assert_eq!(c[0].recordings, 4);
         let none = campaign_rows(&[("a".to_string(), vec![row(100.0, None)])]);
         assert_eq!(none[0].ci95_coverage, None);
+    }
+
+    /// The physical and marginal counts are the recordings with each verdict.
+    #[test]
+    fn physical_counts_are_the_recordings_with_each_verdict() {
+        let verdicts = [
+            Physical::Yes,
+            Physical::Marginal,
+            Physical::No,
+            Physical::Yes,
+        ];
+        let runs: Vec<(String, Vec<SummaryRow>)> = verdicts
+            .iter()
+            .enumerate()
+            .map(|(i, v)| {
+                let mut r = row(100.0, None);
+                r.physical = *v;
+                (format!("r{i}"), vec![r])
+            })
+            .collect();
+        let c = campaign_rows(&runs);
+        assert_eq!((c[0].physical, c[0].marginal, c[0].recordings), (2, 1, 4));
     }
 }

@@ -131,6 +131,9 @@ def main():
     camp = pq.read_table(f"{out}/campaign_summary.parquet")
     check(camp.num_rows == b["summary_rows"], f"campaign rows {camp.num_rows}")
     check(camp.schema.field("mean_error_percent").metadata[b"unit"] == b"%", "campaign units")
+    rows = camp.to_pylist()
+    check(all(r["physical"] + r["marginal"] <= r["recordings"] for r in rows)
+          and camp.schema.field("physical").type == pa.int64(), "campaign physical counts")
     print(f"batch status ({len(status)} recordings, {len(failed)} failed) and campaign ({camp.num_rows} rows): ok")
 
 

@@ -362,6 +362,7 @@ mod tests {
             ci95,
             physical: crate::identify::Physical::Yes,
             physical_reason: None,
+            nearest_physical: None,
         }
     }
 

@@ -7,6 +7,7 @@ pub mod config;
 pub mod integrate;
 pub mod lane;
 pub mod output;
+pub mod physical;
 pub mod regressor;
 pub mod smooth;
 pub mod summary;

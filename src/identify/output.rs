@@ -231,6 +231,9 @@ pub struct SummaryRow {
     pub physical: Physical,
     /// How far from physical, when it is not (`physical` marginal or no).
     pub physical_reason: Option<String>,
+    /// For a marginal lane: this parameter in the nearest physical body (mass and centroid
+    /// as estimated, the inertia projected: [`super::physical::nearest_physical`]).
+    pub nearest_physical: Option<f64>,
 }
 
 /// Physical consistency of an estimate: positive mass, and an inertia about the centroid

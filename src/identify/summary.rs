@@ -63,10 +63,11 @@ impl SummaryBuilder {
                     ci95: None,
                     physical: Physical::Yes,
                     physical_reason: None,
+                    nearest_physical: None,
                 });
             }
         }
-        assess_physical(&mut rows);
+        super::physical::assess_physical(&mut rows);
         rows
     }
 }
@@ -92,94 +93,7 @@ pub fn attach_uncertainty(rows: &mut [SummaryRow], intervals: &[super::lane::Lan
             .zip(k)
             .and_then(|(u, k)| u.half_width_95.get(k).copied());
     }
-    assess_physical(rows);
-}
-
-/// How far an inertia `[Ixx, Ixy, Ixz, Iyy, Iyz, Izz]` (kg m^2) lies outside the physical
-/// set, kg m^2: the larger of minus its smallest principal moment and the largest excess
-/// of one principal moment over the sum of the other two; zero or less inside. With the
-/// principal moments. `None` for a non-finite tensor.
-pub fn physical_margin(i: &[f64; 6]) -> Option<(f64, [f64; 3])> {
-    if !i.iter().all(|x| x.is_finite()) {
-        return None;
-    }
-    #[rustfmt::skip]
-    let m = nalgebra::Matrix3::new(
-        i[0], i[1], i[2],
-        i[1], i[3], i[4],
-        i[2], i[4], i[5],
-    );
-    let e = m.symmetric_eigenvalues();
-    let sum = e.sum();
-    let triangle = (0..3)
-        .map(|k| 2.0 * e[k] - sum)
-        .fold(f64::NEG_INFINITY, f64::max);
-    Some(((-e.min()).max(triangle), [e[0], e[1], e[2]]))
-}
-
-/// Sets every row's [`Physical`] verdict from its lane's ten means and, where the lane
-/// has them, the 95% intervals of the principal inertias.
-pub fn assess_physical(rows: &mut [SummaryRow]) {
-    for (m, e) in lanes(rows) {
-        let lane = |r: &&mut SummaryRow| r.method == m && r.estimator == e;
-        let value = |p: &str| {
-            rows.iter()
-                .find(|r| r.method == m && r.estimator == e && r.parameter == p)
-        };
-        let v: Vec<f64> = PARAMETER_NAMES
-            .iter()
-            .map(|p| value(p).map_or(f64::NAN, |r| r.mean))
-            .collect();
-        let ci: Vec<Option<f64>> = ["Ixx", "Iyy", "Izz"]
-            .iter()
-            .map(|p| value(p).and_then(|r| r.ci95))
-            .collect();
-        let inertia = [v[4], v[5], v[6], v[7], v[8], v[9]];
-        let (verdict, reason) = match physical_margin(&inertia) {
-            _ if v[0].is_nan() || v[0] <= 0.0 => (
-                Physical::No,
-                Some(format!("mass {:.6} kg is not positive", v[0])),
-            ),
-            None => (
-                Physical::No,
-                Some("inertia has a non-finite entry".to_string()),
-            ),
-            Some((margin, _)) if margin <= 0.0 => (Physical::Yes, None),
-            Some((margin, e)) => {
-                // the 95% interval of a sum or difference of the three principal moments
-                let (tolerance, basis) = match ci[..] {
-                    [Some(a), Some(b), Some(c)] => {
-                        ((a * a + b * b + c * c).sqrt(), "its 95% interval")
-                    }
-                    _ => (
-                        0.01 * e.iter().fold(0.0f64, |x, y| x.max(y.abs())),
-                        "1% of the largest principal moment",
-                    ),
-                };
-                let what = if e.iter().any(|x| *x <= 0.0) {
-                    "not positive definite"
-                } else {
-                    "breaks the triangle inequality"
-                };
-                let text = format!(
-                    "inertia {what} by {margin:.3e} kg m^2 (principal moments {:.6}, {:.6}, {:.6}; {basis}: {tolerance:.3e})",
-                    e[0], e[1], e[2]
-                );
-                (
-                    if margin <= tolerance {
-                        Physical::Marginal
-                    } else {
-                        Physical::No
-                    },
-                    Some(text),
-                )
-            }
-        };
-        for r in rows.iter_mut().filter(|r| lane(r)) {
-            r.physical = verdict;
-            r.physical_reason = reason.clone();
-        }
-    }
+    super::physical::assess_physical(rows);
 }
 
 /// An interval half-width with three significant digits (`0.227`, `3.02e-4`).
@@ -265,96 +179,10 @@ pub fn render_table(rows: &[SummaryRow]) -> String {
             .and_then(|r| r.physical_reason.as_deref())
         {
             out += &format!("{} {e}: {why}\n", m.name());
+            if let Some(n) = super::physical::nearest_text(rows, *m, e) {
+                out += &format!("{} {e}: {n}\n", m.name());
+            }
         }
     }
     out
-}
-
-#[cfg(test)]
-mod physical_tests {
-    use super::*;
-
-    fn lane(values: [f64; 10], inertia_ci: Option<f64>) -> Vec<SummaryRow> {
-        PARAMETER_NAMES
-            .iter()
-            .zip(PARAMETER_UNITS)
-            .enumerate()
-            .map(|(k, (p, unit))| SummaryRow {
-                method: Method::Contact,
-                estimator: "ls".into(),
-                parameter: p,
-                unit,
-                mean: values[k],
-                truth: None,
-                error_percent: None,
-                error_abs: None,
-                ci95: inertia_ci.filter(|_| matches!(*p, "Ixx" | "Iyy" | "Izz")),
-                physical: Physical::No,
-                physical_reason: Some("stale".into()),
-            })
-            .collect()
-    }
-
-    fn verdict(values: [f64; 10], ci: Option<f64>) -> (Physical, Option<String>) {
-        let mut rows = lane(values, ci);
-        assess_physical(&mut rows);
-        assert!(rows.iter().all(|r| r.physical == rows[0].physical));
-        (rows[0].physical, rows[0].physical_reason.clone())
-    }
-
-    /// A box, a thin plate exactly on the triangle inequality, the plate estimated a
-    /// little outside it (marginal against its interval, no against a tighter one, and
-    /// against 1% of the largest moment without one), an indefinite tensor and a
-    /// negative mass.
-    #[test]
-    fn verdict_is_yes_marginal_or_no_by_the_margin_against_the_uncertainty() {
-        let body = |ixx, iyy, izz, ixy| [100.0, 0.5, 0.0, 0.0, ixx, ixy, 0.0, iyy, 0.0, izz];
-        assert_eq!(
-            verdict(body(10.0, 12.0, 14.0, 1.0), None),
-            (Physical::Yes, None)
-        );
-        assert_eq!(verdict(body(10.0, 20.0, 10.0, 0.0), None).0, Physical::Yes);
-        // 0.05 kg m^2 outside: the 95% interval of Iyy - Ixx - Izz is sqrt(3) ci
-        let outside = body(10.0, 20.05, 10.0, 0.0);
-        let (v, why) = verdict(outside, Some(0.1));
-        assert_eq!(v, Physical::Marginal);
-        let why = why.unwrap();
-        assert!(why.contains("triangle inequality by 5.000e-2"), "{why}");
-        assert_eq!(verdict(outside, Some(0.02)).0, Physical::No);
-        // without an interval: 1% of 20.05 is 0.2005
-        assert_eq!(verdict(outside, None).0, Physical::Marginal);
-        assert_eq!(verdict(body(10.0, 20.5, 10.0, 0.0), None).0, Physical::No);
-        let (v, why) = verdict(body(0.7, -30.5, -28.6, 14.6), Some(0.5));
-        assert_eq!(v, Physical::No);
-        assert!(why.unwrap().contains("not positive definite"));
-        let mut negative_mass = body(10.0, 12.0, 14.0, 0.0);
-        negative_mass[0] = -3.0;
-        let (v, why) = verdict(negative_mass, None);
-        assert_eq!(v, Physical::No);
-        assert!(why.unwrap().contains("mass"));
-    }
-
-    /// The margin is exact on diagonal tensors and rotation-invariant.
-    #[test]
-    fn margin_is_the_distance_outside_in_principal_moments() {
-        let (m, _) = physical_margin(&[1.0, 0.0, 0.0, 2.0, 0.0, 3.5]).unwrap();
-        assert!((m - 0.5).abs() < 1e-12, "{m}");
-        let (m, _) = physical_margin(&[1.0, 0.0, 0.0, -0.25, 0.0, 1.0]).unwrap();
-        assert!((m - 0.25).abs() < 1e-12, "{m}");
-        // the same tensor rotated about z by 0.4 rad
-        let r = nalgebra::Rotation3::from_axis_angle(&nalgebra::Vector3::z_axis(), 0.4);
-        let i =
-            r * nalgebra::Matrix3::new(1.0, 0.0, 0.0, 0.0, 2.0, 0.0, 0.0, 0.0, 3.5) * r.transpose();
-        let v = [
-            i[(0, 0)],
-            i[(0, 1)],
-            i[(0, 2)],
-            i[(1, 1)],
-            i[(1, 2)],
-            i[(2, 2)],
-        ];
-        let (m, _) = physical_margin(&v).unwrap();
-        assert!((m - 0.5).abs() < 1e-12, "{m}");
-        assert!(physical_margin(&[f64::NAN, 0.0, 0.0, 1.0, 0.0, 1.0]).is_none());
-    }
 }

@@ -217,7 +217,8 @@ impl ParquetSink {
                     .opt_f64(r.error_abs)
                     .opt_f64(r.ci95)
                     .str(r.physical.name())
-                    .opt_str(r.physical_reason.as_deref());
+                    .opt_str(r.physical_reason.as_deref())
+                    .opt_f64(r.nearest_physical);
             })?;
         }
         let mut rejections = self.table("rejections", schema::rejections())?;

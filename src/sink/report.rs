@@ -129,6 +129,12 @@ pub fn table6_markdown(rows: &[SummaryRow]) -> String {
             .and_then(|r| r.physical_reason.as_deref())
         {
             let _ = writeln!(reasons, "- {} {e}: {why}", m.name());
+            if let Some(n) = crate::identify::physical::nearest_text(rows, *m, e) {
+                let _ = writeln!(
+                    reasons,
+                    "  ({n}: the principal axes kept, the moments moved the least distance onto the physical set)"
+                );
+            }
         }
     }
     if !reasons.is_empty() {

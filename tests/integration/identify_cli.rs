@@ -83,6 +83,15 @@ fn grapple_preset_meets_its_accuracy_under_paper_noise() {
             if scenario == "paper-3dof" {
                 assert_eq!(physical("momentum"), "no", "{scenario} {seed}");
             }
+            // a marginal lane carries its nearest physical body, a small move away
+            for r in v["summary"].as_array().unwrap() {
+                let near = r["nearest_physical"].as_f64();
+                assert_eq!(near.is_some(), r["physical"] == "marginal", "{r}");
+                if let Some(n) = near {
+                    let mean = r["mean"].as_f64().unwrap();
+                    assert!((n - mean).abs() <= 0.01 * mean.abs().max(1.0), "{r}");
+                }
+            }
             assert!(e("m").0.abs() < 1.0, "{scenario} {seed} mass");
             for p in ["ax", "ay", "az"] {
                 assert!(e(p).1.abs() < 5e-3, "{scenario} {seed} {p}");

@@ -157,6 +157,13 @@ pub fn summary() -> Schema {
         field("ci95", DataType::Float64, true, "column unit", ""),
         text("physical"),
         field("physical_reason", DataType::Utf8, true, "", ""),
+        field(
+            "nearest_physical",
+            DataType::Float64,
+            true,
+            "column unit",
+            "object",
+        ),
     ])
 }
 

@@ -5,6 +5,7 @@
 
 use super::output::{PARAMETER_NAMES, Physical, SummaryRow};
 use super::summary::lanes;
+use crate::model::{InertiaVector, inertia_from_vector, inertia_to_vector};
 use nalgebra::{Matrix3, Vector3};
 
 /// For a marginal lane of `rows`: its nearest physical inertia as text
@@ -25,14 +26,14 @@ pub fn nearest_text(rows: &[SummaryRow], method: super::Method, estimator: &str)
 /// The inertia parameters in `[Ixx, Ixy, Ixz, Iyy, Iyz, Izz]` order.
 const INERTIA: [&str; 6] = ["Ixx", "Ixy", "Ixz", "Iyy", "Iyz", "Izz"];
 
+/// The tensor of `[Ixx, Ixy, Ixz, Iyy, Iyz, Izz]` (the paper's Eq 17 order).
 fn tensor(i: &[f64; 6]) -> Matrix3<f64> {
-    #[rustfmt::skip]
-    let m = Matrix3::new(
-        i[0], i[1], i[2],
-        i[1], i[3], i[4],
-        i[2], i[4], i[5],
-    );
-    m
+    inertia_from_vector(&InertiaVector::from_column_slice(i))
+}
+
+/// `[Ixx, Ixy, Ixz, Iyy, Iyz, Izz]` of a symmetric tensor.
+fn entries(m: &Matrix3<f64>) -> [f64; 6] {
+    inertia_to_vector(m).into()
 }
 
 /// The nearest physical inertia to `i` (`[Ixx, Ixy, Ixz, Iyy, Iyz, Izz]`, kg m^2) in the
@@ -72,14 +73,7 @@ pub fn nearest_physical(i: &[f64; 6]) -> Option<[f64; 6]> {
         }
     }
     let m = eig.eigenvectors * Matrix3::from_diagonal(&x) * eig.eigenvectors.transpose();
-    Some([
-        m[(0, 0)],
-        m[(0, 1)],
-        m[(0, 2)],
-        m[(1, 1)],
-        m[(1, 2)],
-        m[(2, 2)],
-    ])
+    Some(entries(&m))
 }
 
 /// How far an inertia `[Ixx, Ixy, Ixz, Iyy, Iyz, Izz]` (kg m^2) lies outside the physical
@@ -248,14 +242,7 @@ mod tests {
         let r = nalgebra::Rotation3::from_axis_angle(&nalgebra::Vector3::z_axis(), 0.4);
         let i =
             r * nalgebra::Matrix3::new(1.0, 0.0, 0.0, 0.0, 2.0, 0.0, 0.0, 0.0, 3.5) * r.transpose();
-        let v = [
-            i[(0, 0)],
-            i[(0, 1)],
-            i[(0, 2)],
-            i[(1, 1)],
-            i[(1, 2)],
-            i[(2, 2)],
-        ];
+        let v = entries(&i);
         let (m, _) = physical_margin(&v).unwrap();
         assert!((m - 0.5).abs() < 1e-12, "{m}");
         assert!(physical_margin(&[f64::NAN, 0.0, 0.0, 1.0, 0.0, 1.0]).is_none());
@@ -268,17 +255,7 @@ mod tests {
     #[test]
     fn nearest_physical_projects_the_principal_moments_onto_the_cone() {
         let r = nalgebra::Rotation3::from_euler_angles(0.3, -0.2, 0.7);
-        let rotate = |d: Vector3<f64>| {
-            let m = r * Matrix3::from_diagonal(&d) * r.transpose();
-            [
-                m[(0, 0)],
-                m[(0, 1)],
-                m[(0, 2)],
-                m[(1, 1)],
-                m[(1, 2)],
-                m[(2, 2)],
-            ]
-        };
+        let rotate = |d: Vector3<f64>| entries(&(r * Matrix3::from_diagonal(&d) * r.transpose()));
         let got = nearest_physical(&rotate(Vector3::new(10.0, 20.06, 10.0))).unwrap();
         let want = rotate(Vector3::new(10.02, 20.04, 10.02));
         for k in 0..6 {

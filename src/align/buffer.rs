@@ -170,10 +170,9 @@ impl RoleStream {
     /// to `out`; returns how many were released.
     pub fn release(&mut self, upto: u64, rep: &mut AlignReport, out: &mut Vec<u64>) -> usize {
         let before = out.len();
-        while self.reorder.front().is_some_and(|(t, _)| *t <= upto) {
-            let Some((t, v)) = self.reorder.pop_front() else {
-                break;
-            };
+        while self.reorder.front().is_some_and(|(t, _)| *t <= upto)
+            && let Some((t, v)) = self.reorder.pop_front()
+        {
             if let Some(prev) = self.released {
                 let dt = t - prev;
                 if self.period_ns.is_none() {

@@ -5,12 +5,30 @@
 
 use super::output::{PARAMETER_NAMES, Physical, SummaryRow};
 use super::summary::lanes;
-use crate::model::{InertiaVector, inertia_from_vector, inertia_to_vector};
+use crate::model::{InertiaVector, inertia_from_vector, inertia_to_vector, principal_margins};
 use nalgebra::{Matrix3, Vector3};
+
+/// Each lane's verdict, as `(method estimator, verdict, notes)`; the notes are the
+/// reason and, for a marginal lane, its nearest physical inertia (none for a physical lane).
+pub fn lane_notes(rows: &[SummaryRow]) -> Vec<(String, Physical, Vec<String>)> {
+    lanes(rows)
+        .into_iter()
+        .filter_map(|(m, e)| {
+            let r = rows.iter().find(|r| r.method == m && r.estimator == e)?;
+            let notes = r
+                .physical_reason
+                .iter()
+                .cloned()
+                .chain(nearest_text(rows, m, &e))
+                .collect();
+            Some((format!("{} {e}", m.name()), r.physical, notes))
+        })
+        .collect()
+}
 
 /// For a marginal lane of `rows`: its nearest physical inertia as text
 /// (`Ixx 10.02, Ixy 0, ... kg m^2`), else `None`.
-pub fn nearest_text(rows: &[SummaryRow], method: super::Method, estimator: &str) -> Option<String> {
+fn nearest_text(rows: &[SummaryRow], method: super::Method, estimator: &str) -> Option<String> {
     let values: Option<Vec<String>> = INERTIA
         .iter()
         .map(|p| {
@@ -84,12 +102,8 @@ pub fn physical_margin(i: &[f64; 6]) -> Option<(f64, [f64; 3])> {
     if !i.iter().all(|x| x.is_finite()) {
         return None;
     }
-    let e = tensor(i).symmetric_eigenvalues();
-    let sum = e.sum();
-    let triangle = (0..3)
-        .map(|k| 2.0 * e[k] - sum)
-        .fold(f64::NEG_INFINITY, f64::max);
-    Some(((-e.min()).max(triangle), [e[0], e[1], e[2]]))
+    let (not_definite, triangle, e) = principal_margins(&tensor(i));
+    Some((not_definite.max(triangle), [e[0], e[1], e[2]]))
 }
 
 /// Sets every row's [`Physical`] verdict from its lane's ten means and, where the lane

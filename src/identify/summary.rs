@@ -109,6 +109,19 @@ pub fn format_ci(ci: f64) -> String {
     }
 }
 
+/// A table cell: the mean with `digits` decimals, its interval, and its error with
+/// `pct_digits` decimals (`100.0534 ±0.0705 (+0.05%)`).
+pub fn cell_text(r: &SummaryRow, digits: usize, pct_digits: usize) -> String {
+    let mut t = format!("{:.*}", digits, r.mean);
+    if let Some(ci) = r.ci95 {
+        t += &format!(" {}", format_ci(ci));
+    }
+    if let Some(pct) = r.error_percent {
+        t += &format!(" ({pct:+.pct_digits$}%)");
+    }
+    t
+}
+
 /// The lanes (method, estimator) of summary rows, in first-seen order.
 pub fn lanes(rows: &[SummaryRow]) -> Vec<(Method, String)> {
     let mut lanes: Vec<(Method, String)> = Vec::new();
@@ -148,40 +161,20 @@ pub fn render_table(rows: &[SummaryRow]) -> String {
             let cell = rows
                 .iter()
                 .find(|r| r.parameter == p && r.method == *m && &r.estimator == e);
-            let text = match cell {
-                Some(r) => {
-                    let mut t = format!("{:.6}", r.mean);
-                    if let Some(ci) = r.ci95 {
-                        t += &format!(" {}", format_ci(ci));
-                    }
-                    if let Some(pct) = r.error_percent {
-                        t += &format!(" ({pct:+.3}%)");
-                    }
-                    t
-                }
-                None => "-".into(),
-            };
+            let text = cell.map_or("-".into(), |r| cell_text(r, 6, 3));
             out += &format!(" | {text:>width$}");
         }
         out.push('\n');
     }
+    let notes = super::physical::lane_notes(rows);
     out += &format!("{:<5} {:>12}", "phys", "");
-    for (m, e) in &lanes {
-        let r = rows.iter().find(|r| r.method == *m && &r.estimator == e);
-        let text = r.map_or("-", |r| r.physical.name());
-        out += &format!(" | {text:>width$}");
+    for (_, verdict, _) in &notes {
+        out += &format!(" | {:>width$}", verdict.name());
     }
     out.push('\n');
-    for (m, e) in &lanes {
-        if let Some(why) = rows
-            .iter()
-            .find(|r| r.method == *m && &r.estimator == e)
-            .and_then(|r| r.physical_reason.as_deref())
-        {
-            out += &format!("{} {e}: {why}\n", m.name());
-            if let Some(n) = super::physical::nearest_text(rows, *m, e) {
-                out += &format!("{} {e}: {n}\n", m.name());
-            }
+    for (lane, _, lines) in &notes {
+        for line in lines {
+            out += &format!("{lane}: {line}\n");
         }
     }
     out

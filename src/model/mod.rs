@@ -196,6 +196,20 @@ fn check_vector(body: &str, field: &str, v: &Vector3<f64>) -> Result<(), ModelEr
     Ok(())
 }
 
+/// How far a symmetric inertia tensor `i` (kg m^2) lies outside the physical set, from its
+/// principal moments `e`: `(-min e, max_k (e_k - sum of the other two))`, the first
+/// positive when it is not positive definite, the second when it breaks the triangle
+/// inequality; with the principal moments.
+pub fn principal_margins(i: &Matrix3<f64>) -> (f64, f64, Vector3<f64>) {
+    let e = i.symmetric_eigenvalues();
+    let sum = e.sum();
+    let triangle = e
+        .iter()
+        .map(|x| 2.0 * x - sum)
+        .fold(f64::NEG_INFINITY, f64::max);
+    (-e.min(), triangle, e)
+}
+
 /// Checks that `i` is a physical inertia tensor: finite, symmetric, positive definite, and
 /// its principal moments satisfy the triangle inequality (each at most the sum of the others).
 pub fn check_inertia(body: &str, i: &Matrix3<f64>) -> Result<(), ModelError> {
@@ -206,9 +220,8 @@ pub fn check_inertia(body: &str, i: &Matrix3<f64>) -> Result<(), ModelError> {
     if (i - i.transpose()).abs().max() > 1e-9 * scale {
         return Err(ModelError::new(body, "inertia", "is not symmetric"));
     }
-    let eig = i.symmetric_eigen().eigenvalues;
-    let (min, sum) = (eig.min(), eig.sum());
-    if min <= 0.0 {
+    let (not_definite, triangle, eig) = principal_margins(i);
+    if not_definite >= 0.0 {
         return Err(ModelError::new(
             body,
             "inertia",
@@ -218,17 +231,15 @@ pub fn check_inertia(body: &str, i: &Matrix3<f64>) -> Result<(), ModelError> {
             ),
         ));
     }
-    for k in 0..3 {
-        if eig[k] > sum - eig[k] + 1e-9 * scale {
-            return Err(ModelError::new(
-                body,
-                "inertia",
-                format!(
-                    "breaks the triangle inequality (principal moments {:.6e}, {:.6e}, {:.6e})",
-                    eig[0], eig[1], eig[2]
-                ),
-            ));
-        }
+    if triangle > 1e-9 * scale {
+        return Err(ModelError::new(
+            body,
+            "inertia",
+            format!(
+                "breaks the triangle inequality (principal moments {:.6e}, {:.6e}, {:.6e})",
+                eig[0], eig[1], eig[2]
+            ),
+        ));
     }
     Ok(())
 }

@@ -91,57 +91,38 @@ pub fn table6_markdown(rows: &[SummaryRow]) -> String {
             let cell = rows
                 .iter()
                 .find(|r| r.parameter == *p && r.method == *m && &r.estimator == e);
-            let text = match cell {
-                Some(r) => {
-                    let mut t = format!("{:.4}", r.mean);
-                    if let Some(ci) = r.ci95 {
-                        t += &format!(" {}", crate::identify::summary::format_ci(ci));
-                    }
-                    if let Some(pct) = r.error_percent {
-                        t += &format!(" ({pct:+.2}%)");
-                    }
-                    t
-                }
-                None => "-".into(),
-            };
+            let text = cell.map_or("-".into(), |r| crate::identify::summary::cell_text(r, 4, 2));
             let _ = write!(s, " {text} |");
         }
         s.push('\n');
     }
+    let notes = crate::identify::physical::lane_notes(rows);
     s += "| physical | | |";
-    for (m, e) in &lanes {
-        let r = rows.iter().find(|r| r.method == *m && &r.estimator == e);
-        let _ = write!(
-            s,
-            " {} |",
-            r.map_or("-", |r| match r.physical {
-                crate::identify::Physical::No => "**no**",
-                p => p.name(),
-            })
-        );
+    for (_, verdict, _) in &notes {
+        let text = match verdict {
+            crate::identify::Physical::No => "**no**",
+            p => p.name(),
+        };
+        let _ = write!(s, " {text} |");
     }
     s.push('\n');
     let mut reasons = String::new();
-    for (m, e) in &lanes {
-        if let Some(why) = rows
-            .iter()
-            .find(|r| r.method == *m && &r.estimator == e)
-            .and_then(|r| r.physical_reason.as_deref())
-        {
-            let _ = writeln!(reasons, "- {} {e}: {why}", m.name());
-            if let Some(n) = crate::identify::physical::nearest_text(rows, *m, e) {
-                let _ = writeln!(
-                    reasons,
-                    "  ({n}: the principal axes kept, the moments moved the least distance onto the physical set)"
-                );
-            }
+    for (lane, _, lines) in &notes {
+        for (k, line) in lines.iter().enumerate() {
+            // the reason, then the nearest body (principal axes kept)
+            let _ = writeln!(
+                reasons,
+                "{} {lane}: {line}",
+                if k == 0 { "-" } else { "  -" }
+            );
         }
     }
     if !reasons.is_empty() {
         s += "\nPhysical: positive mass, and an inertia about the centroid that is positive \
               definite with each principal moment at most the sum of the other two. *Marginal*: \
               outside by less than the estimate's uncertainty (a body at the edge, such as a \
-              thin plate, estimated with noise; project it before using it as a model). *No*: \
+              thin plate, estimated with noise; the nearest physical inertia listed keeps its \
+              principal axes and moves its moments the least distance). *No*: \
               not usable as an inertia model.\n\n";
         s += &reasons;
     }

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Batch benchmark (issue 6): 20 simulated recordings, one made unreadable on purpose,
+# Batch benchmark: 20 simulated recordings, one made unreadable on purpose,
 # `grapple batch --jobs 2` against `--jobs 1` in the same run.
 #
 # usage: bench/batch.sh [N=20] [DURATION_S=20]

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Wall-time figures for the closing notes, measured in one run on this machine:
+# Wall-time figures, measured in one run on this machine:
 #   simulate 100 s of paper-7dof (200 Hz), identify it with no sink (baseline: a bare read
 #   of the same file by `inspect`), and identify with --rerun save= (ratio against no sink).
 # Usage: bench/timings.sh [profile]   (profile: dev (default) or release)

@@ -1,4 +1,4 @@
-//! Batch runs over many recordings (issue 6): a rayon pool of `jobs` threads, a progress
+//! Batch runs over many recordings: a rayon pool of `jobs` threads, a progress
 //! bar on a terminal, a Hive-partitioned dataset and a campaign summary.
 //!
 //! Layout of `OUT`:

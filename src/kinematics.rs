@@ -1,4 +1,4 @@
-//! Forward kinematics and robot momentum of a free-floating chain (DESIGN.md section 2).
+//! Forward kinematics and robot momentum of a free-floating chain (docs/design.md section 2).
 //!
 //! All vectors are in the world (inertial) frame unless a name says otherwise; rotations map
 //! body frame to world. Units: m, m/s, rad/s, kg m/s, kg m^2/s.

@@ -1,5 +1,5 @@
 //! grapple: identification of a grasped object's inertial parameters from space-robot
-//! capture recordings, after Zhang et al., Acta Astronautica 2017 (see DESIGN.md).
+//! capture recordings, after Zhang et al., Acta Astronautica 2017 (see docs/design.md).
 //!
 //! Physics (no I/O): [`model`], [`kinematics`], [`sim`], [`identify`], [`estimate`].
 //! Data between stages: [`telemetry`]. I/O: [`io`] (MCAP, ROS 2 messages), [`align`],

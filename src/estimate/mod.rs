@@ -1,4 +1,4 @@
-//! Estimators for linear identification equations `A theta = b` (DESIGN.md section 4,
+//! Estimators for linear identification equations `A theta = b` (docs/design.md section 4,
 //! the paper's Eqs 72-76 and Table 5). Pure linear algebra: no I/O, no physics.
 //!
 //! Every method implements the object-safe [`Estimator`] trait, so any identification

@@ -1,5 +1,5 @@
 //! Conditioning between the aligner and the identifiers: a Hampel filter (median and MAD
-//! over a sliding window) on every measured channel before any differencing (DESIGN.md
+//! over a sliding window) on every measured channel before any differencing (docs/design.md
 //! section 8). Each component is first detrended by a robust local parabola (through the
 //! medians of three groups of the window), so a steep or curving smooth signal is not taken
 //! for a spike; a component further than `threshold` scaled MADs from the median of the

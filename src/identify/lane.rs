@@ -13,7 +13,7 @@ use serde::{Deserialize, Serialize};
 pub enum Form {
     /// The paper's order: `[1/m, a]` first, then `I#` with the current `a`.
     TwoStep,
-    /// All ten at once (DESIGN.md section 8), rows weighted to balance units.
+    /// All ten at once (docs/design.md section 8), rows weighted to balance units.
     OneStep,
 }
 

@@ -1,4 +1,4 @@
-//! Identification (DESIGN.md sections 3, 4 and 8): conditioning, windows, the regressors of
+//! Identification (docs/design.md sections 3, 4 and 8): conditioning, windows, the regressors of
 //! both methods, and the estimators run side by side, lane by lane. Streams aligned samples
 //! in, estimates and events out through a [`Sink`]. Knows no file format.
 

@@ -74,7 +74,7 @@ impl Parameters {
     }
 
     /// The scale each parameter's error is stated against when these are the true values
-    /// (DESIGN's "object scale"): the mass for the mass, `|a_U|` for the centroid
+    /// ("object scale", docs/design.md): the mass for the mass, `|a_U|` for the centroid
     /// components, each principal inertia for itself, the largest of `|Ixx|, |Iyy|, |Izz|`
     /// for the products. One definition for the summary table and the viewer.
     pub fn error_scales(&self) -> [f64; 10] {

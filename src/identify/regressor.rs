@@ -1,4 +1,4 @@
-//! The identification equations of DESIGN.md section 3 in their consistent form: per-sample
+//! The identification equations of docs/design.md section 3 in their consistent form: per-sample
 //! quantities (kinematic state, force integrands) and the per-window deltas and integrals
 //! that make the regressor rows of both methods. World frame unless [`ContactFrame::Object`]
 //! asks for the contact method in the object frame; SI units.
@@ -78,7 +78,7 @@ impl std::ops::Mul<f64> for BodyIntegrand {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum ContactFrame {
-    /// The world (inertial) frame, as in the paper and DESIGN.md section 3.
+    /// The world (inertial) frame, as in the paper and docs/design.md section 3.
     #[default]
     World,
     /// The object's own frame (module docs): independent of the base attitude.
@@ -190,7 +190,7 @@ pub fn wrist_integrand_object(model: &RobotModel, wrist: &Wrench) -> WristIntegr
     model.object.grasp_rotation.inverse() * wrist_local(model, wrist)
 }
 
-/// One method's regressor rows for one window (DESIGN.md section 3 notation).
+/// One method's regressor rows for one window (docs/design.md section 3 notation).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct MethodRows {
     /// Step-1 right-hand side, m/s (`delta pdot_U`; object frame: `delta v + int w x v dt`).

@@ -1,7 +1,7 @@
 //! Savitzky-Golay smoothing of the base channels (attitude, linear and angular velocity)
 //! before any differencing. The motion is smooth and oversampled (0.5 Hz manoeuvre at
 //! 200 Hz), while base-rate noise at the window ends is what dominates the contact
-//! method's error (DESIGN.md section 8): a local cubic over +-`half_width` samples keeps
+//! method's error (docs/design.md section 8): a local cubic over +-`half_width` samples keeps
 //! a cubic exactly and divides white noise by about sqrt(half_width). It is not free: the
 //! manoeuvre's harmonics are bent too. On noise-free `paper-7dof` the grapple preset's
 //! object-frame contact LS moves by 0.005% (mass), 0.08 mm and 0.03% (inertia) at ±10,

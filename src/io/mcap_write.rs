@@ -1,4 +1,4 @@
-//! Writes telemetry samples as an MCAP recording of ROS 2 messages (DESIGN.md section 6):
+//! Writes telemetry samples as an MCAP recording of ROS 2 messages (docs/design.md section 6):
 //! profile `ros2`, CDR messages with `ros2msg` schemas, the robot model as the attachment
 //! `model.toml`, the scenario as the metadata record `grapple.scenario`.
 //!

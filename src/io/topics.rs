@@ -1,5 +1,5 @@
 //! Default topic names, ROS 2 schema names and frame ids per telemetry channel
-//! (DESIGN.md section 6), plus the MCAP identifiers every recording shares.
+//! (docs/design.md section 6), plus the MCAP identifiers every recording shares.
 //!
 //! Measured channels use the topics of the design table; a ground-truth channel uses
 //! `/truth` followed by the measured topic (`/truth/spacecraft/odom`, ...). The object's
@@ -83,7 +83,7 @@ pub fn schema_name(role: Role) -> &'static str {
     }
 }
 
-/// The default topic of a channel (measured topics from DESIGN.md section 6; truth
+/// The default topic of a channel (measured topics from docs/design.md section 6; truth
 /// channels get the `/truth` prefix).
 pub fn default_topic(channel: Channel) -> &'static str {
     match (channel.role, channel.truth) {

@@ -3,7 +3,7 @@
 //! A model file is a TOML document with a top-level `name` and `format_version = 1`, a
 //! `[base]` table (the spacecraft), one `[[links]]` table per joint in chain order and an
 //! `[object]` table. All quantities are SI: kg, m, kg m^2, rad. Every body's constants are
-//! in its own frame; a joint axis is in the frame of the previous body (DESIGN.md section 2).
+//! in its own frame; a joint axis is in the frame of the previous body (docs/design.md section 2).
 //! Inertia entries are the tensor's matrix entries about the centre of mass (the products
 //! `ixy`, `ixz`, `iyz` are the off-diagonal matrix entries, as in URDF), default 0.
 //!

@@ -1,5 +1,5 @@
 //! Robot model: the spacecraft base, a serial chain of revolute links and the grasped
-//! object, with their inertial parameters in SI units (DESIGN.md section 2).
+//! object, with their inertial parameters in SI units (docs/design.md section 2).
 //!
 //! Frames: every body's constants (`a`, `b`, inertia) are given in that body's own frame;
 //! a joint axis `k_i` is given in the frame of body `i-1`. Inertia tensors are about the

@@ -1,4 +1,4 @@
-//! The two scenarios of the paper (Tables 1 and 2) as robot models (DESIGN.md section 5).
+//! The two scenarios of the paper (Tables 1 and 2) as robot models (docs/design.md section 5).
 
 use super::{Body, Link, Object, RobotModel};
 use nalgebra::{Matrix3, Rotation3, Unit, Vector3};

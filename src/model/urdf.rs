@@ -1,6 +1,6 @@
 //! URDF model files.
 //!
-//! Mapping (DESIGN.md section 2; SI units, URDF conventions):
+//! Mapping (docs/design.md section 2; SI units, URDF conventions):
 //!
 //! * the root link is the spacecraft; its frame origin is `p_0`;
 //! * a single chain of `revolute` or `continuous` joints follows; link `i`'s frame origin is

@@ -227,7 +227,7 @@ pub fn accelerations(
 }
 
 /// Newton-Euler for the object and link n: the contact wrench on the object and the wrist
-/// wrench on link n (DESIGN.md section 3), world frame.
+/// wrench on link n (docs/design.md section 3), world frame.
 pub fn sensor_wrenches(
     model: &RobotModel,
     k: &ChainKinematics,

@@ -1,4 +1,4 @@
-//! Simulator of post-capture manoeuvres (DESIGN.md section 5): free-floating dynamics with
+//! Simulator of post-capture manoeuvres (docs/design.md section 5): free-floating dynamics with
 //! prescribed joint motion, then a sensor layer with the paper's noise model. Produces
 //! [`crate::telemetry::Sample`]s; knows nothing of MCAP.
 

@@ -214,7 +214,7 @@ impl Scenario {
 }
 
 /// The analysis model: the true model with the spacecraft's mass and centroid errors
-/// (DESIGN.md section 5). Joint 1's mount point `^0a_0 + ^0b_0` is kept exact.
+/// (docs/design.md section 5). Joint 1's mount point `^0a_0 + ^0b_0` is kept exact.
 pub fn analysis_model(truth: &RobotModel, errors: &ModelErrors) -> RobotModel {
     let mut m = truth.clone();
     let mount = truth.base.a + truth.base.b;

@@ -1,4 +1,4 @@
-//! Parquet export of an identification run (issue 6): one zstd-compressed file per table in
+//! Parquet export of an identification run: one zstd-compressed file per table in
 //! an output directory, layouts in `schemas/tables.md`.
 //!
 //! * Streamed tables (`telemetry`, `estimates`, `residuals`, `events`, `identifiability`)

@@ -1,4 +1,4 @@
-//! Run reports (issue 6): `summary.md` in the paper's Table 6 layout, and plots as PNG and
+//! Run reports: `summary.md` in the paper's Table 6 layout, and plots as PNG and
 //! SVG: convergence of every parameter for every lane against the truth, with the solver
 //! switches marked (the paper's Figs 5-8), residual norms (log scale), and the condition
 //! number of each method's data.

@@ -131,7 +131,7 @@ fn grapple_preset_meets_its_accuracy_under_paper_noise() {
 }
 
 /// The paper's noise puts an impulse on the one sample at 30, 35, 40 and 55 s of every
-/// noisy channel (DESIGN.md section 5). Each must be reported once, with its topic, message
+/// noisy channel (docs/design.md section 5). Each must be reported once, with its topic, message
 /// field and recording stamp; false alarms stay rare.
 fn check_impulses_reported(v: &Value, scenario: &str, seed: &str) {
     let start_ns = 1_767_225_600_000_000_000i64; // the presets' start_time_ns, 2026-01-01

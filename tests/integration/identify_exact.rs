@@ -1,4 +1,4 @@
-//! Noise-free data identifies exactly (DESIGN.md section 3): batch LS on both methods, both
+//! Noise-free data identifies exactly (docs/design.md section 3): batch LS on both methods, both
 //! presets, against the true parameters, in the two-step and one-step forms.
 
 use crate::common;
@@ -107,7 +107,7 @@ fn noise_free_batch_ls_is_exact_3dof() {
         }
     }
     for (m, e) in run(Preset::Paper3Dof, Form::TwoStep, Rule::Trapezoid, 4.0) {
-        // DESIGN.md: the trapezoid rule's own error is ~4e-4 on inertia at 200 Hz.
+        // docs/design.md: the trapezoid rule's own error is ~4e-4 on inertia at 200 Hz.
         let tol = if m == Method::Momentum { 1e-9 } else { 1e-3 };
         assert!(e.iter().all(|x| *x < tol), "{m:?}: {e:?}");
         eprintln!("3dof two-step {m:?} trapezoid {e:?}");
@@ -122,7 +122,7 @@ fn noise_free_batch_ls_is_exact_7dof() {
         eprintln!("7dof {m:?} simpson {e:?}");
     }
     for (m, e) in run(Preset::Paper7Dof, Form::TwoStep, Rule::Trapezoid, 4.0) {
-        // DESIGN.md: the trapezoid rule's own error is ~4e-4 on inertia at 200 Hz.
+        // docs/design.md: the trapezoid rule's own error is ~4e-4 on inertia at 200 Hz.
         let tol = if m == Method::Momentum { 1e-9 } else { 1e-3 };
         assert!(e.iter().all(|x| *x < tol), "{m:?}: {e:?}");
         eprintln!("7dof {m:?} trapezoid {e:?}");
@@ -132,7 +132,7 @@ fn noise_free_batch_ls_is_exact_7dof() {
 /// The contact method's trapezoid error is the rule's own truncation error: halving the
 /// sample period divides it by 4 (h^2) on every parameter group, and at 400 Hz it is under
 /// 1e-4. At the presets' 200 Hz it is 1.8e-4 (3-DOF) and 3.7e-4 (7-DOF) on inertia, as
-/// DESIGN.md section 3 measured; Simpson's rule removes it (the tests above).
+/// docs/design.md section 3 measured; Simpson's rule removes it (the tests above).
 #[test]
 fn trapezoid_error_is_second_order_in_the_sample_period() {
     for p in [Preset::Paper3Dof, Preset::Paper7Dof] {

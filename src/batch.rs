@@ -12,7 +12,7 @@
 //! The single-recording runner is a parameter: it identifies one recording into a folder
 //! (Parquet tables written with [`crate::sink::parquet::ParquetSink`]) and returns its
 //! summary rows. A recording that fails (error or panic) gets a status row and does not
-//! stop the others.
+//! stop the others. See docs/design.md section 7.
 
 pub mod campaign;
 pub mod inputs;

@@ -3,7 +3,7 @@
 //! physics and no file format.
 //!
 //! Times are nanoseconds (u64, Unix epoch as in MCAP); vectors are in the frame each field
-//! names, SI units.
+//! names, SI units. See docs/design.md section 7.
 
 use nalgebra::{DVector, Matrix3, UnitQuaternion, Vector3};
 

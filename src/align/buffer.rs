@@ -1,5 +1,5 @@
 //! One role's bounded buffers: the reorder window, the released history the timeline
-//! interpolates in, and the raw wrench samples not yet handed over.
+//! interpolates in, and the raw wrench samples not yet handed over. See docs/design.md section 17.
 
 use super::report::{AlignReport, EventKind};
 use crate::telemetry::{BaseState, Role, Wrench};

@@ -1,4 +1,4 @@
-//! The streaming aligner: push samples, pull aligned samples.
+//! The streaming aligner: push samples, pull aligned samples. See docs/design.md section 17.
 
 use super::buffer::{Bracket, RoleStream, Value};
 use super::report::{AlignReport, EventKind};

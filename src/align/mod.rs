@@ -1,4 +1,4 @@
-//! Aligner: puts every sensor role on one timeline (docs/design.md section 7).
+//! Aligner: puts every sensor role on one timeline (docs/design.md section 17).
 //!
 //! * Timeline: the base topic's (offset-corrected) stamps by default, or a fixed period
 //!   starting at the first base stamp.

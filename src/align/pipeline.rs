@@ -1,4 +1,5 @@
 //! Reader -> decoder -> aligner over a file, as an iterator of aligned samples.
+//! See docs/design.md section 17.
 
 use super::{AlignConfig, AlignReport, AlignedSample, Aligner, EventKind};
 use crate::io::json::{decode_any, normalize_schema_name};

@@ -1,4 +1,5 @@
 //! What the aligner decided, counted per role, with the first few instances.
+//! See docs/design.md section 17.
 
 use crate::telemetry::Role;
 use serde::Serialize;

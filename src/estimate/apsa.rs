@@ -1,4 +1,4 @@
-//! Affine projection sign algorithm (Eq 73) with memory `M`.
+//! Affine projection sign algorithm (Eq 73) with memory `M`. See docs/design.md section 4.
 
 use super::util::{Counters, initial_theta};
 use super::{Estimator, Solver, Update};

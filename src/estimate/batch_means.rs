@@ -5,6 +5,7 @@
 //! the textbook `sigma^2 (A^T A)^-1`, it holds when the rows are correlated (overlapping
 //! sliding windows, coloured noise), as long as batches are much longer than the
 //! correlation time. It measures random error only, not a bias common to every batch.
+//! See docs/design.md section 14.
 
 /// Two-sided 95% quantile of Student's t for `dof` degrees of freedom (1.96 beyond 30).
 pub fn student_t_95(dof: usize) -> f64 {

@@ -1,4 +1,5 @@
 //! Hybrid RLS-APSA (Eqs 72-76): fast RLS first, then the impulse-immune APSA.
+//! See docs/design.md section 4.
 
 use super::apsa::{Apsa, ApsaConfig};
 use super::rls::{Rls, RlsConfig};

@@ -1,5 +1,5 @@
 //! How well the data excite the parameters: the information matrix `sum A^T A` and its
-//! condition number.
+//! condition number. See docs/design.md section 13.
 
 use super::util::symmetrize;
 use nalgebra::DMatrix;

@@ -1,4 +1,5 @@
 //! Batch least squares over all data so far, by accumulated normal equations.
+//! See docs/design.md section 4.
 
 use super::util::{Counters, symmetrize};
 use super::{Estimator, Solver, Update};

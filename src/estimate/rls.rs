@@ -11,6 +11,7 @@
 //! 1993, on by default): `(1 - lambda) P0^-1` is added at every step, so in directions the
 //! data do not excite `P` stays at `P0` instead of growing as `lambda^-k`; with
 //! `lambda = 1` it adds nothing. Cost `O(p^3)` per update (p is at most 10 here).
+//! See docs/design.md section 4.
 
 use super::util::{Counters, initial_theta, symmetrize};
 use super::{Estimator, Solver, Update};

@@ -2,6 +2,7 @@
 //! their validation. The two-step form uses `step1` for `theta1 = [1/m, a]` and `step2`
 //! for `theta2 = I#`; the one-step form solves all ten parameters with `step2`'s settings
 //! (the inertia step, whose larger `lambda` and `mu` suit the combined problem).
+//! See docs/design.md section 4.
 
 use super::{
     Apsa, BatchLs, Estimator, EstimatorKind, HybridConfig, InitialCovariance, LsConfig, PaperStep,

@@ -8,6 +8,7 @@
 //! information are left out (their parameters keep their initial value). When the
 //! smallest eigenvector has `|v[p]|` below `min_last_component` (non-generic TLS), the
 //! next eigenvector with a usable `v[p]` is taken; if none, the estimate is kept.
+//! See docs/design.md section 4.
 
 use super::util::{Counters, initial_theta, symmetrize};
 use super::{Estimator, Solver, Update};

@@ -1,5 +1,6 @@
 //! A lane: one method paired with one estimator, in the two-step form (theta1 then theta2
 //! with the current centroid) or the one-step form (all ten parameters at once).
+//! See docs/design.md sections 4 and 9.
 
 use super::output::{EstimateRow, EventRow, Method, Parameters};
 use super::regressor::Window;

@@ -1,5 +1,6 @@
 //! What identification produces: per-window estimates, events, and the summary table.
 //! Plain data for the sinks (Rerun, Parquet, reports); object frame, SI units.
+//! See docs/design.md sections 4 and 14.
 
 use crate::estimate::{Solver, SwitchEvent};
 use crate::model::{InertiaVector, check_inertia, inertia_from_vector};

@@ -2,6 +2,7 @@
 //! the centroid that is positive definite with each principal moment at most the sum of
 //! the other two (the triangle inequality). The verdict weighs how far outside an estimate
 //! lies against its uncertainty, and a marginal estimate gets the nearest physical body.
+//! See docs/design.md section 14.
 
 use super::output::{PARAMETER_NAMES, Physical, SummaryRow};
 use super::summary::lanes;

@@ -1,5 +1,6 @@
 //! The paper's Table 6 layout: per lane and parameter, the mean over the last `span` seconds
 //! and its error against the truth. Streams: keeps only the rows of the last `span` seconds.
+//! See docs/design.md section 14.
 
 use super::Sink;
 use super::output::{

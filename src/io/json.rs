@@ -15,7 +15,7 @@
 //! * `geometry_msgs/msg/Inertia`: `m`, `com.{x,y,z}`, `ixx ixy ixz iyy iyz izz`.
 //!
 //! Schema names may be given as `pkg/msg/Type` or `pkg/Type`. Missing vector components
-//! are errors (not zeros); numbers may be integers or floats.
+//! are errors (not zeros); numbers may be integers or floats. See docs/design.md section 6.
 
 use crate::io::ros2::{self, Decoded, KNOWN_SCHEMAS};
 use crate::io::topics;

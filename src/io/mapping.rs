@@ -7,6 +7,7 @@
 //! truth is asked for (then only `/truth/` topics). One candidate is taken as is; among
 //! several, the role's default topic wins, else the one topic whose name contains the
 //! role's hint (`odom`, `joint`, `wrist`, `contact`); otherwise the role is ambiguous.
+//! See docs/design.md section 17.
 
 use crate::io::json::normalize_schema_name;
 use crate::io::mcap_read::ChannelInfo;

@@ -10,7 +10,7 @@
 //!
 //! Ordering: in indexed mode messages come in log-time order (a merge over overlapping
 //! chunks); in linear mode each chunk's messages are sorted by log time and chunks come in
-//! file order (the aligner re-sorts within a bounded window).
+//! file order (the aligner re-sorts within a bounded window). See docs/design.md section 6.
 
 mod attach;
 mod indexed;

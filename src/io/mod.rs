@@ -1,5 +1,5 @@
 //! Recording I/O: ROS 2 messages in CDR and JSON, MCAP writing and reading, topic mapping.
-//! Knows the telemetry types, not the physics.
+//! Knows the telemetry types, not the physics. See docs/design.md section 6.
 
 pub mod inspect;
 pub mod json;

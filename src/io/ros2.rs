@@ -15,6 +15,7 @@
 //! top-level definition, then for each dependency (depth first, each once) a line of 80
 //! `=`, a line `MSG: pkg/Type` and its definition. To add a type: add its `.msg` file and a
 //! `def!` line in `DEFS` naming its direct dependencies (a unit test checks them).
+//! See docs/design.md section 6.
 
 use nalgebra::{DVector, Matrix3, Quaternion as NaQuaternion, UnitQuaternion};
 use serde::{Deserialize, Serialize};

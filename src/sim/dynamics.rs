@@ -1,6 +1,7 @@
 //! Free-floating dynamics with prescribed joint motion: the base twist that keeps the total
 //! momentum zero, the base and link accelerations, and the wrenches the sensors feel, from
 //! Newton-Euler. World frame unless a name says otherwise; SI units.
+//! See docs/design.md sections 3 and 5.
 
 use crate::kinematics::{BaseState, ChainKinematics, forward, world_inertia};
 use crate::model::RobotModel;

@@ -1,6 +1,6 @@
 //! Time integration of the free-floating system: the base attitude follows the base angular
 //! rate that keeps momentum zero; the base position follows from the fixed system centre of
-//! mass. Produces the exact (noise-free) state at any requested time.
+//! mass. Produces the exact (noise-free) state at any requested time. See docs/design.md section 5.
 
 use super::dynamics::{self, Accelerations, SensorWrenches};
 use super::trajectory::{CosineAcceleration, JointMotion};

@@ -1,4 +1,4 @@
-//! The paper's measurement noise (Eqs 77-78, Tables 4 and 7; docs/design.md section 5): white
+//! The paper's measurement noise (Eqs 77-78, Tables 4 and 7; docs/design.md section 16): white
 //! `v1`, coloured `v2(t) = x2(t) + 0.01 x2(t - 0.1 s)` and impulses at 30, 35, 40, 55 s, each
 //! scaled per component by the channel's signal magnitude (its peak absolute value over
 //! the run). Seeded and deterministic.

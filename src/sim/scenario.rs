@@ -1,6 +1,7 @@
 //! Scenarios: what to simulate (model, trajectory, duration), how the sensors sample and
 //! how noisy they are, and the analysis model's errors. Read from TOML
 //! (`schemas/scenario.schema.json`) or built from a preset name.
+//! See docs/design.md sections 5 and 16.
 
 use super::noise::NoiseLevel;
 use super::trajectory::CosineAcceleration;

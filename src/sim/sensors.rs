@@ -1,6 +1,6 @@
 //! The sensor layer: samples the true state on each sensor's schedule, stamps it (rate,
 //! jitter, clock offset, latency) and adds the scenario's noise. Emits measured and truth
-//! [`Sample`]s in time order.
+//! [`Sample`]s in time order. See docs/design.md sections 5 and 16.
 
 use super::free_floating::{FreeFloating, TrueState};
 use super::noise::{NoiseSpec, VectorNoise};

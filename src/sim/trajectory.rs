@@ -1,4 +1,4 @@
-//! Prescribed joint trajectories (the paper's Table 3 by default).
+//! Prescribed joint trajectories (the paper's Table 3 by default). See docs/design.md section 5.
 
 use nalgebra::DVector;
 use serde::{Deserialize, Serialize};

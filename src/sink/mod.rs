@@ -1,7 +1,7 @@
 //! Sinks of an identification run: the Rerun viewer ([`rerun`]), Parquet tables
 //! ([`parquet`]) and reports ([`report`]). Each implements [`crate::identify::Sink`] for the
 //! streamed rows and has a `finish` for the end-of-run summary. Sinks know the row types,
-//! not the physics.
+//! not the physics. See docs/design.md section 7.
 
 pub mod parquet;
 pub mod report;

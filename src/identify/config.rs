@@ -6,8 +6,8 @@ use super::integrate::Rule;
 use super::lane::{Form, RowWeights};
 use super::output::Method;
 use super::regressor::{ContactFrame, Window};
-use super::smooth::SmoothConfig;
-use super::windows::WindowConfig;
+use super::smooth::{Extent, SmoothConfig};
+use super::windows::{Stride, WindowConfig};
 use crate::estimate::{EstimatorKind, StepSettings, Tuning};
 use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
@@ -43,8 +43,11 @@ pub struct ConfigFile {
     /// Window length, s.
     pub dt: Option<f64>,
     /// Samples between window starts (sliding windows); 0 = disjoint windows; absent =
-    /// the preset's.
+    /// the preset's. Prefer `stride_s`, which does not depend on the sample rate.
     pub stride: Option<usize>,
+    /// Time between window starts, s (sliding windows, rounded to whole samples); 0 =
+    /// disjoint windows. Not together with `stride`.
+    pub stride_s: Option<f64>,
     /// `trapezoid` or `simpson`.
     pub rule: Option<Rule>,
     /// `two-step` or `one-step`.
@@ -59,11 +62,18 @@ pub struct ConfigFile {
     pub hampel: Option<HampelFile>,
     /// Summary span: mean over the last this many seconds.
     pub summary_span: Option<f64>,
-    /// Savitzky-Golay half-width (samples) for the base channels; 0 disables.
+    /// Savitzky-Golay half-width (samples) for the base channels; 0 disables. Prefer
+    /// `smooth_s`, which does not depend on the sample rate.
     pub smooth_half_width: Option<usize>,
     /// Savitzky-Golay half-width (samples) for the base attitude; absent = the larger of
     /// `smooth_half_width` and 50; 0 leaves the attitude unsmoothed.
     pub smooth_attitude_half_width: Option<usize>,
+    /// Savitzky-Golay half-width for the base rates, s; 0 disables all smoothing. Not
+    /// together with `smooth_half_width`.
+    pub smooth_s: Option<f64>,
+    /// Savitzky-Golay half-width for the base attitude, s; 0 leaves it unsmoothed. Not
+    /// together with `smooth_attitude_half_width`.
+    pub smooth_attitude_s: Option<f64>,
     /// Condition number above which a stretch is reported as ill-conditioned.
     pub condition_threshold: Option<f64>,
     /// Windows used to fix the one-step row weights before estimation starts.
@@ -73,6 +83,47 @@ pub struct ConfigFile {
     /// Estimator settings over Table 5: `[tuning.<estimator>]` for both steps,
     /// `[tuning.step1.<estimator>]` / `[tuning.step2.<estimator>]` for one.
     pub tuning: Option<toml::Table>,
+}
+
+/// Applies the smoothing keys of `f` (samples or seconds, not both) to `c`.
+fn apply_smoothing(c: &mut IdentifyConfig, f: &ConfigFile) -> Result<(), String> {
+    let rates = match (f.smooth_half_width, f.smooth_s) {
+        (Some(_), Some(_)) => {
+            return Err("smooth_half_width, smooth_s: give one of them, not both".into());
+        }
+        (Some(n), None) => Some(Extent::Samples(n)),
+        (None, Some(x)) => Some(Extent::Seconds(x)),
+        (None, None) => None,
+    };
+    let attitude = match (f.smooth_attitude_half_width, f.smooth_attitude_s) {
+        (Some(_), Some(_)) => {
+            return Err(
+                "smooth_attitude_half_width, smooth_attitude_s: give one of them, not both".into(),
+            );
+        }
+        (Some(n), None) => Some(Extent::Samples(n)),
+        (None, Some(x)) => Some(Extent::Seconds(x)),
+        (None, None) => None,
+    };
+    match rates {
+        Some(e) if e.is_zero() => c.smooth = None,
+        Some(e) => {
+            // The attitude keeps at least the default width (50 samples, 0.25 s).
+            c.smooth = Some(SmoothConfig {
+                half_width: e,
+                attitude_half_width: match e {
+                    Extent::Samples(n) => Extent::Samples(n.max(50)),
+                    Extent::Seconds(x) => Extent::Seconds(x.max(0.25)),
+                },
+                ..SmoothConfig::default()
+            })
+        }
+        None => {}
+    }
+    if let (Some(e), Some(sm)) = (attitude, c.smooth.as_mut()) {
+        sm.attitude_half_width = e;
+    }
+    Ok(())
 }
 
 /// Hampel settings in the TOML form.
@@ -124,7 +175,7 @@ impl IdentifyConfig {
             Preset::Paper => Self {
                 window: WindowConfig {
                     dt: 0.1,
-                    stride: None,
+                    stride: Stride::Hop,
                     rule: Rule::Trapezoid,
                     contact_frame: ContactFrame::World,
                 },
@@ -142,8 +193,8 @@ impl IdentifyConfig {
             Preset::Grapple => Self {
                 window: WindowConfig {
                     dt: 0.2,
-                    stride: Some(2),
-                    rule: Rule::Simpson,
+                    stride: Stride::Seconds(0.01),
+                    rule: Rule::Quintic,
                     contact_frame: ContactFrame::Object,
                 },
                 hampel: Some(HampelConfig::default()),
@@ -177,7 +228,15 @@ impl IdentifyConfig {
         let file = ConfigFile {
             preset: Some("grapple".into()),
             dt: Some(self.window.dt),
-            stride: Some(self.window.stride.unwrap_or(0)),
+            stride: match self.window.stride {
+                Stride::Samples(n) => Some(n),
+                _ => None,
+            },
+            stride_s: match self.window.stride {
+                Stride::Hop => Some(0.0),
+                Stride::Seconds(s) => Some(s),
+                Stride::Samples(_) => None,
+            },
             rule: Some(self.window.rule),
             form: Some(self.form),
             contact_frame: Some(self.window.contact_frame),
@@ -185,8 +244,23 @@ impl IdentifyConfig {
             estimators: Some(self.estimators.clone()),
             hampel: Some(hampel),
             summary_span: Some(self.summary_span),
-            smooth_half_width: Some(self.smooth.map_or(0, |s| s.half_width)),
-            smooth_attitude_half_width: self.smooth.map(|s| s.attitude_half_width),
+            smooth_half_width: match self.smooth.map(|s| s.half_width) {
+                Some(Extent::Samples(n)) => Some(n),
+                _ => None,
+            },
+            smooth_attitude_half_width: match self.smooth.map(|s| s.attitude_half_width) {
+                Some(Extent::Samples(n)) => Some(n),
+                _ => None,
+            },
+            smooth_s: match self.smooth.map(|s| s.half_width) {
+                None => Some(0.0),
+                Some(Extent::Seconds(x)) => Some(x),
+                Some(Extent::Samples(_)) => None,
+            },
+            smooth_attitude_s: match self.smooth.map(|s| s.attitude_half_width) {
+                Some(Extent::Seconds(x)) => Some(x),
+                _ => None,
+            },
             condition_threshold: Some(self.condition_threshold),
             weight_windows: Some(self.weight_windows),
             batch_s: Some(self.batch_s),
@@ -205,10 +279,16 @@ impl IdentifyConfig {
         };
         let mut c = Self::preset(preset);
         c.window.dt = f.dt.unwrap_or(c.window.dt);
-        match f.stride {
-            Some(0) => c.window.stride = None,
-            Some(n) => c.window.stride = Some(n),
-            None => {}
+        apply_smoothing(&mut c, &f)?;
+        match (f.stride, f.stride_s) {
+            (Some(_), Some(_)) => {
+                return Err("stride, stride_s: give one of them, not both".into());
+            }
+            (Some(0), None) => c.window.stride = Stride::Hop,
+            (Some(n), None) => c.window.stride = Stride::Samples(n),
+            (None, Some(s)) if s == 0.0 => c.window.stride = Stride::Hop,
+            (None, Some(s)) => c.window.stride = Stride::Seconds(s),
+            (None, None) => {}
         }
         c.window.rule = f.rule.unwrap_or(c.window.rule);
         c.form = f.form.unwrap_or(c.form);
@@ -219,20 +299,6 @@ impl IdentifyConfig {
         c.condition_threshold = f.condition_threshold.unwrap_or(c.condition_threshold);
         c.batch_s = f.batch_s.unwrap_or(c.batch_s);
         c.weight_windows = f.weight_windows.unwrap_or(c.weight_windows);
-        match f.smooth_half_width {
-            Some(0) => c.smooth = None,
-            Some(k) => {
-                c.smooth = Some(SmoothConfig {
-                    half_width: k,
-                    attitude_half_width: k.max(SmoothConfig::default().attitude_half_width),
-                    ..SmoothConfig::default()
-                })
-            }
-            None => {}
-        }
-        if let (Some(k), Some(sm)) = (f.smooth_attitude_half_width, c.smooth.as_mut()) {
-            sm.attitude_half_width = k;
-        }
         match f.hampel {
             Some(HampelFile::Enabled(false)) => c.hampel = None,
             Some(HampelFile::Enabled(true)) => c.hampel = Some(HampelConfig::default()),
@@ -263,6 +329,15 @@ impl IdentifyConfig {
         if !(dt.is_finite() && dt > 0.0 && dt <= 60.0) {
             return Err(format!("dt: must be in (0, 60] s, got {dt}"));
         }
+        match c.window.stride {
+            Stride::Seconds(s) if !(s.is_finite() && s > 0.0 && s <= 60.0) => {
+                return Err(format!("stride_s: must be in (0, 60] s, got {s}"));
+            }
+            Stride::Samples(n) if n > 1_000_000 => {
+                return Err(format!("stride: at most 1000000 samples, got {n}"));
+            }
+            _ => {}
+        }
         if !(c.summary_span.is_finite() && c.summary_span > 0.0) {
             return Err(format!(
                 "summary_span: must be positive, got {}",
@@ -284,13 +359,24 @@ impl IdentifyConfig {
                 c.weight_windows
             ));
         }
-        if let Some(sm) = &c.smooth
-            && sm.half_width.max(sm.attitude_half_width) > 1000
-        {
-            return Err(format!(
-                "smooth_half_width / smooth_attitude_half_width: at most 1000 samples, got {} and {}",
-                sm.half_width, sm.attitude_half_width
-            ));
+        if let Some(sm) = &c.smooth {
+            for (key, e) in [
+                ("smooth_half_width / smooth_s", sm.half_width),
+                (
+                    "smooth_attitude_half_width / smooth_attitude_s",
+                    sm.attitude_half_width,
+                ),
+            ] {
+                match e {
+                    Extent::Samples(n) if n > 1000 => {
+                        return Err(format!("{key}: at most 1000 samples, got {n}"));
+                    }
+                    Extent::Seconds(x) if !(x.is_finite() && (0.0..=10.0).contains(&x)) => {
+                        return Err(format!("{key}: must be in [0, 10] s, got {x}"));
+                    }
+                    _ => {}
+                }
+            }
         }
         if let Some(h) = &c.hampel
             && !((1..=1000).contains(&h.half_width) && h.threshold.is_finite() && h.threshold > 0.0)

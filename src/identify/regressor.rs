@@ -17,7 +17,6 @@
 //! term is a body-frame quantity, so the base attitude cancels out of it: the measured
 //! attitude, its noise and its smoothing play no part in the contact method.
 
-use super::integrate::{Rule, integrate};
 use crate::kinematics::{BaseState, forward, inertia_rate_matrix, robot_momentum, world_inertia};
 use crate::model::RobotModel;
 use crate::telemetry::Wrench;
@@ -64,6 +63,13 @@ impl std::ops::Add for BodyIntegrand {
     type Output = Self;
     fn add(self, o: Self) -> Self {
         Self(self.0 + o.0, self.1 + o.1)
+    }
+}
+
+impl std::ops::Sub for BodyIntegrand {
+    type Output = Self;
+    fn sub(self, o: Self) -> Self {
+        Self(self.0 - o.0, self.1 - o.1)
     }
 }
 
@@ -228,22 +234,28 @@ impl Window {
     }
 }
 
-/// Builds a window from its two end states and the integrand samples spanning it (each
-/// list starts at `t0` and ends at `t1`, endpoints already interpolated). For
-/// [`ContactFrame::Object`], `body` holds the object-frame kinematic integrand at every
-/// aligned sample of the window, endpoints included (ignored for the world frame); the
-/// force integrands must have been built in the same frame.
+/// The integrals of one window's force and kinematic integrands over `[t0, t1]`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WindowIntegrals {
+    /// Integral of the contact integrand.
+    pub contact: ContactIntegrand,
+    /// Integral of the wrist integrand.
+    pub wrist: WristIntegrand,
+    /// Integral of the object-frame kinematic integrand ([`ContactFrame::Object`] only).
+    pub body: BodyIntegrand,
+}
+
+/// Builds a window from its two end states and the integrals over it (docs/design.md
+/// section 3, and section 10 for [`ContactFrame::Object`]); the force integrands must have
+/// been built in `frame`.
 pub fn window(
     s0: &StatePoint,
     s1: &StatePoint,
-    contact: (&[f64], &[ContactIntegrand]),
-    wrist: (&[f64], &[WristIntegrand]),
-    body: (&[f64], &[BodyIntegrand]),
-    rule: Rule,
+    integrals: &WindowIntegrals,
     frame: ContactFrame,
 ) -> Window {
-    let ic = integrate(contact.0, contact.1, rule);
-    let iw = integrate(wrist.0, wrist.1, rule);
+    let ic = integrals.contact;
+    let iw = integrals.wrist;
     let f_int = Vector3::new(ic[0], ic[1], ic[2]);
     let bf_int = Vector3::new(ic[3], ic[4], ic[5]);
     let g = Matrix3::from_column_slice(&ic.as_slice()[6..15]);
@@ -273,7 +285,7 @@ pub fn window(
             }
         }
         ContactFrame::Object => {
-            let k = integrate(body.0, body.1, rule);
+            let k = integrals.body;
             let ww = Matrix3::from_column_slice(&k.0.as_slice()[0..9]);
             let wv = Vector3::new(k.0[9], k.0[10], k.0[11]);
             let w_hn = Vector3::new(k.0[12], k.0[13], k.0[14]);

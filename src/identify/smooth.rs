@@ -1,35 +1,134 @@
 //! Savitzky-Golay smoothing of the base channels (attitude, linear and angular velocity)
-//! before any differencing. The motion is smooth and oversampled (0.5 Hz manoeuvre at
-//! 200 Hz), while base-rate noise at the window ends is what dominates the contact
-//! method's error (docs/design.md section 8): a local cubic over +-`half_width` samples keeps
-//! a cubic exactly and divides white noise by about sqrt(half_width). It is not free: the
-//! manoeuvre's harmonics are bent too. On noise-free `paper-7dof` the grapple preset's
-//! object-frame contact LS moves by 0.005% (mass), 0.08 mm and 0.03% (inertia) at ±10,
-//! by 0.07%, 1.1 mm and 0.4% at ±20; under the paper's noise ±10 gives the smallest error.
-//! Delays the stream by `half_width` samples; holds `2 half_width + 1` samples.
+//! before any differencing (docs/design.md section 12). The motion is smooth and
+//! oversampled (0.5 Hz manoeuvre at 200 Hz to 5 kHz), while base-rate noise at the window
+//! ends is what dominates the contact method's error (docs/design.md section 8): a local
+//! cubic over +-`half_width` keeps a cubic exactly and divides white noise by about
+//! sqrt(samples in the half width). It is not free: the manoeuvre's harmonics are bent too.
+//! On noise-free `paper-7dof` the grapple preset's object-frame contact LS moves by 0.005%
+//! (mass), 0.08 mm and 0.03% (inertia) at +-0.05 s, by 0.07%, 1.1 mm and 0.4% at +-0.1 s;
+//! under the paper's noise +-0.05 s gives the smallest error.
+//!
+//! Widths are given in seconds (or samples) and resolved on the timeline's spacing, so a
+//! 1 kHz recording averages five times the samples of a 200 Hz one over the same time.
+//! Interior samples of a uniform timeline cost O(1) whatever the width: the centre value of
+//! a least-squares quadratic or cubic needs only the running sums `sum y` and
+//! `sum k^2 y` over the window (`k` the offset from the centre), slid by one sample at a
+//! time and recomputed from scratch every [`RESUM`] samples so rounding cannot build up.
+//! The attitude is smoothed as rotation vectors in a chart at a reference attitude that
+//! moves with the stream (re-chosen every half width, so it stays within the window),
+//! then mapped back. Samples near a
+//! segment's ends, or in a window with uneven spacing, use the full least-squares weights.
+//! Delays the stream by the larger half width; holds `2 half_width + 2` samples.
 
 use crate::align::AlignedSample;
-use nalgebra::{DMatrix, UnitQuaternion, Vector3};
+use nalgebra::{DMatrix, SVector, UnitQuaternion, Vector3};
 use std::collections::VecDeque;
+
+/// A length on the timeline: samples, or seconds resolved to samples on the spacing.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Extent {
+    /// A number of samples.
+    Samples(usize),
+    /// A time, s; `round(time / spacing)` samples.
+    Seconds(f64),
+}
+
+impl Extent {
+    /// The extent in samples on a timeline with `period` s between samples.
+    pub fn samples(self, period: f64) -> usize {
+        match self {
+            Self::Samples(n) => n,
+            Self::Seconds(s) if period > 0.0 => (s / period).round() as usize,
+            Self::Seconds(_) => 0,
+        }
+    }
+
+    /// Whether the extent is zero (no smoothing).
+    pub fn is_zero(self) -> bool {
+        matches!(self, Self::Samples(0)) || matches!(self, Self::Seconds(s) if s == 0.0)
+    }
+}
 
 /// Smoother settings.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SmoothConfig {
-    /// Samples each side.
-    pub half_width: usize,
-    /// Samples each side for the attitude (it varies slowest and is the noisiest).
-    pub attitude_half_width: usize,
+    /// Half width for the base rates, each side.
+    pub half_width: Extent,
+    /// Half width for the attitude, each side (it varies slowest and is the noisiest).
+    pub attitude_half_width: Extent,
     /// Polynomial order (3 = cubic).
     pub order: usize,
 }
 
 impl Default for SmoothConfig {
+    /// +-0.05 s for the rates, +-0.25 s for the attitude (10 and 50 samples at 200 Hz),
+    /// cubic.
     fn default() -> Self {
         Self {
-            half_width: 10,
-            attitude_half_width: 50,
+            half_width: Extent::Seconds(0.05),
+            attitude_half_width: Extent::Seconds(0.25),
             order: 3,
         }
+    }
+}
+
+/// Samples between recomputations of the running sums from scratch.
+pub const RESUM: usize = 256;
+
+/// Centre weight `c_k = alpha - beta k^2` of the least-squares quadratic (= cubic) over
+/// `2h + 1` evenly spaced samples: `(alpha, beta)`.
+fn centre_weights(h: usize) -> (f64, f64) {
+    let h = h as f64;
+    let d = (2.0 * h - 1.0) * (2.0 * h + 1.0) * (2.0 * h + 3.0);
+    (3.0 * (3.0 * h * h + 3.0 * h - 1.0) / d, 15.0 / d)
+}
+
+/// Running sums `sum y_j`, `sum k y_j`, `sum k^2 y_j` over a window of `2h + 1` samples,
+/// `k = j - centre`.
+#[derive(Debug, Clone, Copy)]
+struct Sums<const D: usize> {
+    /// Absolute index of the centre sample.
+    centre: usize,
+    /// Slides since the last recomputation.
+    slides: usize,
+    s: [SVector<f64, D>; 3],
+}
+
+impl<const D: usize> Sums<D> {
+    /// The sums over `values` (the window, centre at index `h`).
+    fn from_window(centre: usize, values: impl Iterator<Item = SVector<f64, D>>, h: usize) -> Self {
+        let mut s = [SVector::zeros(); 3];
+        for (j, y) in values.enumerate() {
+            let k = j as f64 - h as f64;
+            s[0] += y;
+            s[1] += y * k;
+            s[2] += y * (k * k);
+        }
+        Self {
+            centre,
+            slides: 0,
+            s,
+        }
+    }
+
+    /// Moves the centre one sample on: `old` leaves at offset `-h`, `new` enters at `h`.
+    fn slide(&mut self, old: SVector<f64, D>, new: SVector<f64, D>, h: usize) {
+        let [s0, s1, s2] = self.s;
+        let h = h as f64;
+        let (s0, s1, s2) = (s0, s1 - s0, s2 - s1 * 2.0 + s0);
+        self.s = [
+            s0 - old + new,
+            s1 + old * (h + 1.0) + new * h,
+            s2 - old * ((h + 1.0) * (h + 1.0)) + new * (h * h),
+        ];
+        self.centre += 1;
+        self.slides += 1;
+    }
+
+    /// The smoothed centre value.
+    fn value(&self, h: usize) -> SVector<f64, D> {
+        let (alpha, beta) = centre_weights(h);
+        self.s[0] * alpha - self.s[2] * beta
     }
 }
 
@@ -94,14 +193,36 @@ impl WeightCache {
     }
 }
 
+/// Half widths resolved to samples, and the spacing they were resolved on.
+#[derive(Debug, Clone, Copy)]
+struct Resolved {
+    rates: usize,
+    attitude: usize,
+    period: f64,
+}
+
 /// Streaming smoother over aligned samples.
 pub struct Smoother {
     config: SmoothConfig,
+    resolved: Option<Resolved>,
     raw: VecDeque<AlignedSample>,
+    /// Absolute index of `raw[0]`.
+    base: usize,
+    /// Absolute indices (in `raw`) of samples whose spacing to the previous one is uneven.
+    uneven: VecDeque<usize>,
     emitted: usize,
     segment: Option<usize>,
     rates: WeightCache,
     attitude: WeightCache,
+    rate_sums: Option<Sums<6>>,
+    /// The attitude chart's reference and the sums of rotation vectors in it.
+    attitude_sums: Option<(UnitQuaternion<f64>, Sums<3>)>,
+}
+
+/// The base rates of a sample as one vector `[linear, angular]`.
+fn rates_of(s: &AlignedSample) -> SVector<f64, 6> {
+    let (v, w) = (s.base.linear_velocity, s.base.angular_velocity);
+    SVector::<f64, 6>::from_column_slice(&[v.x, v.y, v.z, w.x, w.y, w.z])
 }
 
 impl Smoother {
@@ -109,11 +230,16 @@ impl Smoother {
     pub fn new(config: SmoothConfig) -> Self {
         Self {
             config,
+            resolved: None,
             raw: VecDeque::new(),
+            base: 0,
+            uneven: VecDeque::new(),
             emitted: 0,
             segment: None,
             rates: WeightCache::default(),
             attitude: WeightCache::default(),
+            rate_sums: None,
+            attitude_sums: None,
         }
     }
 
@@ -124,16 +250,35 @@ impl Smoother {
             out.extend(self.finish());
         }
         self.segment = Some(s.segment);
+        if let Some(prev) = self.raw.back() {
+            let d = s.t - prev.t;
+            let r = *self.resolved.get_or_insert_with(|| Resolved {
+                rates: self.config.half_width.samples(d),
+                attitude: self.config.attitude_half_width.samples(d),
+                period: d,
+            });
+            if (d - r.period).abs() > 1e-6 * r.period {
+                self.uneven.push_back(self.base + self.raw.len());
+            }
+        }
         self.raw.push_back(s);
-        let k = self.config.half_width.max(self.config.attitude_half_width);
+        let Some(r) = self.resolved else {
+            return out;
+        };
+        let k = r.rates.max(r.attitude);
         // Emit the sample that now has k samples after it.
         while self.raw.len() > self.emitted + k {
             let mid = self.emitted;
-            out.push(self.smoothed(mid));
+            out.push(self.smoothed(mid, r));
             self.emitted += 1;
-            if self.emitted > k {
+            // Keep one sample before the window: the running sums slide it out.
+            if self.emitted > k + 1 {
                 self.raw.pop_front();
+                self.base += 1;
                 self.emitted -= 1;
+                while self.uneven.front().is_some_and(|&j| j <= self.base) {
+                    self.uneven.pop_front();
+                }
             }
         }
         out
@@ -141,44 +286,101 @@ impl Smoother {
 
     /// Flushes what is held (end of stream or segment).
     pub fn finish(&mut self) -> Vec<AlignedSample> {
+        let r = self.resolved.unwrap_or(Resolved {
+            rates: 0,
+            attitude: 0,
+            period: 0.0,
+        });
         let out = (self.emitted..self.raw.len())
-            .map(|i| self.smoothed(i))
+            .map(|i| self.smoothed(i, r))
             .collect();
+        self.base += self.raw.len();
         self.raw.clear();
+        self.uneven.clear();
         self.emitted = 0;
+        self.rate_sums = None;
+        self.attitude_sums = None;
         out
     }
 
-    /// The sample at `mid`, smoothed with the raw samples within `half_width` of it.
-    fn smoothed(&mut self, mid: usize) -> AlignedSample {
-        let order = self.config.order;
-        let range = |k: usize| mid.saturating_sub(k)..(mid + k + 1).min(self.raw.len());
-        let mut s = self.raw[mid].clone();
+    /// Whether the window of half width `h` around `mid` is whole and evenly spaced, and
+    /// the polynomial one whose centre weights [`centre_weights`] gives.
+    fn uniform(&self, mid: usize, h: usize) -> bool {
+        let (lo, hi) = (self.base + mid - h.min(mid), self.base + mid + h);
+        h >= 1
+            && mid >= h
+            && mid + h < self.raw.len()
+            && matches!(self.config.order, 2 | 3)
+            && !self.uneven.iter().any(|&j| j > lo && j <= hi)
+    }
 
-        let r = range(self.config.half_width);
-        let win = self.raw.range(r.clone());
+    /// The sample at `mid`, smoothed with the raw samples within the half widths of it.
+    fn smoothed(&mut self, mid: usize, r: Resolved) -> AlignedSample {
+        let mut s = self.raw[mid].clone();
+        let rates = self.smoothed_rates(mid, r.rates);
+        s.base.linear_velocity = Vector3::new(rates[0], rates[1], rates[2]);
+        s.base.angular_velocity = Vector3::new(rates[3], rates[4], rates[5]);
+        s.base.orientation = self.smoothed_attitude(mid, r.attitude);
+        s
+    }
+
+    fn smoothed_rates(&mut self, mid: usize, h: usize) -> SVector<f64, 6> {
+        let centre = self.base + mid;
+        if self.uniform(mid, h) {
+            let sums = match self.rate_sums {
+                Some(mut sums) if sums.centre + 1 == centre && sums.slides < RESUM => {
+                    sums.slide(rates_of(&self.raw[mid - h - 1]), rates_of(&self.raw[mid + h]), h);
+                    sums
+                }
+                _ => Sums::from_window(centre, self.raw.range(mid - h..=mid + h).map(rates_of), h),
+            };
+            self.rate_sums = Some(sums);
+            return sums.value(h);
+        }
+        let range = mid.saturating_sub(h)..(mid + h + 1).min(self.raw.len());
+        let win = self.raw.range(range.clone());
         let w = self
             .rates
-            .get(win.clone().map(|x| x.t), mid - r.start, order);
-        let (mut lin, mut ang) = (Vector3::zeros(), Vector3::zeros());
-        for (wi, x) in w.iter().zip(win) {
-            lin += x.base.linear_velocity * *wi;
-            ang += x.base.angular_velocity * *wi;
-        }
-        s.base.linear_velocity = lin;
-        s.base.angular_velocity = ang;
+            .get(win.clone().map(|x| x.t), mid - range.start, self.config.order);
+        w.iter()
+            .zip(win)
+            .fold(SVector::zeros(), |acc, (wi, x)| acc + rates_of(x) * *wi)
+    }
 
-        let r = range(self.config.attitude_half_width);
-        let win = self.raw.range(r.clone());
+    fn smoothed_attitude(&mut self, mid: usize, h: usize) -> UnitQuaternion<f64> {
+        let centre = self.base + mid;
+        let q_mid = self.raw[mid].base.orientation;
+        if self.uniform(mid, h) {
+            let chart = |q_ref: &UnitQuaternion<f64>, s: &AlignedSample| {
+                (q_ref.inverse() * s.base.orientation).scaled_axis()
+            };
+            let (q_ref, sums) = match self.attitude_sums {
+                Some((q_ref, mut sums))
+                    if sums.centre + 1 == centre && sums.slides < h.clamp(16, RESUM) =>
+                {
+                    let old = chart(&q_ref, &self.raw[mid - h - 1]);
+                    let new = chart(&q_ref, &self.raw[mid + h]);
+                    sums.slide(old, new, h);
+                    (q_ref, sums)
+                }
+                _ => {
+                    let values = self.raw.range(mid - h..=mid + h).map(|x| chart(&q_mid, x));
+                    (q_mid, Sums::from_window(centre, values, h))
+                }
+            };
+            self.attitude_sums = Some((q_ref, sums));
+            return q_ref * UnitQuaternion::from_scaled_axis(sums.value(h));
+        }
+        let range = mid.saturating_sub(h)..(mid + h + 1).min(self.raw.len());
+        let win = self.raw.range(range.clone());
         let w = self
             .attitude
-            .get(win.clone().map(|x| x.t), mid - r.start, order);
-        let q0_inv = s.base.orientation.inverse();
+            .get(win.clone().map(|x| x.t), mid - range.start, self.config.order);
+        let q0_inv = q_mid.inverse();
         let att = w.iter().zip(win).fold(Vector3::zeros(), |acc, (wi, x)| {
             acc + (q0_inv * x.base.orientation).scaled_axis() * *wi
         });
-        s.base.orientation *= UnitQuaternion::from_scaled_axis(att);
-        s
+        q_mid * UnitQuaternion::from_scaled_axis(att)
     }
 }
 
@@ -200,24 +402,39 @@ mod tests {
         }
     }
 
-    /// The smoother with its weight cache equals a direct least-squares fit at every
-    /// sample, on a uniform timeline with one late sample (the cache must notice the
-    /// changed spacing in every window that holds it) and across a segment boundary.
+    /// The smoother (running sums inside, cached weights at the ends) equals a direct
+    /// least-squares fit at every sample, on a uniform timeline with one late sample (every
+    /// window that holds it must notice the changed spacing), across a segment boundary
+    /// and over enough samples for several recomputations of the running sums. The
+    /// attitude is fitted in a chart at a reference that moves every [`RESUM`] samples,
+    /// the fresh fit in one at each sample: they agree to second order in the window's
+    /// rotation, and exactly for a rotation about a fixed axis.
     #[test]
-    fn cached_weights_equal_a_fresh_fit_at_every_sample() {
+    fn smoother_equals_a_fresh_fit_at_every_sample() {
+        for fixed_axis in [false, true] {
+            compare_with_fresh_fit(fixed_axis, 1200);
+        }
+    }
+
+    fn compare_with_fresh_fit(fixed_axis: bool, n: usize) {
         use crate::telemetry::{BaseState, Wrench};
         let config = SmoothConfig {
-            half_width: 4,
-            attitude_half_width: 6,
+            half_width: Extent::Samples(4),
+            attitude_half_width: Extent::Samples(6),
             order: 3,
         };
-        let t: Vec<f64> = (0..60)
+        let t: Vec<f64> = (0..n)
             .map(|i| i as f64 * 0.005 + if i == 30 { 0.0017 } else { 0.0 })
             .collect();
         let segment = |i: usize| usize::from(i >= 45);
         let rate = |x: f64| Vector3::new(x.sin(), (3.0 * x).cos(), x * x * x - x);
-        let attitude =
-            |x: f64| UnitQuaternion::from_scaled_axis(Vector3::new(0.3 * x, -x * x, 0.1));
+        let attitude = |x: f64| {
+            if fixed_axis {
+                UnitQuaternion::from_scaled_axis(Vector3::new(0.6, -0.8, 0.0) * (0.3 * x - x * x))
+            } else {
+                UnitQuaternion::from_scaled_axis(Vector3::new(0.3 * x, -x * x, 0.1))
+            }
+        };
         let zero = Wrench {
             force: Vector3::zeros(),
             torque: Vector3::zeros(),
@@ -261,21 +478,30 @@ mod tests {
                 let mid = idx.iter().position(|&j| j == i).unwrap();
                 (weights(&times, mid, 3), idx)
             };
-            let (w, idx) = fit(config.half_width);
+            let (w, idx) = fit(4);
             let lin = idx.iter().zip(&w).fold(Vector3::zeros(), |a, (&j, wi)| {
                 a + samples[j].base.linear_velocity * *wi
             });
+            let scale = 1.0 + lin.norm();
             assert!(
-                (got.base.linear_velocity - lin).norm() < 1e-12,
-                "sample {i}"
+                (got.base.linear_velocity - lin).norm() < 1e-11 * scale,
+                "sample {i}: {} vs {}",
+                got.base.linear_velocity,
+                lin
             );
-            let (w, idx) = fit(config.attitude_half_width);
+            let (w, idx) = fit(6);
             let q0 = samples[i].base.orientation;
             let att = idx.iter().zip(&w).fold(Vector3::zeros(), |a, (&j, wi)| {
                 a + (q0.inverse() * samples[j].base.orientation).scaled_axis() * *wi
             });
             let want = q0 * UnitQuaternion::from_scaled_axis(att);
-            assert!(got.base.orientation.angle_to(&want) < 1e-12, "sample {i}");
+            let spread = idx
+                .iter()
+                .map(|&j| q0.angle_to(&samples[j].base.orientation))
+                .fold(0.0, f64::max);
+            let tol = if fixed_axis { 1e-12 } else { 0.5 * spread * spread };
+            let err = got.base.orientation.angle_to(&want);
+            assert!(err < tol, "sample {i}: {err}");
         }
     }
 

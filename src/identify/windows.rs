@@ -1,10 +1,13 @@
 //! Streaming window builder: turns aligned samples into [`Window`]s of length `dt`, hopping
-//! (disjoint windows) or sliding (a new window every `stride` samples), from the raw force
-//! samples inside each window with interpolated endpoints. Holds only one window of data.
+//! (disjoint windows) or sliding (a new window every `stride`), with the force and
+//! kinematic integrals read off running integrals of the raw samples (docs/design.md
+//! section 11): a window costs the same whatever its length or the sample rate. Holds only
+//! the samples of the open windows.
 
-use super::integrate::Rule;
+use super::integrate::{Rule, RunningIntegral};
 use super::regressor::{
-    self, BodyIntegrand, ContactFrame, ContactIntegrand, StatePoint, Window, WristIntegrand,
+    self, BodyIntegrand, ContactFrame, ContactIntegrand, StatePoint, Window, WindowIntegrals,
+    WristIntegrand,
 };
 use crate::align::AlignedSample;
 use crate::model::RobotModel;
@@ -16,25 +19,53 @@ use std::collections::VecDeque;
 pub struct WindowConfig {
     /// Window length, s (the paper's integration period, 0.1 s).
     pub dt: f64,
-    /// Samples between window starts; `None` hops (stride = window length).
-    pub stride: Option<usize>,
+    /// How far apart window starts are.
+    pub stride: Stride,
     /// Force integration rule (also for the object-frame kinematic integrals).
     pub rule: Rule,
     /// The frame of the contact method's equations.
     pub contact_frame: ContactFrame,
 }
 
+/// The distance between the starts of consecutive windows.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Stride {
+    /// Disjoint windows: the stride is the window length.
+    Hop,
+    /// A fixed number of aligned samples.
+    Samples(usize),
+    /// A time, s, rounded to whole samples of the timeline (at least one): the same
+    /// windows per second at any sample rate.
+    Seconds(f64),
+}
+
+impl Stride {
+    /// The stride in samples on a timeline with `period` s between samples, for windows
+    /// of `len` samples.
+    pub fn samples(self, period: f64, len: usize) -> usize {
+        match self {
+            Self::Hop => len,
+            Self::Samples(n) => n,
+            Self::Seconds(s) => (s / period).round() as usize,
+        }
+        .max(1)
+    }
+}
+
 /// Builds windows from a stream of aligned samples.
 pub struct WindowBuilder {
     model: RobotModel,
     config: WindowConfig,
-    len: Option<usize>,
+    /// Window length and stride in samples, once the timeline's spacing is known.
+    len: Option<(usize, usize)>,
     segment: Option<usize>,
-    states: VecDeque<(usize, StatePoint)>,
-    contact: VecDeque<(f64, ContactIntegrand)>,
-    wrist: VecDeque<(f64, WristIntegrand)>,
+    /// State points of the open windows; `states[k]` has index `front_index + k`.
+    states: VecDeque<StatePoint>,
+    front_index: usize,
+    contact: RunningIntegral<ContactIntegrand>,
+    wrist: RunningIntegral<WristIntegrand>,
     /// Object-frame kinematic integrands at the aligned samples (object frame only).
-    body: VecDeque<(f64, BodyIntegrand)>,
+    body: RunningIntegral<BodyIntegrand>,
     index: usize,
     start_index: usize,
     skipped: usize,
@@ -49,39 +80,6 @@ fn slerp(r0: &Matrix3<f64>, r1: &Matrix3<f64>, s: f64) -> Matrix3<f64> {
         .into_inner()
 }
 
-/// Linear interpolation of an integrand series at `t` (which lies inside it).
-fn at<T: Copy + std::ops::Add<Output = T> + std::ops::Mul<f64, Output = T>>(
-    series: &VecDeque<(f64, T)>,
-    t: f64,
-) -> Option<T> {
-    let j = series.iter().position(|(ti, _)| *ti >= t)?;
-    let (t1, v1) = series[j];
-    if t1 == t || j == 0 {
-        return (t1 == t).then_some(v1);
-    }
-    let (t0, v0) = series[j - 1];
-    let s = (t - t0) / (t1 - t0);
-    Some(v0 * (1.0 - s) + v1 * s)
-}
-
-/// The samples of `series` inside `[t0, t1]`, endpoints interpolated.
-fn span<T: Copy + std::ops::Add<Output = T> + std::ops::Mul<f64, Output = T>>(
-    series: &VecDeque<(f64, T)>,
-    t0: f64,
-    t1: f64,
-) -> Option<(Vec<f64>, Vec<T>)> {
-    let (v0, v1) = (at(series, t0)?, at(series, t1)?);
-    let mut ts = vec![t0];
-    let mut vs = vec![v0];
-    for &(t, v) in series.iter().filter(|(t, _)| *t > t0 && *t < t1) {
-        ts.push(t);
-        vs.push(v);
-    }
-    ts.push(t1);
-    vs.push(v1);
-    Some((ts, vs))
-}
-
 impl WindowBuilder {
     /// A builder using the analysis `model` for kinematics and link n's parameters.
     pub fn new(model: RobotModel, config: WindowConfig) -> Self {
@@ -91,9 +89,10 @@ impl WindowBuilder {
             len: None,
             segment: None,
             states: VecDeque::new(),
-            contact: VecDeque::new(),
-            wrist: VecDeque::new(),
-            body: VecDeque::new(),
+            front_index: 0,
+            contact: RunningIntegral::new(config.rule),
+            wrist: RunningIntegral::new(config.rule),
+            body: RunningIntegral::new(config.rule),
             index: 0,
             start_index: 0,
             skipped: 0,
@@ -107,11 +106,12 @@ impl WindowBuilder {
 
     /// Window length in samples, once known.
     pub fn window_samples(&self) -> Option<usize> {
-        self.len
+        self.len.map(|(len, _)| len)
     }
 
     fn reset(&mut self) {
         self.states.clear();
+        self.front_index = 0;
         self.contact.clear();
         self.wrist.clear();
         self.body.clear();
@@ -132,12 +132,14 @@ impl WindowBuilder {
             &s.joint_position,
             &s.joint_velocity,
         );
-        let prev = self.states.back().map(|&(_, q)| q);
+        let prev = self.states.back().copied();
         if let Some(q) = prev
             && self.len.is_none()
             && s.t > q.t
         {
-            self.len = Some(((self.config.dt / (s.t - q.t)).round() as usize).max(1));
+            let period = s.t - q.t;
+            let len = ((self.config.dt / period).round() as usize).max(1);
+            self.len = Some((len, self.config.stride.samples(period, len)));
         }
         // Raw samples since the previous aligned sample; a segment's first sample keeps
         // only those at its own time. The attitude chain at a raw sample's time is the slerp
@@ -164,7 +166,7 @@ impl WindowBuilder {
                     regressor::contact_integrand_object(&self.model, &raw.wrench)
                 }
             };
-            self.contact.push_back((raw.t, v));
+            self.contact.push(raw.t, v);
         }
         for raw in s.raw_wrist.iter().filter(|r| keep(r.t)) {
             let v = match self.config.contact_frame {
@@ -174,50 +176,54 @@ impl WindowBuilder {
                 }
                 ContactFrame::Object => regressor::wrist_integrand_object(&self.model, &raw.wrench),
             };
-            self.wrist.push_back((raw.t, v));
+            self.wrist.push(raw.t, v);
         }
         if self.config.contact_frame == ContactFrame::Object {
-            self.body.push_back((p.t, p.body_integrand()));
+            self.body.push(p.t, p.body_integrand());
         }
-        self.states.push_back((self.index, p));
+        self.states.push_back(p);
         self.index += 1;
         let out = self.try_window();
         self.prune();
         out
     }
 
+    /// The state point of aligned sample `index`, if held.
+    fn state(&self, index: usize) -> Option<&StatePoint> {
+        self.states.get(index.checked_sub(self.front_index)?)
+    }
+
     /// Emits the window starting at `start_index` once the force streams reach past its end.
     fn try_window(&mut self) -> Option<Window> {
-        let len = self.len?;
-        let end = self.start_index + len;
-        let s0 = self.states.iter().find(|(i, _)| *i == self.start_index)?.1;
-        let s1 = self.states.iter().find(|(i, _)| *i == end)?.1;
-        let last_c = self.contact.back().map_or(f64::NEG_INFINITY, |x| x.0);
-        let last_w = self.wrist.back().map_or(f64::NEG_INFINITY, |x| x.0);
-        let newest = self.states.back()?.1.t;
+        let (len, stride) = self.len?;
+        let s0 = *self.state(self.start_index)?;
+        let s1 = *self.state(self.start_index + len)?;
+        let last_c = self.contact.last_time().unwrap_or(f64::NEG_INFINITY);
+        let last_w = self.wrist.last_time().unwrap_or(f64::NEG_INFINITY);
+        let newest = self.states.back()?.t;
         if (last_c < s1.t || last_w < s1.t) && newest <= s1.t {
             return None; // wait for the force samples past the window's end
         }
-        self.start_index += self.config.stride.unwrap_or(len).max(1);
+        self.start_index += stride;
+        let body = match self.config.contact_frame {
+            ContactFrame::World => Some(BodyIntegrand::default()),
+            ContactFrame::Object => self.body.integral(s0.t, s1.t),
+        };
         match (
-            span(&self.contact, s0.t, s1.t),
-            span(&self.wrist, s0.t, s1.t),
+            self.contact.integral(s0.t, s1.t),
+            self.wrist.integral(s0.t, s1.t),
+            body,
         ) {
-            (Some((tc, c)), Some((tw, w))) => {
-                let (tb, b) = match self.config.contact_frame {
-                    ContactFrame::World => (Vec::new(), Vec::new()),
-                    ContactFrame::Object => span(&self.body, s0.t, s1.t)?,
-                };
-                Some(regressor::window(
-                    &s0,
-                    &s1,
-                    (&tc, &c),
-                    (&tw, &w),
-                    (&tb, &b),
-                    self.config.rule,
-                    self.config.contact_frame,
-                ))
-            }
+            (Some(contact), Some(wrist), Some(body)) => Some(regressor::window(
+                &s0,
+                &s1,
+                &WindowIntegrals {
+                    contact,
+                    wrist,
+                    body,
+                },
+                self.config.contact_frame,
+            )),
             _ => {
                 self.skipped += 1;
                 None
@@ -226,35 +232,16 @@ impl WindowBuilder {
     }
 
     fn prune(&mut self) {
-        while self
-            .states
-            .front()
-            .is_some_and(|(i, _)| *i < self.start_index)
-        {
+        while self.front_index < self.start_index && !self.states.is_empty() {
             self.states.pop_front();
+            self.front_index += 1;
         }
-        let Some(&(_, first)) = self.states.front() else {
+        let Some(first) = self.states.front() else {
             return;
         };
-        for q in [
-            &mut self.contact as &mut dyn Prune,
-            &mut self.wrist,
-            &mut self.body,
-        ] {
-            q.prune_before(first.t);
-        }
-    }
-}
-
-trait Prune {
-    fn prune_before(&mut self, t: f64);
-}
-
-impl<T> Prune for VecDeque<(f64, T)> {
-    /// Drops samples before `t`, keeping the last one before it for interpolation.
-    fn prune_before(&mut self, t: f64) {
-        while self.len() > 1 && self[1].0 <= t {
-            self.pop_front();
-        }
+        let t = first.t;
+        self.contact.prune_before(t);
+        self.wrist.prune_before(t);
+        self.body.prune_before(t);
     }
 }

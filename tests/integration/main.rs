@@ -18,5 +18,6 @@ mod model_files;
 mod parquet_export;
 mod reader_inspect;
 mod reader_truncation;
+mod rates;
 mod recordings;
 mod rerun_sink;

@@ -1,0 +1,149 @@
+//! Sample rate and time into the recording change nothing on noise-free data
+//! (docs/design.md section 11): at 100 Hz to 5 kHz, and a stretch that starts an hour into
+//! the recording, both presets identify as exactly as at 200 Hz from the start.
+//!
+//! The late stretch is a short simulation whose timeline origin is moved back by `offset`:
+//! every time is then `(stamp - origin) * 1e-9` s with the size, and the rounding, that a
+//! sample that far into a real recording has.
+
+use crate::common;
+
+use grapple::estimate::EstimatorKind;
+use grapple::identify::integrate::Rule;
+use grapple::identify::{Identifier, IdentifyConfig, Method, Parameters, Preset as IdPreset, Sink};
+use grapple::model::{Preset, preset};
+use grapple::sim::noise::NoiseLevel;
+use grapple::sim::scenario::Scenario;
+use grapple::telemetry::InertialParameters;
+
+struct Last(Vec<grapple::identify::EstimateRow>);
+impl Sink for Last {
+    fn estimate(&mut self, row: &grapple::identify::EstimateRow) {
+        self.0
+            .retain(|r| !(r.method == row.method && r.estimator == row.estimator));
+        self.0.push(row.clone());
+    }
+}
+
+/// Largest relative error of mass, centroid (of |a|) and inertia (of the largest moment).
+fn worst_error(p: &Parameters, truth: &InertialParameters) -> [f64; 3] {
+    let t = Parameters::from_truth(truth).values();
+    let v = p.values();
+    let a_scale = truth.com.norm();
+    let i_scale = truth.inertia.symmetric_eigen().eigenvalues.max();
+    let m = ((v[0] - t[0]) / t[0]).abs();
+    let a = (1..4)
+        .map(|k| (v[k] - t[k]).abs() / a_scale)
+        .fold(0.0, f64::max);
+    let i = (4..10)
+        .map(|k| (v[k] - t[k]).abs() / i_scale)
+        .fold(0.0, f64::max);
+    [m, a, i]
+}
+
+/// Contact-method batch LS error of `config` on noise-free `p`, sampled every `period` s for
+/// `duration` s, with the timeline origin `offset` s before the first sample.
+fn contact_error(
+    p: Preset,
+    config: &IdentifyConfig,
+    period: f64,
+    duration: f64,
+    offset: f64,
+) -> [f64; 3] {
+    let truth = preset(p);
+    let mut sc = Scenario::preset(p);
+    sc.noise = NoiseLevel::None;
+    sc.duration = duration;
+    sc.sample_period = period;
+    sc.max_step = sc.max_step.min(period);
+    let mut samples = common::aligned_samples(&sc, &truth, false);
+    let origin = sc.start_time_ns - (offset * 1e9) as u64;
+    for s in &mut samples {
+        s.t = (s.time_ns - origin) as f64 * 1e-9;
+        for r in s.raw_wrist.iter_mut().chain(s.raw_contact.iter_mut()) {
+            r.t = s.t;
+        }
+    }
+    let mut cfg = config.clone();
+    cfg.estimators = vec![EstimatorKind::Ls];
+    let mut id = Identifier::new(truth.clone(), cfg);
+    let mut sink = Last(Vec::new());
+    for s in samples {
+        id.push(s, &mut sink);
+    }
+    let report = id.finish(&mut sink);
+    assert!(report.windows > 10, "{} windows", report.windows);
+    let o = &truth.object;
+    let ip = InertialParameters {
+        mass: o.mass,
+        com: o.a,
+        inertia: o.inertia,
+    };
+    let row = sink
+        .0
+        .iter()
+        .find(|r| r.method == Method::Contact)
+        .expect("contact lane");
+    worst_error(&row.parameters, &ip)
+}
+
+/// The paper preset with the fourth-order rule (its trapezoid has its own, rate-dependent
+/// error) and the grapple preset without its conditioning, which has nothing to do on
+/// clean data but bends the manoeuvre slightly (the smoother; docs/design.md section 12).
+fn configs() -> [(&'static str, IdentifyConfig); 2] {
+    let mut paper = IdentifyConfig::preset(IdPreset::Paper);
+    paper.window.rule = Rule::Simpson;
+    let mut grapple = IdentifyConfig::preset(IdPreset::Grapple);
+    grapple.hampel = None;
+    grapple.smooth = None;
+    [("paper+simpson", paper), ("grapple", grapple)]
+}
+
+/// The failure this guards against: an hour in, at 1 kHz, the contact method's mass was off
+/// by 100% (Simpson's weights were computed from cubes of absolute times).
+#[test]
+fn late_stretch_at_1khz_is_exact() {
+    for p in [Preset::Paper3Dof, Preset::Paper7Dof] {
+        for (name, cfg) in configs() {
+            for offset in [0.0, 500.0, 3600.0] {
+                let e = contact_error(p, &cfg, 0.001, 2.0, offset);
+                eprintln!("{p:?} {name} 1 kHz, {offset} s in: {e:?}");
+                assert!(e.iter().all(|x| *x < 1e-6), "{p:?} {name} at {offset} s: {e:?}");
+            }
+        }
+    }
+}
+
+/// 100 Hz to 5 kHz, late in the recording: every rate is as exact as 200 Hz (the fourth
+/// order rule from 200 Hz up; its error at 100 Hz, 16 times that at 200 Hz, is why the
+/// grapple preset integrates with the sixth-order rule).
+#[test]
+fn every_rate_from_100_hz_to_5_khz_is_exact() {
+    for p in [Preset::Paper3Dof, Preset::Paper7Dof] {
+        for (name, cfg) in configs() {
+            for period in [0.01, 0.005, 0.0002] {
+                if period > 0.005 && cfg.window.rule == Rule::Simpson {
+                    continue;
+                }
+                let e = contact_error(p, &cfg, period, 2.0, 3000.0);
+                eprintln!("{p:?} {name} {} Hz: {e:?}", 1.0 / period);
+                assert!(e.iter().all(|x| *x < 1e-6), "{p:?} {name} {period}: {e:?}");
+            }
+        }
+    }
+}
+
+/// The trapezoid stays the paper's rule late in the recording too: its error is its own
+/// truncation error (h^2), the same at 0 s and an hour in.
+#[test]
+fn trapezoid_error_does_not_grow_with_time() {
+    let cfg = IdentifyConfig::preset(IdPreset::Paper);
+    let early = contact_error(Preset::Paper7Dof, &cfg, 0.001, 2.0, 0.0);
+    let late = contact_error(Preset::Paper7Dof, &cfg, 0.001, 2.0, 3600.0);
+    for k in 0..3 {
+        assert!(
+            (late[k] - early[k]).abs() <= 1e-3 * early[k] + 1e-9,
+            "group {k}: {early:?} vs {late:?}"
+        );
+    }
+}

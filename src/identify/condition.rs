@@ -49,6 +49,13 @@ pub struct Rejected {
 /// The median of `v` (reorders it; linear time).
 fn median(v: &mut [f64]) -> f64 {
     let n = v.len();
+    if n > 0 && v.iter().all(|x| x.is_finite()) {
+        let m = select_finite(v, n / 2);
+        if n % 2 == 1 {
+            return m;
+        }
+        return 0.5 * (v[..n / 2].iter().copied().fold(f64::NEG_INFINITY, f64::max) + m);
+    }
     let (lower, m, _) = v.select_nth_unstable_by(n / 2, f64::total_cmp);
     let m = *m;
     if n % 2 == 1 {
@@ -56,6 +63,57 @@ fn median(v: &mut [f64]) -> f64 {
     } else {
         0.5 * (lower.iter().copied().fold(f64::NEG_INFINITY, f64::max) + m)
     }
+}
+
+/// The `k`-th smallest of finite values (Hoare's quickselect with a median-of-three
+/// pivot), leaving every smaller value before index `k`. The same value as a selection
+/// by `total_cmp` (up to the sign of a zero), at a fraction of its cost on the short
+/// windows of the filter.
+fn select_finite(v: &mut [f64], k: usize) -> f64 {
+    let (mut lo, mut hi) = (0, v.len() - 1);
+    while hi > lo {
+        let m = lo + (hi - lo) / 2;
+        // median of three to v[m]
+        if v[m] < v[lo] {
+            v.swap(m, lo);
+        }
+        if v[hi] < v[lo] {
+            v.swap(hi, lo);
+        }
+        if v[hi] < v[m] {
+            v.swap(hi, m);
+        }
+        let pivot = v[m];
+        let (mut i, mut j) = (lo, hi);
+        loop {
+            while v[i] < pivot {
+                i += 1;
+            }
+            while pivot < v[j] {
+                j -= 1;
+            }
+            if i <= j {
+                v.swap(i, j);
+                i += 1;
+                if j == 0 {
+                    break;
+                }
+                j -= 1;
+            }
+            if i > j {
+                break;
+            }
+        }
+        // v[lo..=j] <= pivot <= v[i..=hi], and v[j+1..i] == pivot
+        if k <= j {
+            hi = j;
+        } else if k >= i {
+            lo = i;
+        } else {
+            return v[k];
+        }
+    }
+    v[k]
 }
 
 /// Buffers reused by every Hampel test (no allocation per sample).
@@ -66,40 +124,163 @@ struct Scratch {
     group: Vec<f64>,
 }
 
-/// The robust local trend of one component: the parabola through the medians of three
-/// consecutive groups of the window (the tested sample `mid` belongs to none), each placed
-/// at its middle index. On a monotone stretch a group's median is the value at that index,
-/// so the trend follows any smooth signal to third order and a spike cannot move it.
-/// Windows under 7 samples fall back to the plain median.
-fn robust_trend(col: &[f64], mid: usize, scratch: &mut Vec<f64>) -> impl Fn(usize) -> f64 {
-    let n = col.len();
-    let mut nodes = [(0.0, 0.0); 3];
-    if n >= 7 {
-        for (g, node) in nodes.iter_mut().enumerate() {
+/// Which samples of a window make the robust trend's three groups: for a window of `n`
+/// samples tested at `mid`, per group the window indices it takes (ascending; the tested
+/// sample belongs to none) and the index its median is placed at. Windows under 7 samples
+/// have no groups (the plain median).
+#[derive(Debug, Clone, PartialEq, Default)]
+struct GroupPlan {
+    n: usize,
+    mid: usize,
+    members: [Vec<usize>; 3],
+    middle: [usize; 3],
+    /// When the window moves on by one sample: the old window's indices of the samples
+    /// that leave each group, and the new window's indices of those that enter it.
+    leaves: [Vec<usize>; 3],
+    enters: [Vec<usize>; 3],
+}
+
+impl GroupPlan {
+    fn new(n: usize, mid: usize) -> Self {
+        let mut plan = Self {
+            n,
+            mid,
+            ..Self::default()
+        };
+        if n < 7 {
+            return plan;
+        }
+        for g in 0..3 {
             let (lo, hi) = (g * n / 3, (g + 1) * n / 3);
             let mut count = hi - lo - usize::from((lo..hi).contains(&mid));
             // An odd group has a middle sample, where a monotone stretch puts its median.
             if count.is_multiple_of(2) {
                 count -= 1;
             }
-            scratch.clear();
-            scratch.extend((lo..hi).filter(|&j| j != mid).take(count).map(|j| col[j]));
-            let middle = (lo..hi).filter(|&j| j != mid).nth(count / 2).unwrap_or(lo);
-            *node = (middle as f64, median(scratch));
+            plan.members[g] = (lo..hi).filter(|&j| j != mid).take(count).collect();
+            plan.middle[g] = plan.members[g][count / 2];
+            let m = &plan.members[g];
+            // The old window's sample j sits at j - 1 in the new one.
+            plan.leaves[g] = m
+                .iter()
+                .copied()
+                .filter(|&j| j == 0 || !m.contains(&(j - 1)))
+                .collect();
+            plan.enters[g] = m
+                .iter()
+                .copied()
+                .filter(|&j| !m.contains(&(j + 1)))
+                .collect();
         }
+        plan
+    }
+}
+
+/// The sorted values of the three groups of the last window of one component, so that the
+/// next window, the same samples moved on by one, updates them instead of selecting anew
+/// (a few insertions into sorted runs of about `n / 3` instead of three selections). The
+/// result is the same bit for bit: the median of a sorted odd run is its middle value.
+#[derive(Debug, Clone, Default)]
+pub(crate) struct TrendCache {
+    col: Vec<f64>,
+    plan: GroupPlan,
+    sorted: [Vec<f64>; 3],
+}
+
+fn sorted_remove(v: &mut Vec<f64>, x: f64) {
+    if let Some(i) = v.iter().position(|y| y.to_bits() == x.to_bits()) {
+        v.remove(i);
+    }
+}
+
+fn sorted_insert(v: &mut Vec<f64>, x: f64) {
+    let i = v.partition_point(|y| y.total_cmp(&x).is_lt());
+    v.insert(i, x);
+}
+
+impl TrendCache {
+    /// The three `(index, median)` nodes of the window `col` tested at `mid`.
+    fn nodes(&mut self, col: &[f64], mid: usize) -> Option<[(f64, f64); 3]> {
+        let n = col.len();
+        if n < 7 {
+            return None;
+        }
+        let slid = self.plan.n == n
+            && self.plan.mid == mid
+            && self.col.len() == n
+            && col[..n - 1]
+                .iter()
+                .zip(&self.col[1..])
+                .all(|(a, b)| a.to_bits() == b.to_bits());
+        if slid {
+            for g in 0..3 {
+                for &j in &self.plan.leaves[g] {
+                    sorted_remove(&mut self.sorted[g], self.col[j]);
+                }
+                for &j in &self.plan.enters[g] {
+                    sorted_insert(&mut self.sorted[g], col[j]);
+                }
+            }
+        } else {
+            if self.plan.n != n || self.plan.mid != mid {
+                self.plan = GroupPlan::new(n, mid);
+            }
+            for g in 0..3 {
+                let v = &mut self.sorted[g];
+                v.clear();
+                v.extend(self.plan.members[g].iter().map(|&j| col[j]));
+                v.sort_by(f64::total_cmp);
+            }
+        }
+        self.col.clear();
+        self.col.extend_from_slice(col);
+        Some([0, 1, 2].map(|g| {
+            let v = &self.sorted[g];
+            (self.plan.middle[g] as f64, v[v.len() / 2])
+        }))
+    }
+}
+
+/// The parabola through three nodes, as a function of the window index (Lagrange form,
+/// its denominators computed once).
+fn parabola(nodes: [(f64, f64); 3]) -> impl Fn(usize) -> f64 {
+    let [(x0, y0), (x1, y1), (x2, y2)] = nodes;
+    let c0 = y0 / ((x0 - x1) * (x0 - x2));
+    let c1 = y1 / ((x1 - x0) * (x1 - x2));
+    let c2 = y2 / ((x2 - x0) * (x2 - x1));
+    move |j| {
+        let x = j as f64;
+        c0 * (x - x1) * (x - x2) + c1 * (x - x0) * (x - x2) + c2 * (x - x0) * (x - x1)
+    }
+}
+
+/// The robust local trend of one component: the parabola through the medians of three
+/// consecutive groups of the window (the tested sample `mid` belongs to none), each placed
+/// at its middle index. On a monotone stretch a group's median is the value at that index,
+/// so the trend follows any smooth signal to third order and a spike cannot move it.
+/// Windows under 7 samples fall back to the plain median.
+#[cfg(test)]
+fn robust_trend(col: &[f64], mid: usize, scratch: &mut Vec<f64>) -> impl Fn(usize) -> f64 {
+    parabola(trend_nodes(col, mid, scratch))
+}
+
+/// The nodes of [`robust_trend`], by selection.
+fn trend_nodes(col: &[f64], mid: usize, scratch: &mut Vec<f64>) -> [(f64, f64); 3] {
+    let n = col.len();
+    let plan = GroupPlan::new(n, mid);
+    let nodes = if n >= 7 {
+        [0, 1, 2].map(|g| {
+            scratch.clear();
+            scratch.extend(plan.members[g].iter().map(|&j| col[j]));
+            (plan.middle[g] as f64, median(scratch))
+        })
     } else {
         scratch.clear();
         scratch.extend_from_slice(col);
         let m = median(scratch);
-        nodes = [(0.0, m), (1.0, m), (2.0, m)];
-    }
-    move |j| {
-        let x = j as f64;
-        let [(x0, y0), (x1, y1), (x2, y2)] = nodes;
-        y0 * (x - x1) * (x - x2) / ((x0 - x1) * (x0 - x2))
-            + y1 * (x - x0) * (x - x2) / ((x1 - x0) * (x1 - x2))
-            + y2 * (x - x0) * (x - x1) / ((x2 - x0) * (x2 - x1))
-    }
+        [(0.0, m), (1.0, m), (2.0, m)]
+    };
+    nodes
 }
 
 /// Hampel test of element `mid` of `series` (3 components each, evenly spaced), after
@@ -110,6 +291,7 @@ fn hampel(
     mid: usize,
     threshold: f64,
     scratch: &mut Scratch,
+    mut cache: Option<&mut [TrendCache; 3]>,
 ) -> Option<(Vector3<f64>, f64)> {
     if series.len() < 3 {
         return None;
@@ -122,7 +304,13 @@ fn hampel(
     for k in 0..3 {
         col.clear();
         col.extend(series.iter().map(|v| v[k]));
-        let line = robust_trend(col, mid, group);
+        let nodes = match cache.as_deref_mut() {
+            Some(c) => c[k]
+                .nodes(col, mid)
+                .unwrap_or_else(|| trend_nodes(col, mid, group)),
+            None => trend_nodes(col, mid, group),
+        };
+        let line = parabola(nodes);
         res.clear();
         res.extend(col.iter().enumerate().map(|(j, x)| x - line(j)));
         let r_mid = res[mid];
@@ -167,6 +355,28 @@ pub struct Conditioner {
     series: Vec<Vector3<f64>>,
     torques: Vec<Vector3<f64>>,
     raw: Vec<TimedWrench>,
+    /// Sorted groups of the last window, per channel (in [`CHANNELS`] order) and component.
+    trend: [[TrendCache; 3]; 7],
+    /// The attitude chart: buffered attitudes as rotation vectors from `chart_ref`.
+    chart: VecDeque<Vector3<f64>>,
+    chart_ref: UnitQuaternion<f64>,
+    /// Samples pushed since the chart's reference was chosen.
+    since_rebase: usize,
+}
+
+/// The channels tested, in the order of [`Conditioner`]'s caches.
+const CHANNELS: [&str; 7] = [
+    "base.linear_velocity",
+    "base.angular_velocity",
+    "base.attitude",
+    "wrist.force",
+    "wrist.torque",
+    "contact.force",
+    "contact.torque",
+];
+
+fn channel_index(name: &str) -> usize {
+    CHANNELS.iter().position(|c| *c == name).unwrap_or(0)
 }
 
 impl Conditioner {
@@ -182,6 +392,10 @@ impl Conditioner {
             series: Vec::new(),
             torques: Vec::new(),
             raw: Vec::new(),
+            trend: Default::default(),
+            chart: VecDeque::new(),
+            chart_ref: UnitQuaternion::identity(),
+            since_rebase: 0,
         }
     }
 
@@ -217,13 +431,34 @@ impl Conditioner {
             out.extend(self.drain());
         }
         self.segment = Some(s.segment);
-        self.buffer.push_back(s);
         let k = self.config.half_width;
+        if self.buffer.is_empty() || self.since_rebase > 2 * k {
+            // A new reference for the attitude chart, inside the window.
+            self.chart_ref = self
+                .buffer
+                .get(self.buffer.len().saturating_sub(k + 1))
+                .unwrap_or(&s)
+                .base
+                .orientation;
+            let inv = self.chart_ref.inverse();
+            self.chart.clear();
+            self.chart.extend(
+                self.buffer
+                    .iter()
+                    .map(|b| (inv * b.base.orientation).scaled_axis()),
+            );
+            self.since_rebase = 0;
+        }
+        self.chart
+            .push_back((self.chart_ref.inverse() * s.base.orientation).scaled_axis());
+        self.since_rebase += 1;
+        self.buffer.push_back(s);
         if self.buffer.len() > k {
             let mid = self.buffer.len() - 1 - k;
             self.filter_at(mid);
             if self.buffer.len() > 2 * k {
                 out.extend(self.buffer.pop_front());
+                self.chart.pop_front();
             }
         }
         out
@@ -241,6 +476,7 @@ impl Conditioner {
         for mid in n.saturating_sub(k)..n {
             self.filter_at(mid);
         }
+        self.chart.clear();
         self.buffer.drain(..).collect()
     }
 
@@ -257,15 +493,18 @@ impl Conditioner {
             |s| s.base.angular_velocity,
             |s, v| s.base.angular_velocity = v,
         );
-        // The attitude as rotation vectors relative to the tested sample.
-        let q_mid = self.buffer[mid].base.orientation;
-        let q_inv = q_mid.inverse();
-        self.filter_base(
-            mid,
-            "base.attitude",
-            |s| (q_inv * s.base.orientation).scaled_axis(),
-            |s, v| s.base.orientation = q_mid * UnitQuaternion::from_scaled_axis(v),
-        );
+        // The attitude as rotation vectors in the chart at a nearby reference.
+        self.series.clear();
+        self.series.extend(self.chart.iter().copied());
+        let th = self.config.threshold;
+        let cache = &mut self.trend[channel_index("base.attitude")];
+        if let Some((v, score)) = hampel(&self.series, mid, th, &mut self.scratch, Some(cache)) {
+            self.chart[mid] = v;
+            self.buffer[mid].base.orientation =
+                self.chart_ref * UnitQuaternion::from_scaled_axis(v);
+            let t = self.buffer[mid].t;
+            self.reject(mid, "base.attitude", t, score);
+        }
         self.filter_raw(mid, |s| &mut s.raw_wrist, ["wrist.force", "wrist.torque"]);
         self.filter_raw(
             mid,
@@ -286,7 +525,8 @@ impl Conditioner {
         self.series.clear();
         self.series.extend(self.buffer.iter().map(get));
         let th = self.config.threshold;
-        if let Some((v, score)) = hampel(&self.series, mid, th, &mut self.scratch) {
+        let cache = &mut self.trend[channel_index(channel)];
+        if let Some((v, score)) = hampel(&self.series, mid, th, &mut self.scratch, Some(cache)) {
             set(&mut self.buffer[mid], v);
             let t = self.buffer[mid].t;
             self.reject(mid, channel, t, score);
@@ -324,11 +564,15 @@ impl Conditioner {
                 .extend(all[lo..hi].iter().map(|w| w.wrench.torque));
             let mut w = all[j];
             let th = self.config.threshold;
-            if let Some((v, s)) = hampel(&self.series, j - lo, th, &mut self.scratch) {
+            let [force_cache, torque_cache] = names.map(channel_index);
+            let cache = &mut self.trend[force_cache];
+            if let Some((v, s)) = hampel(&self.series, j - lo, th, &mut self.scratch, Some(cache)) {
                 w.wrench.force = v;
                 hits.push((names[0], w.t, s));
             }
-            if let Some((v, s)) = hampel(&self.torques, j - lo, th, &mut self.scratch) {
+            let cache = &mut self.trend[torque_cache];
+            if let Some((v, s)) = hampel(&self.torques, j - lo, th, &mut self.scratch, Some(cache))
+            {
                 w.wrench.torque = v;
                 hits.push((names[1], w.t, s));
             }
@@ -373,8 +617,13 @@ mod tests {
         let th = HampelConfig::default().threshold;
         let mut flagged = Vec::new();
         for mid in k..series.len() - k {
-            if let Some((v, _)) = hampel(&series[mid - k..=mid + k], k, th, &mut Scratch::default())
-            {
+            if let Some((v, _)) = hampel(
+                &series[mid - k..=mid + k],
+                k,
+                th,
+                &mut Scratch::default(),
+                None,
+            ) {
                 flagged.push(mid);
                 assert!(
                     (v - truth(mid)).amax() < 4.0,
@@ -456,7 +705,7 @@ mod tests {
             let spike = (case % 13) as f64 * 0.8 * noise.sample(&mut rng);
             series[mid][case % 3] += spike;
             let threshold = [0.5, 2.0, 3.0, 5.0, 8.0, 20.0][case % 6];
-            let got = hampel(&series, mid, threshold, &mut scratch);
+            let got = hampel(&series, mid, threshold, &mut scratch, None);
             let want = hampel_by_sorting(&series, mid, threshold);
             assert_eq!(
                 got, want,
@@ -477,6 +726,29 @@ mod tests {
 
     /// The trend reproduces a monotone parabola exactly whichever sample is tested, and a spike on
     /// the tested sample does not move it.
+    /// The quickselect agrees with a sort on random, repeated and sorted inputs.
+    #[test]
+    fn select_finite_equals_sorting() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let noise = Normal::new(0.0, 1.0).unwrap();
+        for case in 0..3000 {
+            let n = 1 + case % 40;
+            let mut v: Vec<f64> = (0..n)
+                .map(|j| match case % 4 {
+                    0 => noise.sample(&mut rng) as f64,
+                    1 => (2.0 * noise.sample(&mut rng) as f64).round(),
+                    2 => j as f64,
+                    _ => -(j as f64),
+                })
+                .collect();
+            let mut sorted = v.clone();
+            sorted.sort_by(f64::total_cmp);
+            let k = case % n;
+            assert_eq!(select_finite(&mut v, k), sorted[k], "case {case}");
+            assert!(v[..k].iter().all(|x| *x <= sorted[k]), "case {case}");
+        }
+    }
+
     #[test]
     fn robust_trend_follows_a_parabola_exactly() {
         let f = |j: usize| 3.0 + 2.5 * j as f64 - 0.03 * (j * j) as f64; // monotone on 0..31

@@ -111,8 +111,7 @@ impl WeightCache {
 
     fn get(&mut self, x: &[f64], b: f64) -> [f64; MAX_POINTS] {
         let same = x.len() == self.len
-            && x
-                .iter()
+            && x.iter()
                 .zip(&self.offsets)
                 .all(|(p, q)| (p - q).abs() <= Self::TOLERANCE * b);
         if !same {
@@ -188,7 +187,12 @@ impl<T: Integrand> RunningIntegral<T> {
         self.nodes.push_back(Node { t, f, prefix });
         // Close every interval whose polynomial's samples are now all present.
         let n = self.nodes.len();
-        let mut j = self.nodes.iter().rposition(|x| x.prefix.is_some()).unwrap_or(0) + 1;
+        let mut j = self
+            .nodes
+            .iter()
+            .rposition(|x| x.prefix.is_some())
+            .unwrap_or(0)
+            + 1;
         while j < n {
             let Some((start, m)) = self.stencil(j, true) else {
                 break;
@@ -312,7 +316,10 @@ mod tests {
     #[test]
     fn simpson_is_exact_for_cubics_on_uneven_grids() {
         let t = [0.0, 0.1, 0.25, 0.3, 0.5, 0.55, 0.7];
-        let f: Vec<f64> = t.iter().map(|x| 1.0 + 2.0 * x - 3.0 * x * x + x * x * x).collect();
+        let f: Vec<f64> = t
+            .iter()
+            .map(|x| 1.0 + 2.0 * x - 3.0 * x * x + x * x * x)
+            .collect();
         let prim = |x: f64| x + x * x - x * x * x + x.powi(4) / 4.0;
         assert!((integrate(&t, &f, Rule::Simpson) - prim(0.7)).abs() < 1e-15);
         // Any sub-window, endpoints between samples.
@@ -370,14 +377,23 @@ mod tests {
             (integrate(&t, &f, Rule::Simpson) - (1.0 - 1f64.cos())).abs()
         };
         let ratio = err(40) / err(80);
-        assert!((14.0..18.0).contains(&ratio), "{ratio} ({:e} / {:e})", err(40), err(80));
+        assert!(
+            (14.0..18.0).contains(&ratio),
+            "{ratio} ({:e} / {:e})",
+            err(40),
+            err(80)
+        );
     }
 
     /// An hour into a recording at 5 kHz, a window of a cubic integrates as exactly as at
     /// the start, and an endpoint a rounding error away from a sample changes nothing.
     #[test]
     fn late_windows_are_as_exact_as_early_ones() {
-        for (origin, rule) in [(0.0, Rule::Simpson), (3600.0, Rule::Simpson), (3600.0, Rule::Quintic)] {
+        for (origin, rule) in [
+            (0.0, Rule::Simpson),
+            (3600.0, Rule::Simpson),
+            (3600.0, Rule::Quintic),
+        ] {
             let h = 2e-4;
             let g = |x: f64| 2.0 + x - 4.0 * x * x + 3.0 * x * x * x;
             let prim = |x: f64| 2.0 * x + x * x / 2.0 - 4.0 * x.powi(3) / 3.0 + 0.75 * x.powi(4);
@@ -390,7 +406,10 @@ mod tests {
             let b = origin + 0.3 - 1e-13;
             let exact = prim(b - origin) - prim(a - origin);
             let got = r.integral(a, b).unwrap();
-            assert!(((got - exact) / exact).abs() < 1e-9, "origin {origin}: {got} vs {exact}");
+            assert!(
+                ((got - exact) / exact).abs() < 1e-9,
+                "origin {origin}: {got} vs {exact}"
+            );
         }
     }
 

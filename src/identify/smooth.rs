@@ -205,7 +205,10 @@ struct Resolved {
 pub struct Smoother {
     config: SmoothConfig,
     resolved: Option<Resolved>,
-    raw: VecDeque<AlignedSample>,
+    /// Time and base state of the samples in the windows.
+    raw: VecDeque<Point>,
+    /// The samples not emitted yet (from `raw[emitted]` on), moved out when smoothed.
+    pending: VecDeque<AlignedSample>,
     /// Absolute index of `raw[0]`.
     base: usize,
     /// Absolute indices (in `raw`) of samples whose spacing to the previous one is uneven.
@@ -219,8 +222,15 @@ pub struct Smoother {
     attitude_sums: Option<(UnitQuaternion<f64>, Sums<3>)>,
 }
 
+/// What the smoother's windows need of a sample.
+#[derive(Debug, Clone, Copy)]
+struct Point {
+    t: f64,
+    base: crate::telemetry::BaseState,
+}
+
 /// The base rates of a sample as one vector `[linear, angular]`.
-fn rates_of(s: &AlignedSample) -> SVector<f64, 6> {
+fn rates_of(s: &Point) -> SVector<f64, 6> {
     let (v, w) = (s.base.linear_velocity, s.base.angular_velocity);
     SVector::<f64, 6>::from_column_slice(&[v.x, v.y, v.z, w.x, w.y, w.z])
 }
@@ -232,6 +242,7 @@ impl Smoother {
             config,
             resolved: None,
             raw: VecDeque::new(),
+            pending: VecDeque::new(),
             base: 0,
             uneven: VecDeque::new(),
             emitted: 0,
@@ -261,7 +272,11 @@ impl Smoother {
                 self.uneven.push_back(self.base + self.raw.len());
             }
         }
-        self.raw.push_back(s);
+        self.raw.push_back(Point {
+            t: s.t,
+            base: s.base,
+        });
+        self.pending.push_back(s);
         let Some(r) = self.resolved else {
             return out;
         };
@@ -296,6 +311,7 @@ impl Smoother {
             .collect();
         self.base += self.raw.len();
         self.raw.clear();
+        self.pending.clear();
         self.uneven.clear();
         self.emitted = 0;
         self.rate_sums = None;
@@ -316,11 +332,15 @@ impl Smoother {
 
     /// The sample at `mid`, smoothed with the raw samples within the half widths of it.
     fn smoothed(&mut self, mid: usize, r: Resolved) -> AlignedSample {
-        let mut s = self.raw[mid].clone();
         let rates = self.smoothed_rates(mid, r.rates);
+        let orientation = self.smoothed_attitude(mid, r.attitude);
+        let mut s = self
+            .pending
+            .pop_front()
+            .expect("a pending sample for every emitted one");
         s.base.linear_velocity = Vector3::new(rates[0], rates[1], rates[2]);
         s.base.angular_velocity = Vector3::new(rates[3], rates[4], rates[5]);
-        s.base.orientation = self.smoothed_attitude(mid, r.attitude);
+        s.base.orientation = orientation;
         s
     }
 
@@ -329,7 +349,11 @@ impl Smoother {
         if self.uniform(mid, h) {
             let sums = match self.rate_sums {
                 Some(mut sums) if sums.centre + 1 == centre && sums.slides < RESUM => {
-                    sums.slide(rates_of(&self.raw[mid - h - 1]), rates_of(&self.raw[mid + h]), h);
+                    sums.slide(
+                        rates_of(&self.raw[mid - h - 1]),
+                        rates_of(&self.raw[mid + h]),
+                        h,
+                    );
                     sums
                 }
                 _ => Sums::from_window(centre, self.raw.range(mid - h..=mid + h).map(rates_of), h),
@@ -339,9 +363,11 @@ impl Smoother {
         }
         let range = mid.saturating_sub(h)..(mid + h + 1).min(self.raw.len());
         let win = self.raw.range(range.clone());
-        let w = self
-            .rates
-            .get(win.clone().map(|x| x.t), mid - range.start, self.config.order);
+        let w = self.rates.get(
+            win.clone().map(|x| x.t),
+            mid - range.start,
+            self.config.order,
+        );
         w.iter()
             .zip(win)
             .fold(SVector::zeros(), |acc, (wi, x)| acc + rates_of(x) * *wi)
@@ -351,7 +377,7 @@ impl Smoother {
         let centre = self.base + mid;
         let q_mid = self.raw[mid].base.orientation;
         if self.uniform(mid, h) {
-            let chart = |q_ref: &UnitQuaternion<f64>, s: &AlignedSample| {
+            let chart = |q_ref: &UnitQuaternion<f64>, s: &Point| {
                 (q_ref.inverse() * s.base.orientation).scaled_axis()
             };
             let (q_ref, sums) = match self.attitude_sums {
@@ -373,9 +399,11 @@ impl Smoother {
         }
         let range = mid.saturating_sub(h)..(mid + h + 1).min(self.raw.len());
         let win = self.raw.range(range.clone());
-        let w = self
-            .attitude
-            .get(win.clone().map(|x| x.t), mid - range.start, self.config.order);
+        let w = self.attitude.get(
+            win.clone().map(|x| x.t),
+            mid - range.start,
+            self.config.order,
+        );
         let q0_inv = q_mid.inverse();
         let att = w.iter().zip(win).fold(Vector3::zeros(), |acc, (wi, x)| {
             acc + (q0_inv * x.base.orientation).scaled_axis() * *wi
@@ -499,7 +527,11 @@ mod tests {
                 .iter()
                 .map(|&j| q0.angle_to(&samples[j].base.orientation))
                 .fold(0.0, f64::max);
-            let tol = if fixed_axis { 1e-12 } else { 0.5 * spread * spread };
+            let tol = if fixed_axis {
+                1e-12
+            } else {
+                0.5 * spread * spread
+            };
             let err = got.base.orientation.angle_to(&want);
             assert!(err < tol, "sample {i}: {err}");
         }

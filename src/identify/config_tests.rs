@@ -108,3 +108,34 @@ fn to_toml_reads_back_to_the_same_settings() {
         assert_eq!(parse(&text), c, "{text}");
     }
 }
+
+#[test]
+fn widths_in_samples_and_in_seconds_both_read_back() {
+    use super::super::smooth::Extent;
+    use super::super::windows::Stride;
+    let samples = parse("stride = 3\nsmooth_half_width = 12\nsmooth_attitude_half_width = 40\n");
+    assert_eq!(samples.window.stride, Stride::Samples(3));
+    let sm = samples.smooth.expect("smoothing on");
+    assert_eq!(sm.half_width, Extent::Samples(12));
+    assert_eq!(sm.attitude_half_width, Extent::Samples(40));
+    let seconds = parse("stride_s = 0.02\nsmooth_s = 0.1\n");
+    assert_eq!(seconds.window.stride, Stride::Seconds(0.02));
+    let sm = seconds.smooth.expect("smoothing on");
+    assert_eq!(sm.half_width, Extent::Seconds(0.1));
+    // the attitude keeps at least the default 0.25 s
+    assert_eq!(sm.attitude_half_width, Extent::Seconds(0.25));
+    assert_eq!(parse("stride_s = 0.0\n").window.stride, Stride::Hop);
+    assert_eq!(parse("smooth_s = 0.0\n").smooth, None);
+    for c in [samples, seconds] {
+        assert_eq!(parse(&c.to_toml()), c);
+    }
+}
+
+#[test]
+fn a_width_in_both_units_is_an_error_naming_both_keys() {
+    assert!(error("stride = 2\nstride_s = 0.01\n").starts_with("stride, stride_s:"));
+    assert!(error("smooth_half_width = 2\nsmooth_s = 0.01\n").starts_with("smooth_half_width, smooth_s:"));
+    assert!(error("stride_s = -1.0\n").starts_with("stride_s:"));
+    assert!(error("smooth_s = 100.0\n").starts_with("smooth_half_width / smooth_s:"));
+    assert!(error("rule = \"cubic\"\n").contains("rule"));
+}

@@ -108,7 +108,10 @@ fn late_stretch_at_1khz_is_exact() {
             for offset in [0.0, 500.0, 3600.0] {
                 let e = contact_error(p, &cfg, 0.001, 2.0, offset);
                 eprintln!("{p:?} {name} 1 kHz, {offset} s in: {e:?}");
-                assert!(e.iter().all(|x| *x < 1e-6), "{p:?} {name} at {offset} s: {e:?}");
+                assert!(
+                    e.iter().all(|x| *x < 1e-6),
+                    "{p:?} {name} at {offset} s: {e:?}"
+                );
             }
         }
     }
@@ -145,5 +148,57 @@ fn trapezoid_error_does_not_grow_with_time() {
             (late[k] - early[k]).abs() <= 1e-3 * early[k] + 1e-9,
             "group {k}: {early:?} vs {late:?}"
         );
+    }
+}
+
+/// Final contact-LS error of the grapple preset (all conditioning on) under the paper's
+/// noise, with the 5% spacecraft-model error in the analysis model: `[mass %, centroid mm,
+/// worst inertia entry % of its true value or of the largest moment]`.
+fn paper_noise_error(p: Preset, period: f64, seed: u64) -> [f64; 3] {
+    let truth = preset(p);
+    let mut sc = Scenario::preset(p);
+    sc.sample_period = period;
+    sc.max_step = sc.max_step.min(period);
+    sc.seed = seed;
+    let model = match sc.errors_applied() {
+        Some(e) => grapple::sim::scenario::analysis_model(&truth, &e),
+        None => truth.clone(),
+    };
+    let samples = common::aligned_samples(&sc, &truth, false);
+    let mut cfg = IdentifyConfig::preset(IdPreset::Grapple);
+    cfg.methods = vec![Method::Contact];
+    cfg.estimators = vec![EstimatorKind::Ls];
+    let mut id = Identifier::new(model, cfg);
+    let mut sink = Last(Vec::new());
+    for s in samples {
+        id.push(s, &mut sink);
+    }
+    id.finish(&mut sink);
+    let o = &truth.object;
+    let t = Parameters::from_truth(&InertialParameters {
+        mass: o.mass,
+        com: o.a,
+        inertia: o.inertia,
+    })
+    .values();
+    let v = sink.0[0].parameters.values();
+    let largest = o.inertia.symmetric_eigen().eigenvalues.max();
+    let mass = 100.0 * ((v[0] - t[0]) / t[0]).abs();
+    let centroid = 1e3 * (1..4).map(|k| (v[k] - t[k]).abs()).fold(0.0, f64::max);
+    let inertia = (4..10)
+        .map(|k| 100.0 * (v[k] - t[k]).abs() / t[k].abs().max(largest))
+        .fold(0.0, f64::max);
+    [mass, centroid, inertia]
+}
+
+/// The grapple preset's accuracy under the paper's noise (mass 1%, centroid 5 mm, inertia
+/// 2%: the 200 Hz targets of `identify_cli`) holds at 1 kHz, where every setting in seconds
+/// spans five times the samples.
+#[test]
+fn paper_noise_targets_hold_at_1_khz() {
+    for p in [Preset::Paper3Dof, Preset::Paper7Dof] {
+        let e = paper_noise_error(p, 0.001, 17);
+        eprintln!("{p:?} 1 kHz paper noise: mass {:.3}%, centroid {:.2} mm, inertia {:.3}%", e[0], e[1], e[2]);
+        assert!(e[0] < 1.0 && e[1] < 5.0 && e[2] < 2.0, "{p:?}: {e:?}");
     }
 }

@@ -9,9 +9,9 @@
 //! * `runs/NAME/`: the run's working folder (its report, when the runner writes one).
 //! * `campaign_summary.parquet`, `status.parquet`, `summary.md`, `error_distribution.{png,svg}`.
 //!
-//! The single-recording runner is a parameter: it identifies one recording into a folder
-//! (Parquet tables written with [`crate::sink::parquet::ParquetSink`]) and returns its
-//! summary rows. A recording that fails (error or panic) gets a status row and does not
+//! [`run_batch`] identifies each recording with [`crate::run::identify_recording`] into a
+//! folder (Parquet tables and report); [`run_batch_with`] takes any single-recording
+//! runner instead. A recording that fails (error or panic) gets a status row and does not
 //! stop the others. See docs/design.md section 7.
 
 pub mod campaign;
@@ -21,6 +21,7 @@ pub use campaign::CampaignRow;
 pub use inputs::{expand_inputs, partition_value, recording_names, wildcard_match};
 
 use crate::identify::SummaryRow;
+use crate::run::{RunError, RunOptions, Sinks, identify_recording};
 use rayon::prelude::*;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -35,8 +36,11 @@ pub struct BatchItem {
     pub windows: u64,
 }
 
+/// Why a runner failed on one recording (its text goes into the status table).
+pub type RunnerError = Box<dyn std::error::Error + Send + Sync>;
+
 /// The single-recording runner: `(recording, output folder) -> summary`.
-pub type Runner<'a> = &'a (dyn Fn(&Path, &Path) -> Result<BatchItem, String> + Sync);
+pub type Runner<'a> = &'a (dyn Fn(&Path, &Path) -> Result<BatchItem, RunnerError> + Sync);
 
 /// Batch settings.
 #[derive(Debug, Clone, PartialEq)]
@@ -47,17 +51,54 @@ pub struct BatchOptions {
     pub progress: bool,
     /// Write the error distribution plot.
     pub plots: bool,
+    /// How [`run_batch`] identifies each recording (its sinks and progress bar are set
+    /// per recording).
+    pub identify: RunOptions,
 }
 
 impl Default for BatchOptions {
-    /// All cores, progress bar, plots.
+    /// All cores, progress bar, plots; each recording with the `grapple` preset on one
+    /// thread (the jobs use the cores).
     fn default() -> Self {
         Self {
             jobs: 0,
             progress: true,
             plots: true,
+            identify: RunOptions {
+                threads: 1,
+                ..RunOptions::default()
+            },
         }
     }
+}
+
+/// Identifies the recording at `path` as `template` says, with its Parquet tables and
+/// report written into `work` and no progress bar.
+pub fn identify_into(
+    path: &Path,
+    work: &Path,
+    template: &RunOptions,
+) -> Result<BatchItem, RunError> {
+    let options = RunOptions {
+        sinks: Sinks {
+            rerun: None,
+            parquet: Some(work.to_path_buf()),
+            report: Some(work.to_path_buf()),
+        },
+        progress: false,
+        ..template.clone()
+    };
+    let outcome = identify_recording(path, &options)?;
+    if let Some(at) = outcome.stopped_at {
+        eprintln!(
+            "warning: {}: reading stopped at byte {at} (file truncated); results cover the data before it",
+            path.display()
+        );
+    }
+    Ok(BatchItem {
+        summary: outcome.summary,
+        windows: outcome.report.windows,
+    })
 }
 
 /// One line of the status table.
@@ -162,7 +203,7 @@ fn run_one(
         .map_err(|e| format!("{}: {e}", work.display()))
         .and_then(|()| {
             match std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| identify(path, &work))) {
-                Ok(r) => r,
+                Ok(r) => r.map_err(|e| e.to_string()),
                 Err(p) => Err(format!(
                     "panicked: {}",
                     p.downcast_ref::<&str>()
@@ -218,9 +259,22 @@ fn progress_bar(n: usize, show: bool) -> indicatif::ProgressBar {
     pb
 }
 
-/// Runs `identify` on every recording of `inputs` (expanded with [`expand_inputs`]) with
-/// `options.jobs` threads and writes the dataset and the campaign summary into `out`.
+/// Identifies every recording of `inputs` (expanded with [`expand_inputs`]) as
+/// `options.identify` says ([`identify_into`]), with `options.jobs` threads, and writes
+/// the dataset and the campaign summary into `out`.
 pub fn run_batch(
+    inputs: &[PathBuf],
+    out: &Path,
+    options: &BatchOptions,
+) -> Result<BatchSummary, BatchError> {
+    let template = &options.identify;
+    run_batch_with(inputs, out, options, &|path: &Path, work: &Path| {
+        identify_into(path, work, template).map_err(RunnerError::from)
+    })
+}
+
+/// As [`run_batch`], with `identify` as the single-recording runner.
+pub fn run_batch_with(
     inputs: &[PathBuf],
     out: &Path,
     options: &BatchOptions,

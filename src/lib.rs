@@ -3,7 +3,7 @@
 //!
 //! Physics (no I/O): [`model`], [`kinematics`], [`sim`], [`identify`], [`estimate`].
 //! Data between stages: [`telemetry`]. I/O: [`io`] (MCAP, ROS 2 messages), [`align`],
-//! [`sink`] (Rerun, Parquet, reports).
+//! [`sink`] (Rerun, Parquet, reports). The whole pipeline for one recording: [`run`].
 
 pub mod align;
 pub mod batch;
@@ -12,6 +12,7 @@ pub mod identify;
 pub mod io;
 pub mod kinematics;
 pub mod model;
+pub mod run;
 pub mod sim;
 pub mod sink;
 pub mod telemetry;

@@ -36,8 +36,8 @@ fn group(name: &str, params: &[(&str, &str)], with_errors: bool) -> ContainerLik
 
 /// The layout: 3D scene and event log on the left; tabs of plots on the right (mass,
 /// centroid, inertia with both methods on the same axes, residuals, identifiability and
-/// plausibility, telemetry). `methods` as in `RunInfo::methods`.
-pub fn blueprint(methods: &[String], with_truth: bool) -> Blueprint {
+/// physical verdict, telemetry). `methods` as in `RunInfo::methods`.
+pub fn blueprint(methods: &[crate::identify::Method], with_truth: bool) -> Blueprint {
     let left = Vertical::new([
         Spatial3DView::new("Scene").with_origin("/scene").into(),
         TextLogView::new("Events").with_origin("/events").into(),
@@ -46,6 +46,7 @@ pub fn blueprint(methods: &[String], with_truth: bool) -> Blueprint {
     let residuals: Vec<ContainerLike> = methods
         .iter()
         .flat_map(|m| {
+            let m = m.name();
             [1, 2].map(|k| {
                 TimeSeriesView::new(format!("{m} residual, step {k}"))
                     .with_origin(format!("/residuals/{m}/step{k}"))
@@ -82,8 +83,8 @@ pub fn blueprint(methods: &[String], with_truth: bool) -> Blueprint {
         TimeSeriesView::new("log10 condition number")
             .with_origin("/identifiability")
             .into(),
-        TimeSeriesView::new("plausible (1) / not (0)")
-            .with_origin("/plausibility")
+        TimeSeriesView::new("physical (1) / not (0)")
+            .with_origin("/physical")
             .into(),
     ]);
     let inertia = [

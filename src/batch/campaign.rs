@@ -3,6 +3,7 @@
 //! distribution plot.
 
 use super::{BatchError, RecordingStatus};
+use crate::estimate::EstimatorKind;
 use crate::identify::output::{PARAMETER_NAMES, PARAMETER_UNITS};
 use crate::identify::{Method, Physical, SummaryRow};
 use crate::sink::parquet::schema::field;
@@ -19,7 +20,7 @@ pub struct CampaignRow {
     /// Method.
     pub method: Method,
     /// Estimator.
-    pub estimator: String,
+    pub estimator: EstimatorKind,
     /// Parameter name.
     pub parameter: String,
     /// Unit.
@@ -51,8 +52,8 @@ pub struct CampaignRow {
 /// Groups the per-recording summary rows `(recording, rows)` into campaign rows.
 pub fn campaign_rows(per_recording: &[(String, Vec<SummaryRow>)]) -> Vec<CampaignRow> {
     /// What one method x estimator x parameter collects over the recordings.
-    #[derive(Default)]
     struct Acc {
+        estimator: EstimatorKind,
         means: Vec<f64>,
         truths: Vec<f64>,
         errors: Vec<(f64, String)>,
@@ -62,7 +63,8 @@ pub fn campaign_rows(per_recording: &[(String, Vec<SummaryRow>)]) -> Vec<Campaig
         /// (physical, marginal) verdicts
         physical: (usize, usize),
     }
-    let mut groups: BTreeMap<(Method, String, usize), Acc> = BTreeMap::new();
+    // keyed by the estimator's name: lanes in name order
+    let mut groups: BTreeMap<(Method, &'static str, usize), Acc> = BTreeMap::new();
     for (rec, rows) in per_recording {
         for r in rows {
             let k = PARAMETER_NAMES
@@ -70,10 +72,15 @@ pub fn campaign_rows(per_recording: &[(String, Vec<SummaryRow>)]) -> Vec<Campaig
                 .position(|p| *p == r.parameter)
                 .unwrap_or(PARAMETER_NAMES.len());
             let g = groups
-                .entry((r.method, r.estimator.clone(), k))
+                .entry((r.method, r.estimator.name(), k))
                 .or_insert_with(|| Acc {
+                    estimator: r.estimator,
+                    means: Vec::new(),
+                    truths: Vec::new(),
+                    errors: Vec::new(),
                     unit: r.unit,
-                    ..Acc::default()
+                    covered: (0, 0),
+                    physical: (0, 0),
                 });
             if r.mean.is_finite() {
                 g.means.push(r.mean);
@@ -93,8 +100,9 @@ pub fn campaign_rows(per_recording: &[(String, Vec<SummaryRow>)]) -> Vec<Campaig
     let mean = |v: &[f64]| (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64);
     groups
         .into_iter()
-        .map(|((method, estimator, k), g)| {
+        .map(|((method, _, k), g)| {
             let Acc {
+                estimator,
                 means,
                 truths,
                 errors: errs,
@@ -172,7 +180,7 @@ pub fn write_tables(
     for r in campaign {
         t.push(|row| {
             row.str(r.method.name())
-                .str(&r.estimator)
+                .str(r.estimator.name())
                 .str(&r.parameter)
                 .str(&r.unit)
                 .i64(r.recordings as i64);
@@ -264,7 +272,7 @@ pub fn markdown(
             s,
             "| {} | {} | {} | {} | {} | {:.5} | {:.5} | {} | {} | {} | {} | {} | {} ({}) |",
             r.method.name(),
-            r.estimator,
+            r.estimator.name(),
             r.parameter,
             r.unit,
             r.recordings,
@@ -287,20 +295,20 @@ pub fn markdown(
 /// The error distribution figure: one panel per parameter, error % of every lane against
 /// the recording's index in the batch, one point per recording.
 pub fn error_figure(per_recording: &[(String, Vec<SummaryRow>)]) -> Figure {
-    let mut lanes: BTreeMap<(Method, String), usize> = BTreeMap::new();
+    // keyed by the estimator's name: lanes in name order
+    let mut lanes: BTreeMap<(Method, &'static str), EstimatorKind> = BTreeMap::new();
     for (_, rows) in per_recording {
         for r in rows {
-            let n = lanes.len();
-            lanes.entry((r.method, r.estimator.clone())).or_insert(n);
+            lanes.insert((r.method, r.estimator.name()), r.estimator);
         }
     }
     let panels = (0..10)
         .map(|k| {
             let (mut kc, mut km) = (0, 0);
             let lines = lanes
-                .keys()
-                .map(|(m, e)| {
-                    let contact = *m == Method::Contact;
+                .iter()
+                .map(|(&(m, _), &e)| {
+                    let contact = m == Method::Contact;
                     let c = if contact { &mut kc } else { &mut km };
                     let color = plot::lane_color(contact, *c);
                     *c += 1;
@@ -310,8 +318,8 @@ pub fn error_figure(per_recording: &[(String, Vec<SummaryRow>)]) -> Figure {
                         .filter_map(|(i, (_, rows))| {
                             rows.iter()
                                 .find(|r| {
-                                    r.method == *m
-                                        && &r.estimator == e
+                                    r.method == m
+                                        && r.estimator == e
                                         && r.parameter == PARAMETER_NAMES[k]
                                 })
                                 .and_then(|r| r.error_percent)
@@ -319,7 +327,7 @@ pub fn error_figure(per_recording: &[(String, Vec<SummaryRow>)]) -> Figure {
                         })
                         .collect();
                     Line {
-                        label: format!("{} {e}", m.name()),
+                        label: format!("{} {}", m.name(), e.name()),
                         color,
                         points,
                     }
@@ -352,7 +360,7 @@ mod tests {
     fn row(mean: f64, ci95: Option<f64>) -> SummaryRow {
         SummaryRow {
             method: Method::Contact,
-            estimator: "ls".into(),
+            estimator: EstimatorKind::Ls,
             parameter: "m",
             unit: "kg",
             mean,

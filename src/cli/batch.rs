@@ -1,41 +1,22 @@
-//! `grapple batch`: many recordings through `identify`, in parallel.
+//! `grapple batch`: many recordings through the library's identification, in parallel.
 
-use super::{BatchArgs, IdentifyArgs, identify};
-use grapple::batch::{BatchItem, BatchOptions, run_batch};
+use super::BatchArgs;
+use grapple::batch::{BatchOptions, run_batch};
+use grapple::run::{ConfigSource, RunOptions};
 use std::io::IsTerminal;
 
 pub fn run(a: BatchArgs) -> anyhow::Result<()> {
-    let preset = a.preset.clone();
-    let runner =
-        move |path: &std::path::Path, work: &std::path::Path| -> Result<BatchItem, String> {
-            let args = IdentifyArgs {
-                file: path.to_path_buf(),
-                preset: preset.clone(),
-                config: None,
-                model: None,
-                mapping: None,
-                lenient: false,
-                json: false,
-                rerun: None,
-                parquet: Some(work.to_path_buf()),
-                report: Some(work.to_path_buf()),
-                last: None,
-                from: None,
-                to: None,
-                quiet: true,
-            };
-            let outcome = identify::run(args).map_err(|e| format!("{e:#}"))?;
-            Ok(BatchItem {
-                summary: outcome.summary,
-                windows: outcome.report.windows,
-            })
-        };
     let options = BatchOptions {
         jobs: a.jobs,
         progress: !a.quiet && std::io::stderr().is_terminal(),
         plots: true,
+        identify: RunOptions {
+            config: ConfigSource::Preset(a.preset),
+            threads: 1,
+            ..RunOptions::default()
+        },
     };
-    let summary = run_batch(&a.inputs, &a.out, &options, &runner)?;
+    let summary = run_batch(&a.inputs, &a.out, &options)?;
     let failed = summary.status.iter().filter(|s| !s.ok).count();
     println!(
         "batch: {} recordings ({} failed) with {} jobs in {:.1} s; summary in {}",

@@ -6,6 +6,8 @@ mod inspect;
 mod simulate;
 
 use clap::{Args, Parser, Subcommand};
+use grapple::identify::Preset;
+use grapple::sink::rerun::RerunTarget;
 use std::path::PathBuf;
 
 /// Inertial parameter identification of a grasped object from space-robot capture recordings.
@@ -42,9 +44,9 @@ pub struct BatchArgs {
     /// Worker threads (default: all cores).
     #[arg(long, default_value_t = 0)]
     jobs: usize,
-    /// Named configuration: `grapple` (default) or `paper`.
-    #[arg(long, default_value = "grapple")]
-    preset: String,
+    /// Named configuration.
+    #[arg(long, value_enum, default_value_t = Preset::Grapple)]
+    preset: Preset,
     /// No progress bar.
     #[arg(long)]
     quiet: bool,
@@ -95,9 +97,9 @@ pub struct InspectArgs {
 pub struct IdentifyArgs {
     /// The recording.
     pub file: PathBuf,
-    /// Named configuration: `grapple` (default) or `paper`.
-    #[arg(long, default_value = "grapple")]
-    pub preset: String,
+    /// Named configuration.
+    #[arg(long, value_enum, default_value_t = Preset::Grapple)]
+    pub preset: Preset,
     /// Configuration file (TOML, `schemas/identify.schema.json`); overrides the preset.
     #[arg(long)]
     pub config: Option<PathBuf>,
@@ -114,8 +116,8 @@ pub struct IdentifyArgs {
     #[arg(long)]
     pub json: bool,
     /// Rerun sink: `spawn`, `connect`, `connect=URL`, `save=FILE.rrd`.
-    #[arg(long)]
-    pub rerun: Option<String>,
+    #[arg(long, value_parser = RerunTarget::parse)]
+    pub rerun: Option<RerunTarget>,
     /// Write Parquet tables into this directory.
     #[arg(long)]
     pub parquet: Option<PathBuf>,
@@ -132,9 +134,10 @@ pub struct IdentifyArgs {
     /// Identify up to this time, s after the first aligned sample.
     #[arg(long, allow_negative_numbers = true)]
     pub to: Option<f64>,
-    /// Print nothing (batch runs).
-    #[arg(skip)]
-    pub quiet: bool,
+    /// Threads: 1 reads, aligns and identifies on one; 2 reads and aligns on a second
+    /// (the same results).
+    #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u16).range(1..))]
+    pub threads: u16,
 }
 
 /// `grapple demo`.
@@ -153,38 +156,32 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Simulate(a) => simulate::run(a),
         Command::Inspect(a) => inspect::run(a),
-        Command::Identify(a) => identify::run(a).map(|_| ()),
+        Command::Identify(a) => identify::run(&a),
         Command::Batch(a) => batch::run(a),
-        Command::Demo(a) => {
-            std::fs::create_dir_all(&a.output)?;
-            let args = IdentifyArgs {
-                file: a.file.clone(),
-                preset: "grapple".into(),
-                config: None,
-                model: None,
-                mapping: None,
-                lenient: false,
-                json: false,
-                rerun: Some(format!("save={}", a.output.join("identify.rrd").display())),
-                parquet: Some(a.output.join("tables")),
-                report: Some(a.output.join("report")),
-                last: None,
-                from: None,
-                to: None,
-                quiet: false,
-            };
-            identify::run(args)?;
-            println!("demo: wrote {}", a.output.display());
-            println!(
-                "  Rerun recording: {}",
-                a.output.join("identify.rrd").display()
-            );
-            println!("  Parquet tables:  {}", a.output.join("tables").display());
-            println!(
-                "  report:          {}",
-                a.output.join("report/summary.md").display()
-            );
-            Ok(())
-        }
+        Command::Demo(a) => demo(&a),
     }
+}
+
+/// `grapple demo`: the whole job on one recording into one folder.
+fn demo(a: &DemoArgs) -> anyhow::Result<()> {
+    std::fs::create_dir_all(&a.output)?;
+    let rrd = a.output.join("identify.rrd");
+    let options = grapple::run::RunOptions {
+        sinks: grapple::run::Sinks {
+            rerun: Some(RerunTarget::Save(rrd.clone())),
+            parquet: Some(a.output.join("tables")),
+            report: Some(a.output.join("report")),
+        },
+        progress: true,
+        ..Default::default()
+    };
+    identify::report(&a.file, &options, identify::Format::Table)?;
+    println!("demo: wrote {}", a.output.display());
+    println!("  Rerun recording: {}", rrd.display());
+    println!("  Parquet tables:  {}", a.output.join("tables").display());
+    println!(
+        "  report:          {}",
+        a.output.join("report/summary.md").display()
+    );
+    Ok(())
 }

@@ -101,7 +101,7 @@ pub struct LaneUncertainty {
     /// Method.
     pub method: Method,
     /// Estimator.
-    pub estimator: &'static str,
+    pub estimator: EstimatorKind,
     /// Batches (recording segments) behind the interval.
     pub batches: usize,
     /// Batch length, s.
@@ -166,7 +166,7 @@ impl Lane {
         let half = crate::estimate::batch_means::half_width_95(&seg.done)?;
         Some(LaneUncertainty {
             method: self.method,
-            estimator: self.kind.name(),
+            estimator: self.kind,
             batches: seg.done.len(),
             batch_s: seg.period,
             half_width_95: half,
@@ -186,7 +186,7 @@ impl Lane {
         let rows = w.rows(self.method);
         let (a1, c, g) = (rows.a1, rows.c, rows.g);
         let mut events = Vec::new();
-        let estimator = self.kind.name();
+        let estimator = self.kind;
         let method = self.method;
         let mut push = |step: u8, e: Option<crate::estimate::SwitchEvent>| {
             if let Some(event) = e {
@@ -268,12 +268,14 @@ impl Lane {
             }
         };
         let parameters = Parameters::from_theta(&theta);
+        let (physical, physical_reason) = parameters.physical();
         let row = EstimateRow {
             t: w.t1,
             window: index,
             method: self.method,
             estimator,
-            verdict: parameters.verdict(),
+            physical,
+            physical_reason,
             parameters,
             solver_step1: s1,
             solver_step2: s2,

@@ -16,7 +16,7 @@ pub mod windows;
 pub use config::{IdentifyConfig, Preset};
 pub use lane::{Form, Lane, RowWeights};
 pub use output::{
-    EstimateRow, EventRow, IdentifiabilityRow, Method, Parameters, Physical, SummaryRow, Verdict,
+    EstimateRow, EventRow, IdentifiabilityRow, Method, Parameters, Physical, SummaryRow,
 };
 
 use crate::align::AlignedSample;

@@ -2,7 +2,7 @@
 //! Plain data for the sinks (Rerun, Parquet, reports); object frame, SI units.
 //! See docs/design.md sections 4 and 14.
 
-use crate::estimate::{Solver, SwitchEvent};
+use crate::estimate::{EstimatorKind, Solver, SwitchEvent};
 use crate::model::{InertiaVector, check_inertia, inertia_from_vector};
 use crate::telemetry::InertialParameters;
 use nalgebra::Vector3;
@@ -39,16 +39,6 @@ pub const PARAMETER_NAMES: [&str; 10] = [
 pub const PARAMETER_UNITS: [&str; 10] = [
     "kg", "m", "m", "m", "kg m^2", "kg m^2", "kg m^2", "kg m^2", "kg m^2", "kg m^2",
 ];
-
-/// Plausibility verdict of an estimate.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct Verdict {
-    /// True when mass is positive and the inertia is positive definite and meets the
-    /// triangle inequality.
-    pub plausible: bool,
-    /// Why not, empty when plausible.
-    pub reason: String,
-}
 
 /// The ten parameters: mass (kg), `^U a_U` (m, object frame), `I#` (kg m^2, about the
 /// centre of mass, object frame).
@@ -125,21 +115,23 @@ impl Parameters {
         ]
     }
 
-    /// Checks mass and inertia are physical.
-    pub fn verdict(&self) -> Verdict {
+    /// Whether this estimate is a physical body, strictly (no allowance for its
+    /// uncertainty, so [`Physical::Yes`] or [`Physical::No`]): positive mass, and an inertia
+    /// about the centroid that is positive definite and meets the triangle inequality.
+    /// With the reason when it is not.
+    pub fn physical(&self) -> (Physical, Option<String>) {
         let reason = match self.mass {
-            None => "mass estimate is not positive".to_string(),
-            Some(_) => match check_inertia(
+            None => Some("mass estimate is not positive".to_string()),
+            Some(_) => check_inertia(
                 "object",
                 &inertia_from_vector(&InertiaVector::from(self.inertia)),
-            ) {
-                Ok(()) => String::new(),
-                Err(e) => format!("inertia {}", e.reason),
-            },
+            )
+            .err()
+            .map(|e| format!("inertia {}", e.reason)),
         };
-        Verdict {
-            plausible: reason.is_empty(),
-            reason,
+        match reason {
+            None => (Physical::Yes, None),
+            Some(r) => (Physical::No, Some(r)),
         }
     }
 
@@ -162,8 +154,8 @@ pub struct EstimateRow {
     pub window: u64,
     /// Method.
     pub method: Method,
-    /// Estimator name (`ls`, `rls`, `apsa`, `rls-apsa`, `tls`, `rtls`).
-    pub estimator: &'static str,
+    /// Estimator.
+    pub estimator: EstimatorKind,
     /// The estimate.
     pub parameters: Parameters,
     /// Active solver of step 1 (the only step in the one-step form).
@@ -174,8 +166,11 @@ pub struct EstimateRow {
     pub residual_step1: f64,
     /// Norm of the a-priori residual of step 2's rows.
     pub residual_step2: f64,
-    /// Plausibility verdict.
-    pub verdict: Verdict,
+    /// Whether the estimate is a physical body ([`Parameters::physical`]: strictly, so
+    /// yes or no).
+    pub physical: Physical,
+    /// Why not, when it is not.
+    pub physical_reason: Option<String>,
 }
 
 /// A solver switch of one lane.
@@ -183,8 +178,8 @@ pub struct EstimateRow {
 pub struct EventRow {
     /// Method.
     pub method: Method,
-    /// Estimator name.
-    pub estimator: &'static str,
+    /// Estimator.
+    pub estimator: EstimatorKind,
     /// Step (1 or 2; 1 in the one-step form).
     pub step: u8,
     /// The estimator's event (time, solvers, criterion, threshold, value).
@@ -210,7 +205,7 @@ pub struct SummaryRow {
     /// Method.
     pub method: Method,
     /// Estimator.
-    pub estimator: String,
+    pub estimator: EstimatorKind,
     /// Parameter name ([`PARAMETER_NAMES`]).
     pub parameter: &'static str,
     /// Unit.
@@ -239,7 +234,9 @@ pub struct SummaryRow {
 
 /// Physical consistency of an estimate: positive mass, and an inertia about the centroid
 /// that is positive definite and satisfies the triangle inequality (each principal moment
-/// at most the sum of the other two).
+/// at most the sum of the other two). Per window ([`EstimateRow::physical`]) the test is
+/// strict, yes or no; the summary ([`SummaryRow::physical`]) weighs the margin against the
+/// lane's uncertainty and can say marginal.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Physical {

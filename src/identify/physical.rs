@@ -6,6 +6,7 @@
 
 use super::output::{PARAMETER_NAMES, Physical, SummaryRow};
 use super::summary::lanes;
+use crate::estimate::EstimatorKind;
 use crate::model::{InertiaVector, inertia_from_vector, inertia_to_vector, principal_margins};
 use nalgebra::{Matrix3, Vector3};
 
@@ -20,16 +21,20 @@ pub fn lane_notes(rows: &[SummaryRow]) -> Vec<(String, Physical, Vec<String>)> {
                 .physical_reason
                 .iter()
                 .cloned()
-                .chain(nearest_text(rows, m, &e))
+                .chain(nearest_text(rows, m, e))
                 .collect();
-            Some((format!("{} {e}", m.name()), r.physical, notes))
+            Some((format!("{} {}", m.name(), e.name()), r.physical, notes))
         })
         .collect()
 }
 
 /// For a marginal lane of `rows`: its nearest physical inertia as text
 /// (`Ixx 10.02, Ixy 0, ... kg m^2`), else `None`.
-fn nearest_text(rows: &[SummaryRow], method: super::Method, estimator: &str) -> Option<String> {
+fn nearest_text(
+    rows: &[SummaryRow],
+    method: super::Method,
+    estimator: EstimatorKind,
+) -> Option<String> {
     let values: Option<Vec<String>> = INERTIA
         .iter()
         .map(|p| {
@@ -192,7 +197,7 @@ mod tests {
             .enumerate()
             .map(|(k, (p, unit))| SummaryRow {
                 method: Method::Contact,
-                estimator: "ls".into(),
+                estimator: EstimatorKind::Ls,
                 parameter: p,
                 unit,
                 mean: values[k],

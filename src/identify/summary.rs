@@ -2,10 +2,12 @@
 //! and its error against the truth. Streams: keeps only the rows of the last `span` seconds.
 //! See docs/design.md section 14.
 
-use super::Sink;
+use super::lane::LaneUncertainty;
 use super::output::{
     EstimateRow, Method, PARAMETER_NAMES, PARAMETER_UNITS, Parameters, Physical, SummaryRow,
 };
+use super::{RunReport, Sink};
+use crate::estimate::EstimatorKind;
 use crate::telemetry::InertialParameters;
 use std::collections::{BTreeMap, VecDeque};
 
@@ -15,7 +17,8 @@ type Trail = VecDeque<(f64, [f64; 10])>;
 /// Collects the trailing estimates of every lane.
 pub struct SummaryBuilder {
     span: f64,
-    recent: BTreeMap<(Method, &'static str), Trail>,
+    /// Per lane, keyed by method and estimator name (the table's lane order).
+    recent: BTreeMap<(Method, &'static str), (EstimatorKind, Trail)>,
 }
 
 impl SummaryBuilder {
@@ -27,11 +30,17 @@ impl SummaryBuilder {
         }
     }
 
-    /// The summary rows, with errors when `truth` is given.
-    pub fn finish(&self, truth: Option<&InertialParameters>) -> Vec<SummaryRow> {
+    /// The summary rows: errors when `truth` is given, the 95% intervals of the lanes
+    /// that kept batch means (`report.uncertainty`), and each lane's physical verdict
+    /// (which weighs those intervals).
+    pub fn finish(
+        &self,
+        truth: Option<&InertialParameters>,
+        report: &RunReport,
+    ) -> Vec<SummaryRow> {
         let truth = truth.map(Parameters::from_truth);
         let mut rows = Vec::new();
-        for (&(method, estimator), recent) in &self.recent {
+        for (&(method, _), &(estimator, ref recent)) in &self.recent {
             let n = recent.len().max(1) as f64;
             let mut mean = [0.0; 10];
             for (_, v) in recent {
@@ -54,7 +63,7 @@ impl SummaryBuilder {
                 };
                 rows.push(SummaryRow {
                     method,
-                    estimator: estimator.to_string(),
+                    estimator,
                     parameter: PARAMETER_NAMES[k],
                     unit: PARAMETER_UNITS[k],
                     mean: mean[k],
@@ -68,6 +77,7 @@ impl SummaryBuilder {
                 });
             }
         }
+        attach_uncertainty(&mut rows, &report.uncertainty);
         super::physical::assess_physical(&mut rows);
         rows
     }
@@ -75,7 +85,10 @@ impl SummaryBuilder {
 
 impl Sink for SummaryBuilder {
     fn estimate(&mut self, row: &EstimateRow) {
-        let q = self.recent.entry((row.method, row.estimator)).or_default();
+        let (_, q) = self
+            .recent
+            .entry((row.method, row.estimator.name()))
+            .or_insert_with(|| (row.estimator, Trail::new()));
         q.push_back((row.t, row.parameters.values()));
         while q.front().is_some_and(|(t, _)| *t < row.t - self.span) {
             q.pop_front();
@@ -85,7 +98,7 @@ impl Sink for SummaryBuilder {
 
 /// Fills each row's `ci95` from the run's batch-means intervals (matching method and
 /// estimator).
-pub fn attach_uncertainty(rows: &mut [SummaryRow], intervals: &[super::lane::LaneUncertainty]) {
+fn attach_uncertainty(rows: &mut [SummaryRow], intervals: &[LaneUncertainty]) {
     for r in rows.iter_mut() {
         let k = PARAMETER_NAMES.iter().position(|p| *p == r.parameter);
         r.ci95 = intervals
@@ -94,7 +107,6 @@ pub fn attach_uncertainty(rows: &mut [SummaryRow], intervals: &[super::lane::Lan
             .zip(k)
             .and_then(|(u, k)| u.half_width_95.get(k).copied());
     }
-    super::physical::assess_physical(rows);
 }
 
 /// An interval half-width with three significant digits (`0.227`, `3.02e-4`).
@@ -124,14 +136,14 @@ pub fn cell_text(r: &SummaryRow, digits: usize, pct_digits: usize) -> String {
 }
 
 /// The lanes (method, estimator) of summary rows, in first-seen order.
-pub fn lanes(rows: &[SummaryRow]) -> Vec<(Method, String)> {
-    let mut lanes: Vec<(Method, String)> = Vec::new();
+pub fn lanes(rows: &[SummaryRow]) -> Vec<(Method, EstimatorKind)> {
+    let mut lanes: Vec<(Method, EstimatorKind)> = Vec::new();
     for r in rows {
         if !lanes
             .iter()
             .any(|(m, e)| *m == r.method && *e == r.estimator)
         {
-            lanes.push((r.method, r.estimator.clone()));
+            lanes.push((r.method, r.estimator));
         }
     }
     lanes
@@ -148,7 +160,7 @@ pub fn render_table(rows: &[SummaryRow]) -> String {
     };
     let mut out = format!("{:<5} {:>12}", "param", "truth");
     for (m, e) in &lanes {
-        out += &format!(" | {:>width$}", format!("{} {}", m.name(), e));
+        out += &format!(" | {:>width$}", format!("{} {}", m.name(), e.name()));
     }
     out.push('\n');
     for p in PARAMETER_NAMES {
@@ -161,7 +173,7 @@ pub fn render_table(rows: &[SummaryRow]) -> String {
         for (m, e) in &lanes {
             let cell = rows
                 .iter()
-                .find(|r| r.parameter == p && r.method == *m && &r.estimator == e);
+                .find(|r| r.parameter == p && r.method == *m && r.estimator == *e);
             let text = cell.map_or("-".into(), |r| cell_text(r, 6, 3));
             out += &format!(" | {text:>width$}");
         }

@@ -270,6 +270,17 @@ impl McapReader {
             .unwrap_or_default()
     }
 
+    /// Log time of the first and last message, ns since the Unix epoch, from the summary
+    /// (its statistics record, else the chunk index); `None` without a summary.
+    pub fn message_span_ns(&self) -> Option<(u64, u64)> {
+        let s = self.summary.as_ref()?;
+        s.message_span_ns.or_else(|| {
+            let start = s.chunks.iter().map(|c| c.start_ns).min()?;
+            let end = s.chunks.iter().map(|c| c.end_ns).max()?;
+            Some((start, end))
+        })
+    }
+
     /// Reads one attachment's content by name (the first with that name), by a scan of the
     /// summary's attachment index or, without one, of the file.
     pub fn attachment(&self, name: &str) -> Result<Option<Vec<u8>>, ReadError> {

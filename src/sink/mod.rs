@@ -7,7 +7,8 @@ pub mod parquet;
 pub mod report;
 pub mod rerun;
 
-use crate::identify::{RunReport, SummaryRow};
+use crate::estimate::EstimatorKind;
+use crate::identify::{Method, RunReport, SummaryRow};
 use crate::model::RobotModel;
 use crate::telemetry::InertialParameters;
 use std::collections::BTreeMap;
@@ -30,10 +31,10 @@ pub struct RunInfo {
     /// The complete effective configuration as TOML (`grapple identify --config` reads it
     /// back to the same settings).
     pub config_toml: String,
-    /// Method names run, e.g. `["contact", "momentum"]`.
-    pub methods: Vec<String>,
-    /// Estimator names run, e.g. `["ls", "rls", "rls-apsa", "tls"]`.
-    pub estimators: Vec<String>,
+    /// Methods run, in configuration order.
+    pub methods: Vec<Method>,
+    /// Estimators run, in configuration order.
+    pub estimators: Vec<EstimatorKind>,
 }
 
 impl RunInfo {
@@ -56,13 +57,19 @@ impl RunInfo {
             model,
             config_name: config_name.to_string(),
             config_toml: cfg.to_toml(),
-            methods: cfg.methods.iter().map(|m| m.name().to_string()).collect(),
-            estimators: cfg
-                .estimators
-                .iter()
-                .map(|e| e.name().to_string())
-                .collect(),
+            methods: cfg.methods.clone(),
+            estimators: cfg.estimators.clone(),
         }
+    }
+
+    /// The methods' names, e.g. `["contact", "momentum"]`.
+    pub fn method_names(&self) -> Vec<&'static str> {
+        self.methods.iter().map(|m| m.name()).collect()
+    }
+
+    /// The estimators' names, e.g. `["ls", "rls"]`.
+    pub fn estimator_names(&self) -> Vec<&'static str> {
+        self.estimators.iter().map(|e| e.name()).collect()
     }
 }
 

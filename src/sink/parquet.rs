@@ -109,8 +109,11 @@ pub fn file_metadata(info: &RunInfo) -> Vec<(String, String)> {
         ),
         ("grapple.config".to_string(), info.config_name.clone()),
         ("grapple.config_toml".to_string(), info.config_toml.clone()),
-        ("grapple.methods".to_string(), info.methods.join(",")),
-        ("grapple.estimators".to_string(), info.estimators.join(",")),
+        ("grapple.methods".to_string(), info.method_names().join(",")),
+        (
+            "grapple.estimators".to_string(),
+            info.estimator_names().join(","),
+        ),
         (
             "grapple.version".to_string(),
             env!("CARGO_PKG_VERSION").to_string(),
@@ -208,7 +211,7 @@ impl ParquetSink {
         for r in results.summary {
             summary.push(|row| {
                 row.str(r.method.name())
-                    .str(&r.estimator)
+                    .str(r.estimator.name())
                     .str(r.parameter)
                     .str(r.unit)
                     .f64(r.mean);
@@ -301,7 +304,7 @@ impl Sink for ParquetSink {
             row.f64(e.t)
                 .i64(window)
                 .str(e.method.name())
-                .str(e.estimator)
+                .str(e.estimator.name())
                 .opt_f64(e.parameters.mass);
             for v in &p[1..] {
                 row.f64(*v);
@@ -310,8 +313,8 @@ impl Sink for ParquetSink {
                 .str(e.solver_step2.name())
                 .f64(e.residual_step1)
                 .f64(e.residual_step2);
-            row.bool(e.verdict.plausible)
-                .opt_str((!e.verdict.plausible).then_some(e.verdict.reason.as_str()));
+            row.str(e.physical.name())
+                .opt_str(e.physical_reason.as_deref());
         });
         self.record(r);
         for (step, res) in [(1, e.residual_step1), (2, e.residual_step2)] {
@@ -319,7 +322,7 @@ impl Sink for ParquetSink {
                 row.f64(e.t)
                     .i64(window)
                     .str(e.method.name())
-                    .str(e.estimator)
+                    .str(e.estimator.name())
                     .i32(step)
                     .f64(res);
             });
@@ -339,7 +342,7 @@ impl Sink for ParquetSink {
         let r = self.events.push(|row| {
             row.f64(ev.t)
                 .str(e.method.name())
-                .str(e.estimator)
+                .str(e.estimator.name())
                 .i32(i32::from(e.step));
             row.str(ev.from.name())
                 .str(ev.to.name())

@@ -72,7 +72,7 @@ pub fn table6_markdown(rows: &[SummaryRow]) -> String {
     let lanes = crate::identify::summary::lanes(rows);
     let mut s = String::from("| parameter | unit | truth |");
     for (m, e) in &lanes {
-        let _ = write!(s, " {} {} |", m.name(), e);
+        let _ = write!(s, " {} {} |", m.name(), e.name());
     }
     s += "\n|---|---|---|";
     s += &"---|".repeat(lanes.len());
@@ -90,7 +90,7 @@ pub fn table6_markdown(rows: &[SummaryRow]) -> String {
         for (m, e) in &lanes {
             let cell = rows
                 .iter()
-                .find(|r| r.parameter == *p && r.method == *m && &r.estimator == e);
+                .find(|r| r.parameter == *p && r.method == *m && r.estimator == *e);
             let text = cell.map_or("-".into(), |r| crate::identify::summary::cell_text(r, 4, 2));
             let _ = write!(s, " {text} |");
         }
@@ -178,8 +178,8 @@ pub fn header_markdown(info: &RunInfo) -> String {
     let _ = writeln!(
         s,
         "- methods: {}; estimators: {}",
-        info.methods.join(", "),
-        info.estimators.join(", ")
+        info.method_names().join(", "),
+        info.estimator_names().join(", ")
     );
     for (k, v) in info
         .scenario
@@ -256,7 +256,7 @@ fn lane_lines(series: &ReportSeries, value: impl Fn(&SeriesPoint) -> f64) -> Vec
             *k += 1;
             let points = l.points.items().iter().map(|p| (p.t, value(p))).collect();
             Line {
-                label: format!("{} {}", l.method.name(), l.estimator),
+                label: format!("{} {}", l.method.name(), l.estimator.name()),
                 color,
                 points,
             }

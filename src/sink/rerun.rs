@@ -12,10 +12,10 @@
 //! | `errors/{p}/{method}/{estimator}` | error in % (as in the summary table), recordings with truth |
 //! | `residuals/{method}/step{1,2}/{estimator}` | norm of the a-priori residual (Eq 75) |
 //! | `identifiability/{method}` | log10 of the condition number, per window |
-//! | `plausibility/{method}/{estimator}` | 1 when the estimate is physical, else 0 |
+//! | `physical/{method}/{estimator}` | 1 when the estimate is a physical body, else 0 |
 //! | `events/switches` | text log: one entry per solver switch |
 //! | `events/spikes` | text log: one warning per sample the spike filter replaced, at its time (topic, field, score, stamp; at most 1000) |
-//! | `events/plausibility`, `events/conditioning` | text log: an estimate became (im)plausible, a method's data became ill- or well-conditioned |
+//! | `events/physical`, `events/conditioning` | text log: an estimate became (non-)physical, a method's data became ill- or well-conditioned |
 //! | `telemetry/base/{angular,linear}_velocity`, `telemetry/joints/{position,velocity}`, `telemetry/{wrist,contact}/{force,torque}` | the aligned samples, several values per row |
 //! | `scene/...` | the 3D scene ([`scene`]), at most 10 frames per second |
 //! | `summary` | the summary table, markdown, at the end |
@@ -36,6 +36,7 @@ mod summary;
 mod tracks;
 
 use crate::align::AlignedSample;
+use crate::estimate::EstimatorKind;
 use crate::identify::{EstimateRow, EventRow, IdentifiabilityRow, Parameters, Sink};
 use crate::sink::{RunInfo, RunResults};
 use ::rerun::{RecordingStream, RecordingStreamBuilder};
@@ -54,7 +55,14 @@ pub const FLUSH_PERIOD: f64 = 10.0;
 pub const CONNECT_TIMEOUT: Duration = Duration::from_secs(2);
 
 /// Estimators whose estimate the 3D scene shows, in order of preference.
-const SCENE_ESTIMATORS: [&str; 6] = ["rls-apsa", "rls", "rtls", "tls", "apsa", "ls"];
+const SCENE_ESTIMATORS: [EstimatorKind; 6] = [
+    EstimatorKind::RlsApsa,
+    EstimatorKind::Rls,
+    EstimatorKind::Rtls,
+    EstimatorKind::Tls,
+    EstimatorKind::Apsa,
+    EstimatorKind::Ls,
+];
 
 /// Where the Rerun data goes.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -69,7 +77,7 @@ pub enum RerunTarget {
 
 impl RerunTarget {
     /// Parses `spawn`, `connect`, `connect=URL` or `save=FILE.rrd` (the `--rerun` value).
-    pub fn parse(s: &str) -> Result<Self, RerunError> {
+    pub fn parse(s: &str) -> Result<Self, TargetError> {
         let s = s.trim();
         match s.split_once('=') {
             None if s == "spawn" => Ok(Self::Spawn),
@@ -80,19 +88,30 @@ impl RerunTarget {
             Some(("save", file)) if !file.trim().is_empty() => {
                 Ok(Self::Save(PathBuf::from(file.trim())))
             }
-            _ => Err(RerunError::Target(format!(
-                "`{s}`: expected spawn, connect, connect=URL or save=FILE.rrd"
-            ))),
+            _ => Err(TargetError {
+                value: s.to_string(),
+                reason: "expected spawn, connect, connect=URL or save=FILE.rrd".into(),
+            }),
         }
     }
 }
 
 impl std::str::FromStr for RerunTarget {
-    type Err = RerunError;
+    type Err = TargetError;
     /// As [`RerunTarget::parse`].
     fn from_str(s: &str) -> Result<Self, Self::Err> {
         Self::parse(s)
     }
+}
+
+/// A Rerun target (or its URL) that is not understood.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("`{value}`: {reason}")]
+pub struct TargetError {
+    /// The value given.
+    pub value: String,
+    /// What is wrong with it.
+    pub reason: String,
 }
 
 /// Errors of the Rerun sink. A missing viewer is not one (it is a warning).
@@ -100,7 +119,7 @@ impl std::str::FromStr for RerunTarget {
 pub enum RerunError {
     /// The `--rerun` value or the URL is not understood.
     #[error("--rerun {0}")]
-    Target(String),
+    Target(#[from] TargetError),
     /// The file could not be written.
     #[error("Rerun: {0}")]
     Open(String),
@@ -139,11 +158,9 @@ impl RerunSink {
         let opened = connection::open(&target, builder, CONNECT_TIMEOUT)?;
         let truth = info.truth.as_ref().map(Parameters::from_truth);
         let shown = SCENE_ESTIMATORS
-            .iter()
-            .find(|e| info.estimators.iter().any(|x| x == *e))
-            .map(|e| e.to_string())
-            .or_else(|| info.estimators.first().cloned())
-            .unwrap_or_default();
+            .into_iter()
+            .find(|e| info.estimators.contains(e))
+            .or_else(|| info.estimators.first().copied());
         let mut sink = Self {
             rec: opened.rec,
             health: opened.health,

@@ -5,14 +5,14 @@ use crate::common;
 
 use crate::synthetic;
 
-use grapple::batch::{BatchItem, BatchOptions, run_batch};
+use grapple::batch::{BatchItem, BatchOptions, RunnerError, run_batch_with};
 use std::path::{Path, PathBuf};
 
 const SAMPLES: usize = 801;
 
 /// Stands in for the lead's single-recording runner: a file holding `GARBAGE` is
 /// unreadable, anything else gets a synthetic run exported into `work`.
-fn fake_runner(path: &Path, work: &Path) -> Result<BatchItem, String> {
+fn fake_runner(path: &Path, work: &Path) -> Result<BatchItem, RunnerError> {
     let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
     if text.starts_with("GARBAGE") {
         return Err("not an MCAP file (bad magic)".into());
@@ -51,13 +51,14 @@ fn failing_recording_is_reported_and_the_others_finish() {
     std::fs::write(rec.join("notes.txt"), "not a recording").unwrap();
     let out = root.join("out");
     let inputs = vec![rec.clone(), rec.join("missing.mcap")];
-    let r = run_batch(
+    let r = run_batch_with(
         &inputs,
         &out,
         &BatchOptions {
             jobs: 2,
             progress: false,
             plots: true,
+            ..BatchOptions::default()
         },
         &fake_runner,
     )
@@ -119,13 +120,14 @@ fn failing_recording_is_reported_and_the_others_finish() {
     // a second batch into the same folder drops the partitions of a now-failing recording
     std::fs::write(rec.join("seed-01.mcap"), "GARBAGE").unwrap();
     let pattern = rec.join("seed-0?.mcap");
-    let r = run_batch(
+    let r = run_batch_with(
         &[pattern],
         &out,
         &BatchOptions {
             jobs: 1,
             progress: false,
             plots: false,
+            ..BatchOptions::default()
         },
         &fake_runner,
     )
@@ -133,7 +135,7 @@ fn failing_recording_is_reported_and_the_others_finish() {
     assert_eq!(r.status.iter().filter(|s| !s.ok).count(), 2);
     assert!(!out.join("estimates").join("recording=seed-01").exists());
     assert!(
-        run_batch(
+        run_batch_with(
             &[rec.join("nothing-*.mcap")],
             &out,
             &BatchOptions::default(),
@@ -161,13 +163,14 @@ fn every_table_reads_in_pyarrow_and_duckdb() {
     std::fs::create_dir_all(&rec).unwrap();
     let names = campaign(&rec, 4, &[3]);
     let out = tmp.path().join("out");
-    run_batch(
+    run_batch_with(
         &[rec.join("*.mcap")],
         &out,
         &BatchOptions {
             jobs: 2,
             progress: false,
             plots: false,
+            ..BatchOptions::default()
         },
         &fake_runner,
     )

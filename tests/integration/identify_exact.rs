@@ -6,22 +6,11 @@ use crate::common;
 use grapple::estimate::EstimatorKind;
 use grapple::identify::integrate::Rule;
 use grapple::identify::regressor::ContactFrame;
-use grapple::identify::{
-    Form, Identifier, IdentifyConfig, Method, Parameters, Preset as IdPreset, Sink,
-};
+use grapple::identify::{Form, IdentifyConfig, Method, NullSink, Parameters, Preset as IdPreset};
 use grapple::model::{Preset, preset};
 use grapple::sim::noise::NoiseLevel;
 use grapple::sim::scenario::Scenario;
 use grapple::telemetry::InertialParameters;
-
-struct Last(Vec<grapple::identify::EstimateRow>);
-impl Sink for Last {
-    fn estimate(&mut self, row: &grapple::identify::EstimateRow) {
-        self.0
-            .retain(|r| !(r.method == row.method && r.estimator == row.estimator));
-        self.0.push(row.clone());
-    }
-}
 
 /// Largest relative error over the parameters, each relative to the object's scale.
 fn worst_error(p: &Parameters, truth: &InertialParameters) -> [f64; 3] {
@@ -77,20 +66,11 @@ fn run_with(
     cfg.window.rule = rule;
     cfg.window.contact_frame = frame;
     cfg.estimators = vec![EstimatorKind::Ls];
-    let mut id = Identifier::new(truth.clone(), cfg);
-    let mut sink = Last(Vec::new());
-    for s in samples {
-        id.push(s, &mut sink);
-    }
-    let report = id.finish(&mut sink);
+    let report = common::identify(&truth, cfg, samples, &mut NullSink).report;
     assert!(report.windows > 30, "{} windows", report.windows);
-    let o = &truth.object;
-    let ip = InertialParameters {
-        mass: o.mass,
-        com: o.a,
-        inertia: o.inertia,
-    };
-    sink.0
+    let ip = common::object_truth(&truth);
+    report
+        .final_estimates
         .iter()
         .map(|r| (r.method, worst_error(&r.parameters, &ip)))
         .collect()

@@ -263,8 +263,7 @@ fn killed_export_leaves_only_complete_files() {
 
 #[test]
 fn report_of_a_simulated_run() {
-    use grapple::identify::summary::SummaryBuilder;
-    use grapple::identify::{Identifier, IdentifyConfig, Preset as IdPreset};
+    use grapple::identify::{IdentifyConfig, Preset as IdPreset};
     use grapple::model::{Preset, preset};
     use grapple::sim::scenario::Scenario;
     use grapple::sink::report::{ReportSeries, write_report};
@@ -278,30 +277,26 @@ fn report_of_a_simulated_run() {
         .and_then(|s| s.parse().ok())
         .unwrap_or(12.0);
     let samples = common::aligned_samples(&sc, &truth, false);
-    let cfg = IdentifyConfig::preset(IdPreset::Paper);
-    let span = cfg.summary_span.min(sc.duration / 4.0);
-    let mut id = Identifier::new(truth.clone(), cfg);
+    let mut cfg = IdentifyConfig::preset(IdPreset::Paper);
+    cfg.summary_span = cfg.summary_span.min(sc.duration / 4.0);
     let mut info = synthetic::info("paper-3dof-sim");
     info.model = truth.clone();
     let mut pq = ParquetSink::create(&dir, &info).unwrap();
     let mut series = ReportSeries::default();
-    let mut summary = SummaryBuilder::new(span);
-    let report = {
-        let mut tee = synthetic::Tee(vec![&mut pq, &mut series, &mut summary]);
-        for s in samples {
-            id.push(s, &mut tee);
-        }
-        id.finish(&mut tee)
-    };
-    let rows = summary.finish(info.truth.as_ref());
+    let run = common::identify(
+        &truth,
+        cfg,
+        samples,
+        &mut synthetic::Tee(vec![&mut pq, &mut series]),
+    );
     let results = grapple::sink::RunResults {
-        summary: &rows,
-        report: &report,
+        summary: &run.summary,
+        report: &run.report,
         align_report: String::new(),
         topics: Default::default(),
     };
     let tables = pq.finish(&results).unwrap();
-    assert_eq!(tables.rows("estimates"), Some(report.windows * 4));
+    assert_eq!(tables.rows("estimates"), Some(run.report.windows * 4));
     let written = write_report(&dir, &info, &results, &series).unwrap();
     for p in &written {
         assert!(

@@ -39,7 +39,7 @@ EXPECTED_TYPES = {
                   "contact_fz": pa.float64()},
     "estimates": {"t": pa.float64(), "window": pa.int64(), "method": pa.string(),
                   "estimator": pa.string(), "m": pa.float64(), "Izz": pa.float64(),
-                  "plausible": pa.bool_(), "reason": pa.string()},
+                  "physical": pa.string(), "physical_reason": pa.string()},
     "residuals": {"step": pa.int32(), "residual": pa.float64()},
     "events": {"t": pa.float64(), "from_solver": pa.string(), "update_index": pa.int64()},
     "identifiability": {"condition": pa.float64(), "ill_conditioned": pa.bool_()},

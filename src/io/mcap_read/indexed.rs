@@ -21,6 +21,9 @@ pub(crate) struct SummaryData {
     pub attachments: Vec<AttachmentInfo>,
     pub attachment_records: Vec<(u64, u64)>,
     pub metadata: Vec<MetadataInfo>,
+    /// The statistics record's `(message_start_time, message_end_time)`, ns, when the
+    /// summary has one and it counts messages.
+    pub message_span_ns: Option<(u64, u64)>,
 }
 
 /// Reads the footer and summary; `Ok(None)` when the file has no usable summary.
@@ -83,6 +86,9 @@ pub(crate) fn read_summary(file: &mut File, file_len: u64) -> std::io::Result<Op
                 out.attachment_records.push((a.offset, a.length));
             }
             Record::MetadataIndex(m) => meta_idx.push((m.offset, m.length, m.name.clone())),
+            Record::Statistics(st) if st.message_count > 0 => {
+                out.message_span_ns = Some((st.message_start_time, st.message_end_time));
+            }
             _ => {
                 reg.absorb(&rec);
             }

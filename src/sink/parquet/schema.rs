@@ -93,8 +93,8 @@ pub fn estimates() -> Schema {
         text("solver_step2"),
         f64c("residual_step1", "m/s", ""),
         f64c("residual_step2", "kg m^2/s", ""),
-        field("plausible", DataType::Boolean, false, "", ""),
-        field("reason", DataType::Utf8, true, "", ""),
+        text("physical"),
+        field("physical_reason", DataType::Utf8, true, "", ""),
     ]);
     Schema::new(f)
 }

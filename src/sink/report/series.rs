@@ -1,6 +1,7 @@
 //! Bounded-memory estimate series for the plots: a [`Sink`] that keeps, per lane, at most
 //! `cap` evenly spaced points (stride doubling) plus the latest one, and the switching events.
 
+use crate::estimate::EstimatorKind;
 use crate::identify::{EstimateRow, EventRow, IdentifiabilityRow, Method, Sink};
 use std::collections::BTreeMap;
 
@@ -78,8 +79,8 @@ pub struct SwitchMark {
 pub struct LaneSeries {
     /// Method.
     pub method: Method,
-    /// Estimator name.
-    pub estimator: String,
+    /// Estimator.
+    pub estimator: EstimatorKind,
     /// Kept points.
     pub points: Decimated<SeriesPoint>,
     /// Switches (at most `cap` kept).
@@ -90,7 +91,8 @@ pub struct LaneSeries {
 #[derive(Debug, Clone)]
 pub struct ReportSeries {
     cap: usize,
-    lanes: BTreeMap<(Method, String), LaneSeries>,
+    /// Keyed by method and estimator name (the plots' lane order).
+    lanes: BTreeMap<(Method, &'static str), LaneSeries>,
     conditions: BTreeMap<Method, Decimated<(f64, f64)>>,
 }
 
@@ -111,13 +113,13 @@ impl ReportSeries {
         }
     }
 
-    fn lane(&mut self, method: Method, estimator: &str) -> &mut LaneSeries {
+    fn lane(&mut self, method: Method, estimator: EstimatorKind) -> &mut LaneSeries {
         let cap = self.cap;
         self.lanes
-            .entry((method, estimator.to_string()))
+            .entry((method, estimator.name()))
             .or_insert_with(|| LaneSeries {
                 method,
-                estimator: estimator.to_string(),
+                estimator,
                 points: Decimated::new(cap),
                 switches: Vec::new(),
             })

@@ -152,9 +152,10 @@ pub(super) fn open(
         }
     };
     let uri = ::rerun::external::re_uri::ProxyUri::from_str(&url).map_err(|e| {
-        RerunError::Target(format!(
-            "`{url}` is not a Rerun gRPC proxy URL (rerun+http://HOST:PORT/proxy): {e}"
-        ))
+        RerunError::Target(super::TargetError {
+            value: url.clone(),
+            reason: format!("not a Rerun gRPC proxy URL (rerun+http://HOST:PORT/proxy): {e}"),
+        })
     })?;
     let rec = builder.buffered()?;
     let inner = Arc::new(GrpcSink::new(uri));

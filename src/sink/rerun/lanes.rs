@@ -1,12 +1,12 @@
-//! Per-lane series (estimates, truth, errors, residuals, plausibility, switch markers),
+//! Per-lane series (estimates, truth, errors, residuals, physical verdict, switch markers),
 //! identifiability per method, and the `events` text log.
 
 use super::RerunError;
 use super::columns::{Columns, SeriesId, Style, TIMELINE};
 use super::scene::{TRUTH_COLOR, method_color};
-use crate::estimate::SwitchCriterion;
+use crate::estimate::{EstimatorKind, SwitchCriterion};
 use crate::identify::output::PARAMETER_NAMES;
-use crate::identify::{EstimateRow, EventRow, IdentifiabilityRow, Method, Parameters};
+use crate::identify::{EstimateRow, EventRow, IdentifiabilityRow, Method, Parameters, Physical};
 use ::rerun::{RecordingStream, TextLog, TextLogLevel};
 
 /// Recording time between two rows of a lane's series (and of the truth and the
@@ -21,15 +21,15 @@ pub(super) fn shade(c: [u8; 3], i: usize, n: usize) -> [u8; 3] {
 
 struct Lane {
     method: Method,
-    estimator: &'static str,
+    estimator: EstimatorKind,
     est: [SeriesId; 10],
     err: Option<[SeriesId; 10]>,
     res: [SeriesId; 2],
-    plausible: SeriesId,
+    physical: SeriesId,
     marks: [Option<SeriesId>; 10],
     color: [u8; 3],
     pending: Vec<EventRow>,
-    last_plausible: Option<bool>,
+    last_physical: Option<Physical>,
     last_t: Option<f64>,
 }
 
@@ -52,7 +52,7 @@ struct Truth {
 pub(super) struct Lanes {
     truth: Option<Truth>,
     truth_ids: Option<[SeriesId; 10]>,
-    estimators: Vec<String>,
+    estimators: Vec<EstimatorKind>,
     lanes: Vec<Lane>,
     idents: Vec<Ident>,
     last_truth: Option<f64>,
@@ -60,7 +60,7 @@ pub(super) struct Lanes {
 
 impl Lanes {
     /// Lanes of a run with this truth and these estimators (for colours).
-    pub(super) fn new(truth: Option<Parameters>, estimators: Vec<String>) -> Self {
+    pub(super) fn new(truth: Option<Parameters>, estimators: Vec<EstimatorKind>) -> Self {
         let truth = truth.map(|p| Truth {
             p,
             scales: p.error_scales(),
@@ -85,7 +85,7 @@ impl Lanes {
         cols: &mut Columns,
         rec: &RecordingStream,
         method: Method,
-        estimator: &'static str,
+        estimator: EstimatorKind,
     ) -> Result<usize, RerunError> {
         if let Some(i) = self
             .lanes
@@ -97,10 +97,10 @@ impl Lanes {
         let k = self
             .estimators
             .iter()
-            .position(|e| e == estimator)
+            .position(|e| *e == estimator)
             .unwrap_or(self.estimators.len());
         let color = shade(method_color(method), k, self.estimators.len() + 1);
-        let (m, e) = (method.name(), estimator);
+        let (m, e) = (method.name(), estimator.name());
         let label = format!("{m} {e}");
         let line = |name: &str| Style::Lines {
             names: vec![name.to_string()],
@@ -113,7 +113,7 @@ impl Lanes {
             PARAMETER_NAMES.map(|p| cols.add(format!("errors/{p}/{m}/{e}"), 1, line(&label)))
         });
         let res = [1, 2].map(|s| cols.add(format!("residuals/{m}/step{s}/{e}"), 1, line(&label)));
-        let plausible = cols.add(format!("plausibility/{m}/{e}"), 1, line(&label));
+        let physical = cols.add(format!("physical/{m}/{e}"), 1, line(&label));
         if self.truth.is_some() && self.truth_ids.is_none() {
             let t = Style::Lines {
                 names: vec!["truth".into()],
@@ -131,17 +131,17 @@ impl Lanes {
             est,
             err,
             res,
-            plausible,
+            physical,
             marks: [None; 10],
             color,
             pending: Vec::new(),
-            last_plausible: None,
+            last_physical: None,
             last_t: None,
         });
         Ok(self.lanes.len() - 1)
     }
 
-    /// One estimate row: estimates, truth, errors, residuals, plausibility, and the
+    /// One estimate row: estimates, truth, errors, residuals, physical verdict, and the
     /// markers of the switches reported for this lane since its previous row.
     pub(super) fn estimate(
         &mut self,
@@ -169,7 +169,7 @@ impl Lanes {
             lane.last_t = Some(row.t);
             lane.series(cols, rec, row, &v, truth)?;
         }
-        lane.verdict(rec, row)?;
+        lane.physical(rec, row)?;
         lane.markers(cols, rec, row, &v)
     }
 }
@@ -200,39 +200,34 @@ impl Lane {
         }
         cols.push(rec, self.res[0], row.t, &[row.residual_step1])?;
         cols.push(rec, self.res[1], row.t, &[row.residual_step2])?;
-        let ok = row.verdict.plausible;
-        cols.push(rec, self.plausible, row.t, &[if ok { 1.0 } else { 0.0 }])
+        let ok = row.physical == Physical::Yes;
+        cols.push(rec, self.physical, row.t, &[if ok { 1.0 } else { 0.0 }])
     }
 
-    /// A text log entry when the plausibility verdict changes.
-    fn verdict(&mut self, rec: &RecordingStream, row: &EstimateRow) -> Result<(), RerunError> {
-        let ok = row.verdict.plausible;
-        if self.last_plausible != Some(ok) {
-            if self.last_plausible.is_some() || !ok {
+    /// A text log entry when the physical verdict changes.
+    fn physical(&mut self, rec: &RecordingStream, row: &EstimateRow) -> Result<(), RerunError> {
+        if self.last_physical != Some(row.physical) {
+            let ok = row.physical == Physical::Yes;
+            if self.last_physical.is_some() || !ok {
+                let lane = format!("{} {}", row.method.name(), row.estimator.name());
                 let (text, level) = if ok {
                     (
-                        format!(
-                            "{} {}: estimate plausible again",
-                            row.method.name(),
-                            row.estimator
-                        ),
+                        format!("{lane}: estimate physical again"),
                         TextLogLevel::INFO,
                     )
                 } else {
                     (
                         format!(
-                            "{} {}: estimate not plausible ({})",
-                            row.method.name(),
-                            row.estimator,
-                            row.verdict.reason
+                            "{lane}: estimate not physical ({})",
+                            row.physical_reason.as_deref().unwrap_or_default()
                         ),
                         TextLogLevel::WARN,
                     )
                 };
                 rec.set_duration_secs(TIMELINE, row.t);
-                rec.log("events/plausibility", &TextLog::new(text).with_level(level))?;
+                rec.log("events/physical", &TextLog::new(text).with_level(level))?;
             }
-            self.last_plausible = Some(ok);
+            self.last_physical = Some(row.physical);
         }
         Ok(())
     }
@@ -260,7 +255,11 @@ impl Lane {
                 let id = match self.marks[k] {
                     Some(id) => id,
                     None => {
-                        let (m, est, p) = (self.method.name(), self.estimator, PARAMETER_NAMES[k]);
+                        let (m, est, p) = (
+                            self.method.name(),
+                            self.estimator.name(),
+                            PARAMETER_NAMES[k],
+                        );
                         let style = Style::Points {
                             name: format!("{m} {est} switch"),
                             color: self.color,
@@ -296,7 +295,7 @@ impl Lanes {
         let text = format!(
             "{} {} step {}: {} -> {}, {why} {:.3e} vs threshold {:.3e} (update {})",
             row.method.name(),
-            row.estimator,
+            row.estimator.name(),
             row.step,
             e.from.name(),
             e.to.name(),

@@ -5,6 +5,7 @@
 use super::RerunError;
 use super::tracks::{Kind, Track};
 use crate::align::AlignedSample;
+use crate::estimate::EstimatorKind;
 use crate::identify::{Method, Parameters};
 use crate::kinematics::{ChainKinematics, forward};
 use crate::model::{RobotModel, inertia_from_vector};
@@ -103,8 +104,8 @@ fn box_half_sizes(model: &RobotModel) -> [f32; 3] {
 pub(super) struct Scene {
     half: [f32; 3],
     last: Option<f64>,
-    /// Estimator whose estimate each method shows.
-    pub(super) shown: String,
+    /// Estimator whose estimate each method shows (none: no estimates shown).
+    pub(super) shown: Option<EstimatorKind>,
     estimates: Vec<(Method, Parameters)>,
     chain: [Track; 7],
     /// Per shown object (truth, then methods): its label, colour and com / inertia tracks.
@@ -113,7 +114,7 @@ pub(super) struct Scene {
 
 impl Scene {
     /// A scene for `model`, showing `shown` estimator's estimates.
-    pub(super) fn new(model: &RobotModel, shown: String) -> Self {
+    pub(super) fn new(model: &RobotModel, shown: Option<EstimatorKind>) -> Self {
         let chain = [
             Track::new("scene/spacecraft", Kind::Box),
             Track::new("scene/links", Kind::Strip),
@@ -140,8 +141,8 @@ impl Scene {
     }
 
     /// Remembers the latest estimate of `method` (shown estimator only).
-    pub(super) fn estimate(&mut self, method: Method, estimator: &str, p: &Parameters) {
-        if estimator != self.shown {
+    pub(super) fn estimate(&mut self, method: Method, estimator: EstimatorKind, p: &Parameters) {
+        if Some(estimator) != self.shown {
             return;
         }
         match self.estimates.iter_mut().find(|(m, _)| *m == method) {
@@ -192,7 +193,7 @@ impl Scene {
                     let label = if key == "truth" {
                         key.clone()
                     } else {
-                        format!("{key} {}", self.shown)
+                        format!("{key} {}", self.shown.map_or("", EstimatorKind::name))
                     };
                     let com = Points3D::update_fields()
                         .with_radii([0.04])

@@ -115,3 +115,44 @@ pub fn simulate(dir: &std::path::Path, name: &str, args: &[&str]) -> std::path::
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     out
 }
+
+/// The object of `model` as true parameters.
+pub fn object_truth(model: &RobotModel) -> grapple::telemetry::InertialParameters {
+    let o = &model.object;
+    grapple::telemetry::InertialParameters {
+        mass: o.mass,
+        com: o.a,
+        inertia: o.inertia,
+    }
+}
+
+/// The tests' one feed, finish and summarise loop: identifies `samples` against the
+/// analysis `model` with `cfg` (the library's [`grapple::run::identify_samples`]), every
+/// row also to `sink`, the summary's errors against the model's object.
+pub fn identify(
+    model: &RobotModel,
+    cfg: grapple::identify::IdentifyConfig,
+    samples: impl IntoIterator<Item = AlignedSample>,
+    sink: &mut dyn grapple::identify::Sink,
+) -> grapple::run::Identified {
+    let truth = object_truth(model);
+    grapple::run::identify_samples(model.clone(), cfg, samples, sink, Some(&truth))
+}
+
+/// A sink that keeps every estimate and event row.
+#[derive(Default)]
+pub struct Rows {
+    /// Every estimate, in order.
+    pub estimates: Vec<grapple::identify::EstimateRow>,
+    /// Every solver switch, in order.
+    pub events: Vec<grapple::identify::EventRow>,
+}
+
+impl grapple::identify::Sink for Rows {
+    fn estimate(&mut self, row: &grapple::identify::EstimateRow) {
+        self.estimates.push(row.clone());
+    }
+    fn event(&mut self, row: &grapple::identify::EventRow) {
+        self.events.push(row.clone());
+    }
+}

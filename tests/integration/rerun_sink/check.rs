@@ -34,7 +34,7 @@ pub fn check_contents(bin: &Path, file: &Path, c: &Counts) {
         for s in [1, 2] {
             assert_eq!(rows(&format!("/residuals/{m}/step{s}/{e}")), *n);
         }
-        assert_eq!(rows(&format!("/plausibility/{m}/{e}")), *n);
+        assert_eq!(rows(&format!("/physical/{m}/{e}")), *n);
     }
     for p in grapple::identify::output::PARAMETER_NAMES {
         assert_eq!(rows(&format!("/estimates/{p}/truth")), windows);

@@ -4,7 +4,7 @@
 use grapple::align::AlignedSample;
 use grapple::estimate::EstimatorKind;
 use grapple::identify::{
-    EstimateRow, EventRow, IdentifiabilityRow, Identifier, IdentifyConfig, Preset as IdPreset, Sink,
+    EstimateRow, EventRow, IdentifiabilityRow, IdentifyConfig, Preset as IdPreset, Sink,
 };
 use grapple::model::{Preset, preset};
 use grapple::sim::scenario::Scenario;
@@ -70,7 +70,7 @@ impl Sink for Tee {
         *self
             .counts
             .estimates
-            .entry((r.method.name().into(), r.estimator.into()))
+            .entry((r.method.name().into(), r.estimator.name().into()))
             .or_default() += 1;
         self.counts.windows.insert(r.window, ());
         self.sink.estimate(r);
@@ -126,18 +126,17 @@ pub fn run_with(target: RerunTarget, seconds: f64, midway: impl FnOnce()) -> (Co
         sink,
         counts: Counts::default(),
     };
-    let mut id = Identifier::new(truth, cfg);
     let half = samples.len() / 2;
     let mut midway = Some(midway);
-    for (i, s) in samples.into_iter().enumerate() {
+    let samples = samples.into_iter().enumerate().map(|(i, s)| {
         if i == half
             && let Some(f) = midway.take()
         {
             f();
         }
-        id.push(s, &mut tee);
-    }
-    let report = id.finish(&mut tee);
+        s
+    });
+    let report = crate::common::identify(&truth, cfg, samples, &mut tee).report;
     assert!(report.windows > 0);
     tee.counts.rejections = report.rejected.len() as u64;
     assert!(tee.counts.rejections >= 2, "{:?}", report.rejected);

@@ -18,11 +18,11 @@ use std::collections::BTreeMap;
 use std::path::Path;
 
 /// Lanes of the synthetic run.
-pub const LANES: [(Method, &str); 4] = [
-    (Method::Contact, "rls"),
-    (Method::Contact, "rls-apsa"),
-    (Method::Momentum, "rls"),
-    (Method::Momentum, "rls-apsa"),
+pub const LANES: [(Method, EstimatorKind); 4] = [
+    (Method::Contact, EstimatorKind::Rls),
+    (Method::Contact, EstimatorKind::RlsApsa),
+    (Method::Momentum, EstimatorKind::Rls),
+    (Method::Momentum, EstimatorKind::RlsApsa),
 ];
 
 /// The 3-DOF preset's object as truth.
@@ -96,14 +96,16 @@ pub fn estimate(k: u64, t: f64, lane: usize) -> EstimateRow {
         tr.com * f,
         &i,
     );
-    let switched = estimator == "rls-apsa" && t >= 2.0;
+    let switched = estimator == EstimatorKind::RlsApsa && t >= 2.0;
     let solver = if switched { Solver::Apsa } else { Solver::Rls };
+    let (physical, physical_reason) = parameters.physical();
     EstimateRow {
         t,
         window: k,
         method,
         estimator,
-        verdict: parameters.verdict(),
+        physical,
+        physical_reason,
         parameters,
         solver_step1: solver,
         solver_step2: solver,
@@ -131,7 +133,7 @@ pub fn feed(sink: &mut dyn Sink, samples: usize, mut pause: impl FnMut(usize)) -
                 });
             }
             for (lane, &(method, estimator)) in LANES.iter().enumerate() {
-                if estimator == "rls-apsa" && (s.t - 2.0).abs() < 1e-9 {
+                if estimator == EstimatorKind::RlsApsa && (s.t - 2.0).abs() < 1e-9 {
                     for step in [1, 2] {
                         let event = SwitchEvent {
                             t: s.t,
@@ -198,8 +200,8 @@ pub fn report(windows: u64) -> RunReport {
 /// Summary rows of [`feed`]'s estimates (a [`SummaryBuilder`] over the last 1 s).
 pub fn summary(samples: usize) -> Vec<SummaryRow> {
     let mut b = SummaryBuilder::new(1.0);
-    feed(&mut b, samples, |_| {});
-    b.finish(Some(&truth()))
+    let windows = feed(&mut b, samples, |_| {});
+    b.finish(Some(&truth()), &report(windows))
 }
 
 pub use grapple::identify::Fanout as Tee;
@@ -232,8 +234,8 @@ pub fn export(
         samples,
         |_| {},
     );
-    let rows = summary.finish(info.truth.as_ref());
     let report = report(windows);
+    let rows = summary.finish(info.truth.as_ref(), &report);
     let results = grapple::sink::RunResults {
         summary: &rows,
         report: &report,

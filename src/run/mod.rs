@@ -1,0 +1,661 @@
+//! One recording through every stage: its facts (model attachment, scenario metadata,
+//! truth), the reader and aligner, the identifiers, the summary and the sinks (Rerun,
+//! Parquet, report). [`identify_recording`] is what `grapple identify`, `grapple demo`,
+//! `grapple batch` and the tests run; [`identify_samples`] is its identification part for
+//! samples already in memory.
+//!
+//! Two cores: with [`RunOptions::threads`] 2 (the default) the recording is read, decoded
+//! and aligned on a second thread, which hands the aligned samples over in batches through
+//! a bounded channel; identification and the sinks run on the calling thread. The samples,
+//! their order and so every result are the same as with `threads` 1, which runs both
+//! inline.
+
+mod error;
+mod facts;
+mod progress;
+
+pub use error::RunError;
+pub use facts::{RecordingFacts, recording_facts};
+pub use progress::Progress;
+
+use crate::align::{AlignReport, AlignedFile, AlignedSample, FileAlignOptions, PipelineError};
+use crate::identify::summary::SummaryBuilder;
+use crate::identify::{Fanout, Identifier, IdentifyConfig, Preset, RunReport, Sink, SummaryRow};
+use crate::io::mapping::Mapping;
+use crate::io::mcap_read::ReadOptions;
+use crate::model::{RobotModel, load_model};
+use crate::sink::parquet::ParquetSink;
+use crate::sink::report::{ReportSeries, write_report};
+use crate::sink::rerun::{RerunSink, RerunTarget};
+use crate::sink::{RunInfo, RunResults};
+use crate::telemetry::InertialParameters;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// Aligned samples per batch handed from the reading thread to the identifying one.
+pub const BATCH_SAMPLES: usize = 256;
+
+/// Batches the channel between the two threads holds at most (the reader waits beyond).
+const CHANNEL_BATCHES: usize = 8;
+
+/// Where the identification settings come from.
+#[derive(Debug, Clone, PartialEq)]
+pub enum ConfigSource {
+    /// A named preset.
+    Preset(Preset),
+    /// A configuration file (TOML, `schemas/identify.schema.json`).
+    File(PathBuf),
+    /// Settings given directly, with the name the report and the tables show.
+    Given {
+        /// The settings.
+        config: Box<IdentifyConfig>,
+        /// Their name.
+        name: String,
+    },
+}
+
+impl Default for ConfigSource {
+    /// The `grapple` preset.
+    fn default() -> Self {
+        ConfigSource::Preset(Preset::Grapple)
+    }
+}
+
+/// The name of an identification preset: `grapple` or `paper`.
+pub fn preset_name(p: Preset) -> &'static str {
+    match p {
+        Preset::Grapple => "grapple",
+        Preset::Paper => "paper",
+    }
+}
+
+/// `grapple` and `paper` as command-line values.
+impl clap::ValueEnum for Preset {
+    fn value_variants<'a>() -> &'a [Self] {
+        &[Preset::Grapple, Preset::Paper]
+    }
+
+    fn to_possible_value(&self) -> Option<clap::builder::PossibleValue> {
+        Some(clap::builder::PossibleValue::new(preset_name(*self)))
+    }
+}
+
+/// What a run writes besides its summary.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Sinks {
+    /// Stream to a Rerun viewer or an `.rrd` file.
+    pub rerun: Option<RerunTarget>,
+    /// Write the Parquet tables into this directory.
+    pub parquet: Option<PathBuf>,
+    /// Write the report (`summary.md`, plots) into this directory.
+    pub report: Option<PathBuf>,
+}
+
+/// How to identify one recording.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunOptions {
+    /// The identification settings.
+    pub config: ConfigSource,
+    /// Analysis model file (TOML or URDF) instead of the recording's attachment.
+    pub model: Option<PathBuf>,
+    /// Topic mapping file (TOML).
+    pub mapping: Option<PathBuf>,
+    /// Skip corrupt chunks with a warning instead of failing.
+    pub lenient: bool,
+    /// Identify from this time on, s after the first aligned sample (earlier samples are
+    /// read but not used).
+    pub from: Option<f64>,
+    /// Identify up to this time, s after the first aligned sample.
+    pub to: Option<f64>,
+    /// Summary span: mean over the last this many seconds (instead of the config's).
+    pub last: Option<f64>,
+    /// Rerun, Parquet, report.
+    pub sinks: Sinks,
+    /// Show a progress bar on stderr when it is a terminal.
+    pub progress: bool,
+    /// 1: read, align and identify on the calling thread; 2 or more: read and align on a
+    /// second thread (the results are the same).
+    pub threads: usize,
+}
+
+impl Default for RunOptions {
+    /// The `grapple` preset, the recording's model and topics, no sinks, no progress bar,
+    /// two threads.
+    fn default() -> Self {
+        Self {
+            config: ConfigSource::default(),
+            model: None,
+            mapping: None,
+            lenient: false,
+            from: None,
+            to: None,
+            last: None,
+            sinks: Sinks::default(),
+            progress: false,
+            threads: 2,
+        }
+    }
+}
+
+/// What one identification produced: everything `grapple identify` prints and the sinks
+/// were given.
+#[derive(Debug, Clone)]
+pub struct Outcome {
+    /// The recording.
+    pub file: PathBuf,
+    /// What the recording says about itself.
+    pub facts: RecordingFacts,
+    /// The analysis model used.
+    pub model: RobotModel,
+    /// The effective settings.
+    pub config: IdentifyConfig,
+    /// Their name: the preset's, or the configuration file's path.
+    pub config_name: String,
+    /// The paper's Table 6 as rows.
+    pub summary: Vec<SummaryRow>,
+    /// Windows, rejections, ill-conditioned stretches, final estimates, intervals.
+    pub report: RunReport,
+    /// What the aligner decided.
+    pub align: AlignReport,
+    /// The topic each role was read from (`base` -> `/spacecraft/odom`).
+    pub topics: BTreeMap<String, String>,
+    /// Byte offset where reading of a truncated file stopped; the results cover the data
+    /// before it.
+    pub stopped_at: Option<u64>,
+    /// Sinks that could not do their part (the run went on without them).
+    pub warnings: Vec<String>,
+}
+
+impl Outcome {
+    /// The end-of-run results as the sinks see them.
+    pub fn results(&self) -> RunResults<'_> {
+        RunResults {
+            summary: &self.summary,
+            report: &self.report,
+            align_report: self.align.to_text(),
+            topics: self.topics.clone(),
+        }
+    }
+}
+
+/// What identifying a stream of samples gave.
+#[derive(Debug, Clone)]
+pub struct Identified {
+    /// Windows, rejections, ill-conditioned stretches, final estimates, intervals.
+    pub report: RunReport,
+    /// The paper's Table 6 as rows (errors against the truth when it was given).
+    pub summary: Vec<SummaryRow>,
+}
+
+/// An identifier with the summary of its estimates: push samples, then finish.
+pub struct Identification {
+    identifier: Identifier,
+    summary: SummaryBuilder,
+}
+
+/// The summary and the caller's sink, as one sink (built per sample, allocation-free).
+struct WithSummary<'a> {
+    summary: &'a mut SummaryBuilder,
+    sink: &'a mut dyn Sink,
+}
+
+impl Sink for WithSummary<'_> {
+    fn aligned(&mut self, s: &AlignedSample) {
+        self.sink.aligned(s);
+    }
+    fn estimate(&mut self, r: &crate::identify::EstimateRow) {
+        self.summary.estimate(r);
+        self.sink.estimate(r);
+    }
+    fn event(&mut self, r: &crate::identify::EventRow) {
+        self.sink.event(r);
+    }
+    fn identifiability(&mut self, r: &crate::identify::IdentifiabilityRow) {
+        self.sink.identifiability(r);
+    }
+}
+
+impl Identification {
+    /// Identification with `config` against the analysis `model`.
+    pub fn new(model: RobotModel, config: IdentifyConfig) -> Self {
+        let summary = SummaryBuilder::new(config.summary_span);
+        Self {
+            identifier: Identifier::new(model, config),
+            summary,
+        }
+    }
+
+    /// Feeds one aligned sample; what it produces goes to the summary and to `sink`.
+    pub fn push(&mut self, sample: AlignedSample, sink: &mut dyn Sink) {
+        let mut both = WithSummary {
+            summary: &mut self.summary,
+            sink,
+        };
+        self.identifier.push(sample, &mut both);
+    }
+
+    /// Flushes the identifier (into the summary and `sink`) and summarises: the run
+    /// report and the summary rows, with errors against `truth` when it is given.
+    pub fn finish(self, sink: &mut dyn Sink, truth: Option<&InertialParameters>) -> Identified {
+        let Self {
+            identifier,
+            mut summary,
+        } = self;
+        let report = identifier.finish(&mut WithSummary {
+            summary: &mut summary,
+            sink,
+        });
+        Identified {
+            summary: summary.finish(truth, &report),
+            report,
+        }
+    }
+}
+
+/// Identifies `samples` with `config` against the analysis `model`: every row also goes to
+/// `sink`; the summary has errors against `truth` when it is given.
+pub fn identify_samples(
+    model: RobotModel,
+    config: IdentifyConfig,
+    samples: impl IntoIterator<Item = AlignedSample>,
+    sink: &mut dyn Sink,
+    truth: Option<&InertialParameters>,
+) -> Identified {
+    let mut run = Identification::new(model, config);
+    for s in samples {
+        run.push(s, sink);
+    }
+    run.finish(sink, truth)
+}
+
+/// Identifies the recording at `source` as `options` say; see [`identify_recording_with`].
+pub fn identify_recording(source: &Path, options: &RunOptions) -> Result<Outcome, RunError> {
+    identify_recording_with(source, options, &mut crate::identify::NullSink)
+}
+
+/// Identifies the recording at `source` as `options` say, every row also to `extra`.
+///
+/// Reads the recording's facts, resolves the model (`options.model`, else the attachment)
+/// and the settings, aligns the telemetry, identifies the samples between `options.from`
+/// and `options.to`, and writes the sinks. A run that fails part way, or forms no window,
+/// is an error that still carries its results ([`RunError::partial`]).
+pub fn identify_recording_with(
+    source: &Path,
+    options: &RunOptions,
+    extra: &mut dyn Sink,
+) -> Result<Outcome, RunError> {
+    let file = source.to_path_buf();
+    let facts = recording_facts(source, options.lenient)?;
+    let model = analysis_model(source, options, &facts)?;
+    let (config, config_name) = resolve_config(source, options)?;
+    let mut samples = open_aligned(source, options, &model)?;
+    let info = RunInfo {
+        scenario: facts.scenario.clone(),
+        truth: facts.truth,
+        ..RunInfo::new(source, model.clone(), &config_name, &config)
+    };
+    let mut sinks = RunSinks::open(&file, &options.sinks, &info)?;
+    let span = Span {
+        from: options.from,
+        to: options.to,
+    };
+    let mut progress = Progress::new(
+        options.progress,
+        &info.recording,
+        span.origin(),
+        span.total(facts.duration_s()),
+    );
+    let mut run = Identification::new(model.clone(), config.clone());
+    let mut last_t = None;
+    let (identified, failure) = {
+        let mut fanout = sinks.fanout(extra);
+        let failure = stream(&mut samples, span, options.threads, |batch| {
+            last_t = batch.last().map(|s| s.t).or(last_t);
+            for s in batch {
+                run.push(s, &mut fanout);
+            }
+            if let Some(t) = last_t {
+                progress.at(t);
+            }
+        });
+        (run.finish(&mut fanout, facts.truth.as_ref()), failure)
+    };
+    progress.finish();
+    let mut outcome = Outcome {
+        file: file.clone(),
+        facts,
+        model,
+        config,
+        config_name,
+        summary: identified.summary,
+        report: identified.report,
+        align: samples.report().clone(),
+        topics: role_topics(&samples),
+        stopped_at: samples.stopped_at(),
+        warnings: Vec::new(),
+    };
+    outcome.warnings = sinks.finish(&file, &info, &outcome)?;
+    if let Some(error) = failure {
+        return Err(RunError::Interrupted {
+            file,
+            time: last_t,
+            error: Box::new(error),
+            partial: Box::new(outcome),
+        });
+    }
+    if outcome.report.windows == 0 {
+        return Err(RunError::NoWindows {
+            file,
+            from: options.from,
+            to: options.to,
+            partial: Box::new(outcome),
+        });
+    }
+    Ok(outcome)
+}
+
+/// The analysis model: the file `options.model`, else the recording's attachment.
+fn analysis_model(
+    source: &Path,
+    options: &RunOptions,
+    facts: &RecordingFacts,
+) -> Result<RobotModel, RunError> {
+    match &options.model {
+        Some(path) => load_model(path).map_err(|error| RunError::Model {
+            file: source.to_path_buf(),
+            path: path.clone(),
+            error,
+        }),
+        None => facts.model.clone().ok_or_else(|| RunError::NoModel {
+            file: source.to_path_buf(),
+        }),
+    }
+}
+
+/// The settings `options` ask for, with their name, and the span checked.
+pub fn resolve_config(
+    source: &Path,
+    options: &RunOptions,
+) -> Result<(IdentifyConfig, String), RunError> {
+    let file = || source.to_path_buf();
+    let (mut config, name) = match &options.config {
+        ConfigSource::File(path) => {
+            let text = std::fs::read_to_string(path).map_err(|error| RunError::ConfigRead {
+                file: file(),
+                path: path.clone(),
+                error,
+            })?;
+            let c = IdentifyConfig::from_toml_str(&text).map_err(|reason| RunError::Config {
+                file: file(),
+                what: format!("config {}", path.display()),
+                reason,
+            })?;
+            (c, path.display().to_string())
+        }
+        ConfigSource::Preset(p) => (IdentifyConfig::preset(*p), preset_name(*p).to_string()),
+        ConfigSource::Given { config, name } => (config.as_ref().clone(), name.clone()),
+    };
+    for (option, v) in [("--from", options.from), ("--to", options.to)] {
+        if let Some(value) = v
+            && !value.is_finite()
+        {
+            return Err(RunError::Time {
+                file: file(),
+                option,
+                value,
+            });
+        }
+    }
+    if let (Some(from), Some(to)) = (options.from, options.to)
+        && from >= to
+    {
+        return Err(RunError::EmptySpan {
+            file: file(),
+            from,
+            to,
+        });
+    }
+    if let Some(last) = options.last {
+        config.summary_span = last;
+        config.validate().map_err(|reason| RunError::Config {
+            file: file(),
+            what: format!("--last {last}"),
+            reason,
+        })?;
+    }
+    Ok((config, name))
+}
+
+/// The aligned samples of the recording, with the model's joint order.
+fn open_aligned(
+    source: &Path,
+    options: &RunOptions,
+    model: &RobotModel,
+) -> Result<AlignedFile, RunError> {
+    let mapping = match &options.mapping {
+        Some(path) => Some(Mapping::from_file(path).map_err(|error| RunError::Mapping {
+            file: source.to_path_buf(),
+            path: path.clone(),
+            error: Box::new(error),
+        })?),
+        None => None,
+    };
+    let align = FileAlignOptions {
+        read: ReadOptions {
+            lenient: options.lenient,
+            ..Default::default()
+        },
+        mapping,
+        joint_names: model.joint_names(),
+        ..Default::default()
+    };
+    crate::align::align_file(source, align).map_err(|error| RunError::Align {
+        file: source.to_path_buf(),
+        error: Box::new(error),
+    })
+}
+
+/// The topic of each role, as the reader resolved them.
+fn role_topics(samples: &AlignedFile) -> BTreeMap<String, String> {
+    samples
+        .roles()
+        .map(|rm| {
+            rm.roles
+                .iter()
+                .map(|(role, rt)| (role.name().to_string(), rt.topic.clone()))
+                .collect()
+        })
+        .unwrap_or_default()
+}
+
+/// The sinks of one run.
+struct RunSinks {
+    series: Option<ReportSeries>,
+    parquet: Option<ParquetSink>,
+    rerun: Option<RerunSink>,
+    report_dir: Option<PathBuf>,
+    warnings: Vec<String>,
+}
+
+impl RunSinks {
+    /// Opens the sinks `sinks` asks for. A Rerun sink that cannot open is a warning.
+    fn open(file: &Path, sinks: &Sinks, info: &RunInfo) -> Result<Self, RunError> {
+        let parquet = match &sinks.parquet {
+            Some(dir) => {
+                Some(
+                    ParquetSink::create(dir, info).map_err(|error| RunError::Parquet {
+                        file: file.to_path_buf(),
+                        error,
+                    })?,
+                )
+            }
+            None => None,
+        };
+        let mut warnings = Vec::new();
+        let rerun = match &sinks.rerun {
+            Some(target) => match RerunSink::new(target.clone(), info) {
+                Ok(s) => Some(s),
+                Err(e) => {
+                    warnings.push(format!(
+                        "Rerun sink unavailable ({e}); identification goes on without it"
+                    ));
+                    None
+                }
+            },
+            None => None,
+        };
+        Ok(Self {
+            series: sinks.report.as_ref().map(|_| ReportSeries::default()),
+            parquet,
+            rerun,
+            report_dir: sinks.report.clone(),
+            warnings,
+        })
+    }
+
+    /// The streaming sinks and `extra`, as one.
+    fn fanout<'a>(&'a mut self, extra: &'a mut dyn Sink) -> Fanout<'a> {
+        let mut list: Vec<&mut dyn Sink> = Vec::new();
+        if let Some(s) = self.series.as_mut() {
+            list.push(s);
+        }
+        if let Some(p) = self.parquet.as_mut() {
+            list.push(p);
+        }
+        if let Some(r) = self.rerun.as_mut() {
+            list.push(r);
+        }
+        list.push(extra);
+        Fanout(list)
+    }
+
+    /// Writes the end-of-run parts; returns the warnings of sinks that could not do their
+    /// part.
+    fn finish(
+        self,
+        file: &Path,
+        info: &RunInfo,
+        outcome: &Outcome,
+    ) -> Result<Vec<String>, RunError> {
+        let mut warnings = self.warnings;
+        let results = outcome.results();
+        if let Some(p) = self.parquet {
+            p.finish(&results).map_err(|error| RunError::Parquet {
+                file: file.to_path_buf(),
+                error,
+            })?;
+        }
+        if let Some(Err(e)) = self.rerun.map(|r| r.finish(&results)) {
+            warnings.push(format!("Rerun sink: {e}"));
+        }
+        if let (Some(dir), Some(series)) = (&self.report_dir, &self.series) {
+            write_report(dir, info, &results, series).map_err(|error| RunError::Report {
+                file: file.to_path_buf(),
+                error,
+            })?;
+        }
+        Ok(warnings)
+    }
+}
+
+/// The stretch of the aligned timeline identified.
+#[derive(Debug, Clone, Copy)]
+struct Span {
+    from: Option<f64>,
+    to: Option<f64>,
+}
+
+impl Span {
+    /// Whether a sample at `t` is before the span.
+    fn before(&self, t: f64) -> bool {
+        self.from.is_some_and(|f| t < f)
+    }
+
+    /// Whether a sample at `t` is past the span (reading stops there).
+    fn past(&self, t: f64) -> bool {
+        self.to.is_some_and(|to| t > to)
+    }
+
+    /// Where the span starts on the aligned timeline, s.
+    fn origin(&self) -> f64 {
+        self.from.unwrap_or(0.0).max(0.0)
+    }
+
+    /// The span's length, s, for a recording `duration` seconds long (when known).
+    fn total(&self, duration: Option<f64>) -> Option<f64> {
+        let end = match (self.to, duration) {
+            (Some(to), Some(d)) => to.min(d),
+            (Some(to), None) => to,
+            (None, d) => d?,
+        };
+        Some((end - self.origin()).max(0.0))
+    }
+}
+
+/// Reads the aligned samples of `span` from `samples` and hands them to `deliver` in
+/// batches of [`BATCH_SAMPLES`] until it returns false; stops at the first sample past
+/// the span or the first error, which it returns.
+fn read_batches(
+    samples: &mut AlignedFile,
+    span: Span,
+    mut deliver: impl FnMut(Vec<AlignedSample>) -> bool,
+) -> Option<PipelineError> {
+    let mut batch = Vec::with_capacity(BATCH_SAMPLES);
+    let mut failure = None;
+    for s in samples.by_ref() {
+        match s {
+            Ok(s) if span.before(s.t) => {}
+            Ok(s) if span.past(s.t) => break,
+            Ok(s) => {
+                batch.push(s);
+                if batch.len() == BATCH_SAMPLES {
+                    let full = std::mem::replace(&mut batch, Vec::with_capacity(BATCH_SAMPLES));
+                    if !deliver(full) {
+                        return None;
+                    }
+                }
+            }
+            Err(e) => {
+                failure = Some(e);
+                break;
+            }
+        }
+    }
+    if !batch.is_empty() {
+        deliver(batch);
+    }
+    failure
+}
+
+/// Hands the aligned samples of `span` to `consume` in batches, in order: read on this
+/// thread (`threads` 1) or on a second one, through a bounded channel. Returns the error
+/// that stopped reading, if any (every sample before it was consumed).
+fn stream(
+    samples: &mut AlignedFile,
+    span: Span,
+    threads: usize,
+    mut consume: impl FnMut(Vec<AlignedSample>),
+) -> Option<PipelineError> {
+    if threads <= 1 {
+        return read_batches(samples, span, |b| {
+            consume(b);
+            true
+        });
+    }
+    std::thread::scope(|scope| {
+        let (tx, rx) = std::sync::mpsc::sync_channel(CHANNEL_BATCHES);
+        let reader = std::thread::Builder::new()
+            .name("grapple-read".into())
+            .spawn_scoped(scope, move || {
+                read_batches(samples, span, |b| tx.send(b).is_ok())
+            })
+            .expect("spawn the reading thread");
+        for batch in rx {
+            consume(batch);
+        }
+        match reader.join() {
+            Ok(failure) => failure,
+            Err(panic) => std::panic::resume_unwind(panic),
+        }
+    })
+}

@@ -344,9 +344,24 @@ fn hampel(
     (worst > 0.0).then_some((out, worst.min(f64::MAX)))
 }
 
+/// Which channels a [`Conditioner`] tests. Channels are independent (a window holds one
+/// channel's samples, a replacement changes only its own channel), so a [`Channels::Raw`]
+/// conditioner followed by a [`Channels::Base`] one gives what one [`Channels::All`]
+/// gives; the two halves can run on two threads.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Channels {
+    /// Every channel.
+    All,
+    /// The base state: linear and angular velocity, attitude.
+    Base,
+    /// The raw force samples: wrist and contact, force and torque.
+    Raw,
+}
+
 /// Streaming Hampel conditioner over aligned samples.
 pub struct Conditioner {
     config: HampelConfig,
+    channels: Channels,
     buffer: VecDeque<AlignedSample>,
     rejected: Vec<Rejected>,
     counts: std::collections::BTreeMap<&'static str, usize>,
@@ -380,10 +395,16 @@ fn channel_index(name: &str) -> usize {
 }
 
 impl Conditioner {
-    /// A conditioner with `config`.
+    /// A conditioner of every channel with `config`.
     pub fn new(config: HampelConfig) -> Self {
+        Self::for_channels(config, Channels::All)
+    }
+
+    /// A conditioner of `channels` with `config`.
+    pub fn for_channels(config: HampelConfig, channels: Channels) -> Self {
         Self {
             config,
+            channels,
             buffer: VecDeque::new(),
             rejected: Vec::new(),
             counts: Default::default(),
@@ -432,12 +453,32 @@ impl Conditioner {
         }
         self.segment = Some(s.segment);
         let k = self.config.half_width;
+        if self.channels != Channels::Raw {
+            self.chart_push(&s);
+        }
+        self.buffer.push_back(s);
+        if self.buffer.len() > k {
+            let mid = self.buffer.len() - 1 - k;
+            self.filter_at(mid);
+            if self.buffer.len() > 2 * k {
+                out.extend(self.buffer.pop_front());
+                if !self.chart.is_empty() {
+                    self.chart.pop_front();
+                }
+            }
+        }
+        out
+    }
+
+    /// Adds the attitude of `s`, about to be buffered, to the chart (choosing a new
+    /// reference, inside the window, every `2 half_width + 1` samples).
+    fn chart_push(&mut self, s: &AlignedSample) {
+        let k = self.config.half_width;
         if self.buffer.is_empty() || self.since_rebase > 2 * k {
-            // A new reference for the attitude chart, inside the window.
             self.chart_ref = self
                 .buffer
                 .get(self.buffer.len().saturating_sub(k + 1))
-                .unwrap_or(&s)
+                .unwrap_or(s)
                 .base
                 .orientation;
             let inv = self.chart_ref.inverse();
@@ -452,16 +493,6 @@ impl Conditioner {
         self.chart
             .push_back((self.chart_ref.inverse() * s.base.orientation).scaled_axis());
         self.since_rebase += 1;
-        self.buffer.push_back(s);
-        if self.buffer.len() > k {
-            let mid = self.buffer.len() - 1 - k;
-            self.filter_at(mid);
-            if self.buffer.len() > 2 * k {
-                out.extend(self.buffer.pop_front());
-                self.chart.pop_front();
-            }
-        }
-        out
     }
 
     /// Flushes the samples still held (end of stream or of a segment).
@@ -481,6 +512,20 @@ impl Conditioner {
     }
 
     fn filter_at(&mut self, mid: usize) {
+        if self.channels != Channels::Raw {
+            self.filter_base_channels(mid);
+        }
+        if self.channels != Channels::Base {
+            self.filter_raw(mid, |s| &mut s.raw_wrist, ["wrist.force", "wrist.torque"]);
+            self.filter_raw(
+                mid,
+                |s| &mut s.raw_contact,
+                ["contact.force", "contact.torque"],
+            );
+        }
+    }
+
+    fn filter_base_channels(&mut self, mid: usize) {
         self.filter_base(
             mid,
             "base.linear_velocity",
@@ -505,12 +550,6 @@ impl Conditioner {
             let t = self.buffer[mid].t;
             self.reject(mid, "base.attitude", t, score);
         }
-        self.filter_raw(mid, |s| &mut s.raw_wrist, ["wrist.force", "wrist.torque"]);
-        self.filter_raw(
-            mid,
-            |s| &mut s.raw_contact,
-            ["contact.force", "contact.torque"],
-        );
     }
 
     /// Tests one base channel of buffer entry `mid` (`get` reads it as a 3-vector from
@@ -726,6 +765,86 @@ mod tests {
 
     /// The trend reproduces a monotone parabola exactly whichever sample is tested, and a spike on
     /// the tested sample does not move it.
+    /// A raw-channel conditioner followed by a base-channel one gives, bit for bit, the
+    /// samples and the rejections of one conditioner of every channel, across a segment
+    /// boundary and with spikes on every channel.
+    #[test]
+    fn split_conditioners_equal_one() {
+        use crate::telemetry::{BaseState, Wrench};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let noise = Normal::new(0.0, 1e-3).unwrap();
+        let mut v3 = |x: f64, spike: bool| {
+            Vector3::new(x.sin(), (2.0 * x).cos(), 0.3 * x)
+                + Vector3::from_fn(|_, _| noise.sample(&mut rng))
+                + if spike {
+                    Vector3::new(0.5, 0.0, 0.0)
+                } else {
+                    Vector3::zeros()
+                }
+        };
+        let samples: Vec<AlignedSample> = (0..400)
+            .map(|i| {
+                let t = i as f64 * 0.005;
+                let spike = i % 97 == 13;
+                let mut base = BaseState::at_rest();
+                base.linear_velocity = v3(t, spike);
+                base.angular_velocity = v3(2.0 * t, i % 89 == 40);
+                base.orientation = UnitQuaternion::from_scaled_axis(v3(0.1 * t, spike) * 0.1);
+                let w = Wrench {
+                    force: v3(3.0 * t, i % 61 == 7),
+                    torque: v3(t + 1.0, false),
+                };
+                let c = Wrench {
+                    force: v3(t, false),
+                    torque: v3(0.5 * t, i % 71 == 3),
+                };
+                AlignedSample {
+                    t,
+                    time_ns: (t * 1e9) as u64,
+                    segment: usize::from(i >= 250),
+                    base,
+                    joint_position: nalgebra::DVector::zeros(0),
+                    joint_velocity: nalgebra::DVector::zeros(0),
+                    wrist: w,
+                    contact: c,
+                    raw_wrist: vec![TimedWrench { t, wrench: w }],
+                    raw_contact: vec![TimedWrench { t, wrench: c }],
+                }
+            })
+            .collect();
+        let config = HampelConfig::default();
+        let mut all = Conditioner::new(config);
+        let (mut raw, mut base) = (
+            Conditioner::for_channels(config, Channels::Raw),
+            Conditioner::for_channels(config, Channels::Base),
+        );
+        let (mut one, mut two) = (Vec::new(), Vec::new());
+        for s in samples {
+            one.extend(all.push(s.clone()));
+            for r in raw.push(s) {
+                two.extend(base.push(r));
+            }
+        }
+        one.extend(all.finish());
+        for r in raw.finish() {
+            two.extend(base.push(r));
+        }
+        two.extend(base.finish());
+        assert_eq!(one, two);
+        let key = |r: &Rejected| (r.time_ns, r.channel);
+        let mut split: Vec<Rejected> = raw
+            .rejected()
+            .iter()
+            .chain(base.rejected())
+            .cloned()
+            .collect();
+        split.sort_by_key(key);
+        let mut whole = all.rejected().to_vec();
+        whole.sort_by_key(key);
+        assert!(whole.len() >= 20, "{} rejections", whole.len());
+        assert_eq!(whole, split);
+    }
+
     /// The quickselect agrees with a sort on random, repeated and sorted inputs.
     #[test]
     fn select_finite_equals_sorting() {

@@ -156,3 +156,15 @@ impl grapple::identify::Sink for Rows {
         self.events.push(row.clone());
     }
 }
+
+/// Writes a scenario file into `dir`: paper-3dof for 10 s, noise-free, the joints at rest
+/// (so neither method's data identifies anything); returns its path.
+pub fn still_scenario(dir: &std::path::Path) -> std::path::PathBuf {
+    let path = dir.join("still.toml");
+    std::fs::write(
+        &path,
+        "name = \"still\"\nmodel = \"paper-3dof\"\nduration = 10.0\nnoise = \"none\"\n[trajectory]\namplitude = [0.0]\nfrequency = [0.5]\n",
+    )
+    .unwrap();
+    path
+}

@@ -390,7 +390,8 @@ const CHANNELS: [&str; 7] = [
     "contact.torque",
 ];
 
-fn channel_index(name: &str) -> usize {
+/// The position of a channel name in [`CHANNELS`] (the order of rejections at one time).
+pub fn channel_index(name: &str) -> usize {
     CHANNELS.iter().position(|c| *c == name).unwrap_or(0)
 }
 
@@ -418,6 +419,11 @@ impl Conditioner {
             chart_ref: UnitQuaternion::identity(),
             since_rebase: 0,
         }
+    }
+
+    /// The channels this conditioner tests.
+    pub fn channels(&self) -> Channels {
+        self.channels
     }
 
     /// Every rejected sample so far, in time order per channel.

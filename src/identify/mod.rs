@@ -105,6 +105,9 @@ struct Tracker {
 pub struct Identifier {
     config: IdentifyConfig,
     conditioner: Option<Conditioner>,
+    /// The raw-force half of the spike filter, run by the caller upstream and handed back
+    /// by [`Identifier::absorb_force_conditioner`].
+    upstream: Option<Conditioner>,
     smoother: Option<smooth::Smoother>,
     windows: WindowBuilder,
     lanes: Vec<Lane>,
@@ -144,6 +147,7 @@ impl Identifier {
         let n = lanes.len();
         Self {
             conditioner: config.hampel.map(Conditioner::new),
+            upstream: None,
             smoother: config.smooth.map(smooth::Smoother::new),
             windows: WindowBuilder::new(model, config.window),
             lanes,
@@ -252,6 +256,28 @@ impl Identifier {
         }
     }
 
+    /// Splits the spike filter in two (docs/design.md section 12): returns the half that
+    /// tests the raw force samples, for the caller to run on the samples before they are
+    /// pushed here (on another thread, say), and keeps the half that tests the base state.
+    /// The results are those of the whole filter, bit for bit. The caller pushes what the
+    /// returned conditioner's `finish` gives, then hands it back with
+    /// [`Identifier::absorb_force_conditioner`] so its rejections reach the report. `None`
+    /// when the configuration has no spike filter or it was split already.
+    pub fn take_force_conditioner(&mut self) -> Option<Conditioner> {
+        let h = self.config.hampel?;
+        if self.conditioner.as_ref()?.channels() != condition::Channels::All {
+            return None;
+        }
+        self.conditioner = Some(Conditioner::for_channels(h, condition::Channels::Base));
+        Some(Conditioner::for_channels(h, condition::Channels::Raw))
+    }
+
+    /// Takes back the conditioner of [`Identifier::take_force_conditioner`], flushed, for
+    /// its rejections.
+    pub fn absorb_force_conditioner(&mut self, upstream: Conditioner) {
+        self.upstream = Some(upstream);
+    }
+
     /// Flushes the conditioner and returns the run report.
     pub fn finish(mut self, sink: &mut dyn Sink) -> RunReport {
         let held = self
@@ -279,14 +305,17 @@ impl Identifier {
         for t in &mut self.trackers {
             self.report.ill_conditioned.extend(t.open.take());
         }
-        if let Some(c) = &self.conditioner {
-            self.report.rejected = c.rejected().to_vec();
-            self.report.rejected_counts = c
-                .counts()
-                .iter()
-                .map(|(k, v)| (k.to_string(), *v))
-                .collect();
+        // Rejections in time order, channels in a fixed order at one time, whichever way
+        // the filter ran.
+        for c in self.conditioner.iter().chain(&self.upstream) {
+            self.report.rejected.extend_from_slice(c.rejected());
+            for (k, v) in c.counts() {
+                *self.report.rejected_counts.entry(k.to_string()).or_default() += v;
+            }
         }
+        self.report
+            .rejected
+            .sort_by_key(|r| (r.time_ns, condition::channel_index(r.channel)));
         self.report.windows_skipped = self.windows.skipped();
         self.report.final_estimates = self.last.into_iter().flatten().collect();
         self.report.uncertainty = self

@@ -156,7 +156,7 @@ pub fn inertia_rate_matrix(w: &Vector3<f64>) -> nalgebra::Matrix3x6<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::model::{Preset, inertia_from_vector, inertia_to_vector, preset};
+    use crate::model::{ScenarioPreset, inertia_from_vector, inertia_to_vector, preset};
 
     fn zeros(n: usize) -> DVector<f64> {
         DVector::zeros(n)
@@ -164,7 +164,7 @@ mod tests {
 
     #[test]
     fn straight_3dof_arm_at_rest_has_hand_checkable_positions() {
-        let m = preset(Preset::Paper3Dof);
+        let m = preset(ScenarioPreset::Paper3Dof);
         let k = forward(&m, &BaseState::at_rest(), &zeros(3), &zeros(3));
         // p_1 = r_0 + b_0 = (1,0,0); each link adds a = b = 0.2 along x.
         for (b, x) in k.bodies.iter().zip([0.0, 1.0, 1.4, 1.8]) {
@@ -180,7 +180,7 @@ mod tests {
 
     #[test]
     fn joint_one_quarter_turn_swings_the_arm_to_y() {
-        let m = preset(Preset::Paper3Dof);
+        let m = preset(ScenarioPreset::Paper3Dof);
         let theta = DVector::from_vec(vec![std::f64::consts::FRAC_PI_2, 0.0, 0.0]);
         let k = forward(&m, &BaseState::at_rest(), &theta, &zeros(3));
         // joint 1 at (1,0,0) rotates about z: the rest of the arm points along +y.
@@ -190,7 +190,7 @@ mod tests {
 
     #[test]
     fn joint_rate_gives_rigid_rotation_velocities() {
-        let m = preset(Preset::Paper3Dof);
+        let m = preset(ScenarioPreset::Paper3Dof);
         let rate = DVector::from_vec(vec![2.0, 0.0, 0.0]);
         let k = forward(&m, &BaseState::at_rest(), &zeros(3), &rate);
         // Everything beyond joint 1 turns about z through (1,0,0) at 2 rad/s.
@@ -208,7 +208,7 @@ mod tests {
     fn rigid_base_rotation_momentum_matches_composite_inertia() {
         // Joints locked, base spinning about z at w: the robot's angular momentum about the
         // grasp point is sum(I_i w + m_i (r_i - p_U) x (w x r_i)).
-        let m = preset(Preset::Paper3Dof);
+        let m = preset(ScenarioPreset::Paper3Dof);
         let mut base = BaseState::at_rest();
         base.angular_velocity = Vector3::new(0.0, 0.0, 0.3);
         let k = forward(&m, &base, &zeros(3), &zeros(3));

@@ -7,6 +7,11 @@ use crate::telemetry::{BaseState, Payload, Role, Sample, Wrench};
 use nalgebra::DVector;
 use std::collections::{BTreeMap, VecDeque};
 
+/// A joint of the model that a joint-state message does not name.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("no joint `{0}`")]
+struct MissingJoint(String);
+
 /// Streaming aligner over the four sensor roles (see the module docs).
 #[derive(Debug)]
 pub struct Aligner {
@@ -121,7 +126,7 @@ impl Aligner {
                         EventKind::JointNames,
                         role,
                         time_ns,
-                        format!("no joint `{missing}`"),
+                        missing.to_string(),
                     );
                     return;
                 }
@@ -160,9 +165,9 @@ impl Aligner {
         any
     }
 
-    /// Model-order indices into a message's names; `Err(name)` for a missing joint. The
+    /// Model-order indices into a message's names; an error naming a missing joint. The
     /// permutation is cached for the last name list seen.
-    fn remap(&mut self, names: &[String]) -> Result<&[usize], String> {
+    fn remap(&mut self, names: &[String]) -> Result<&[usize], MissingJoint> {
         if self
             .perm
             .as_ref()
@@ -176,7 +181,12 @@ impl Aligner {
         } else {
             wanted
                 .iter()
-                .map(|w| names.iter().position(|n| n == w).ok_or_else(|| w.clone()))
+                .map(|w| {
+                    names
+                        .iter()
+                        .position(|n| n == w)
+                        .ok_or_else(|| MissingJoint(w.clone()))
+                })
                 .collect::<Result<_, _>>()?
         };
         self.perm = Some((names.to_vec(), p));

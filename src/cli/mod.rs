@@ -7,6 +7,8 @@ mod simulate;
 
 use clap::{Args, Parser, Subcommand};
 use grapple::identify::Preset;
+use grapple::run::ScenarioSource;
+use grapple::sim::noise::NoiseLevel;
 use grapple::sink::rerun::RerunTarget;
 use std::path::PathBuf;
 
@@ -56,18 +58,18 @@ pub struct BatchArgs {
 #[derive(Debug, Args)]
 pub struct SimulateArgs {
     /// Scenario: `paper-3dof`, `paper-7dof` or a scenario TOML file.
-    #[arg(long, default_value = "paper-3dof")]
-    scenario: String,
-    /// Noise: none, paper, A, B, C (overrides the scenario's).
-    #[arg(long)]
-    noise: Option<String>,
+    #[arg(long, default_value = "paper-3dof", value_parser = ScenarioSource::parse)]
+    scenario: ScenarioSource,
+    /// Noise (overrides the scenario's).
+    #[arg(long, value_enum, ignore_case = true)]
+    noise: Option<NoiseLevel>,
     /// Random seed (overrides the scenario's).
     #[arg(long)]
     seed: Option<u64>,
     /// Seeds of a Monte-Carlo campaign, `A..B` (inclusive); writes one file per seed,
     /// `-o` is then a directory.
-    #[arg(long, conflicts_with = "seed")]
-    seeds: Option<String>,
+    #[arg(long, conflicts_with = "seed", value_parser = simulate::seed_range)]
+    seeds: Option<std::ops::RangeInclusive<u64>>,
     /// Duration, s (overrides the scenario's).
     #[arg(long)]
     duration: Option<f64>,

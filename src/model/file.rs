@@ -606,11 +606,11 @@ pub fn load_model(path: &Path) -> Result<RobotModel, ModelError> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::model::{Preset, preset};
+    use crate::model::{ScenarioPreset, preset};
 
     #[test]
     fn presets_round_trip_exactly() {
-        for p in [Preset::Paper3Dof, Preset::Paper7Dof] {
+        for p in [ScenarioPreset::Paper3Dof, ScenarioPreset::Paper7Dof] {
             let m = preset(p);
             let text = to_toml_string(&m);
             assert_eq!(from_toml_str(&text).unwrap(), m, "{text}");
@@ -619,7 +619,7 @@ mod tests {
 
     #[test]
     fn rotated_grasp_round_trips() {
-        let mut m = preset(Preset::Paper3Dof);
+        let mut m = preset(ScenarioPreset::Paper3Dof);
         m.object.grasp_rotation = Rotation3::from_euler_angles(0.3, -1.1, 2.9);
         let back = from_toml_str(&to_toml_string(&m)).unwrap();
         let d = (back.object.grasp_rotation.matrix() - m.object.grasp_rotation.matrix())
@@ -630,7 +630,7 @@ mod tests {
 
     #[test]
     fn syntax_errors_name_table_and_key() {
-        let text = to_toml_string(&preset(Preset::Paper3Dof));
+        let text = to_toml_string(&preset(ScenarioPreset::Paper3Dof));
         let bad = text.replacen("mass = 10.0", "mass = \"ten\"", 1);
         let e = from_toml_str(&bad).unwrap_err();
         assert_eq!(
@@ -665,7 +665,7 @@ mod tests {
     #[test]
     fn integers_are_accepted_for_floats() {
         let text =
-            to_toml_string(&preset(Preset::Paper3Dof)).replace("mass = 1000.0", "mass = 1000");
-        assert_eq!(from_toml_str(&text).unwrap(), preset(Preset::Paper3Dof));
+            to_toml_string(&preset(ScenarioPreset::Paper3Dof)).replace("mass = 1000.0", "mass = 1000");
+        assert_eq!(from_toml_str(&text).unwrap(), preset(ScenarioPreset::Paper3Dof));
     }
 }

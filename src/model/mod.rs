@@ -13,7 +13,7 @@ pub use file::{
     BodyTable, InertiaTable, LinkTable, MODEL_FORMAT_VERSION, ModelFile, ObjectTable,
     from_toml_str, load_model, parse_model_file, to_toml_string,
 };
-pub use presets::{Preset, preset};
+pub use presets::{ScenarioPreset, preset};
 pub use urdf::{from_urdf_str, to_urdf_string};
 
 use nalgebra::{Matrix3, Rotation3, Unit, Vector3};
@@ -267,14 +267,14 @@ mod tests {
 
     #[test]
     fn paper_presets_validate() {
-        for p in [Preset::Paper3Dof, Preset::Paper7Dof] {
+        for p in [ScenarioPreset::Paper3Dof, ScenarioPreset::Paper7Dof] {
             preset(p).validate().unwrap();
         }
     }
 
     #[test]
     fn non_physical_inertia_is_named() {
-        let mut m = preset(Preset::Paper3Dof);
+        let mut m = preset(ScenarioPreset::Paper3Dof);
         m.links[1].body.inertia = Matrix3::from_diagonal(&Vector3::new(1.0, 1.0, 3.0));
         let e = m.validate().unwrap_err();
         assert_eq!(e.body, m.links[1].body.name);
@@ -290,7 +290,7 @@ mod tests {
 
     #[test]
     fn bad_mass_and_axis_are_named() {
-        let mut m = preset(Preset::Paper3Dof);
+        let mut m = preset(ScenarioPreset::Paper3Dof);
         m.object.mass = 0.0;
         let e = m.validate().unwrap_err();
         assert_eq!((e.body.as_str(), e.field.as_str()), ("object", "mass"));

@@ -3,16 +3,19 @@
 use super::{Body, Link, Object, RobotModel};
 use nalgebra::{Matrix3, Rotation3, Unit, Vector3};
 
-/// A built-in robot model.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Preset {
+/// A built-in robot model: the simulator's scenario presets (identification's named
+/// configurations are [`crate::identify::Preset`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum ScenarioPreset {
     /// Table 1: 1000 kg spacecraft, 3-DOF arm (axes z, y, x), 100 kg object.
+    #[value(name = "paper-3dof")]
     Paper3Dof,
     /// Table 2: 1606 kg spacecraft, 7-DOF arm (axes z, y, z, y, z, y, z), 500 kg object.
+    #[value(name = "paper-7dof")]
     Paper7Dof,
 }
 
-impl Preset {
+impl ScenarioPreset {
     /// Looks a preset up by its CLI name (`paper-3dof`, `paper-7dof`).
     pub fn from_name(name: &str) -> Option<Self> {
         match name {
@@ -59,10 +62,10 @@ fn link(i: usize, axis: Vector3<f64>, body: Body) -> Link {
 }
 
 /// The true model of a preset.
-pub fn preset(p: Preset) -> RobotModel {
+pub fn preset(p: ScenarioPreset) -> RobotModel {
     match p {
-        Preset::Paper3Dof => paper_3dof(),
-        Preset::Paper7Dof => paper_7dof(),
+        ScenarioPreset::Paper3Dof => paper_3dof(),
+        ScenarioPreset::Paper7Dof => paper_7dof(),
     }
 }
 

@@ -483,7 +483,7 @@ pub fn to_urdf_string(model: &RobotModel) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::model::{Preset, preset};
+    use crate::model::{ScenarioPreset, preset};
 
     fn close(a: &RobotModel, b: &RobotModel) -> bool {
         let near =
@@ -517,7 +517,7 @@ mod tests {
 
     #[test]
     fn presets_round_trip() {
-        for p in [Preset::Paper3Dof, Preset::Paper7Dof] {
+        for p in [ScenarioPreset::Paper3Dof, ScenarioPreset::Paper7Dof] {
             let m = preset(p);
             let text = to_urdf_string(&m);
             let back = from_urdf_str(&text).unwrap();
@@ -527,7 +527,7 @@ mod tests {
 
     #[test]
     fn awkward_offsets_round_trip() {
-        let mut m = preset(Preset::Paper7Dof);
+        let mut m = preset(ScenarioPreset::Paper7Dof);
         for (k, l) in m.links.iter_mut().enumerate() {
             let x = (k as f64 + 1.0) / 7.0;
             l.body.a = Vector3::new(x, 0.1 * x, -0.3 / x);

@@ -2,7 +2,7 @@
 //! truth), the reader and aligner, the identifiers, the summary and the sinks (Rerun,
 //! Parquet, report). [`identify_recording`] is what `grapple identify`, `grapple demo`,
 //! `grapple batch` and the tests run; [`identify_samples`] is its identification part for
-//! samples already in memory.
+//! samples already in memory. [`simulate_recording`] writes a scenario's recording.
 //!
 //! Two cores: with [`RunOptions::threads`] 2 (the default) the recording is read, decoded
 //! and aligned on a second thread, which hands the aligned samples over in batches through
@@ -13,10 +13,12 @@
 mod error;
 mod facts;
 mod progress;
+mod simulate;
 
 pub use error::RunError;
 pub use facts::{RecordingFacts, recording_facts};
 pub use progress::Progress;
+pub use simulate::{ScenarioSource, SimulateError, Simulated, simulate_recording};
 
 use crate::align::{AlignReport, AlignedFile, AlignedSample, FileAlignOptions, PipelineError};
 use crate::identify::summary::SummaryBuilder;
@@ -334,7 +336,9 @@ pub fn identify_recording_with(
         stopped_at: samples.stopped_at(),
         warnings: Vec::new(),
     };
-    outcome.warnings = sinks.finish(&file, &info, &outcome)?;
+    let mut warnings = Vec::new();
+    sinks.finish(&file, &info, &outcome, &mut warnings)?;
+    outcome.warnings = warnings;
     if let Some(error) = failure {
         return Err(RunError::Interrupted {
             file,
@@ -529,15 +533,16 @@ impl RunSinks {
         Fanout(list)
     }
 
-    /// Writes the end-of-run parts; returns the warnings of sinks that could not do their
-    /// part.
+    /// Writes the end-of-run parts; adds to `warnings` those of sinks that could not do
+    /// their part.
     fn finish(
         self,
         file: &Path,
         info: &RunInfo,
         outcome: &Outcome,
-    ) -> Result<Vec<String>, RunError> {
-        let mut warnings = self.warnings;
+        warnings: &mut Vec<String>,
+    ) -> Result<(), RunError> {
+        warnings.extend(self.warnings);
         let results = outcome.results();
         if let Some(p) = self.parquet {
             p.finish(&results).map_err(|error| RunError::Parquet {
@@ -554,7 +559,7 @@ impl RunSinks {
                 error,
             })?;
         }
-        Ok(warnings)
+        Ok(())
     }
 }
 

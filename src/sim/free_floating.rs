@@ -116,12 +116,12 @@ impl FreeFloating {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::model::{Preset, preset};
+    use crate::model::{ScenarioPreset, preset};
     use crate::sim::dynamics::total_momentum;
 
     #[test]
     fn momentum_stays_zero_and_centre_of_mass_fixed() {
-        let model = preset(Preset::Paper3Dof);
+        let model = preset(ScenarioPreset::Paper3Dof);
         let mut sim = FreeFloating::new(model.clone(), CosineAcceleration::default(), 1e-3);
         let c0 = sim.com_world;
         for k in 1..=200 {
@@ -138,7 +138,7 @@ mod tests {
 
     #[test]
     fn accelerations_match_finite_differences_of_velocities() {
-        let model = preset(Preset::Paper7Dof);
+        let model = preset(ScenarioPreset::Paper7Dof);
         let mut sim = FreeFloating::new(model, CosineAcceleration::default(), 1e-4);
         let h = 1e-4;
         let a = sim.state_at(1.3 - h);

@@ -9,20 +9,26 @@ use rand_distr::{Distribution, StandardNormal};
 use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
 
-/// Noise preset of a scenario.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+/// Noise preset of a scenario. On the command line (`--noise`) the names are read
+/// without regard to case.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 pub enum NoiseLevel {
     /// Noise-free.
     #[serde(rename = "none")]
+    #[value(name = "none")]
     None,
     /// Table 4 and Eqs 77-78 on every noisy channel: white 1%, coloured 1%, impulses.
     #[serde(rename = "paper")]
+    #[value(name = "paper")]
     Paper,
     /// Table 7 rank A: base channels as `paper`; force sensors white noise 0.1% only.
+    #[value(name = "A")]
     A,
     /// Table 7 rank B: base channels as `paper`; force sensors white noise 1% only.
+    #[value(name = "B")]
     B,
     /// Table 7 rank C: base channels as `paper`; force sensors white noise 10% only.
+    #[value(name = "C")]
     C,
 }
 

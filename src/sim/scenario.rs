@@ -5,7 +5,7 @@
 
 use super::noise::NoiseLevel;
 use super::trajectory::CosineAcceleration;
-use crate::model::{Preset, RobotModel, preset};
+use crate::model::{ModelError, ScenarioPreset, RobotModel, preset};
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
@@ -131,7 +131,7 @@ fn default_start() -> u64 {
 impl Scenario {
     /// The scenario of a preset model with the paper's settings (Table 3, tau = 0.005 s,
     /// 100 s, paper noise, 5% model error).
-    pub fn preset(p: Preset) -> Self {
+    pub fn preset(p: ScenarioPreset) -> Self {
         Self {
             name: p.name().to_string(),
             model: p.name().to_string(),
@@ -149,17 +149,20 @@ impl Scenario {
     }
 
     /// Parses a scenario TOML document.
-    pub fn from_toml_str(text: &str) -> Result<Self, String> {
-        toml::from_str(text).map_err(|e| e.to_string())
+    pub fn from_toml_str(text: &str) -> Result<Self, ScenarioError> {
+        toml::from_str(text).map_err(ScenarioError::Toml)
     }
 
     /// Checks the numbers are usable for a model with `dof` joints.
-    pub fn validate(&self, dof: usize) -> Result<(), String> {
+    pub fn validate(&self, dof: usize) -> Result<(), ScenarioError> {
         let pos = |name: &str, v: f64| {
             if v.is_finite() && v > 0.0 {
                 Ok(())
             } else {
-                Err(format!("{name} must be positive and finite, got {v}"))
+                Err(ScenarioError::value(
+                    name,
+                    format!("must be positive and finite, got {v}"),
+                ))
             }
         };
         pos("duration", self.duration)?;
@@ -175,13 +178,16 @@ impl Scenario {
                 ("latency", s.latency),
             ] {
                 if !v.is_finite() || (field != "clock_offset" && v < 0.0) {
-                    return Err(format!(
-                        "sensors.{name}.{field} must be finite{}, got {v}",
-                        if field == "clock_offset" {
-                            ""
-                        } else {
-                            " and not negative"
-                        }
+                    return Err(ScenarioError::value(
+                        &format!("sensors.{name}.{field}"),
+                        format!(
+                            "must be finite{}, got {v}",
+                            if field == "clock_offset" {
+                                ""
+                            } else {
+                                " and not negative"
+                            }
+                        ),
                     ));
                 }
             }
@@ -226,10 +232,37 @@ pub fn analysis_model(truth: &RobotModel, errors: &ModelErrors) -> RobotModel {
 }
 
 /// The true model a scenario names: a preset, else a model file.
-pub fn resolve_model(name: &str) -> Result<RobotModel, String> {
-    match Preset::from_name(name) {
+pub fn resolve_model(name: &str) -> Result<RobotModel, ModelError> {
+    match ScenarioPreset::from_name(name) {
         Some(p) => Ok(preset(p)),
-        None => crate::model::load_model(std::path::Path::new(name)).map_err(|e| e.to_string()),
+        None => crate::model::load_model(std::path::Path::new(name)),
+    }
+}
+
+/// A scenario that cannot be used: the TOML does not read, or a value is out of range
+/// (with its key and why, as in [`ModelError`]).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ScenarioError {
+    /// The document does not parse or has an unknown key.
+    #[error("{0}")]
+    Toml(toml::de::Error),
+    /// A value out of range.
+    #[error("{key} {reason}")]
+    Value {
+        /// Its key, e.g. `duration` or `sensors.wrist.latency`.
+        key: String,
+        /// What is wrong, as a predicate (`must be positive and finite, got -1`).
+        reason: String,
+    },
+}
+
+impl ScenarioError {
+    /// A value error for `key`.
+    pub fn value(key: &str, reason: impl Into<String>) -> Self {
+        ScenarioError::Value {
+            key: key.to_string(),
+            reason: reason.into(),
+        }
     }
 }
 
@@ -239,7 +272,7 @@ mod tests {
 
     #[test]
     fn analysis_model_keeps_the_mount_point() {
-        let truth = preset(Preset::Paper3Dof);
+        let truth = preset(ScenarioPreset::Paper3Dof);
         let m = analysis_model(&truth, &ModelErrors::default());
         assert!((m.base.mass - 1050.0).abs() < 1e-9);
         assert!(((m.base.a + m.base.b) - (truth.base.a + truth.base.b)).norm() < 1e-15);
@@ -256,9 +289,12 @@ mod tests {
         assert_eq!(s.duration, 100.0);
         let e =
             Scenario::from_toml_str("name = \"x\"\nmodel = \"m\"\nnoize = \"B\"\n").unwrap_err();
-        assert!(e.contains("noize"), "{e}");
-        let mut s = Scenario::preset(Preset::Paper3Dof);
+        assert!(e.to_string().contains("noize"), "{e}");
+        let mut s = Scenario::preset(ScenarioPreset::Paper3Dof);
         s.sensors.wrist.rate = Some(-1.0);
-        assert!(s.validate(3).unwrap_err().contains("sensors.wrist.rate"));
+        assert_eq!(
+            s.validate(3).unwrap_err(),
+            ScenarioError::value("sensors.wrist.rate", "must be positive and finite, got -1")
+        );
     }
 }

@@ -1,5 +1,6 @@
 //! Prescribed joint trajectories (the paper's Table 3 by default). See docs/design.md section 5.
 
+use super::scenario::ScenarioError;
 use nalgebra::DVector;
 use serde::{Deserialize, Serialize};
 
@@ -37,23 +38,27 @@ pub struct JointMotion {
 
 impl CosineAcceleration {
     /// Checks the vectors have one entry or `dof` entries, all finite, frequencies positive.
-    pub fn validate(&self, dof: usize) -> Result<(), String> {
+    pub fn validate(&self, dof: usize) -> Result<(), ScenarioError> {
         for (name, v) in [
             ("amplitude", &self.amplitude),
             ("frequency", &self.frequency),
         ] {
+            let key = format!("trajectory.{name}");
             if v.len() != 1 && v.len() != dof {
-                return Err(format!(
-                    "trajectory.{name} needs 1 or {dof} entries, got {}",
-                    v.len()
+                return Err(ScenarioError::value(
+                    &key,
+                    format!("needs 1 or {dof} entries, got {}", v.len()),
                 ));
             }
             if v.iter().any(|x| !x.is_finite()) {
-                return Err(format!("trajectory.{name} has a non-finite entry"));
+                return Err(ScenarioError::value(&key, "has a non-finite entry"));
             }
         }
         if self.frequency.iter().any(|&f| f <= 0.0) {
-            return Err("trajectory.frequency must be positive".into());
+            return Err(ScenarioError::value(
+                "trajectory.frequency",
+                "must be positive",
+            ));
         }
         Ok(())
     }

@@ -5,7 +5,7 @@
 
 use grapple::align::{AlignConfig, EventKind, FileAlignOptions, align_file};
 use grapple::io::mcap_write::{RecordingMeta, RecordingWriter};
-use grapple::model::{Preset, preset};
+use grapple::model::{ScenarioPreset, preset};
 use grapple::sim::noise::NoiseLevel;
 use grapple::sim::scenario::Scenario;
 use grapple::sim::sensors;
@@ -15,8 +15,8 @@ use std::path::Path;
 /// Writes 3 s of noise-free `paper-3dof`, shifting the wrist stamp at 1 s by +1 h and the
 /// contact stamp at 2 s by -10 min when `corrupt`.
 fn write(path: &Path, corrupt: bool) -> u64 {
-    let truth = preset(Preset::Paper3Dof);
-    let mut sc = Scenario::preset(Preset::Paper3Dof);
+    let truth = preset(ScenarioPreset::Paper3Dof);
+    let mut sc = Scenario::preset(ScenarioPreset::Paper3Dof);
     sc.noise = NoiseLevel::None;
     sc.duration = 3.0;
     let start = sc.start_time_ns;
@@ -45,7 +45,7 @@ fn write(path: &Path, corrupt: bool) -> u64 {
 
 fn align(path: &Path, skew_s: f64) -> (usize, grapple::align::AlignReport) {
     let options = FileAlignOptions {
-        joint_names: preset(Preset::Paper3Dof).joint_names(),
+        joint_names: preset(ScenarioPreset::Paper3Dof).joint_names(),
         align: AlignConfig {
             max_stamp_skew_s: skew_s,
             ..Default::default()

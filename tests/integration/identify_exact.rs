@@ -7,7 +7,7 @@ use grapple::estimate::EstimatorKind;
 use grapple::identify::integrate::Rule;
 use grapple::identify::regressor::ContactFrame;
 use grapple::identify::{Form, IdentifyConfig, Method, NullSink, Parameters, Preset as IdPreset};
-use grapple::model::{Preset, preset};
+use grapple::model::{ScenarioPreset, preset};
 use grapple::sim::noise::NoiseLevel;
 use grapple::sim::scenario::Scenario;
 use grapple::telemetry::InertialParameters;
@@ -28,13 +28,13 @@ fn worst_error(p: &Parameters, truth: &InertialParameters) -> [f64; 3] {
     [m, a, i]
 }
 
-fn run(p: Preset, form: Form, rule: Rule, duration: f64) -> Vec<(Method, [f64; 3])> {
+fn run(p: ScenarioPreset, form: Form, rule: Rule, duration: f64) -> Vec<(Method, [f64; 3])> {
     run_with(p, form, rule, duration, 0.005, ContactFrame::World, |_| {})
 }
 
 /// As [`run`], with the scenario sampled every `period` s instead of the presets' 5 ms.
 fn run_sampled(
-    p: Preset,
+    p: ScenarioPreset,
     form: Form,
     rule: Rule,
     duration: f64,
@@ -46,7 +46,7 @@ fn run_sampled(
 /// The general run: contact equations in `frame`, every aligned sample passed through
 /// `alter` first.
 fn run_with(
-    p: Preset,
+    p: ScenarioPreset,
     form: Form,
     rule: Rule,
     duration: f64,
@@ -79,14 +79,14 @@ fn run_with(
 #[test]
 fn noise_free_batch_ls_is_exact_3dof() {
     for form in [Form::TwoStep, Form::OneStep] {
-        let errs = run(Preset::Paper3Dof, form, Rule::Simpson, 4.0);
+        let errs = run(ScenarioPreset::Paper3Dof, form, Rule::Simpson, 4.0);
         for (m, e) in errs {
             let tol = if m == Method::Momentum { 1e-9 } else { 1e-6 };
             assert!(e.iter().all(|x| *x < tol), "{form:?} {m:?}: {e:?}");
             eprintln!("3dof {form:?} {m:?} simpson {e:?}");
         }
     }
-    for (m, e) in run(Preset::Paper3Dof, Form::TwoStep, Rule::Trapezoid, 4.0) {
+    for (m, e) in run(ScenarioPreset::Paper3Dof, Form::TwoStep, Rule::Trapezoid, 4.0) {
         // docs/design.md: the trapezoid rule's own error is ~4e-4 on inertia at 200 Hz.
         let tol = if m == Method::Momentum { 1e-9 } else { 1e-3 };
         assert!(e.iter().all(|x| *x < tol), "{m:?}: {e:?}");
@@ -96,12 +96,12 @@ fn noise_free_batch_ls_is_exact_3dof() {
 
 #[test]
 fn noise_free_batch_ls_is_exact_7dof() {
-    for (m, e) in run(Preset::Paper7Dof, Form::TwoStep, Rule::Simpson, 4.0) {
+    for (m, e) in run(ScenarioPreset::Paper7Dof, Form::TwoStep, Rule::Simpson, 4.0) {
         let tol = if m == Method::Momentum { 1e-9 } else { 1e-6 };
         assert!(e.iter().all(|x| *x < tol), "{m:?}: {e:?}");
         eprintln!("7dof {m:?} simpson {e:?}");
     }
-    for (m, e) in run(Preset::Paper7Dof, Form::TwoStep, Rule::Trapezoid, 4.0) {
+    for (m, e) in run(ScenarioPreset::Paper7Dof, Form::TwoStep, Rule::Trapezoid, 4.0) {
         // docs/design.md: the trapezoid rule's own error is ~4e-4 on inertia at 200 Hz.
         let tol = if m == Method::Momentum { 1e-9 } else { 1e-3 };
         assert!(e.iter().all(|x| *x < tol), "{m:?}: {e:?}");
@@ -115,7 +115,7 @@ fn noise_free_batch_ls_is_exact_7dof() {
 /// docs/design.md section 3 measured; Simpson's rule removes it (the tests above).
 #[test]
 fn trapezoid_error_is_second_order_in_the_sample_period() {
-    for p in [Preset::Paper3Dof, Preset::Paper7Dof] {
+    for p in [ScenarioPreset::Paper3Dof, ScenarioPreset::Paper7Dof] {
         let contact = |h: f64| {
             run_sampled(p, Form::TwoStep, Rule::Trapezoid, 4.0, h)
                 .into_iter()
@@ -141,7 +141,7 @@ fn trapezoid_error_is_second_order_in_the_sample_period() {
 /// form (Simpson: under 1e-6), in both forms and on both presets.
 #[test]
 fn object_frame_contact_method_is_exact() {
-    for p in [Preset::Paper3Dof, Preset::Paper7Dof] {
+    for p in [ScenarioPreset::Paper3Dof, ScenarioPreset::Paper7Dof] {
         for form in [Form::TwoStep, Form::OneStep] {
             let errs = run_with(
                 p,
@@ -174,7 +174,7 @@ fn object_frame_contact_method_ignores_the_base_attitude() {
         ));
         s.base.orientation = r * s.base.orientation;
     };
-    let p = Preset::Paper7Dof;
+    let p = ScenarioPreset::Paper7Dof;
     let run = |frame| run_with(p, Form::OneStep, Rule::Simpson, 4.0, 0.005, frame, wrong);
     let (object, world) = (run(ContactFrame::Object), run(ContactFrame::World));
     let get = |v: &[(Method, [f64; 3])], m| v.iter().find(|(k, _)| *k == m).unwrap().1;

@@ -6,15 +6,15 @@ use crate::common;
 
 use grapple::estimate::EstimatorKind;
 use grapple::identify::{IdentifyConfig, Method};
-use grapple::model::{Preset, preset};
+use grapple::model::{ScenarioPreset, preset};
 use grapple::run::Identified;
 use grapple::sim::noise::NoiseLevel;
 use grapple::sim::scenario::Scenario;
 
 /// The run of `config` on 6 s of noise-free paper-3dof, with its switch events.
 fn run(config: &str) -> (Identified, common::Rows) {
-    let truth = preset(Preset::Paper3Dof);
-    let mut sc = Scenario::preset(Preset::Paper3Dof);
+    let truth = preset(ScenarioPreset::Paper3Dof);
+    let mut sc = Scenario::preset(ScenarioPreset::Paper3Dof);
     sc.noise = NoiseLevel::None;
     sc.duration = 6.0;
     let cfg = IdentifyConfig::from_toml_str(config).unwrap();

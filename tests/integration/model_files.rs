@@ -9,13 +9,13 @@ use nalgebra::{Matrix3, Rotation3, Vector3};
 use serde_json::Value;
 use std::path::PathBuf;
 
-const PRESETS: [Preset; 2] = [Preset::Paper3Dof, Preset::Paper7Dof];
+const PRESETS: [ScenarioPreset; 2] = [ScenarioPreset::Paper3Dof, ScenarioPreset::Paper7Dof];
 
 fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
 }
 
-fn model_path(p: Preset, ext: &str) -> PathBuf {
+fn model_path(p: ScenarioPreset, ext: &str) -> PathBuf {
     root()
         .join("recordings/models")
         .join(format!("{}.{ext}", p.name()))
@@ -100,7 +100,7 @@ fn toml_round_trip_is_exact() {
         assert_eq!(from_toml_str(&to_toml_string(&m)).unwrap(), m);
     }
     // Awkward numbers, products of inertia and a rotated grasp.
-    let mut m = preset(Preset::Paper7Dof);
+    let mut m = preset(ScenarioPreset::Paper7Dof);
     m.base.mass = 1606.0 * (1.0 + 1.0 / 3.0);
     m.base.a = Vector3::new(0.1 + 0.2, -1e-17, 123456789.12345679);
     m.links[2].body.inertia[(0, 1)] = 1.0 / 7.0;
@@ -119,13 +119,13 @@ fn toml_round_trip_is_exact() {
 
 #[test]
 fn urdf_round_trip_and_rotations() {
-    let mut m = preset(Preset::Paper7Dof);
+    let mut m = preset(ScenarioPreset::Paper7Dof);
     m.object.grasp_rotation = Rotation3::from_euler_angles(0.4, -0.2, 1.3);
     let back = from_urdf_str(&to_urdf_string(&m)).unwrap();
     assert_same(&back, &m, "urdf round trip");
 
     // An inertial frame rotated by 90 degrees about z swaps ixx and iyy in the link frame.
-    let text = to_urdf_string(&preset(Preset::Paper3Dof)).replacen(
+    let text = to_urdf_string(&preset(ScenarioPreset::Paper3Dof)).replacen(
         "<origin xyz=\"0.2 0 0\" rpy=\"0 0 0\"/>\n      <mass value=\"10\"/>",
         "<origin xyz=\"0.2 0 0\" rpy=\"0 0 1.5707963267948966\"/>\n      <mass value=\"10\"/>",
         1,
@@ -137,7 +137,7 @@ fn urdf_round_trip_and_rotations() {
 }
 
 /// The preset as a TOML table, to edit and write back.
-fn preset_table(p: Preset) -> toml::Table {
+fn preset_table(p: ScenarioPreset) -> toml::Table {
     toml::from_str(&to_toml_string(&preset(p))).unwrap()
 }
 
@@ -171,11 +171,11 @@ fn assert_names(e: &ModelError, body: &str, field: &str, reason: &str) {
 fn toml_validation_errors_name_body_and_field() {
     // Non-positive mass.
     for mass in [0.0, -5.0] {
-        let mut t = preset_table(Preset::Paper3Dof);
+        let mut t = preset_table(ScenarioPreset::Paper3Dof);
         link_table(&mut t, 1).insert("mass".into(), toml::Value::Float(mass));
         assert_names(&toml_error(&t), "link2", "mass", "positive");
     }
-    let mut t = preset_table(Preset::Paper3Dof);
+    let mut t = preset_table(ScenarioPreset::Paper3Dof);
     t["object"]
         .as_table_mut()
         .unwrap()
@@ -183,7 +183,7 @@ fn toml_validation_errors_name_body_and_field() {
     assert_names(&toml_error(&t), "object", "mass", "positive");
 
     // Not positive definite.
-    let mut t = preset_table(Preset::Paper3Dof);
+    let mut t = preset_table(ScenarioPreset::Paper3Dof);
     t["base"]
         .as_table_mut()
         .unwrap()
@@ -194,7 +194,7 @@ fn toml_validation_errors_name_body_and_field() {
         "inertia",
         "positive definite",
     );
-    let mut t = preset_table(Preset::Paper7Dof);
+    let mut t = preset_table(ScenarioPreset::Paper7Dof);
     link_table(&mut t, 3).insert(
         "inertia".into(),
         inertia_value([1.0, 1.0, 1.0], [2.0, 0.0, 0.0]),
@@ -202,7 +202,7 @@ fn toml_validation_errors_name_body_and_field() {
     assert_names(&toml_error(&t), "link4", "inertia", "positive definite");
 
     // Triangle inequality.
-    let mut t = preset_table(Preset::Paper3Dof);
+    let mut t = preset_table(ScenarioPreset::Paper3Dof);
     t["object"]
         .as_table_mut()
         .unwrap()
@@ -210,13 +210,13 @@ fn toml_validation_errors_name_body_and_field() {
     assert_names(&toml_error(&t), "object", "inertia", "triangle");
 
     // Zero joint axis.
-    let mut t = preset_table(Preset::Paper3Dof);
+    let mut t = preset_table(ScenarioPreset::Paper3Dof);
     let zero = toml::Value::Array(vec![toml::Value::Float(0.0); 3]);
     link_table(&mut t, 2).insert("axis".into(), zero);
     assert_names(&toml_error(&t), "link3", "axis", "zero");
 
     // A non-unit axis is normalised.
-    let mut t = preset_table(Preset::Paper3Dof);
+    let mut t = preset_table(ScenarioPreset::Paper3Dof);
     let two = toml::Value::Array(
         vec![0.0, 0.0, 2.0]
             .into_iter()
@@ -226,16 +226,16 @@ fn toml_validation_errors_name_body_and_field() {
     link_table(&mut t, 0).insert("axis".into(), two);
     assert_eq!(
         from_toml_str(&toml::to_string(&t).unwrap()).unwrap(),
-        preset(Preset::Paper3Dof)
+        preset(ScenarioPreset::Paper3Dof)
     );
 
     // Duplicate joint names.
-    let mut t = preset_table(Preset::Paper3Dof);
+    let mut t = preset_table(ScenarioPreset::Paper3Dof);
     link_table(&mut t, 2).insert("joint".into(), toml::Value::String("joint1".into()));
     assert_names(&toml_error(&t), "link3", "joint", "twice");
 
     // Wrong format version.
-    let mut t = preset_table(Preset::Paper3Dof);
+    let mut t = preset_table(ScenarioPreset::Paper3Dof);
     t.insert("format_version".into(), toml::Value::Integer(2));
     assert_names(
         &toml_error(&t),
@@ -249,7 +249,7 @@ fn toml_validation_errors_name_body_and_field() {
 
 #[test]
 fn toml_syntax_and_type_errors_name_table_and_key() {
-    let text = to_toml_string(&preset(Preset::Paper3Dof));
+    let text = to_toml_string(&preset(ScenarioPreset::Paper3Dof));
 
     // Unknown fields, at every level.
     let e =
@@ -288,7 +288,7 @@ fn toml_syntax_and_type_errors_name_table_and_key() {
 }
 
 fn urdf_3dof() -> String {
-    to_urdf_string(&preset(Preset::Paper3Dof))
+    to_urdf_string(&preset(ScenarioPreset::Paper3Dof))
 }
 
 #[test]
@@ -385,7 +385,7 @@ fn urdf_structure_errors_name_link_and_joint() {
     );
 
     // A chain joint named like the writer's grasp joint still round-trips.
-    let mut m = preset(Preset::Paper3Dof);
+    let mut m = preset(ScenarioPreset::Paper3Dof);
     m.links[2].joint_name = "grasp".into();
     assert_eq!(from_urdf_str(&to_urdf_string(&m)).unwrap(), m);
 
@@ -481,7 +481,7 @@ fn garbage_is_an_error_not_a_panic() {
             .into(),
         "<robot><link name=\"a\"><inertial><mass value=\"x\"/></inertial></link></robot>".into(),
         "{\"name\": 1}".into(),
-        to_toml_string(&preset(Preset::Paper3Dof))[..200].to_string(),
+        to_toml_string(&preset(ScenarioPreset::Paper3Dof))[..200].to_string(),
         urdf_3dof()[..300].to_string(),
     ];
     for text in &junk {
@@ -509,17 +509,17 @@ fn garbage_is_an_error_not_a_panic() {
     );
     // A syntax error in a file names the file and the table.
     let bad = dir.path().join("bad.toml");
-    let text = to_toml_string(&preset(Preset::Paper3Dof)).replacen("mass = 5.0", "mass = [", 1);
+    let text = to_toml_string(&preset(ScenarioPreset::Paper3Dof)).replacen("mass = 5.0", "mass = [", 1);
     std::fs::write(&bad, text).unwrap();
     let e = load_model(&bad).unwrap_err();
     assert!(e.body.contains("bad.toml"), "{e}");
     // The extension decides the format.
     let as_urdf = dir.path().join("model.urdf");
-    std::fs::write(&as_urdf, to_toml_string(&preset(Preset::Paper3Dof))).unwrap();
+    std::fs::write(&as_urdf, to_toml_string(&preset(ScenarioPreset::Paper3Dof))).unwrap();
     assert!(load_model(&as_urdf).is_err());
     let as_toml = dir.path().join("model.robot");
-    std::fs::write(&as_toml, to_toml_string(&preset(Preset::Paper3Dof))).unwrap();
-    assert_eq!(load_model(&as_toml).unwrap(), preset(Preset::Paper3Dof));
+    std::fs::write(&as_toml, to_toml_string(&preset(ScenarioPreset::Paper3Dof))).unwrap();
+    assert_eq!(load_model(&as_toml).unwrap(), preset(ScenarioPreset::Paper3Dof));
 }
 
 // ---- JSON Schema -------------------------------------------------------------------------
@@ -627,7 +627,7 @@ fn check(inst: &Value, s: &Value, root: &Value, path: &str, exact: bool, errs: &
     }
 }
 
-fn preset_json(p: Preset) -> Value {
+fn preset_json(p: ScenarioPreset) -> Value {
     let table: toml::Table = toml::from_str(&to_toml_string(&preset(p))).unwrap();
     serde_json::to_value(table).unwrap()
 }
@@ -651,7 +651,7 @@ fn schema_matches_the_rust_structs() {
     }
 
     // The validator is not vacuous: an unknown field fails it.
-    let mut inst = preset_json(Preset::Paper3Dof);
+    let mut inst = preset_json(ScenarioPreset::Paper3Dof);
     inst["links"][0]["colour"] = Value::from(1);
     let mut errs = Vec::new();
     check(&inst, &root, &root, "$", false, &mut errs);
@@ -659,7 +659,7 @@ fn schema_matches_the_rust_structs() {
 
     // `required` in the schema is exactly what the Rust reader requires: remove each field
     // in turn; the reader must refuse exactly the fields the schema lists as required.
-    let base = preset_json(Preset::Paper3Dof);
+    let base = preset_json(ScenarioPreset::Paper3Dof);
     let mut paths: Vec<Vec<String>> = Vec::new();
     collect_paths(&base, &mut Vec::new(), &mut paths);
     for path in paths {

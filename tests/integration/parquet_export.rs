@@ -264,14 +264,14 @@ fn killed_export_leaves_only_complete_files() {
 #[test]
 fn report_of_a_simulated_run() {
     use grapple::identify::{IdentifyConfig, Preset as IdPreset};
-    use grapple::model::{Preset, preset};
+    use grapple::model::{ScenarioPreset, preset};
     use grapple::sim::scenario::Scenario;
     use grapple::sink::report::{ReportSeries, write_report};
     let out = std::env::var_os("GRAPPLE_REPORT_OUT").map(PathBuf::from);
     let tmp = tempfile::tempdir().unwrap();
     let dir = out.unwrap_or_else(|| tmp.path().to_path_buf());
-    let truth = preset(Preset::Paper3Dof);
-    let mut sc = Scenario::preset(Preset::Paper3Dof);
+    let truth = preset(ScenarioPreset::Paper3Dof);
+    let mut sc = Scenario::preset(ScenarioPreset::Paper3Dof);
     sc.duration = std::env::var("GRAPPLE_REPORT_SECONDS")
         .ok()
         .and_then(|s| s.parse().ok())

@@ -11,7 +11,7 @@ use crate::common;
 use grapple::estimate::EstimatorKind;
 use grapple::identify::integrate::Rule;
 use grapple::identify::{Identifier, IdentifyConfig, Method, Parameters, Preset as IdPreset, Sink};
-use grapple::model::{Preset, preset};
+use grapple::model::{ScenarioPreset, preset};
 use grapple::sim::noise::NoiseLevel;
 use grapple::sim::scenario::Scenario;
 use grapple::telemetry::InertialParameters;
@@ -44,7 +44,7 @@ fn worst_error(p: &Parameters, truth: &InertialParameters) -> [f64; 3] {
 /// Contact-method batch LS error of `config` on noise-free `p`, sampled every `period` s for
 /// `duration` s, with the timeline origin `offset` s before the first sample.
 fn contact_error(
-    p: Preset,
+    p: ScenarioPreset,
     config: &IdentifyConfig,
     period: f64,
     duration: f64,
@@ -103,7 +103,7 @@ fn configs() -> [(&'static str, IdentifyConfig); 2] {
 /// by 100% (Simpson's weights were computed from cubes of absolute times).
 #[test]
 fn late_stretch_at_1khz_is_exact() {
-    for p in [Preset::Paper3Dof, Preset::Paper7Dof] {
+    for p in [ScenarioPreset::Paper3Dof, ScenarioPreset::Paper7Dof] {
         for (name, cfg) in configs() {
             for offset in [0.0, 500.0, 3600.0] {
                 let e = contact_error(p, &cfg, 0.001, 2.0, offset);
@@ -122,7 +122,7 @@ fn late_stretch_at_1khz_is_exact() {
 /// grapple preset integrates with the sixth-order rule).
 #[test]
 fn every_rate_from_100_hz_to_5_khz_is_exact() {
-    for p in [Preset::Paper3Dof, Preset::Paper7Dof] {
+    for p in [ScenarioPreset::Paper3Dof, ScenarioPreset::Paper7Dof] {
         for (name, cfg) in configs() {
             for period in [0.01, 0.005, 0.0002] {
                 if period > 0.005 && cfg.window.rule == Rule::Simpson {
@@ -141,8 +141,8 @@ fn every_rate_from_100_hz_to_5_khz_is_exact() {
 #[test]
 fn trapezoid_error_does_not_grow_with_time() {
     let cfg = IdentifyConfig::preset(IdPreset::Paper);
-    let early = contact_error(Preset::Paper7Dof, &cfg, 0.001, 2.0, 0.0);
-    let late = contact_error(Preset::Paper7Dof, &cfg, 0.001, 2.0, 3600.0);
+    let early = contact_error(ScenarioPreset::Paper7Dof, &cfg, 0.001, 2.0, 0.0);
+    let late = contact_error(ScenarioPreset::Paper7Dof, &cfg, 0.001, 2.0, 3600.0);
     for k in 0..3 {
         assert!(
             (late[k] - early[k]).abs() <= 1e-3 * early[k] + 1e-9,
@@ -154,7 +154,7 @@ fn trapezoid_error_does_not_grow_with_time() {
 /// Final contact-LS error of the grapple preset (all conditioning on) under the paper's
 /// noise, with the 5% spacecraft-model error in the analysis model: `[mass %, centroid mm,
 /// worst inertia entry % of its true value or of the largest moment]`.
-fn paper_noise_error(p: Preset, period: f64, seed: u64) -> [f64; 3] {
+fn paper_noise_error(p: ScenarioPreset, period: f64, seed: u64) -> [f64; 3] {
     let truth = preset(p);
     let mut sc = Scenario::preset(p);
     sc.sample_period = period;
@@ -196,7 +196,7 @@ fn paper_noise_error(p: Preset, period: f64, seed: u64) -> [f64; 3] {
 /// spans five times the samples.
 #[test]
 fn paper_noise_targets_hold_at_1_khz() {
-    for p in [Preset::Paper3Dof, Preset::Paper7Dof] {
+    for p in [ScenarioPreset::Paper3Dof, ScenarioPreset::Paper7Dof] {
         let e = paper_noise_error(p, 0.001, 17);
         eprintln!("{p:?} 1 kHz paper noise: mass {:.3}%, centroid {:.2} mm, inertia {:.3}%", e[0], e[1], e[2]);
         assert!(e[0] < 1.0 && e[1] < 5.0 && e[2] < 2.0, "{p:?}: {e:?}");

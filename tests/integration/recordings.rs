@@ -5,7 +5,7 @@ use crate::common;
 
 use grapple::align::{FileAlignOptions, align_file};
 use grapple::kinematics::{forward, world_inertia};
-use grapple::model::{Preset, from_toml_str, preset};
+use grapple::model::{ScenarioPreset, from_toml_str, preset};
 use grapple::sim::dynamics::total_momentum;
 use grapple::sim::free_floating::FreeFloating;
 use grapple::sim::scenario::Scenario;
@@ -85,7 +85,7 @@ fn recorded_truth_conserves_momentum() {
 
 #[test]
 fn halving_the_integration_step_changes_the_final_attitude_by_under_1e9_rad() {
-    for p in [Preset::Paper3Dof, Preset::Paper7Dof] {
+    for p in [ScenarioPreset::Paper3Dof, ScenarioPreset::Paper7Dof] {
         let h = Scenario::preset(p).max_step;
         let mut a = FreeFloating::new(preset(p), CosineAcceleration::default(), h);
         let mut b = FreeFloating::new(preset(p), CosineAcceleration::default(), h / 2.0);
@@ -214,9 +214,9 @@ fn python_reads_every_committed_recording() {
     };
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/interop/read_mcap.py");
     for (file, p, noise, seed) in [
-        ("paper-3dof.mcap", Preset::Paper3Dof, "paper", 1),
-        ("paper-7dof.mcap", Preset::Paper7Dof, "paper", 1),
-        ("paper-3dof-clean.mcap", Preset::Paper3Dof, "none", 0),
+        ("paper-3dof.mcap", ScenarioPreset::Paper3Dof, "paper", 1),
+        ("paper-7dof.mcap", ScenarioPreset::Paper7Dof, "paper", 1),
+        ("paper-3dof-clean.mcap", ScenarioPreset::Paper3Dof, "none", 0),
     ] {
         let out = Command::new(&py)
             .arg(&script)

@@ -56,7 +56,7 @@ impl Registry {
     }
 
     /// Turns a message record into a [`RawMessage`], or a warning for an unknown channel.
-    pub fn message(&self, record: Record<'_>) -> Option<Result<RawMessage, String>> {
+    pub fn message(&self, record: Record<'_>) -> Option<Result<RawMessage, UnknownChannel>> {
         let Record::Message { header, data } = record else {
             return None;
         };
@@ -68,12 +68,22 @@ impl Registry {
                 publish_time_ns: header.publish_time,
                 data: data.into_owned(),
             }),
-            None => Err(format!(
-                "message on unknown channel {} at log time {} ns dropped",
-                header.channel_id, header.log_time
-            )),
+            None => Err(UnknownChannel {
+                channel_id: header.channel_id,
+                log_time_ns: header.log_time,
+            }),
         })
     }
+}
+
+/// A message on a channel the file never declared (dropped, with a warning).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+#[error("message on unknown channel {channel_id} at log time {log_time_ns} ns dropped")]
+pub struct UnknownChannel {
+    /// The channel id the message names.
+    pub channel_id: u16,
+    /// Its log time, ns.
+    pub log_time_ns: u64,
 }
 
 /// Why a chunk could not be decoded.
@@ -121,7 +131,7 @@ pub(crate) fn decode_chunk(
                 if !reg.absorb(&rec) {
                     match reg.message(rec) {
                         Some(Ok(m)) => out.push(m),
-                        Some(Err(w)) => warnings.push(w),
+                        Some(Err(w)) => warnings.push(w.to_string()),
                         None => {}
                     }
                 }
@@ -198,7 +208,7 @@ fn salvage_records(
         if !reg.absorb(&rec) {
             match reg.message(rec) {
                 Some(Ok(m)) => out.push(m),
-                Some(Err(w)) => warnings.push(w),
+                Some(Err(w)) => warnings.push(w.to_string()),
                 None => {}
             }
         }
@@ -402,7 +412,7 @@ impl LinearMessages {
                     rec if self.reg.absorb(&rec) => self.sync_channels(),
                     rec => match self.reg.message(rec) {
                         Some(Ok(m)) => self.pending.push_back(m),
-                        Some(Err(w)) => self.warnings.push(w),
+                        Some(Err(w)) => self.warnings.push(w.to_string()),
                         None => {}
                     },
                 }

@@ -6,7 +6,7 @@ use grapple::estimate::EstimatorKind;
 use grapple::identify::{
     EstimateRow, EventRow, IdentifiabilityRow, IdentifyConfig, Preset as IdPreset, Sink,
 };
-use grapple::model::{Preset, preset};
+use grapple::model::{ScenarioPreset, preset};
 use grapple::sim::scenario::Scenario;
 use grapple::sink::rerun::{RerunSink, RerunTarget};
 use grapple::sink::{RunInfo, RunResults};
@@ -111,8 +111,8 @@ pub fn info(truth: &grapple::model::RobotModel, cfg: &IdentifyConfig) -> RunInfo
 /// Simulates `seconds` of paper-3dof (paper noise) and identifies it into `target`;
 /// `midway` runs after half the samples (to take the viewer away).
 pub fn run_with(target: RerunTarget, seconds: f64, midway: impl FnOnce()) -> (Counts, usize) {
-    let truth = preset(Preset::Paper3Dof);
-    let mut sc = Scenario::preset(Preset::Paper3Dof);
+    let truth = preset(ScenarioPreset::Paper3Dof);
+    let mut sc = Scenario::preset(ScenarioPreset::Paper3Dof);
     sc.duration = seconds;
     let mut samples = crate::common::aligned_samples(&sc, &truth, false);
     // Two spikes for the spike filter to report (at 0.5 s and 1 s).

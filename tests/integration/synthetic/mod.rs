@@ -10,7 +10,7 @@ use grapple::identify::{
     EstimateRow, EventRow, IdentifiabilityRow, IdentifyConfig, IllConditioned, Method, Parameters,
     Preset as IdPreset, RunReport, Sink, SummaryRow,
 };
-use grapple::model::{Preset, preset};
+use grapple::model::{ScenarioPreset, preset};
 use grapple::sink::RunInfo;
 use grapple::telemetry::{BaseState, InertialParameters, Wrench};
 use nalgebra::{DVector, UnitQuaternion, Vector3};
@@ -27,7 +27,7 @@ pub const LANES: [(Method, EstimatorKind); 4] = [
 
 /// The 3-DOF preset's object as truth.
 pub fn truth() -> InertialParameters {
-    let o = preset(Preset::Paper3Dof).object;
+    let o = preset(ScenarioPreset::Paper3Dof).object;
     InertialParameters {
         mass: o.mass,
         com: o.a,
@@ -47,7 +47,7 @@ pub fn info(name: &str) -> RunInfo {
         truth: Some(truth()),
         ..RunInfo::new(
             &Path::new("/data").join(format!("{name}.mcap")),
-            preset(Preset::Paper3Dof),
+            preset(ScenarioPreset::Paper3Dof),
             "paper",
             &cfg,
         )

@@ -21,6 +21,7 @@ pub use progress::Progress;
 pub use simulate::{ScenarioSource, SimulateError, Simulated, simulate_recording};
 
 use crate::align::{AlignReport, AlignedFile, AlignedSample, FileAlignOptions, PipelineError};
+use crate::identify::condition::Conditioner;
 use crate::identify::summary::SummaryBuilder;
 use crate::identify::{Fanout, Identifier, IdentifyConfig, Preset, RunReport, Sink, SummaryRow};
 use crate::io::mapping::Mapping;
@@ -308,19 +309,27 @@ pub fn identify_recording_with(
         span.total(facts.duration_s()),
     );
     let mut run = Identification::new(model.clone(), config.clone());
-    let mut last_t = None;
-    let (identified, failure) = {
+    // With two threads the spike filter's raw-force half runs on the reading thread.
+    let upstream = if options.threads > 1 {
+        run.identifier.take_force_conditioner()
+    } else {
+        None
+    };
+    let (identified, end) = {
         let mut fanout = sinks.fanout(extra);
-        let failure = stream(&mut samples, span, options.threads, |batch| {
-            last_t = batch.last().map(|s| s.t).or(last_t);
+        let mut end = stream(&mut samples, span, options.threads, upstream, |batch| {
+            let t = batch.last().map(|s| s.t);
             for s in batch {
                 run.push(s, &mut fanout);
             }
-            if let Some(t) = last_t {
+            if let Some(t) = t {
                 progress.at(t);
             }
         });
-        (run.finish(&mut fanout, facts.truth.as_ref()), failure)
+        if let Some(c) = end.upstream.take() {
+            run.identifier.absorb_force_conditioner(c);
+        }
+        (run.finish(&mut fanout, facts.truth.as_ref()), end)
     };
     progress.finish();
     let mut outcome = Outcome {
@@ -339,10 +348,10 @@ pub fn identify_recording_with(
     let mut warnings = Vec::new();
     sinks.finish(&file, &info, &outcome, &mut warnings)?;
     outcome.warnings = warnings;
-    if let Some(error) = failure {
+    if let Some(error) = end.failure {
         return Err(RunError::Interrupted {
             file,
-            time: last_t,
+            time: end.last_t,
             error: Box::new(error),
             partial: Box::new(outcome),
         });
@@ -597,26 +606,37 @@ impl Span {
     }
 }
 
+/// How reading ended.
+struct ReadEnd {
+    /// The error that stopped it, if any (every sample before it was delivered).
+    failure: Option<PipelineError>,
+    /// Aligned time of the last sample of the span read, s.
+    last_t: Option<f64>,
+    /// The raw-force spike filter that ran on the reading thread, flushed.
+    upstream: Option<Conditioner>,
+}
+
 /// Reads the aligned samples of `span` from `samples` and hands them to `deliver` in
 /// batches of [`BATCH_SAMPLES`] until it returns false; stops at the first sample past
-/// the span or the first error, which it returns.
+/// the span or the first error.
 fn read_batches(
     samples: &mut AlignedFile,
     span: Span,
     mut deliver: impl FnMut(Vec<AlignedSample>) -> bool,
-) -> Option<PipelineError> {
+) -> (Option<PipelineError>, Option<f64>) {
     let mut batch = Vec::with_capacity(BATCH_SAMPLES);
-    let mut failure = None;
+    let (mut failure, mut last_t) = (None, None);
     for s in samples.by_ref() {
         match s {
             Ok(s) if span.before(s.t) => {}
             Ok(s) if span.past(s.t) => break,
             Ok(s) => {
+                last_t = Some(s.t);
                 batch.push(s);
                 if batch.len() == BATCH_SAMPLES {
                     let full = std::mem::replace(&mut batch, Vec::with_capacity(BATCH_SAMPLES));
                     if !deliver(full) {
-                        return None;
+                        return (None, last_t);
                     }
                 }
             }
@@ -629,37 +649,62 @@ fn read_batches(
     if !batch.is_empty() {
         deliver(batch);
     }
-    failure
+    (failure, last_t)
 }
 
 /// Hands the aligned samples of `span` to `consume` in batches, in order: read on this
-/// thread (`threads` 1) or on a second one, through a bounded channel. Returns the error
-/// that stopped reading, if any (every sample before it was consumed).
+/// thread (`threads` 1) or on a second one, through a bounded channel. On the second
+/// thread the samples pass through `upstream` (the raw-force half of the spike filter)
+/// first; it is flushed at the end and handed back.
 fn stream(
     samples: &mut AlignedFile,
     span: Span,
     threads: usize,
+    upstream: Option<Conditioner>,
     mut consume: impl FnMut(Vec<AlignedSample>),
-) -> Option<PipelineError> {
+) -> ReadEnd {
     if threads <= 1 {
-        return read_batches(samples, span, |b| {
+        let (failure, last_t) = read_batches(samples, span, |b| {
             consume(b);
             true
         });
+        return ReadEnd {
+            failure,
+            last_t,
+            upstream,
+        };
     }
     std::thread::scope(|scope| {
         let (tx, rx) = std::sync::mpsc::sync_channel(CHANNEL_BATCHES);
         let reader = std::thread::Builder::new()
             .name("grapple-read".into())
             .spawn_scoped(scope, move || {
-                read_batches(samples, span, |b| tx.send(b).is_ok())
+                let mut upstream = upstream;
+                let (failure, last_t) = read_batches(samples, span, |b| {
+                    let b = match upstream.as_mut() {
+                        Some(c) => b.into_iter().flat_map(|s| c.push(s)).collect(),
+                        None => b,
+                    };
+                    b.is_empty() || tx.send(b).is_ok()
+                });
+                if let Some(c) = upstream.as_mut() {
+                    let rest = c.finish();
+                    if !rest.is_empty() {
+                        let _ = tx.send(rest);
+                    }
+                }
+                ReadEnd {
+                    failure,
+                    last_t,
+                    upstream,
+                }
             })
             .expect("spawn the reading thread");
         for batch in rx {
             consume(batch);
         }
         match reader.join() {
-            Ok(failure) => failure,
+            Ok(end) => end,
             Err(panic) => std::panic::resume_unwind(panic),
         }
     })

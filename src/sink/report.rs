@@ -277,57 +277,67 @@ fn switch_marks(series: &ReportSeries, lines: &[Line]) -> Vec<Mark> {
         .collect()
 }
 
-/// The report's figures built from the collected series.
+/// The report's figures built from the collected series: convergence of the mass, the
+/// centroid and the inertia, the residuals, and (when recorded) the conditioning.
 pub fn figures(info: &RunInfo, series: &ReportSeries) -> Vec<Figure> {
+    let mut figs = convergence_figures(info, series);
+    figs.push(residual_figure(info, series));
+    figs.extend(conditioning_figure(info, series));
+    figs
+}
+
+/// The x axis of every figure.
+const TIME_AXIS: &str = "time (s)";
+
+/// One panel of parameter `k` (estimates of every lane, the truth, solver switches).
+fn parameter_panel(series: &ReportSeries, truth: Option<&[f64; 10]>, k: usize) -> Panel {
+    let lines = lane_lines(series, |p| p.values[k]);
+    let marks = switch_marks(series, &lines);
+    Panel {
+        caption: PARAMETER_NAMES[k].to_string(),
+        y_label: format!("{} ({})", PARAMETER_NAMES[k], PARAMETER_UNITS[k]),
+        log_y: false,
+        scatter: false,
+        lines,
+        truth: truth.map(|t| t[k]),
+        marks,
+        min_span: 0.0,
+    }
+}
+
+/// The paper's Figs 5-8: the mass, the centroid offset and the inertia against the truth.
+fn convergence_figures(info: &RunInfo, series: &ReportSeries) -> Vec<Figure> {
     let truth = info
         .truth
         .as_ref()
         .map(|t| Parameters::from_truth(t).values());
-    let panel = |k: usize| {
-        let lines = lane_lines(series, |p| p.values[k]);
-        let marks = switch_marks(series, &lines);
-        Panel {
-            caption: PARAMETER_NAMES[k].to_string(),
-            y_label: format!("{} ({})", PARAMETER_NAMES[k], PARAMETER_UNITS[k]),
-            log_y: false,
-            scatter: false,
-            lines,
-            truth: truth.map(|t| t[k]),
-            marks,
-            min_span: 0.0,
-        }
-    };
-    let title = |what: &str| {
-        format!(
+    let figure = |name: &str, what: &str, columns: usize, ks: std::ops::Range<usize>| Figure {
+        name: name.into(),
+        title: format!(
             "{}: {what} estimates vs truth (dashed: solver switches)",
             info.recording
-        )
+        ),
+        x_label: TIME_AXIS.into(),
+        columns,
+        panels: ks
+            .map(|k| parameter_panel(series, truth.as_ref(), k))
+            .collect(),
     };
-    let x_label = "time (s)".to_string();
-    let mut figs = vec![
-        Figure {
-            name: "convergence_mass".into(),
-            title: title("mass"),
-            x_label: x_label.clone(),
-            columns: 1,
-            panels: vec![panel(0)],
-        },
-        Figure {
-            name: "convergence_com".into(),
-            title: title("centroid offset (object frame)"),
-            x_label: x_label.clone(),
-            columns: 3,
-            panels: (1..4).map(panel).collect(),
-        },
-        Figure {
-            name: "convergence_inertia".into(),
-            title: title("inertia about CoM (object frame)"),
-            x_label: x_label.clone(),
-            columns: 3,
-            panels: (4..10).map(panel).collect(),
-        },
-    ];
-    let res = |step: usize, unit: &str| {
+    vec![
+        figure("convergence_mass", "mass", 1, 0..1),
+        figure("convergence_com", "centroid offset (object frame)", 3, 1..4),
+        figure(
+            "convergence_inertia",
+            "inertia about CoM (object frame)",
+            3,
+            4..10,
+        ),
+    ]
+}
+
+/// The a-priori residual norms (Eq 75) of both steps, log scale.
+fn residual_figure(info: &RunInfo, series: &ReportSeries) -> Figure {
+    let panel = |step: usize, unit: &str| {
         let lines = lane_lines(series, |p| p.residuals[step]);
         let marks = switch_marks(series, &lines);
         Panel {
@@ -341,14 +351,18 @@ pub fn figures(info: &RunInfo, series: &ReportSeries) -> Vec<Figure> {
             min_span: 0.0,
         }
     };
-    figs.push(Figure {
+    Figure {
         name: "residuals".into(),
         title: format!("{}: a-priori residual norms (Eq 75)", info.recording),
-        x_label: x_label.clone(),
+        x_label: TIME_AXIS.into(),
         columns: 1,
-        panels: vec![res(0, "m/s"), res(1, "kg m^2/s")],
-    });
-    let cond: Vec<Line> = [Method::Contact, Method::Momentum]
+        panels: vec![panel(0, "m/s"), panel(1, "kg m^2/s")],
+    }
+}
+
+/// The condition number of each method's accumulated information, when recorded.
+fn conditioning_figure(info: &RunInfo, series: &ReportSeries) -> Option<Figure> {
+    let lines: Vec<Line> = [Method::Contact, Method::Momentum]
         .iter()
         .map(|&m| Line {
             label: m.name().to_string(),
@@ -357,27 +371,27 @@ pub fn figures(info: &RunInfo, series: &ReportSeries) -> Vec<Figure> {
         })
         .filter(|l| !l.points.is_empty())
         .collect();
-    if !cond.is_empty() {
-        let p = Panel {
-            caption: "identifiability".into(),
-            y_label: "condition number (1)".into(),
-            log_y: true,
-            scatter: false,
-            lines: cond,
-            truth: None,
-            marks: Vec::new(),
-            min_span: 0.0,
-        };
-        figs.push(Figure {
-            name: "conditioning".into(),
-            title: format!(
-                "{}: condition of the accumulated information",
-                info.recording
-            ),
-            x_label,
-            columns: 1,
-            panels: vec![p],
-        });
+    if lines.is_empty() {
+        return None;
     }
-    figs
+    let panel = Panel {
+        caption: "identifiability".into(),
+        y_label: "condition number (1)".into(),
+        log_y: true,
+        scatter: false,
+        lines,
+        truth: None,
+        marks: Vec::new(),
+        min_span: 0.0,
+    };
+    Some(Figure {
+        name: "conditioning".into(),
+        title: format!(
+            "{}: condition of the accumulated information",
+            info.recording
+        ),
+        x_label: TIME_AXIS.into(),
+        columns: 1,
+        panels: vec![panel],
+    })
 }

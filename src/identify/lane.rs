@@ -3,8 +3,8 @@
 //! See docs/design.md sections 4 and 9.
 
 use super::output::{EstimateRow, EventRow, Method, Parameters};
-use super::regressor::Window;
-use crate::estimate::{Estimator, EstimatorKind, Tuning};
+use super::regressor::{MethodRows, Window};
+use crate::estimate::{Estimator, EstimatorKind, Solver, SwitchEvent, Tuning};
 use nalgebra::{DMatrix, DVector, Vector3};
 use serde::{Deserialize, Serialize};
 
@@ -184,104 +184,158 @@ impl Lane {
         one_step: &DMatrix<f64>,
     ) -> (EstimateRow, Vec<EventRow>) {
         let rows = w.rows(self.method);
-        let (a1, c, g) = (rows.a1, rows.c, rows.g);
-        let mut events = Vec::new();
-        let estimator = self.kind;
-        let method = self.method;
-        let mut push = |step: u8, e: Option<crate::estimate::SwitchEvent>| {
-            if let Some(event) = e {
-                events.push(EventRow {
-                    method,
-                    estimator,
-                    step,
+        let step = match &mut self.solvers {
+            Solvers::Two(e1, e2) => two_step(e1.as_mut(), e2.as_mut(), w.t1, rows),
+            Solvers::TwoBatch(e1, n2) => two_step_batch(e1.as_mut(), n2, w.t1, rows),
+            Solvers::One(e) => one_step_update(
+                e.as_mut(),
+                self.segments.as_mut(),
+                w.t1,
+                rows,
+                weights,
+                one_step,
+            ),
+        };
+        let events = step
+            .switches
+            .into_iter()
+            .enumerate()
+            .filter_map(|(k, e)| {
+                e.map(|event| EventRow {
+                    method: self.method,
+                    estimator: self.kind,
+                    step: k as u8 + 1,
                     event,
-                });
-            }
-        };
-        let (theta, r1, r2, s1, s2) = match &mut self.solvers {
-            Solvers::Two(e1, e2) => {
-                let u1 = e1.update(
-                    w.t1,
-                    &DMatrix::from_column_slice(3, 4, a1.as_slice()),
-                    &DVector::from_column_slice(rows.b1.as_slice()),
-                );
-                push(1, u1.switch);
-                let th1 = e1.estimate();
-                let a = Vector3::new(th1[1], th1[2], th1[3]);
-                let b2 = c - g * a;
-                let u2 = e2.update(
-                    w.t1,
-                    &DMatrix::from_column_slice(3, 6, rows.a2.as_slice()),
-                    &DVector::from_column_slice(b2.as_slice()),
-                );
-                push(2, u2.switch);
-                let th2 = e2.estimate();
-                let mut th = DVector::zeros(10);
-                th.rows_mut(0, 4).copy_from(&th1);
-                th.rows_mut(4, 6).copy_from(&th2);
-                (
-                    th,
-                    u1.residual.norm(),
-                    u2.residual.norm(),
-                    e1.active_solver(),
-                    e2.active_solver(),
-                )
-            }
-            Solvers::TwoBatch(e1, n2) => {
-                let u1 = e1.update(
-                    w.t1,
-                    &DMatrix::from_column_slice(3, 4, a1.as_slice()),
-                    &DVector::from_column_slice(rows.b1.as_slice()),
-                );
-                let th1 = e1.estimate();
-                let a = Vector3::new(th1[1], th1[2], th1[3]);
-                let r2 = (rows.a2 * n2.solve(&a).fixed_rows::<6>(0) - (c - g * a)).norm();
-                let at = rows.a2.transpose();
-                n2.ata += at * rows.a2;
-                n2.atc += at * c;
-                n2.atg += at * g;
-                let mut th = DVector::zeros(10);
-                th.rows_mut(0, 4).copy_from(&th1);
-                th.rows_mut(4, 6).copy_from(&n2.solve(&a));
-                (
-                    th,
-                    u1.residual.norm(),
-                    r2,
-                    e1.active_solver(),
-                    e1.active_solver(),
-                )
-            }
-            Solvers::One(e) => {
-                let mut b = DVector::zeros(6);
-                for r in 0..3 {
-                    b[r] = rows.b1[r] * weights.linear;
-                    b[3 + r] = c[r] * weights.angular;
-                }
-                if let Some(seg) = &mut self.segments {
-                    seg.push(w.t1, one_step, &b);
-                }
-                let u = e.update(w.t1, one_step, &b);
-                push(1, u.switch);
-                let r1 = u.residual.rows(0, 3).norm() / weights.linear;
-                let r2 = u.residual.rows(3, 3).norm() / weights.angular;
-                (e.estimate(), r1, r2, e.active_solver(), e.active_solver())
-            }
-        };
-        let parameters = Parameters::from_theta(&theta);
+                })
+            })
+            .collect();
+        let parameters = Parameters::from_theta(&step.theta);
         let (physical, physical_reason) = parameters.physical();
         let row = EstimateRow {
             t: w.t1,
             window: index,
             method: self.method,
-            estimator,
+            estimator: self.kind,
             physical,
             physical_reason,
             parameters,
-            solver_step1: s1,
-            solver_step2: s2,
-            residual_step1: r1,
-            residual_step2: r2,
+            solver_step1: step.solvers[0],
+            solver_step2: step.solvers[1],
+            residual_step1: step.residuals[0],
+            residual_step2: step.residuals[1],
         };
         (row, events)
+    }
+}
+
+/// What one window did to a lane's solvers.
+struct StepResult {
+    /// The ten parameters `[1/m, a, I#]`.
+    theta: DVector<f64>,
+    /// Norms of the a-priori residuals of step 1's and step 2's rows.
+    residuals: [f64; 2],
+    /// Active solver of step 1 and step 2 (the same solver twice in the one-step form and
+    /// for batch step 2).
+    solvers: [Solver; 2],
+    /// A solver switch of step 1 and of step 2, if any.
+    switches: [Option<SwitchEvent>; 2],
+}
+
+/// `[1/m, a]` then `I#` (10 values) from the two steps' estimates.
+fn stack(theta1: &DVector<f64>, theta2: &DVector<f64>) -> DVector<f64> {
+    let mut th = DVector::zeros(10);
+    th.rows_mut(0, 4).copy_from(theta1);
+    th.rows_mut(4, 6).copy_from(theta2);
+    th
+}
+
+/// Step 1's update with the window's `[1/m, a]` rows.
+fn step1_update(e1: &mut dyn Estimator, t: f64, rows: &MethodRows) -> crate::estimate::Update {
+    e1.update(
+        t,
+        &DMatrix::from_column_slice(3, 4, rows.a1.as_slice()),
+        &DVector::from_column_slice(rows.b1.as_slice()),
+    )
+}
+
+/// The centroid `a` of step 1's estimate `[1/m, a]`.
+fn centroid(theta1: &DVector<f64>) -> Vector3<f64> {
+    Vector3::new(theta1[1], theta1[2], theta1[3])
+}
+
+/// The paper's two steps, both recursive: `[1/m, a]`, then `I#` with the new `a`.
+fn two_step(
+    e1: &mut dyn Estimator,
+    e2: &mut dyn Estimator,
+    t: f64,
+    rows: &MethodRows,
+) -> StepResult {
+    let u1 = step1_update(e1, t, rows);
+    let th1 = e1.estimate();
+    let b2 = rows.c - rows.g * centroid(&th1);
+    let u2 = e2.update(
+        t,
+        &DMatrix::from_column_slice(3, 6, rows.a2.as_slice()),
+        &DVector::from_column_slice(b2.as_slice()),
+    );
+    StepResult {
+        theta: stack(&th1, &e2.estimate()),
+        residuals: [u1.residual.norm(), u2.residual.norm()],
+        solvers: [e1.active_solver(), e2.active_solver()],
+        switches: [u1.switch, u2.switch],
+    }
+}
+
+/// The two steps with a batch step 2: its normal equations solved with the latest `a`
+/// ([`Step2Normal`]); the residual is the a-priori one, before this window's rows.
+fn two_step_batch(
+    e1: &mut dyn Estimator,
+    n2: &mut Step2Normal,
+    t: f64,
+    rows: &MethodRows,
+) -> StepResult {
+    let u1 = step1_update(e1, t, rows);
+    let th1 = e1.estimate();
+    let a = centroid(&th1);
+    let (c, g) = (rows.c, rows.g);
+    let r2 = (rows.a2 * n2.solve(&a).fixed_rows::<6>(0) - (c - g * a)).norm();
+    let at = rows.a2.transpose();
+    n2.ata += at * rows.a2;
+    n2.atc += at * c;
+    n2.atg += at * g;
+    StepResult {
+        theta: stack(&th1, &n2.solve(&a)),
+        residuals: [u1.residual.norm(), r2],
+        solvers: [e1.active_solver(); 2],
+        switches: [None, None],
+    }
+}
+
+/// All ten parameters at once, rows weighted by `weights` (and the batch means fed).
+fn one_step_update(
+    e: &mut dyn Estimator,
+    segments: Option<&mut Segments>,
+    t: f64,
+    rows: &MethodRows,
+    weights: RowWeights,
+    one_step: &DMatrix<f64>,
+) -> StepResult {
+    let mut b = DVector::zeros(6);
+    for r in 0..3 {
+        b[r] = rows.b1[r] * weights.linear;
+        b[3 + r] = rows.c[r] * weights.angular;
+    }
+    if let Some(seg) = segments {
+        seg.push(t, one_step, &b);
+    }
+    let u = e.update(t, one_step, &b);
+    StepResult {
+        theta: e.estimate(),
+        residuals: [
+            u.residual.rows(0, 3).norm() / weights.linear,
+            u.residual.rows(3, 3).norm() / weights.angular,
+        ],
+        solvers: [e.active_solver(); 2],
+        switches: [u.switch, None],
     }
 }

@@ -98,6 +98,18 @@ struct ChainBody<'a> {
     joint: Option<&'a urdf_rs::Joint>,
 }
 
+/// The chain from the spacecraft to the object, as walked.
+struct Chain<'a> {
+    /// The spacecraft, then the links in order.
+    bodies: Vec<ChainBody<'a>>,
+    /// `^i b_i` of each body: from its centre of mass to the next joint.
+    b: Vec<Vector3<f64>>,
+    /// The object's link.
+    object: &'a urdf_rs::Link,
+    /// `R_nU`, from the fixed joint's `rpy`.
+    grasp_rotation: Rotation3<f64>,
+}
+
 /// Parses a URDF robot: root link = spacecraft, a single chain of revolute (or continuous)
 /// joints, the object a link fixed to the last link (see the module docs for the frames).
 /// Errors name the link or joint at fault, then everything [`RobotModel::validate`] checks.
@@ -108,25 +120,58 @@ pub fn from_urdf_str(text: &str) -> Result<RobotModel, ModelError> {
     } else {
         robot.name.clone()
     };
+    check_links_and_joints(&robot)?;
+    let root = root_link(&robot, &model_name)?;
+    let chain = walk_chain(&robot, root)?;
+    if let Some(stray) = robot.links.iter().find(|l| {
+        l.name != chain.object.name && !chain.bodies.iter().any(|c| c.link.name == l.name)
+    }) {
+        return Err(ModelError::new(
+            &stray.name,
+            "parent",
+            "link is not connected to the spacecraft (its joints form a loop)",
+        ));
+    }
+    let model = assemble(model_name, chain)?;
+    model.validate()?;
+    check_distinct_names(&model)?;
+    Ok(model)
+}
 
+/// The link named `name`.
+fn find_link<'a>(robot: &'a urdf_rs::Robot, name: &str) -> Option<&'a urdf_rs::Link> {
+    robot.links.iter().find(|l| l.name == name)
+}
+
+/// The joints whose parent is the link `name`.
+fn child_joints<'a>(robot: &'a urdf_rs::Robot, name: &str) -> Vec<&'a urdf_rs::Joint> {
+    robot
+        .joints
+        .iter()
+        .filter(|j| j.parent.link == name)
+        .collect()
+}
+
+/// Every link and joint is defined once, every joint's links exist, and no link has two
+/// parents.
+fn check_links_and_joints(robot: &urdf_rs::Robot) -> Result<(), ModelError> {
     for (i, l) in robot.links.iter().enumerate() {
         if robot.links[..i].iter().any(|o| o.name == l.name) {
             return Err(ModelError::new(&l.name, "name", "link is defined twice"));
         }
     }
-    let find_link = |name: &str| robot.links.iter().find(|l| l.name == name);
     for (i, j) in robot.joints.iter().enumerate() {
         if robot.joints[..i].iter().any(|o| o.name == j.name) {
             return Err(ModelError::new(&j.name, "name", "joint is defined twice"));
         }
-        if find_link(&j.parent.link).is_none() {
+        if find_link(robot, &j.parent.link).is_none() {
             return Err(ModelError::new(
                 &j.name,
                 "parent",
                 format!("parent link '{}' is not defined", j.parent.link),
             ));
         }
-        if find_link(&j.child.link).is_none() {
+        if find_link(robot, &j.child.link).is_none() {
             return Err(ModelError::new(
                 &j.name,
                 "child",
@@ -147,87 +192,118 @@ pub fn from_urdf_str(text: &str) -> Result<RobotModel, ModelError> {
             ));
         }
     }
+    Ok(())
+}
 
+/// The one link that is no joint's child: the spacecraft.
+fn root_link<'a>(
+    robot: &'a urdf_rs::Robot,
+    model_name: &str,
+) -> Result<&'a urdf_rs::Link, ModelError> {
     let roots: Vec<&urdf_rs::Link> = robot
         .links
         .iter()
         .filter(|l| !robot.joints.iter().any(|j| j.child.link == l.name))
         .collect();
-    let root = match roots.as_slice() {
+    match roots.as_slice() {
         [] if robot.links.is_empty() => {
-            return Err(ModelError::new(
-                &model_name,
-                "link",
-                "the URDF has no links",
-            ));
+            Err(ModelError::new(model_name, "link", "the URDF has no links"))
         }
-        [] => {
-            return Err(ModelError::new(
-                &model_name,
-                "root",
-                "no root link (every link is a child: the joints form a loop)",
-            ));
-        }
-        [root] => *root,
+        [] => Err(ModelError::new(
+            model_name,
+            "root",
+            "no root link (every link is a child: the joints form a loop)",
+        )),
+        [root] => Ok(*root),
         many => {
             let names: Vec<&str> = many.iter().map(|l| l.name.as_str()).collect();
-            return Err(ModelError::new(
+            Err(ModelError::new(
                 names[0],
                 "root",
                 format!(
                     "several root links ({}): the model needs one spacecraft",
                     names.join(", ")
                 ),
-            ));
+            ))
         }
-    };
+    }
+}
 
-    // Walk the chain from the root.
-    let children = |name: &str| -> Vec<&urdf_rs::Joint> {
-        robot
-            .joints
-            .iter()
-            .filter(|j| j.parent.link == name)
-            .collect()
-    };
+/// The single joint out of `link`.
+fn next_joint<'a>(
+    robot: &'a urdf_rs::Robot,
+    link: &urdf_rs::Link,
+) -> Result<&'a urdf_rs::Joint, ModelError> {
+    match child_joints(robot, &link.name).as_slice() {
+        [] => Err(ModelError::new(
+            &link.name,
+            "children",
+            "the chain ends without an object: the last link needs a fixed joint to the \
+             object link",
+        )),
+        [j] => Ok(*j),
+        many => {
+            let names: Vec<&str> = many.iter().map(|j| j.name.as_str()).collect();
+            Err(ModelError::new(
+                &link.name,
+                "children",
+                format!(
+                    "link has {} child joints ({}): the model needs a single chain",
+                    many.len(),
+                    names.join(", ")
+                ),
+            ))
+        }
+    }
+}
+
+/// The grasp rotation of the fixed joint `joint` to the object `child`, which must end
+/// the chain.
+fn object_joint(
+    robot: &urdf_rs::Robot,
+    joint: &urdf_rs::Joint,
+    child: &urdf_rs::Link,
+) -> Result<Rotation3<f64>, ModelError> {
+    if let Some(j) = child_joints(robot, &child.name).first() {
+        return Err(ModelError::new(
+            &joint.name,
+            "type",
+            format!(
+                "a fixed joint is only allowed to the object at the end of the chain, \
+                 but link '{}' has the child joint '{}'",
+                child.name, j.name
+            ),
+        ));
+    }
+    let rpy = &joint.origin.rpy.0;
+    if !rpy.iter().all(|x| x.is_finite()) {
+        return Err(ModelError::new(
+            &joint.name,
+            "origin.rpy",
+            "has a non-finite entry",
+        ));
+    }
+    Ok(rpy_rotation(rpy))
+}
+
+/// Walks the chain from the spacecraft `root` through revolute joints to the fixed joint
+/// of the object.
+fn walk_chain<'a>(
+    robot: &'a urdf_rs::Robot,
+    root: &'a urdf_rs::Link,
+) -> Result<Chain<'a>, ModelError> {
     let (mass, a, inertia) = inertial(root)?;
-    let mut chain = vec![ChainBody {
+    let mut bodies = vec![ChainBody {
         link: root,
         mass,
         a,
         inertia,
         joint: None,
     }];
-    let mut b_values: Vec<Vector3<f64>> = Vec::new();
-    let object;
+    let mut b = Vec::new();
+    let (mut current, mut a_current) = (root, a);
     loop {
-        let (current, a_current) = match chain.last() {
-            Some(c) => (c.link, c.a),
-            None => return Err(ModelError::new(&model_name, "root", "no root link")),
-        };
-        let next = match children(&current.name).as_slice() {
-            [] => {
-                return Err(ModelError::new(
-                    &current.name,
-                    "children",
-                    "the chain ends without an object: the last link needs a fixed joint to the \
-                     object link",
-                ));
-            }
-            [j] => *j,
-            many => {
-                let names: Vec<&str> = many.iter().map(|j| j.name.as_str()).collect();
-                return Err(ModelError::new(
-                    &current.name,
-                    "children",
-                    format!(
-                        "link has {} child joints ({}): the model needs a single chain",
-                        many.len(),
-                        names.join(", ")
-                    ),
-                ));
-            }
-        };
+        let next = next_joint(robot, current)?;
         let xyz = v3(&next.origin.xyz.0);
         if !xyz.iter().all(|x| x.is_finite()) {
             return Err(ModelError::new(
@@ -236,8 +312,8 @@ pub fn from_urdf_str(text: &str) -> Result<RobotModel, ModelError> {
                 "has a non-finite entry",
             ));
         }
-        b_values.push(xyz - a_current);
-        let child = find_link(&next.child.link).ok_or_else(|| {
+        b.push(xyz - a_current);
+        let child = find_link(robot, &next.child.link).ok_or_else(|| {
             ModelError::new(
                 &next.name,
                 "child",
@@ -257,36 +333,23 @@ pub fn from_urdf_str(text: &str) -> Result<RobotModel, ModelError> {
                     ));
                 }
                 let (mass, a, inertia) = inertial(child)?;
-                chain.push(ChainBody {
+                bodies.push(ChainBody {
                     link: child,
                     mass,
                     a,
                     inertia,
                     joint: Some(next),
                 });
+                (current, a_current) = (child, a);
             }
             urdf_rs::JointType::Fixed => {
-                if let Some(j) = children(&child.name).first() {
-                    return Err(ModelError::new(
-                        &next.name,
-                        "type",
-                        format!(
-                            "a fixed joint is only allowed to the object at the end of the chain, \
-                             but link '{}' has the child joint '{}'",
-                            child.name, j.name
-                        ),
-                    ));
-                }
-                let rpy = &next.origin.rpy.0;
-                if !rpy.iter().all(|x| x.is_finite()) {
-                    return Err(ModelError::new(
-                        &next.name,
-                        "origin.rpy",
-                        "has a non-finite entry",
-                    ));
-                }
-                object = (child, rpy_rotation(rpy));
-                break;
+                let grasp_rotation = object_joint(robot, next, child)?;
+                return Ok(Chain {
+                    bodies,
+                    b,
+                    object: child,
+                    grasp_rotation,
+                });
             }
             ref other => {
                 return Err(ModelError::new(
@@ -301,23 +364,15 @@ pub fn from_urdf_str(text: &str) -> Result<RobotModel, ModelError> {
             }
         }
     }
+}
 
-    let (object_link, grasp_rotation) = object;
-    if let Some(stray) = robot
-        .links
-        .iter()
-        .find(|l| l.name != object_link.name && !chain.iter().any(|c| c.link.name == l.name))
-    {
-        return Err(ModelError::new(
-            &stray.name,
-            "parent",
-            "link is not connected to the spacecraft (its joints form a loop)",
-        ));
-    }
-    let (om, oa, oi) = inertial(object_link)?;
-    let mut bodies = Vec::with_capacity(chain.len());
-    let mut links = Vec::with_capacity(chain.len() - 1);
-    for (c, b) in chain.iter().zip(b_values) {
+/// The model of a walked chain: bodies with their `b`, links with their unit axes, and the
+/// object.
+fn assemble(name: String, chain: Chain<'_>) -> Result<RobotModel, ModelError> {
+    let (om, oa, oi) = inertial(chain.object)?;
+    let mut bodies = Vec::with_capacity(chain.bodies.len());
+    let mut links = Vec::with_capacity(chain.bodies.len() - 1);
+    for (c, b) in chain.bodies.iter().zip(chain.b) {
         let body = Body {
             name: c.link.name.clone(),
             mass: c.mass,
@@ -338,23 +393,20 @@ pub fn from_urdf_str(text: &str) -> Result<RobotModel, ModelError> {
         }
     }
     let Some(base) = bodies.pop() else {
-        return Err(ModelError::new(&model_name, "root", "no root link"));
+        return Err(ModelError::new(&name, "root", "no root link"));
     };
-    let model = RobotModel {
-        name: model_name,
+    Ok(RobotModel {
+        name,
         base,
         links,
         object: Object {
-            name: object_link.name.clone(),
+            name: chain.object.name.clone(),
             mass: om,
             a: oa,
             inertia: oi,
-            grasp_rotation,
+            grasp_rotation: chain.grasp_rotation,
         },
-    };
-    model.validate()?;
-    check_distinct_names(&model)?;
-    Ok(model)
+    })
 }
 
 fn xml_escape(s: &str) -> String {

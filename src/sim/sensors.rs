@@ -104,62 +104,9 @@ pub fn run<E>(
     mut emit: impl FnMut(Sample) -> Result<(), E>,
     mut progress: impl FnMut(f64),
 ) -> Result<SignalMagnitudes, E> {
-    let base_spec = scenario.noise.base_spec();
-    let force_spec = scenario.noise.force_spec();
-    let mags = if base_spec.is_none() && force_spec.is_none() {
-        SignalMagnitudes::default()
-    } else {
-        let mut m = SignalMagnitudes::default();
-        pass(
-            scenario,
-            truth,
-            |_, s| {
-                let (b, c, w) = sensor_readings(s);
-                m.attitude = m.attitude.max(b.orientation.angle());
-                peak(&mut m.base_linear, &b.linear_velocity);
-                peak(&mut m.base_angular, &b.angular_velocity);
-                peak(&mut m.contact_force, &c.force);
-                peak(&mut m.contact_torque, &c.torque);
-                peak(&mut m.wrist_force, &w.force);
-                peak(&mut m.wrist_torque, &w.torque);
-                Ok::<(), E>(())
-            },
-            |_| {},
-        )?;
-        m
-    };
-    let seed = scenario.seed;
-    let period = |role: Role| 1.0 / scenario.rate(&timing(scenario, role));
-    let noise_for = |spec: NoiseSpec, mag: [f64; 3], role: Role, stream: u64| {
-        VectorNoise::new(spec, mag, period(role), seed, stream)
-    };
-    let mut noises = Noises {
-        attitude: noise_for(base_spec, [mags.attitude; 3], Role::Base, 1),
-        base_linear: noise_for(base_spec, mags.base_linear, Role::Base, 2),
-        base_angular: noise_for(base_spec, mags.base_angular, Role::Base, 3),
-        contact: [
-            noise_for(force_spec, mags.contact_force, Role::Contact, 4),
-            noise_for(force_spec, mags.contact_torque, Role::Contact, 5),
-        ],
-        wrist: [
-            noise_for(force_spec, mags.wrist_force, Role::Wrist, 6),
-            noise_for(force_spec, mags.wrist_torque, Role::Wrist, 7),
-        ],
-    };
-    let o = &truth.object;
-    emit(Sample {
-        channel: Channel {
-            role: Role::ObjectInertia,
-            truth: true,
-        },
-        log_time_ns: scenario.start_time_ns,
-        stamp_ns: scenario.start_time_ns,
-        payload: Payload::Inertia(InertialParameters {
-            mass: o.mass,
-            com: o.a,
-            inertia: o.inertia,
-        }),
-    })?;
+    let mags = signal_magnitudes(scenario, truth)?;
+    let mut noises = Noises::new(scenario, &mags);
+    emit(object_truth(scenario, truth))?;
     let names = truth.joint_names();
     let start = scenario.start_time_ns;
     pass(
@@ -171,39 +118,7 @@ pub fn run<E>(
                 + sched.timing.clock_offset
                 + sched.jitter.as_mut().map_or(0.0, |(d, r)| d.sample(r));
             let log = to_ns(start, t + sched.timing.latency);
-            let (base, contact, wrist) = sensor_readings(s);
-            let (measured, true_payload) = match sched.role {
-                Role::Base => {
-                    let d = noises.attitude.next(t);
-                    let mut b = base;
-                    b.orientation =
-                        base.orientation * UnitQuaternion::from_scaled_axis(Vector3::from(d));
-                    b.linear_velocity += Vector3::from(noises.base_linear.next(t));
-                    b.angular_velocity += Vector3::from(noises.base_angular.next(t));
-                    (Payload::Base(b), Payload::Base(base))
-                }
-                Role::Joints => {
-                    let j = JointState {
-                        names: names.clone(),
-                        position: s.joints.position.clone(),
-                        velocity: s.joints.velocity.clone(),
-                    };
-                    (Payload::Joints(j.clone()), Payload::Joints(j))
-                }
-                Role::Wrist | Role::Contact => {
-                    let (w, n) = if sched.role == Role::Wrist {
-                        (wrist, &mut noises.wrist)
-                    } else {
-                        (contact, &mut noises.contact)
-                    };
-                    let noisy = Wrench {
-                        force: w.force + Vector3::from(n[0].next(t)),
-                        torque: w.torque + Vector3::from(n[1].next(t)),
-                    };
-                    (Payload::Wrench(noisy), Payload::Wrench(w))
-                }
-                Role::ObjectInertia => unreachable!("not a scheduled sensor"),
-            };
+            let (measured, true_payload) = noises.measure(sched.role, s, &names);
             emit(Sample {
                 channel: Channel {
                     role: sched.role,
@@ -226,6 +141,114 @@ pub fn run<E>(
         &mut progress,
     )?;
     Ok(mags)
+}
+
+/// The peaks of every noisy signal over a noise-free pass (none without noise).
+fn signal_magnitudes<E>(scenario: &Scenario, truth: &RobotModel) -> Result<SignalMagnitudes, E> {
+    let mut m = SignalMagnitudes::default();
+    if scenario.noise.base_spec().is_none() && scenario.noise.force_spec().is_none() {
+        return Ok(m);
+    }
+    pass(
+        scenario,
+        truth,
+        |_, s| {
+            let (b, c, w) = sensor_readings(s);
+            m.attitude = m.attitude.max(b.orientation.angle());
+            peak(&mut m.base_linear, &b.linear_velocity);
+            peak(&mut m.base_angular, &b.angular_velocity);
+            peak(&mut m.contact_force, &c.force);
+            peak(&mut m.contact_torque, &c.torque);
+            peak(&mut m.wrist_force, &w.force);
+            peak(&mut m.wrist_torque, &w.torque);
+            Ok::<(), E>(())
+        },
+        |_| {},
+    )?;
+    Ok(m)
+}
+
+/// The true object parameters, once at the start.
+fn object_truth(scenario: &Scenario, truth: &RobotModel) -> Sample {
+    let o = &truth.object;
+    Sample {
+        channel: Channel {
+            role: Role::ObjectInertia,
+            truth: true,
+        },
+        log_time_ns: scenario.start_time_ns,
+        stamp_ns: scenario.start_time_ns,
+        payload: Payload::Inertia(InertialParameters {
+            mass: o.mass,
+            com: o.a,
+            inertia: o.inertia,
+        }),
+    }
+}
+
+impl Noises {
+    /// The generators of a scenario, scaled by the signal magnitudes, one random stream
+    /// per channel.
+    fn new(scenario: &Scenario, mags: &SignalMagnitudes) -> Self {
+        let (base_spec, force_spec) = (scenario.noise.base_spec(), scenario.noise.force_spec());
+        let seed = scenario.seed;
+        let period = |role: Role| 1.0 / scenario.rate(&timing(scenario, role));
+        let noise_for = |spec: NoiseSpec, mag: [f64; 3], role: Role, stream: u64| {
+            VectorNoise::new(spec, mag, period(role), seed, stream)
+        };
+        Self {
+            attitude: noise_for(base_spec, [mags.attitude; 3], Role::Base, 1),
+            base_linear: noise_for(base_spec, mags.base_linear, Role::Base, 2),
+            base_angular: noise_for(base_spec, mags.base_angular, Role::Base, 3),
+            contact: [
+                noise_for(force_spec, mags.contact_force, Role::Contact, 4),
+                noise_for(force_spec, mags.contact_torque, Role::Contact, 5),
+            ],
+            wrist: [
+                noise_for(force_spec, mags.wrist_force, Role::Wrist, 6),
+                noise_for(force_spec, mags.wrist_torque, Role::Wrist, 7),
+            ],
+        }
+    }
+
+    /// The measured and the true payload of sensor `role` at the true state `s` (`names`:
+    /// the joint names).
+    fn measure(&mut self, role: Role, s: &TrueState, names: &[String]) -> (Payload, Payload) {
+        let t = s.t;
+        let (base, contact, wrist) = sensor_readings(s);
+        match role {
+            Role::Base => {
+                let d = self.attitude.next(t);
+                let mut b = base;
+                b.orientation =
+                    base.orientation * UnitQuaternion::from_scaled_axis(Vector3::from(d));
+                b.linear_velocity += Vector3::from(self.base_linear.next(t));
+                b.angular_velocity += Vector3::from(self.base_angular.next(t));
+                (Payload::Base(b), Payload::Base(base))
+            }
+            Role::Joints => {
+                let j = JointState {
+                    names: names.to_vec(),
+                    position: s.joints.position.clone(),
+                    velocity: s.joints.velocity.clone(),
+                };
+                (Payload::Joints(j.clone()), Payload::Joints(j))
+            }
+            Role::Wrist | Role::Contact => {
+                let (w, n) = if role == Role::Wrist {
+                    (wrist, &mut self.wrist)
+                } else {
+                    (contact, &mut self.contact)
+                };
+                let noisy = Wrench {
+                    force: w.force + Vector3::from(n[0].next(t)),
+                    torque: w.torque + Vector3::from(n[1].next(t)),
+                };
+                (Payload::Wrench(noisy), Payload::Wrench(w))
+            }
+            Role::ObjectInertia => unreachable!("not a scheduled sensor"),
+        }
+    }
 }
 
 fn timing(scenario: &Scenario, role: Role) -> SensorTiming {

@@ -6,27 +6,10 @@ use crate::common;
 use grapple::estimate::EstimatorKind;
 use grapple::identify::integrate::Rule;
 use grapple::identify::regressor::ContactFrame;
-use grapple::identify::{Form, IdentifyConfig, Method, NullSink, Parameters, Preset as IdPreset};
+use grapple::identify::{Form, IdentifyConfig, Method, NullSink, Preset as IdPreset};
 use grapple::model::{ScenarioPreset, preset};
 use grapple::sim::noise::NoiseLevel;
 use grapple::sim::scenario::Scenario;
-use grapple::telemetry::InertialParameters;
-
-/// Largest relative error over the parameters, each relative to the object's scale.
-fn worst_error(p: &Parameters, truth: &InertialParameters) -> [f64; 3] {
-    let t = Parameters::from_truth(truth).values();
-    let v = p.values();
-    let a_scale = truth.com.norm();
-    let i_scale = truth.inertia.symmetric_eigen().eigenvalues.max();
-    let m = ((v[0] - t[0]) / t[0]).abs();
-    let a = (1..4)
-        .map(|k| (v[k] - t[k]).abs() / a_scale)
-        .fold(0.0, f64::max);
-    let i = (4..10)
-        .map(|k| (v[k] - t[k]).abs() / i_scale)
-        .fold(0.0, f64::max);
-    [m, a, i]
-}
 
 fn run(p: ScenarioPreset, form: Form, rule: Rule, duration: f64) -> Vec<(Method, [f64; 3])> {
     run_with(p, form, rule, duration, 0.005, ContactFrame::World, |_| {})
@@ -72,7 +55,7 @@ fn run_with(
     report
         .final_estimates
         .iter()
-        .map(|r| (r.method, worst_error(&r.parameters, &ip)))
+        .map(|r| (r.method, common::worst_error(&r.parameters, &ip)))
         .collect()
 }
 
@@ -86,7 +69,12 @@ fn noise_free_batch_ls_is_exact_3dof() {
             eprintln!("3dof {form:?} {m:?} simpson {e:?}");
         }
     }
-    for (m, e) in run(ScenarioPreset::Paper3Dof, Form::TwoStep, Rule::Trapezoid, 4.0) {
+    for (m, e) in run(
+        ScenarioPreset::Paper3Dof,
+        Form::TwoStep,
+        Rule::Trapezoid,
+        4.0,
+    ) {
         // docs/design.md: the trapezoid rule's own error is ~4e-4 on inertia at 200 Hz.
         let tol = if m == Method::Momentum { 1e-9 } else { 1e-3 };
         assert!(e.iter().all(|x| *x < tol), "{m:?}: {e:?}");
@@ -101,7 +89,12 @@ fn noise_free_batch_ls_is_exact_7dof() {
         assert!(e.iter().all(|x| *x < tol), "{m:?}: {e:?}");
         eprintln!("7dof {m:?} simpson {e:?}");
     }
-    for (m, e) in run(ScenarioPreset::Paper7Dof, Form::TwoStep, Rule::Trapezoid, 4.0) {
+    for (m, e) in run(
+        ScenarioPreset::Paper7Dof,
+        Form::TwoStep,
+        Rule::Trapezoid,
+        4.0,
+    ) {
         // docs/design.md: the trapezoid rule's own error is ~4e-4 on inertia at 200 Hz.
         let tol = if m == Method::Momentum { 1e-9 } else { 1e-3 };
         assert!(e.iter().all(|x| *x < tol), "{m:?}: {e:?}");

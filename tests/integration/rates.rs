@@ -10,36 +10,10 @@ use crate::common;
 
 use grapple::estimate::EstimatorKind;
 use grapple::identify::integrate::Rule;
-use grapple::identify::{Identifier, IdentifyConfig, Method, Parameters, Preset as IdPreset, Sink};
+use grapple::identify::{IdentifyConfig, Method, NullSink, Parameters, Preset as IdPreset};
 use grapple::model::{ScenarioPreset, preset};
 use grapple::sim::noise::NoiseLevel;
 use grapple::sim::scenario::Scenario;
-use grapple::telemetry::InertialParameters;
-
-struct Last(Vec<grapple::identify::EstimateRow>);
-impl Sink for Last {
-    fn estimate(&mut self, row: &grapple::identify::EstimateRow) {
-        self.0
-            .retain(|r| !(r.method == row.method && r.estimator == row.estimator));
-        self.0.push(row.clone());
-    }
-}
-
-/// Largest relative error of mass, centroid (of |a|) and inertia (of the largest moment).
-fn worst_error(p: &Parameters, truth: &InertialParameters) -> [f64; 3] {
-    let t = Parameters::from_truth(truth).values();
-    let v = p.values();
-    let a_scale = truth.com.norm();
-    let i_scale = truth.inertia.symmetric_eigen().eigenvalues.max();
-    let m = ((v[0] - t[0]) / t[0]).abs();
-    let a = (1..4)
-        .map(|k| (v[k] - t[k]).abs() / a_scale)
-        .fold(0.0, f64::max);
-    let i = (4..10)
-        .map(|k| (v[k] - t[k]).abs() / i_scale)
-        .fold(0.0, f64::max);
-    [m, a, i]
-}
 
 /// Contact-method batch LS error of `config` on noise-free `p`, sampled every `period` s for
 /// `duration` s, with the timeline origin `offset` s before the first sample.
@@ -66,25 +40,14 @@ fn contact_error(
     }
     let mut cfg = config.clone();
     cfg.estimators = vec![EstimatorKind::Ls];
-    let mut id = Identifier::new(truth.clone(), cfg);
-    let mut sink = Last(Vec::new());
-    for s in samples {
-        id.push(s, &mut sink);
-    }
-    let report = id.finish(&mut sink);
+    let report = common::identify(&truth, cfg, samples, &mut NullSink).report;
     assert!(report.windows > 10, "{} windows", report.windows);
-    let o = &truth.object;
-    let ip = InertialParameters {
-        mass: o.mass,
-        com: o.a,
-        inertia: o.inertia,
-    };
-    let row = sink
-        .0
+    let row = report
+        .final_estimates
         .iter()
         .find(|r| r.method == Method::Contact)
         .expect("contact lane");
-    worst_error(&row.parameters, &ip)
+    common::worst_error(&row.parameters, &common::object_truth(&truth))
 }
 
 /// The paper preset with the fourth-order rule (its trapezoid has its own, rate-dependent
@@ -168,20 +131,10 @@ fn paper_noise_error(p: ScenarioPreset, period: f64, seed: u64) -> [f64; 3] {
     let mut cfg = IdentifyConfig::preset(IdPreset::Grapple);
     cfg.methods = vec![Method::Contact];
     cfg.estimators = vec![EstimatorKind::Ls];
-    let mut id = Identifier::new(model, cfg);
-    let mut sink = Last(Vec::new());
-    for s in samples {
-        id.push(s, &mut sink);
-    }
-    id.finish(&mut sink);
+    let report = common::identify(&model, cfg, samples, &mut NullSink).report;
     let o = &truth.object;
-    let t = Parameters::from_truth(&InertialParameters {
-        mass: o.mass,
-        com: o.a,
-        inertia: o.inertia,
-    })
-    .values();
-    let v = sink.0[0].parameters.values();
+    let t = Parameters::from_truth(&common::object_truth(&truth)).values();
+    let v = report.final_estimates[0].parameters.values();
     let largest = o.inertia.symmetric_eigen().eigenvalues.max();
     let mass = 100.0 * ((v[0] - t[0]) / t[0]).abs();
     let centroid = 1e3 * (1..4).map(|k| (v[k] - t[k]).abs()).fold(0.0, f64::max);
@@ -198,7 +151,10 @@ fn paper_noise_error(p: ScenarioPreset, period: f64, seed: u64) -> [f64; 3] {
 fn paper_noise_targets_hold_at_1_khz() {
     for p in [ScenarioPreset::Paper3Dof, ScenarioPreset::Paper7Dof] {
         let e = paper_noise_error(p, 0.001, 17);
-        eprintln!("{p:?} 1 kHz paper noise: mass {:.3}%, centroid {:.2} mm, inertia {:.3}%", e[0], e[1], e[2]);
+        eprintln!(
+            "{p:?} 1 kHz paper noise: mass {:.3}%, centroid {:.2} mm, inertia {:.3}%",
+            e[0], e[1], e[2]
+        );
         assert!(e[0] < 1.0 && e[1] < 5.0 && e[2] < 2.0, "{p:?}: {e:?}");
     }
 }

@@ -168,3 +168,23 @@ pub fn still_scenario(dir: &std::path::Path) -> std::path::PathBuf {
     .unwrap();
     path
 }
+
+/// Largest relative error of the mass, the centroid (relative to `|a_U|`) and the inertia
+/// (relative to the largest principal moment) of `p` against `truth`.
+pub fn worst_error(
+    p: &grapple::identify::Parameters,
+    truth: &grapple::telemetry::InertialParameters,
+) -> [f64; 3] {
+    let t = grapple::identify::Parameters::from_truth(truth).values();
+    let v = p.values();
+    let a_scale = truth.com.norm();
+    let i_scale = truth.inertia.symmetric_eigen().eigenvalues.max();
+    let m = ((v[0] - t[0]) / t[0]).abs();
+    let a = (1..4)
+        .map(|k| (v[k] - t[k]).abs() / a_scale)
+        .fold(0.0, f64::max);
+    let i = (4..10)
+        .map(|k| (v[k] - t[k]).abs() / i_scale)
+        .fold(0.0, f64::max);
+    [m, a, i]
+}

@@ -308,29 +308,16 @@ pub fn identify_recording_with(
         span.origin(),
         span.total(facts.duration_s()),
     );
-    let mut run = Identification::new(model.clone(), config.clone());
-    // With two threads the spike filter's raw-force half runs on the reading thread.
-    let upstream = if options.threads > 1 {
-        run.identifier.take_force_conditioner()
-    } else {
-        None
-    };
-    let (identified, end) = {
-        let mut fanout = sinks.fanout(extra);
-        let mut end = stream(&mut samples, span, options.threads, upstream, |batch| {
-            let t = batch.last().map(|s| s.t);
-            for s in batch {
-                run.push(s, &mut fanout);
-            }
-            if let Some(t) = t {
-                progress.at(t);
-            }
-        });
-        if let Some(c) = end.upstream.take() {
-            run.identifier.absorb_force_conditioner(c);
-        }
-        (run.finish(&mut fanout, facts.truth.as_ref()), end)
-    };
+    let run = Identification::new(model.clone(), config.clone());
+    let (identified, end) = identify_stream(
+        &mut samples,
+        span,
+        options.threads,
+        run,
+        &mut sinks.fanout(extra),
+        &mut progress,
+        facts.truth.as_ref(),
+    );
     progress.finish();
     let mut outcome = Outcome {
         file: file.clone(),
@@ -365,6 +352,37 @@ pub fn identify_recording_with(
         });
     }
     Ok(outcome)
+}
+
+/// Identifies the samples of `span` as `threads` say ([`stream`]), every row to `sink`;
+/// with two threads the spike filter's raw-force half runs on the reading thread.
+fn identify_stream(
+    samples: &mut AlignedFile,
+    span: Span,
+    threads: usize,
+    mut run: Identification,
+    sink: &mut dyn Sink,
+    progress: &mut Progress,
+    truth: Option<&InertialParameters>,
+) -> (Identified, ReadEnd) {
+    let upstream = if threads > 1 {
+        run.identifier.take_force_conditioner()
+    } else {
+        None
+    };
+    let mut end = stream(samples, span, threads, upstream, |batch| {
+        let t = batch.last().map(|s| s.t);
+        for s in batch {
+            run.push(s, sink);
+        }
+        if let Some(t) = t {
+            progress.at(t);
+        }
+    });
+    if let Some(c) = end.upstream.take() {
+        run.identifier.absorb_force_conditioner(c);
+    }
+    (run.finish(sink, truth), end)
 }
 
 /// The analysis model: the file `options.model`, else the recording's attachment.

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""The Python pipeline a user would write instead of grapple (issue 17's comparison).
+"""The Python pipeline a user would write instead of grapple.
 
 Reads a grapple recording with the official readers (`mcap` + `mcap-ros2-support`,
 `mcap_ros2.reader.read_ros2_messages`), decodes the four sensor topics, computes the world-

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# grapple against the Python pipeline a user would write instead (issue 17): wall times,
+# grapple against the Python pipeline a user would write instead: wall times,
 # best of $REPEAT (default 3), measured in one run on this machine.
 #
 #   python:  bench/python_pipeline.py FILE (official mcap + mcap-ros2-support readers, the

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Real sensor rates and hour-long passes (issue 17), measured in one run on this machine.
+# Real sensor rates and hour-long passes, measured in one run on this machine.
 #
 #   bench/rates.sh [speed]     paper-7dof at 1 kHz with paper noise (seed 1), for each of
 #                              $DURATIONS seconds (default "600 3600"): wall time of

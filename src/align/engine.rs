@@ -122,12 +122,8 @@ impl Aligner {
                     ),
                 ),
                 Err(missing) => {
-                    self.report.record(
-                        EventKind::JointNames,
-                        role,
-                        time_ns,
-                        missing.to_string(),
-                    );
+                    self.report
+                        .record(EventKind::JointNames, role, time_ns, missing.to_string());
                     return;
                 }
             },

@@ -664,8 +664,11 @@ mod tests {
 
     #[test]
     fn integers_are_accepted_for_floats() {
-        let text =
-            to_toml_string(&preset(ScenarioPreset::Paper3Dof)).replace("mass = 1000.0", "mass = 1000");
-        assert_eq!(from_toml_str(&text).unwrap(), preset(ScenarioPreset::Paper3Dof));
+        let text = to_toml_string(&preset(ScenarioPreset::Paper3Dof))
+            .replace("mass = 1000.0", "mass = 1000");
+        assert_eq!(
+            from_toml_str(&text).unwrap(),
+            preset(ScenarioPreset::Paper3Dof)
+        );
     }
 }

@@ -5,7 +5,7 @@
 
 use super::noise::NoiseLevel;
 use super::trajectory::CosineAcceleration;
-use crate::model::{ModelError, ScenarioPreset, RobotModel, preset};
+use crate::model::{ModelError, RobotModel, ScenarioPreset, preset};
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 

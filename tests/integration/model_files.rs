@@ -509,7 +509,8 @@ fn garbage_is_an_error_not_a_panic() {
     );
     // A syntax error in a file names the file and the table.
     let bad = dir.path().join("bad.toml");
-    let text = to_toml_string(&preset(ScenarioPreset::Paper3Dof)).replacen("mass = 5.0", "mass = [", 1);
+    let text =
+        to_toml_string(&preset(ScenarioPreset::Paper3Dof)).replacen("mass = 5.0", "mass = [", 1);
     std::fs::write(&bad, text).unwrap();
     let e = load_model(&bad).unwrap_err();
     assert!(e.body.contains("bad.toml"), "{e}");
@@ -519,7 +520,10 @@ fn garbage_is_an_error_not_a_panic() {
     assert!(load_model(&as_urdf).is_err());
     let as_toml = dir.path().join("model.robot");
     std::fs::write(&as_toml, to_toml_string(&preset(ScenarioPreset::Paper3Dof))).unwrap();
-    assert_eq!(load_model(&as_toml).unwrap(), preset(ScenarioPreset::Paper3Dof));
+    assert_eq!(
+        load_model(&as_toml).unwrap(),
+        preset(ScenarioPreset::Paper3Dof)
+    );
 }
 
 // ---- JSON Schema -------------------------------------------------------------------------

@@ -216,7 +216,12 @@ fn python_reads_every_committed_recording() {
     for (file, p, noise, seed) in [
         ("paper-3dof.mcap", ScenarioPreset::Paper3Dof, "paper", 1),
         ("paper-7dof.mcap", ScenarioPreset::Paper7Dof, "paper", 1),
-        ("paper-3dof-clean.mcap", ScenarioPreset::Paper3Dof, "none", 0),
+        (
+            "paper-3dof-clean.mcap",
+            ScenarioPreset::Paper3Dof,
+            "none",
+            0,
+        ),
     ] {
         let out = Command::new(&py)
             .arg(&script)

@@ -264,11 +264,11 @@ fn robust_trend(col: &[f64], mid: usize, scratch: &mut Vec<f64>) -> impl Fn(usiz
     parabola(trend_nodes(col, mid, scratch))
 }
 
-/// The nodes of [`robust_trend`], by selection.
+/// The nodes of the robust trend (the parabola of `robust_trend`), by selection.
 fn trend_nodes(col: &[f64], mid: usize, scratch: &mut Vec<f64>) -> [(f64, f64); 3] {
     let n = col.len();
     let plan = GroupPlan::new(n, mid);
-    let nodes = if n >= 7 {
+    if n >= 7 {
         [0, 1, 2].map(|g| {
             scratch.clear();
             scratch.extend(plan.members[g].iter().map(|&j| col[j]));
@@ -279,8 +279,7 @@ fn trend_nodes(col: &[f64], mid: usize, scratch: &mut Vec<f64>) -> [(f64, f64); 
         scratch.extend_from_slice(col);
         let m = median(scratch);
         [(0.0, m), (1.0, m), (2.0, m)]
-    };
-    nodes
+    }
 }
 
 /// Hampel test of element `mid` of `series` (3 components each, evenly spaced), after
@@ -855,13 +854,13 @@ mod tests {
     #[test]
     fn select_finite_equals_sorting() {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
-        let noise = Normal::new(0.0, 1.0).unwrap();
+        let noise = Normal::<f64>::new(0.0, 1.0).unwrap();
         for case in 0..3000 {
             let n = 1 + case % 40;
             let mut v: Vec<f64> = (0..n)
                 .map(|j| match case % 4 {
-                    0 => noise.sample(&mut rng) as f64,
-                    1 => (2.0 * noise.sample(&mut rng) as f64).round(),
+                    0 => noise.sample(&mut rng),
+                    1 => (2.0f64 * noise.sample(&mut rng)).round(),
                     2 => j as f64,
                     _ => -(j as f64),
                 })

@@ -286,7 +286,7 @@ impl IdentifyConfig {
             }
             (Some(0), None) => c.window.stride = Stride::Hop,
             (Some(n), None) => c.window.stride = Stride::Samples(n),
-            (None, Some(s)) if s == 0.0 => c.window.stride = Stride::Hop,
+            (None, Some(0.0)) => c.window.stride = Stride::Hop,
             (None, Some(s)) => c.window.stride = Stride::Seconds(s),
             (None, None) => {}
         }

@@ -134,7 +134,10 @@ fn widths_in_samples_and_in_seconds_both_read_back() {
 #[test]
 fn a_width_in_both_units_is_an_error_naming_both_keys() {
     assert!(error("stride = 2\nstride_s = 0.01\n").starts_with("stride, stride_s:"));
-    assert!(error("smooth_half_width = 2\nsmooth_s = 0.01\n").starts_with("smooth_half_width, smooth_s:"));
+    assert!(
+        error("smooth_half_width = 2\nsmooth_s = 0.01\n")
+            .starts_with("smooth_half_width, smooth_s:")
+    );
     assert!(error("stride_s = -1.0\n").starts_with("stride_s:"));
     assert!(error("smooth_s = 100.0\n").starts_with("smooth_half_width / smooth_s:"));
     assert!(error("rule = \"cubic\"\n").contains("rule"));

@@ -310,7 +310,11 @@ impl Identifier {
         for c in self.conditioner.iter().chain(&self.upstream) {
             self.report.rejected.extend_from_slice(c.rejected());
             for (k, v) in c.counts() {
-                *self.report.rejected_counts.entry(k.to_string()).or_default() += v;
+                *self
+                    .report
+                    .rejected_counts
+                    .entry(k.to_string())
+                    .or_default() += v;
             }
         }
         self.report

@@ -58,7 +58,7 @@ impl StepSettings {
 
     /// Checks every value an estimator would divide by or iterate on; the error names the
     /// field (`rls.lambda: must be in (0, 1], got 0`).
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), SettingError> {
         check_rls("rls", &self.rls)?;
         check_apsa("apsa", &self.apsa)?;
         let h = &self.rls_apsa;
@@ -70,10 +70,16 @@ impl StepSettings {
         unit_interval("rls-apsa.residual_smoothing", h.residual_smoothing)?;
         unit_interval("rls-apsa.level_smoothing", h.level_smoothing)?;
         if h.consecutive == 0 {
-            return Err("rls-apsa.consecutive: must be at least 1".into());
+            return Err(SettingError::new(
+                "rls-apsa.consecutive",
+                "must be at least 1",
+            ));
         }
         if !(self.ls.rcond.is_finite() && self.ls.rcond >= 0.0) {
-            return Err(format!("ls.rcond: must be >= 0, got {}", self.ls.rcond));
+            return Err(SettingError::new(
+                "ls.rcond",
+                format!("must be >= 0, got {}", self.ls.rcond),
+            ));
         }
         check_tls("tls", &self.tls)?;
         check_tls("rtls", &self.rtls)
@@ -89,6 +95,32 @@ impl StepSettings {
             EstimatorKind::Tls => Box::new(Tls::new(dim, self.tls.clone())),
             EstimatorKind::Rtls => Box::new(Tls::new(dim, self.rtls.clone())),
         }
+    }
+}
+
+/// An estimator setting that cannot be used: the field, dotted (`rls.lambda`), and why.
+/// Shown as `field: reason`.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("{field}: {reason}")]
+pub struct SettingError {
+    /// The field, dotted.
+    pub field: String,
+    /// What is wrong with its value.
+    pub reason: String,
+}
+
+impl SettingError {
+    /// An error of `field`.
+    pub fn new(field: impl Into<String>, reason: impl Into<String>) -> Self {
+        Self {
+            field: field.into(),
+            reason: reason.into(),
+        }
+    }
+
+    /// The same error with `prefix.` before the field.
+    pub fn prefixed(self, prefix: &str) -> Self {
+        Self::new(format!("{prefix}.{}", self.field), self.reason)
     }
 }
 
@@ -114,37 +146,46 @@ impl Default for Tuning {
 
 impl Tuning {
     /// Both steps' checks, the field prefixed by its step (`step1.rls.lambda: ...`).
-    pub fn validate(&self) -> Result<(), String> {
-        self.step1.validate().map_err(|e| format!("step1.{e}"))?;
-        self.step2.validate().map_err(|e| format!("step2.{e}"))
+    pub fn validate(&self) -> Result<(), SettingError> {
+        self.step1.validate().map_err(|e| e.prefixed("step1"))?;
+        self.step2.validate().map_err(|e| e.prefixed("step2"))
     }
 }
 
-fn positive(field: &str, v: f64) -> Result<(), String> {
+fn positive(field: &str, v: f64) -> Result<(), SettingError> {
     if v.is_finite() && v > 0.0 {
         Ok(())
     } else {
-        Err(format!("{field}: must be positive, got {v}"))
+        Err(SettingError::new(
+            field,
+            format!("must be positive, got {v}"),
+        ))
     }
 }
 
-fn unit_interval(field: &str, v: f64) -> Result<(), String> {
+fn unit_interval(field: &str, v: f64) -> Result<(), SettingError> {
     if (0.0..1.0).contains(&v) {
         Ok(())
     } else {
-        Err(format!("{field}: must be in [0, 1), got {v}"))
+        Err(SettingError::new(
+            field,
+            format!("must be in [0, 1), got {v}"),
+        ))
     }
 }
 
-fn lambda(field: &str, v: f64) -> Result<(), String> {
+fn lambda(field: &str, v: f64) -> Result<(), SettingError> {
     if v > 0.0 && v <= 1.0 {
         Ok(())
     } else {
-        Err(format!("{field}: must be in (0, 1], got {v}"))
+        Err(SettingError::new(
+            field,
+            format!("must be in (0, 1], got {v}"),
+        ))
     }
 }
 
-fn check_rls(prefix: &str, c: &RlsConfig) -> Result<(), String> {
+fn check_rls(prefix: &str, c: &RlsConfig) -> Result<(), SettingError> {
     lambda(&format!("{prefix}.lambda"), c.lambda)?;
     match &c.initial_covariance {
         InitialCovariance::Scaled(d) => positive(&format!("{prefix}.initial_covariance"), *d),
@@ -157,32 +198,37 @@ fn check_rls(prefix: &str, c: &RlsConfig) -> Result<(), String> {
     }
 }
 
-fn check_apsa(prefix: &str, c: &ApsaConfig) -> Result<(), String> {
+fn check_apsa(prefix: &str, c: &ApsaConfig) -> Result<(), SettingError> {
     positive(&format!("{prefix}.mu"), c.mu)?;
     if !(c.eps.is_finite() && c.eps >= 0.0) {
-        return Err(format!("{prefix}.eps: must be >= 0, got {}", c.eps));
+        return Err(SettingError::new(
+            format!("{prefix}.eps"),
+            format!("must be >= 0, got {}", c.eps),
+        ));
     }
     if !(1..=1000).contains(&c.memory) {
-        return Err(format!(
-            "{prefix}.memory: must be 1 to 1000 blocks, got {}",
-            c.memory
+        return Err(SettingError::new(
+            format!("{prefix}.memory"),
+            format!("must be 1 to 1000 blocks, got {}", c.memory),
         ));
     }
     Ok(())
 }
 
-fn check_tls(prefix: &str, c: &TlsConfig) -> Result<(), String> {
+fn check_tls(prefix: &str, c: &TlsConfig) -> Result<(), SettingError> {
     lambda(&format!("{prefix}.lambda"), c.lambda)?;
     if let TlsMode::InversePower { iterations: 0 } = c.mode {
-        return Err(format!(
-            "{prefix}.mode.inverse_power.iterations: must be at least 1"
+        return Err(SettingError::new(
+            format!("{prefix}.mode.inverse_power.iterations"),
+            "must be at least 1",
         ));
     }
     if let ColumnScaling::Given(v) = &c.scaling
         && v.iter().any(|x| !(x.is_finite() && *x > 0.0))
     {
-        return Err(format!(
-            "{prefix}.scaling.given: every factor must be positive"
+        return Err(SettingError::new(
+            format!("{prefix}.scaling.given"),
+            "every factor must be positive",
         ));
     }
     positive(
@@ -215,12 +261,15 @@ mod tests {
         t.step2.rls_apsa.apsa.memory = 0;
         assert_eq!(
             t.validate().unwrap_err(),
-            "step2.rls-apsa.apsa.memory: must be 1 to 1000 blocks, got 0"
+            SettingError::new(
+                "step2.rls-apsa.apsa.memory",
+                "must be 1 to 1000 blocks, got 0"
+            )
         );
         let mut t = Tuning::default();
         t.step1.rls.lambda = 0.0;
         assert_eq!(
-            t.validate().unwrap_err(),
+            t.validate().unwrap_err().to_string(),
             "step1.rls.lambda: must be in (0, 1], got 0"
         );
     }

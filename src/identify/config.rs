@@ -12,6 +12,43 @@ use crate::estimate::{EstimatorKind, StepSettings, Tuning};
 use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
 
+/// A configuration value that cannot be used: the key, dotted as in the TOML file
+/// (`tuning.step1.rls.lambda`, `stride_s`), and why. Shown as `key: reason`.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("{key}: {reason}")]
+pub struct ConfigError {
+    /// The key, dotted.
+    pub key: String,
+    /// What is wrong with its value.
+    pub reason: String,
+}
+
+impl ConfigError {
+    /// An error of `key`.
+    pub fn new(key: impl Into<String>, reason: impl Into<String>) -> Self {
+        Self {
+            key: key.into(),
+            reason: reason.into(),
+        }
+    }
+}
+
+impl From<String> for ConfigError {
+    /// Reads a `key: reason` message (the form every check here writes).
+    fn from(message: String) -> Self {
+        match message.split_once(": ") {
+            Some((key, reason)) => Self::new(key, reason),
+            None => Self::new("config", message),
+        }
+    }
+}
+
+impl From<&str> for ConfigError {
+    fn from(message: &str) -> Self {
+        message.to_string().into()
+    }
+}
+
 /// A named configuration.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Preset {
@@ -86,7 +123,7 @@ pub struct ConfigFile {
 }
 
 /// Applies the smoothing keys of `f` (samples or seconds, not both) to `c`.
-fn apply_smoothing(c: &mut IdentifyConfig, f: &ConfigFile) -> Result<(), String> {
+fn apply_smoothing(c: &mut IdentifyConfig, f: &ConfigFile) -> Result<(), ConfigError> {
     let rates = match (f.smooth_half_width, f.smooth_s) {
         (Some(_), Some(_)) => {
             return Err("smooth_half_width, smooth_s: give one of them, not both".into());
@@ -270,7 +307,7 @@ impl IdentifyConfig {
     }
 
     /// Reads a TOML configuration on top of its preset.
-    pub fn from_toml_str(text: &str) -> Result<Self, String> {
+    pub fn from_toml_str(text: &str) -> Result<Self, ConfigError> {
         let f: ConfigFile = toml::from_str(text).map_err(|e| e.to_string())?;
         let preset = match f.preset.as_deref() {
             None => Preset::Grapple,
@@ -323,40 +360,52 @@ impl IdentifyConfig {
     /// Checks every value the pipeline divides by, sizes buffers with or loops over; the
     /// error names the key (`summary_span: must be positive, got -3`). Also bounds sizes so
     /// that a typo cannot exhaust memory or make a run quadratic.
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), ConfigError> {
         let c = self;
         let dt = c.window.dt;
         if !(dt.is_finite() && dt > 0.0 && dt <= 60.0) {
-            return Err(format!("dt: must be in (0, 60] s, got {dt}"));
+            return Err(ConfigError::new(
+                "dt",
+                format!("must be in (0, 60] s, got {dt}"),
+            ));
         }
         match c.window.stride {
             Stride::Seconds(s) if !(s.is_finite() && s > 0.0 && s <= 60.0) => {
-                return Err(format!("stride_s: must be in (0, 60] s, got {s}"));
+                return Err(ConfigError::new(
+                    "stride_s",
+                    format!("must be in (0, 60] s, got {s}"),
+                ));
             }
             Stride::Samples(n) if n > 1_000_000 => {
-                return Err(format!("stride: at most 1000000 samples, got {n}"));
+                return Err(ConfigError::new(
+                    "stride",
+                    format!("at most 1000000 samples, got {n}"),
+                ));
             }
             _ => {}
         }
         if !(c.summary_span.is_finite() && c.summary_span > 0.0) {
-            return Err(format!(
-                "summary_span: must be positive, got {}",
-                c.summary_span
+            return Err(ConfigError::new(
+                "summary_span",
+                format!("must be positive, got {}", c.summary_span),
             ));
         }
         if !(c.condition_threshold.is_finite() && c.condition_threshold > 1.0) {
-            return Err(format!(
-                "condition_threshold: must be above 1, got {}",
-                c.condition_threshold
+            return Err(ConfigError::new(
+                "condition_threshold",
+                format!("must be above 1, got {}", c.condition_threshold),
             ));
         }
         if !(c.batch_s.is_finite() && c.batch_s >= 0.0) {
-            return Err(format!("batch_s: must be >= 0, got {}", c.batch_s));
+            return Err(ConfigError::new(
+                "batch_s",
+                format!("must be >= 0, got {}", c.batch_s),
+            ));
         }
         if !(1..=100_000).contains(&c.weight_windows) {
-            return Err(format!(
-                "weight_windows: must be 1 to 100000, got {}",
-                c.weight_windows
+            return Err(ConfigError::new(
+                "weight_windows",
+                format!("must be 1 to 100000, got {}", c.weight_windows),
             ));
         }
         if let Some(sm) = &c.smooth {
@@ -369,10 +418,16 @@ impl IdentifyConfig {
             ] {
                 match e {
                     Extent::Samples(n) if n > 1000 => {
-                        return Err(format!("{key}: at most 1000 samples, got {n}"));
+                        return Err(ConfigError::new(
+                            key,
+                            format!("at most 1000 samples, got {n}"),
+                        ));
                     }
                     Extent::Seconds(x) if !(x.is_finite() && (0.0..=10.0).contains(&x)) => {
-                        return Err(format!("{key}: must be in [0, 10] s, got {x}"));
+                        return Err(ConfigError::new(
+                            key,
+                            format!("must be in [0, 10] s, got {x}"),
+                        ));
                     }
                     _ => {}
                 }
@@ -381,12 +436,17 @@ impl IdentifyConfig {
         if let Some(h) = &c.hampel
             && !((1..=1000).contains(&h.half_width) && h.threshold.is_finite() && h.threshold > 0.0)
         {
-            return Err(format!(
-                "hampel: half_width must be 1 to 1000 and threshold positive, got {} and {}",
-                h.half_width, h.threshold
+            return Err(ConfigError::new(
+                "hampel",
+                format!(
+                    "half_width must be 1 to 1000 and threshold positive, got {} and {}",
+                    h.half_width, h.threshold
+                ),
             ));
         }
-        c.tuning.validate().map_err(|e| format!("tuning.{e}"))?;
+        c.tuning
+            .validate()
+            .map_err(|e| ConfigError::new(format!("tuning.{}", e.field), e.reason))?;
         if c.methods.is_empty() || c.estimators.is_empty() {
             return Err("methods and estimators must not be empty".into());
         }
@@ -398,7 +458,7 @@ impl IdentifyConfig {
 /// those under `step1` / `step2` to their step. Each table overlays the current settings
 /// key by key (nested tables merge), so `[tuning.rls-apsa] two_way = true` changes only
 /// that flag.
-fn apply_tuning(tuning: &mut Tuning, table: &toml::Table) -> Result<(), String> {
+fn apply_tuning(tuning: &mut Tuning, table: &toml::Table) -> Result<(), ConfigError> {
     for (key, value) in table.iter().filter(|(k, _)| !k.starts_with("step")) {
         for step in [&mut tuning.step1, &mut tuning.step2] {
             overlay_estimator(step, key, value, &format!("tuning.{key}"))?;
@@ -408,11 +468,17 @@ fn apply_tuning(tuning: &mut Tuning, table: &toml::Table) -> Result<(), String> 
         let step = match key.as_str() {
             "step1" => &mut tuning.step1,
             "step2" => &mut tuning.step2,
-            _ => return Err(format!("tuning.{key}: unknown step (step1, step2)")),
+            _ => {
+                return Err(ConfigError::new(
+                    format!("tuning.{key}"),
+                    "unknown step (step1, step2)",
+                ));
+            }
         };
         let Some(inner) = value.as_table() else {
-            return Err(format!(
-                "tuning.{key}: must be a table of estimator settings"
+            return Err(ConfigError::new(
+                format!("tuning.{key}"),
+                "must be a table of estimator settings",
             ));
         };
         for (name, v) in inner {
@@ -428,16 +494,17 @@ fn overlay_estimator(
     name: &str,
     patch: &toml::Value,
     path: &str,
-) -> Result<(), String> {
+) -> Result<(), ConfigError> {
     let mut all = toml::Value::try_from(&*step).map_err(|e| format!("{path}: {e}"))?;
     let root = all.as_table_mut().expect("settings serialize to a table");
     let Some(current) = root.get_mut(name) else {
-        return Err(format!(
-            "{path}: unknown estimator '{name}' (ls, rls, apsa, rls-apsa, tls, rtls)"
+        return Err(ConfigError::new(
+            path,
+            format!("unknown estimator '{name}' (ls, rls, apsa, rls-apsa, tls, rtls)"),
         ));
     };
     if !patch.is_table() {
-        return Err(format!("{path}: must be a table of settings"));
+        return Err(ConfigError::new(path, "must be a table of settings"));
     }
     merge(current, patch);
     *step = all

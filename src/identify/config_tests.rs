@@ -8,7 +8,9 @@ fn parse(text: &str) -> IdentifyConfig {
 }
 
 fn error(text: &str) -> String {
-    IdentifyConfig::from_toml_str(text).expect_err(text)
+    IdentifyConfig::from_toml_str(text)
+        .expect_err(text)
+        .to_string()
 }
 
 #[test]
@@ -107,6 +109,18 @@ fn to_toml_reads_back_to_the_same_settings() {
         let text = c.to_toml();
         assert_eq!(parse(&text), c, "{text}");
     }
+}
+
+#[test]
+fn errors_carry_the_key_and_the_reason() {
+    let e = IdentifyConfig::from_toml_str("[tuning.rls]\nlambda = 1.5\n").unwrap_err();
+    assert_eq!(e.key, "tuning.step1.rls.lambda");
+    assert_eq!(e.reason, "must be in (0, 1], got 1.5");
+    let e = IdentifyConfig::from_toml_str("dt = -1.0\n").unwrap_err();
+    assert_eq!(
+        (e.key.as_str(), e.reason.as_str()),
+        ("dt", "must be in (0, 60] s, got -1")
+    );
 }
 
 #[test]

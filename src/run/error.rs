@@ -73,7 +73,7 @@ pub enum RunError {
         /// What was wrong: `config FILE` or `--last N`.
         what: String,
         /// Which key, and why.
-        reason: String,
+        reason: crate::identify::config::ConfigError,
     },
     /// `from` or `to` is not a finite number of seconds.
     #[error("{option}: must be a number of seconds, got {value}")]

@@ -10,6 +10,7 @@ pub mod batch;
 pub mod estimate;
 pub mod identify;
 pub mod io;
+pub mod key_error;
 pub mod kinematics;
 pub mod model;
 pub mod run;

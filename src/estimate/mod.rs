@@ -29,7 +29,7 @@ pub use hybrid::{Hybrid, HybridConfig, SwitchRule};
 pub use information::{Conditioning, InformationConfig, InformationTracker};
 pub use ls::{BatchLs, LsConfig, solve_normal_equations};
 pub use rls::{InitialCovariance, Rls, RlsConfig};
-pub use settings::{SettingError, StepSettings, Tuning};
+pub use settings::{StepSettings, Tuning};
 pub use tls::{ColumnScaling, Tls, TlsConfig, TlsMode, tls_svd};
 pub use util::stack_scaled;
 

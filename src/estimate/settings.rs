@@ -9,6 +9,7 @@ use super::{
     Rls, RlsConfig, Tls, TlsConfig, TlsMode,
 };
 use super::{ApsaConfig, ColumnScaling, Hybrid};
+use crate::key_error::KeyError;
 use serde::{Deserialize, Serialize};
 
 /// The settings of every estimator kind for one identification step.
@@ -58,7 +59,7 @@ impl StepSettings {
 
     /// Checks every value an estimator would divide by or iterate on; the error names the
     /// field (`rls.lambda: must be in (0, 1], got 0`).
-    pub fn validate(&self) -> Result<(), SettingError> {
+    pub fn validate(&self) -> Result<(), KeyError> {
         check_rls("rls", &self.rls)?;
         check_apsa("apsa", &self.apsa)?;
         let h = &self.rls_apsa;
@@ -70,13 +71,10 @@ impl StepSettings {
         unit_interval("rls-apsa.residual_smoothing", h.residual_smoothing)?;
         unit_interval("rls-apsa.level_smoothing", h.level_smoothing)?;
         if h.consecutive == 0 {
-            return Err(SettingError::new(
-                "rls-apsa.consecutive",
-                "must be at least 1",
-            ));
+            return Err(KeyError::new("rls-apsa.consecutive", "must be at least 1"));
         }
         if !(self.ls.rcond.is_finite() && self.ls.rcond >= 0.0) {
-            return Err(SettingError::new(
+            return Err(KeyError::new(
                 "ls.rcond",
                 format!("must be >= 0, got {}", self.ls.rcond),
             ));
@@ -95,32 +93,6 @@ impl StepSettings {
             EstimatorKind::Tls => Box::new(Tls::new(dim, self.tls.clone())),
             EstimatorKind::Rtls => Box::new(Tls::new(dim, self.rtls.clone())),
         }
-    }
-}
-
-/// An estimator setting that cannot be used: the field, dotted (`rls.lambda`), and why.
-/// Shown as `field: reason`.
-#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-#[error("{field}: {reason}")]
-pub struct SettingError {
-    /// The field, dotted.
-    pub field: String,
-    /// What is wrong with its value.
-    pub reason: String,
-}
-
-impl SettingError {
-    /// An error of `field`.
-    pub fn new(field: impl Into<String>, reason: impl Into<String>) -> Self {
-        Self {
-            field: field.into(),
-            reason: reason.into(),
-        }
-    }
-
-    /// The same error with `prefix.` before the field.
-    pub fn prefixed(self, prefix: &str) -> Self {
-        Self::new(format!("{prefix}.{}", self.field), self.reason)
     }
 }
 
@@ -146,46 +118,37 @@ impl Default for Tuning {
 
 impl Tuning {
     /// Both steps' checks, the field prefixed by its step (`step1.rls.lambda: ...`).
-    pub fn validate(&self) -> Result<(), SettingError> {
+    pub fn validate(&self) -> Result<(), KeyError> {
         self.step1.validate().map_err(|e| e.prefixed("step1"))?;
         self.step2.validate().map_err(|e| e.prefixed("step2"))
     }
 }
 
-fn positive(field: &str, v: f64) -> Result<(), SettingError> {
+fn positive(field: &str, v: f64) -> Result<(), KeyError> {
     if v.is_finite() && v > 0.0 {
         Ok(())
     } else {
-        Err(SettingError::new(
-            field,
-            format!("must be positive, got {v}"),
-        ))
+        Err(KeyError::new(field, format!("must be positive, got {v}")))
     }
 }
 
-fn unit_interval(field: &str, v: f64) -> Result<(), SettingError> {
+fn unit_interval(field: &str, v: f64) -> Result<(), KeyError> {
     if (0.0..1.0).contains(&v) {
         Ok(())
     } else {
-        Err(SettingError::new(
-            field,
-            format!("must be in [0, 1), got {v}"),
-        ))
+        Err(KeyError::new(field, format!("must be in [0, 1), got {v}")))
     }
 }
 
-fn lambda(field: &str, v: f64) -> Result<(), SettingError> {
+fn lambda(field: &str, v: f64) -> Result<(), KeyError> {
     if v > 0.0 && v <= 1.0 {
         Ok(())
     } else {
-        Err(SettingError::new(
-            field,
-            format!("must be in (0, 1], got {v}"),
-        ))
+        Err(KeyError::new(field, format!("must be in (0, 1], got {v}")))
     }
 }
 
-fn check_rls(prefix: &str, c: &RlsConfig) -> Result<(), SettingError> {
+fn check_rls(prefix: &str, c: &RlsConfig) -> Result<(), KeyError> {
     lambda(&format!("{prefix}.lambda"), c.lambda)?;
     match &c.initial_covariance {
         InitialCovariance::Scaled(d) => positive(&format!("{prefix}.initial_covariance"), *d),
@@ -198,16 +161,16 @@ fn check_rls(prefix: &str, c: &RlsConfig) -> Result<(), SettingError> {
     }
 }
 
-fn check_apsa(prefix: &str, c: &ApsaConfig) -> Result<(), SettingError> {
+fn check_apsa(prefix: &str, c: &ApsaConfig) -> Result<(), KeyError> {
     positive(&format!("{prefix}.mu"), c.mu)?;
     if !(c.eps.is_finite() && c.eps >= 0.0) {
-        return Err(SettingError::new(
+        return Err(KeyError::new(
             format!("{prefix}.eps"),
             format!("must be >= 0, got {}", c.eps),
         ));
     }
     if !(1..=1000).contains(&c.memory) {
-        return Err(SettingError::new(
+        return Err(KeyError::new(
             format!("{prefix}.memory"),
             format!("must be 1 to 1000 blocks, got {}", c.memory),
         ));
@@ -215,10 +178,10 @@ fn check_apsa(prefix: &str, c: &ApsaConfig) -> Result<(), SettingError> {
     Ok(())
 }
 
-fn check_tls(prefix: &str, c: &TlsConfig) -> Result<(), SettingError> {
+fn check_tls(prefix: &str, c: &TlsConfig) -> Result<(), KeyError> {
     lambda(&format!("{prefix}.lambda"), c.lambda)?;
     if let TlsMode::InversePower { iterations: 0 } = c.mode {
-        return Err(SettingError::new(
+        return Err(KeyError::new(
             format!("{prefix}.mode.inverse_power.iterations"),
             "must be at least 1",
         ));
@@ -226,7 +189,7 @@ fn check_tls(prefix: &str, c: &TlsConfig) -> Result<(), SettingError> {
     if let ColumnScaling::Given(v) = &c.scaling
         && v.iter().any(|x| !(x.is_finite() && *x > 0.0))
     {
-        return Err(SettingError::new(
+        return Err(KeyError::new(
             format!("{prefix}.scaling.given"),
             "every factor must be positive",
         ));
@@ -261,7 +224,7 @@ mod tests {
         t.step2.rls_apsa.apsa.memory = 0;
         assert_eq!(
             t.validate().unwrap_err(),
-            SettingError::new(
+            KeyError::new(
                 "step2.rls-apsa.apsa.memory",
                 "must be 1 to 1000 blocks, got 0"
             )

@@ -389,6 +389,15 @@ const CHANNELS: [&str; 7] = [
     "contact.torque",
 ];
 
+/// Indices into [`CHANNELS`].
+const BASE_LINEAR: usize = 0;
+const BASE_ANGULAR: usize = 1;
+const BASE_ATTITUDE: usize = 2;
+const WRIST_FORCE: usize = 3;
+const WRIST_TORQUE: usize = 4;
+const CONTACT_FORCE: usize = 5;
+const CONTACT_TORQUE: usize = 6;
+
 /// The position of a channel name in [`CHANNELS`] (the order of rejections at one time).
 pub fn channel_index(name: &str) -> usize {
     CHANNELS.iter().position(|c| *c == name).unwrap_or(0)
@@ -521,25 +530,21 @@ impl Conditioner {
             self.filter_base_channels(mid);
         }
         if self.channels != Channels::Base {
-            self.filter_raw(mid, |s| &mut s.raw_wrist, ["wrist.force", "wrist.torque"]);
-            self.filter_raw(
-                mid,
-                |s| &mut s.raw_contact,
-                ["contact.force", "contact.torque"],
-            );
+            self.filter_raw(mid, |s| &mut s.raw_wrist, [WRIST_FORCE, WRIST_TORQUE]);
+            self.filter_raw(mid, |s| &mut s.raw_contact, [CONTACT_FORCE, CONTACT_TORQUE]);
         }
     }
 
     fn filter_base_channels(&mut self, mid: usize) {
         self.filter_base(
             mid,
-            "base.linear_velocity",
+            BASE_LINEAR,
             |s| s.base.linear_velocity,
             |s, v| s.base.linear_velocity = v,
         );
         self.filter_base(
             mid,
-            "base.angular_velocity",
+            BASE_ANGULAR,
             |s| s.base.angular_velocity,
             |s, v| s.base.angular_velocity = v,
         );
@@ -547,13 +552,13 @@ impl Conditioner {
         self.series.clear();
         self.series.extend(self.chart.iter().copied());
         let th = self.config.threshold;
-        let cache = &mut self.trend[channel_index("base.attitude")];
+        let cache = &mut self.trend[BASE_ATTITUDE];
         if let Some((v, score)) = hampel(&self.series, mid, th, &mut self.scratch, Some(cache)) {
             self.chart[mid] = v;
             self.buffer[mid].base.orientation =
                 self.chart_ref * UnitQuaternion::from_scaled_axis(v);
             let t = self.buffer[mid].t;
-            self.reject(mid, "base.attitude", t, score);
+            self.reject(mid, CHANNELS[BASE_ATTITUDE], t, score);
         }
     }
 
@@ -562,18 +567,18 @@ impl Conditioner {
     fn filter_base(
         &mut self,
         mid: usize,
-        channel: &'static str,
+        channel: usize,
         get: impl Fn(&AlignedSample) -> Vector3<f64>,
         set: impl FnOnce(&mut AlignedSample, Vector3<f64>),
     ) {
         self.series.clear();
         self.series.extend(self.buffer.iter().map(get));
         let th = self.config.threshold;
-        let cache = &mut self.trend[channel_index(channel)];
+        let cache = &mut self.trend[channel];
         if let Some((v, score)) = hampel(&self.series, mid, th, &mut self.scratch, Some(cache)) {
             set(&mut self.buffer[mid], v);
             let t = self.buffer[mid].t;
-            self.reject(mid, channel, t, score);
+            self.reject(mid, CHANNELS[channel], t, score);
         }
     }
 
@@ -583,7 +588,7 @@ impl Conditioner {
         &mut self,
         mid: usize,
         field: fn(&mut AlignedSample) -> &mut Vec<TimedWrench>,
-        names: [&'static str; 2],
+        [force, torque]: [usize; 2],
     ) {
         let mut all = std::mem::take(&mut self.raw);
         all.clear();
@@ -595,7 +600,7 @@ impl Conditioner {
             all.extend(field(s).iter().copied());
         }
         let count = field(&mut self.buffer[mid]).len();
-        let k = self.config.half_width;
+        let (k, th) = (self.config.half_width, self.config.threshold);
         let mut hits = Vec::new();
         for j in start..start + count {
             let lo = j.saturating_sub(k);
@@ -607,18 +612,16 @@ impl Conditioner {
             self.torques
                 .extend(all[lo..hi].iter().map(|w| w.wrench.torque));
             let mut w = all[j];
-            let th = self.config.threshold;
-            let [force_cache, torque_cache] = names.map(channel_index);
-            let cache = &mut self.trend[force_cache];
+            let cache = &mut self.trend[force];
             if let Some((v, s)) = hampel(&self.series, j - lo, th, &mut self.scratch, Some(cache)) {
                 w.wrench.force = v;
-                hits.push((names[0], w.t, s));
+                hits.push((CHANNELS[force], w.t, s));
             }
-            let cache = &mut self.trend[torque_cache];
+            let cache = &mut self.trend[torque];
             if let Some((v, s)) = hampel(&self.torques, j - lo, th, &mut self.scratch, Some(cache))
             {
                 w.wrench.torque = v;
-                hits.push((names[1], w.t, s));
+                hits.push((CHANNELS[torque], w.t, s));
             }
             field(&mut self.buffer[mid])[j - start] = w;
         }

@@ -9,45 +9,9 @@ use super::regressor::{ContactFrame, Window};
 use super::smooth::{Extent, SmoothConfig};
 use super::windows::{Stride, WindowConfig};
 use crate::estimate::{EstimatorKind, StepSettings, Tuning};
+use crate::key_error::KeyError;
 use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
-
-/// A configuration value that cannot be used: the key, dotted as in the TOML file
-/// (`tuning.step1.rls.lambda`, `stride_s`), and why. Shown as `key: reason`.
-#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-#[error("{key}: {reason}")]
-pub struct ConfigError {
-    /// The key, dotted.
-    pub key: String,
-    /// What is wrong with its value.
-    pub reason: String,
-}
-
-impl ConfigError {
-    /// An error of `key`.
-    pub fn new(key: impl Into<String>, reason: impl Into<String>) -> Self {
-        Self {
-            key: key.into(),
-            reason: reason.into(),
-        }
-    }
-}
-
-impl From<String> for ConfigError {
-    /// Reads a `key: reason` message (the form every check here writes).
-    fn from(message: String) -> Self {
-        match message.split_once(": ") {
-            Some((key, reason)) => Self::new(key, reason),
-            None => Self::new("config", message),
-        }
-    }
-}
-
-impl From<&str> for ConfigError {
-    fn from(message: &str) -> Self {
-        message.to_string().into()
-    }
-}
 
 /// A named configuration.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -61,13 +25,20 @@ pub enum Preset {
 }
 
 impl Preset {
+    /// Both presets.
+    pub const ALL: [Self; 2] = [Self::Grapple, Self::Paper];
+
+    /// `paper` or `grapple`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Paper => "paper",
+            Self::Grapple => "grapple",
+        }
+    }
+
     /// Parses `paper` or `grapple`.
     pub fn from_name(s: &str) -> Option<Self> {
-        match s {
-            "paper" => Some(Self::Paper),
-            "grapple" => Some(Self::Grapple),
-            _ => None,
-        }
+        Self::ALL.into_iter().find(|p| p.name() == s)
     }
 }
 
@@ -122,11 +93,20 @@ pub struct ConfigFile {
     pub tuning: Option<toml::Table>,
 }
 
+/// A document that does not parse, or names an unknown key: the key where the parser
+/// can tell (`toml`'s message names it), else `config`.
+fn toml_error(e: toml::de::Error) -> KeyError {
+    KeyError::new("config", e.to_string().trim_end())
+}
+
 /// Applies the smoothing keys of `f` (samples or seconds, not both) to `c`.
-fn apply_smoothing(c: &mut IdentifyConfig, f: &ConfigFile) -> Result<(), ConfigError> {
+fn apply_smoothing(c: &mut IdentifyConfig, f: &ConfigFile) -> Result<(), KeyError> {
     let rates = match (f.smooth_half_width, f.smooth_s) {
         (Some(_), Some(_)) => {
-            return Err("smooth_half_width, smooth_s: give one of them, not both".into());
+            return Err(KeyError::new(
+                "smooth_half_width, smooth_s",
+                "give one of them, not both",
+            ));
         }
         (Some(n), None) => Some(Extent::Samples(n)),
         (None, Some(x)) => Some(Extent::Seconds(x)),
@@ -134,9 +114,10 @@ fn apply_smoothing(c: &mut IdentifyConfig, f: &ConfigFile) -> Result<(), ConfigE
     };
     let attitude = match (f.smooth_attitude_half_width, f.smooth_attitude_s) {
         (Some(_), Some(_)) => {
-            return Err(
-                "smooth_attitude_half_width, smooth_attitude_s: give one of them, not both".into(),
-            );
+            return Err(KeyError::new(
+                "smooth_attitude_half_width, smooth_attitude_s",
+                "give one of them, not both",
+            ));
         }
         (Some(n), None) => Some(Extent::Samples(n)),
         (None, Some(x)) => Some(Extent::Seconds(x)),
@@ -307,19 +288,26 @@ impl IdentifyConfig {
     }
 
     /// Reads a TOML configuration on top of its preset.
-    pub fn from_toml_str(text: &str) -> Result<Self, ConfigError> {
-        let f: ConfigFile = toml::from_str(text).map_err(|e| e.to_string())?;
+    pub fn from_toml_str(text: &str) -> Result<Self, KeyError> {
+        let f: ConfigFile = toml::from_str(text).map_err(toml_error)?;
         let preset = match f.preset.as_deref() {
             None => Preset::Grapple,
-            Some(name) => Preset::from_name(name)
-                .ok_or_else(|| format!("preset: unknown preset '{name}' (paper, grapple)"))?,
+            Some(name) => Preset::from_name(name).ok_or_else(|| {
+                KeyError::new(
+                    "preset",
+                    format!("unknown preset '{name}' (paper, grapple)"),
+                )
+            })?,
         };
         let mut c = Self::preset(preset);
         c.window.dt = f.dt.unwrap_or(c.window.dt);
         apply_smoothing(&mut c, &f)?;
         match (f.stride, f.stride_s) {
             (Some(_), Some(_)) => {
-                return Err("stride, stride_s: give one of them, not both".into());
+                return Err(KeyError::new(
+                    "stride, stride_s",
+                    "give one of them, not both",
+                ));
             }
             (Some(0), None) => c.window.stride = Stride::Hop,
             (Some(n), None) => c.window.stride = Stride::Samples(n),
@@ -360,24 +348,24 @@ impl IdentifyConfig {
     /// Checks every value the pipeline divides by, sizes buffers with or loops over; the
     /// error names the key (`summary_span: must be positive, got -3`). Also bounds sizes so
     /// that a typo cannot exhaust memory or make a run quadratic.
-    pub fn validate(&self) -> Result<(), ConfigError> {
+    pub fn validate(&self) -> Result<(), KeyError> {
         let c = self;
         let dt = c.window.dt;
         if !(dt.is_finite() && dt > 0.0 && dt <= 60.0) {
-            return Err(ConfigError::new(
+            return Err(KeyError::new(
                 "dt",
                 format!("must be in (0, 60] s, got {dt}"),
             ));
         }
         match c.window.stride {
             Stride::Seconds(s) if !(s.is_finite() && s > 0.0 && s <= 60.0) => {
-                return Err(ConfigError::new(
+                return Err(KeyError::new(
                     "stride_s",
                     format!("must be in (0, 60] s, got {s}"),
                 ));
             }
             Stride::Samples(n) if n > 1_000_000 => {
-                return Err(ConfigError::new(
+                return Err(KeyError::new(
                     "stride",
                     format!("at most 1000000 samples, got {n}"),
                 ));
@@ -385,25 +373,25 @@ impl IdentifyConfig {
             _ => {}
         }
         if !(c.summary_span.is_finite() && c.summary_span > 0.0) {
-            return Err(ConfigError::new(
+            return Err(KeyError::new(
                 "summary_span",
                 format!("must be positive, got {}", c.summary_span),
             ));
         }
         if !(c.condition_threshold.is_finite() && c.condition_threshold > 1.0) {
-            return Err(ConfigError::new(
+            return Err(KeyError::new(
                 "condition_threshold",
                 format!("must be above 1, got {}", c.condition_threshold),
             ));
         }
         if !(c.batch_s.is_finite() && c.batch_s >= 0.0) {
-            return Err(ConfigError::new(
+            return Err(KeyError::new(
                 "batch_s",
                 format!("must be >= 0, got {}", c.batch_s),
             ));
         }
         if !(1..=100_000).contains(&c.weight_windows) {
-            return Err(ConfigError::new(
+            return Err(KeyError::new(
                 "weight_windows",
                 format!("must be 1 to 100000, got {}", c.weight_windows),
             ));
@@ -418,16 +406,10 @@ impl IdentifyConfig {
             ] {
                 match e {
                     Extent::Samples(n) if n > 1000 => {
-                        return Err(ConfigError::new(
-                            key,
-                            format!("at most 1000 samples, got {n}"),
-                        ));
+                        return Err(KeyError::new(key, format!("at most 1000 samples, got {n}")));
                     }
                     Extent::Seconds(x) if !(x.is_finite() && (0.0..=10.0).contains(&x)) => {
-                        return Err(ConfigError::new(
-                            key,
-                            format!("must be in [0, 10] s, got {x}"),
-                        ));
+                        return Err(KeyError::new(key, format!("must be in [0, 10] s, got {x}")));
                     }
                     _ => {}
                 }
@@ -436,7 +418,7 @@ impl IdentifyConfig {
         if let Some(h) = &c.hampel
             && !((1..=1000).contains(&h.half_width) && h.threshold.is_finite() && h.threshold > 0.0)
         {
-            return Err(ConfigError::new(
+            return Err(KeyError::new(
                 "hampel",
                 format!(
                     "half_width must be 1 to 1000 and threshold positive, got {} and {}",
@@ -444,11 +426,9 @@ impl IdentifyConfig {
                 ),
             ));
         }
-        c.tuning
-            .validate()
-            .map_err(|e| ConfigError::new(format!("tuning.{}", e.field), e.reason))?;
+        c.tuning.validate().map_err(|e| e.prefixed("tuning"))?;
         if c.methods.is_empty() || c.estimators.is_empty() {
-            return Err("methods and estimators must not be empty".into());
+            return Err(KeyError::new("methods, estimators", "must not be empty"));
         }
         Ok(())
     }
@@ -458,7 +438,7 @@ impl IdentifyConfig {
 /// those under `step1` / `step2` to their step. Each table overlays the current settings
 /// key by key (nested tables merge), so `[tuning.rls-apsa] two_way = true` changes only
 /// that flag.
-fn apply_tuning(tuning: &mut Tuning, table: &toml::Table) -> Result<(), ConfigError> {
+fn apply_tuning(tuning: &mut Tuning, table: &toml::Table) -> Result<(), KeyError> {
     for (key, value) in table.iter().filter(|(k, _)| !k.starts_with("step")) {
         for step in [&mut tuning.step1, &mut tuning.step2] {
             overlay_estimator(step, key, value, &format!("tuning.{key}"))?;
@@ -469,14 +449,14 @@ fn apply_tuning(tuning: &mut Tuning, table: &toml::Table) -> Result<(), ConfigEr
             "step1" => &mut tuning.step1,
             "step2" => &mut tuning.step2,
             _ => {
-                return Err(ConfigError::new(
+                return Err(KeyError::new(
                     format!("tuning.{key}"),
                     "unknown step (step1, step2)",
                 ));
             }
         };
         let Some(inner) = value.as_table() else {
-            return Err(ConfigError::new(
+            return Err(KeyError::new(
                 format!("tuning.{key}"),
                 "must be a table of estimator settings",
             ));
@@ -494,22 +474,22 @@ fn overlay_estimator(
     name: &str,
     patch: &toml::Value,
     path: &str,
-) -> Result<(), ConfigError> {
-    let mut all = toml::Value::try_from(&*step).map_err(|e| format!("{path}: {e}"))?;
+) -> Result<(), KeyError> {
+    let mut all = toml::Value::try_from(&*step).map_err(|e| KeyError::new(path, e.to_string()))?;
     let root = all.as_table_mut().expect("settings serialize to a table");
     let Some(current) = root.get_mut(name) else {
-        return Err(ConfigError::new(
+        return Err(KeyError::new(
             path,
             format!("unknown estimator '{name}' (ls, rls, apsa, rls-apsa, tls, rtls)"),
         ));
     };
     if !patch.is_table() {
-        return Err(ConfigError::new(path, "must be a table of settings"));
+        return Err(KeyError::new(path, "must be a table of settings"));
     }
     merge(current, patch);
     *step = all
         .try_into()
-        .map_err(|e: toml::de::Error| format!("{path}: {}", e.message()))?;
+        .map_err(|e: toml::de::Error| KeyError::new(path, e.message()))?;
     Ok(())
 }
 

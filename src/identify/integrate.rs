@@ -197,13 +197,10 @@ impl<T: Integrand> RunningIntegral<T> {
             let Some((start, m)) = self.stencil(j, true) else {
                 break;
             };
-            let origin = self.nodes[j - 1].t;
-            let b = self.nodes[j].t - origin;
-            let mut x = [0.0; MAX_POINTS];
-            for (k, xk) in x[..m].iter_mut().enumerate() {
-                *xk = self.nodes[start + k].t - origin;
-            }
-            let w = self.cache.get(&x[..m], b);
+            let x = self.offsets((start, m), j);
+            let w = self
+                .cache
+                .get(&x[..m], self.nodes[j].t - self.nodes[j - 1].t);
             let base = self.nodes[j - 1].prefix.unwrap_or_default();
             let step = self.weighted(start, m, &w);
             self.nodes[j].prefix = Some(base + step);
@@ -231,6 +228,16 @@ impl<T: Integrand> RunningIntegral<T> {
         (!closed_only).then_some((0, n))
     }
 
+    /// The times of the stencil's samples from the start of interval `j`, s.
+    fn offsets(&self, (start, m): (usize, usize), j: usize) -> [f64; MAX_POINTS] {
+        let origin = self.nodes[j - 1].t;
+        let mut x = [0.0; MAX_POINTS];
+        for (k, xk) in x[..m].iter_mut().enumerate() {
+            *xk = self.nodes[start + k].t - origin;
+        }
+        x
+    }
+
     /// `sum w_k f_{start + k}` over `m` samples.
     fn weighted(&self, start: usize, m: usize, w: &[f64; MAX_POINTS]) -> T {
         (0..m).fold(T::default(), |acc, k| acc + self.nodes[start + k].f * w[k])
@@ -238,12 +245,8 @@ impl<T: Integrand> RunningIntegral<T> {
 
     /// Integral of interval `j`'s polynomial (the `stencil`) from `t_{j-1}` to `t`.
     fn partial(&self, (start, m): (usize, usize), j: usize, t: f64) -> T {
-        let origin = self.nodes[j - 1].t;
-        let mut x = [0.0; MAX_POINTS];
-        for (k, xk) in x[..m].iter_mut().enumerate() {
-            *xk = self.nodes[start + k].t - origin;
-        }
-        let w = lagrange_weights(&x[..m], 0.0, t - origin);
+        let x = self.offsets((start, m), j);
+        let w = lagrange_weights(&x[..m], 0.0, t - self.nodes[j - 1].t);
         self.weighted(start, m, &w)
     }
 
@@ -297,7 +300,8 @@ impl<T: Integrand> RunningIntegral<T> {
 
 /// Integrates samples `(t_j, f_j)` (increasing times) from the first to the last time with
 /// `rule`, through a [`RunningIntegral`]. Fewer than two samples integrate to zero.
-pub fn integrate<T: Integrand>(t: &[f64], f: &[T], rule: Rule) -> T {
+#[cfg(test)]
+fn integrate<T: Integrand>(t: &[f64], f: &[T], rule: Rule) -> T {
     let n = t.len().min(f.len());
     if n < 2 {
         return T::default();

@@ -218,8 +218,9 @@ pub struct Smoother {
     rates: WeightCache,
     attitude: WeightCache,
     rate_sums: Option<Sums<6>>,
-    /// The attitude chart's reference and the sums of rotation vectors in it.
-    attitude_sums: Option<(UnitQuaternion<f64>, Sums<3>)>,
+    /// The sums of the attitude's rotation vectors in the chart at `attitude_ref`.
+    attitude_sums: Option<Sums<3>>,
+    attitude_ref: Option<UnitQuaternion<f64>>,
 }
 
 /// What the smoother's windows need of a sample.
@@ -251,6 +252,7 @@ impl Smoother {
             attitude: WeightCache::default(),
             rate_sums: None,
             attitude_sums: None,
+            attitude_ref: None,
         }
     }
 
@@ -345,70 +347,103 @@ impl Smoother {
     }
 
     fn smoothed_rates(&mut self, mid: usize, h: usize) -> SVector<f64, 6> {
-        let centre = self.base + mid;
-        if self.uniform(mid, h) {
-            let sums = match self.rate_sums {
-                Some(mut sums) if sums.centre + 1 == centre && sums.slides < RESUM => {
-                    sums.slide(
-                        rates_of(&self.raw[mid - h - 1]),
-                        rates_of(&self.raw[mid + h]),
-                        h,
-                    );
-                    sums
-                }
-                _ => Sums::from_window(centre, self.raw.range(mid - h..=mid + h).map(rates_of), h),
-            };
-            self.rate_sums = Some(sums);
-            return sums.value(h);
-        }
-        let range = mid.saturating_sub(h)..(mid + h + 1).min(self.raw.len());
-        let win = self.raw.range(range.clone());
-        let w = self.rates.get(
-            win.clone().map(|x| x.t),
-            mid - range.start,
-            self.config.order,
-        );
-        w.iter()
-            .zip(win)
-            .fold(SVector::zeros(), |acc, (wi, x)| acc + rates_of(x) * *wi)
+        let uniform = self.uniform(mid, h);
+        let window = Window {
+            raw: &self.raw,
+            base: self.base,
+            mid,
+            h,
+            order: self.config.order,
+        };
+        window.fit(
+            uniform,
+            &mut self.rate_sums,
+            RESUM,
+            &mut self.rates,
+            rates_of,
+        )
     }
 
     fn smoothed_attitude(&mut self, mid: usize, h: usize) -> UnitQuaternion<f64> {
-        let centre = self.base + mid;
-        let q_mid = self.raw[mid].base.orientation;
-        if self.uniform(mid, h) {
-            let chart = |q_ref: &UnitQuaternion<f64>, s: &Point| {
-                (q_ref.inverse() * s.base.orientation).scaled_axis()
-            };
-            let (q_ref, sums) = match self.attitude_sums {
-                Some((q_ref, mut sums))
-                    if sums.centre + 1 == centre && sums.slides < h.clamp(16, RESUM) =>
-                {
-                    let old = chart(&q_ref, &self.raw[mid - h - 1]);
-                    let new = chart(&q_ref, &self.raw[mid + h]);
-                    sums.slide(old, new, h);
-                    (q_ref, sums)
+        let uniform = self.uniform(mid, h);
+        let window = Window {
+            raw: &self.raw,
+            base: self.base,
+            mid,
+            h,
+            order: self.config.order,
+        };
+        // The chart's reference moves on whenever the sums are recomputed (every half
+        // width, so it stays inside the window); the full fit uses the sample's own.
+        let limit = h.clamp(16, RESUM);
+        let q_ref = match self.attitude_ref {
+            Some(q) if uniform && window.slides_on(self.attitude_sums.as_ref(), limit) => q,
+            _ => {
+                self.attitude_sums = None;
+                self.raw[mid].base.orientation
+            }
+        };
+        self.attitude_ref = Some(q_ref);
+        let q_inv = q_ref.inverse();
+        let v = window.fit(
+            uniform,
+            &mut self.attitude_sums,
+            limit,
+            &mut self.attitude,
+            |p: &Point| (q_inv * p.base.orientation).scaled_axis(),
+        );
+        q_ref * UnitQuaternion::from_scaled_axis(v)
+    }
+}
+
+/// The window of half width `h` around sample `mid` of a smoother's samples.
+struct Window<'a> {
+    raw: &'a VecDeque<Point>,
+    /// Absolute index of `raw[0]`.
+    base: usize,
+    mid: usize,
+    h: usize,
+    order: usize,
+}
+
+impl Window<'_> {
+    /// Whether `sums`, of the previous window, can slide on to this one (fewer than
+    /// `limit` slides since they were computed from scratch).
+    fn slides_on<const D: usize>(&self, sums: Option<&Sums<D>>, limit: usize) -> bool {
+        sums.is_some_and(|s| s.centre + 1 == self.base + self.mid && s.slides < limit)
+    }
+
+    /// The smoothed value of `value` at the window's centre: by running sums (slid from
+    /// the previous window's, or recomputed after `limit` slides) when the window is whole
+    /// and evenly spaced (`uniform`), else by the full least-squares weights.
+    fn fit<const D: usize>(
+        &self,
+        uniform: bool,
+        sums: &mut Option<Sums<D>>,
+        limit: usize,
+        weights: &mut WeightCache,
+        value: impl Fn(&Point) -> SVector<f64, D>,
+    ) -> SVector<f64, D> {
+        let (raw, mid, h) = (self.raw, self.mid, self.h);
+        if uniform {
+            let next = match *sums {
+                Some(mut s) if self.slides_on(Some(&s), limit) => {
+                    s.slide(value(&raw[mid - h - 1]), value(&raw[mid + h]), h);
+                    s
                 }
                 _ => {
-                    let values = self.raw.range(mid - h..=mid + h).map(|x| chart(&q_mid, x));
-                    (q_mid, Sums::from_window(centre, values, h))
+                    Sums::from_window(self.base + mid, raw.range(mid - h..=mid + h).map(&value), h)
                 }
             };
-            self.attitude_sums = Some((q_ref, sums));
-            return q_ref * UnitQuaternion::from_scaled_axis(sums.value(h));
+            *sums = Some(next);
+            return next.value(h);
         }
-        let range = mid.saturating_sub(h)..(mid + h + 1).min(self.raw.len());
-        let win = self.raw.range(range.clone());
-        let w = self.attitude.get(
-            win.clone().map(|x| x.t),
-            mid - range.start,
-            self.config.order,
-        );
-        let q0_inv = q_mid.inverse();
-        let att = w.iter().zip(win).fold(Vector3::zeros(), |acc, (wi, x)| {
-            acc + (q0_inv * x.base.orientation).scaled_axis() * *wi
-        });
-        q_mid * UnitQuaternion::from_scaled_axis(att)
+        let range = mid.saturating_sub(h)..(mid + h + 1).min(raw.len());
+        let win = raw.range(range.clone());
+        let w = weights.get(win.clone().map(|x| x.t), mid - range.start, self.order);
+        w.iter()
+            .zip(win)
+            .fold(SVector::zeros(), |acc, (wi, x)| acc + value(x) * *wi)
     }
 }
 

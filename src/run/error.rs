@@ -73,7 +73,7 @@ pub enum RunError {
         /// What was wrong: `config FILE` or `--last N`.
         what: String,
         /// Which key, and why.
-        reason: crate::identify::config::ConfigError,
+        reason: crate::key_error::KeyError,
     },
     /// `from` or `to` is not a finite number of seconds.
     #[error("{option}: must be a number of seconds, got {value}")]

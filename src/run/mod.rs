@@ -64,22 +64,14 @@ impl Default for ConfigSource {
     }
 }
 
-/// The name of an identification preset: `grapple` or `paper`.
-pub fn preset_name(p: Preset) -> &'static str {
-    match p {
-        Preset::Grapple => "grapple",
-        Preset::Paper => "paper",
-    }
-}
-
 /// `grapple` and `paper` as command-line values.
 impl clap::ValueEnum for Preset {
     fn value_variants<'a>() -> &'a [Self] {
-        &[Preset::Grapple, Preset::Paper]
+        &Preset::ALL
     }
 
     fn to_possible_value(&self) -> Option<clap::builder::PossibleValue> {
-        Some(clap::builder::PossibleValue::new(preset_name(*self)))
+        Some(clap::builder::PossibleValue::new(self.name()))
     }
 }
 
@@ -423,7 +415,7 @@ pub fn resolve_config(
             })?;
             (c, path.display().to_string())
         }
-        ConfigSource::Preset(p) => (IdentifyConfig::preset(*p), preset_name(*p).to_string()),
+        ConfigSource::Preset(p) => (IdentifyConfig::preset(*p), p.name().to_string()),
         ConfigSource::Given { config, name } => (config.as_ref().clone(), name.clone()),
     };
     for (option, v) in [("--from", options.from), ("--to", options.to)] {

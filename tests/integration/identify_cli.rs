@@ -54,14 +54,7 @@ fn json_is_the_librarys_outcome() {
 #[test]
 fn joints_at_rest_print_an_identifiability_warning() {
     let dir = tempfile::tempdir().unwrap();
-    let path = common::simulate(
-        dir.path(),
-        "still.mcap",
-        &[
-            "--scenario",
-            common::still_scenario(dir.path()).to_str().unwrap(),
-        ],
-    );
+    let path = common::simulate_still(dir.path());
     let o = grapple(&["identify", path.to_str().unwrap()]);
     assert!(o.status.success());
     let text = String::from_utf8_lossy(&o.stdout);

@@ -193,14 +193,7 @@ fn check_impulses_reported(o: &Outcome, scenario: &str, seed: &str) {
 #[test]
 fn joints_at_rest_are_ill_conditioned_and_give_no_nan() {
     let dir = tempfile::tempdir().unwrap();
-    let path = common::simulate(
-        dir.path(),
-        "still.mcap",
-        &[
-            "--scenario",
-            common::still_scenario(dir.path()).to_str().unwrap(),
-        ],
-    );
+    let path = common::simulate_still(dir.path());
     let o = identify(&path, &RunOptions::default());
     let ill = &o.report.ill_conditioned;
     assert!(ill.iter().any(|s| s.method == Method::Contact), "{ill:?}");

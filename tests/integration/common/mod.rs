@@ -157,9 +157,19 @@ impl grapple::identify::Sink for Rows {
     }
 }
 
-/// Writes a scenario file into `dir`: paper-3dof for 10 s, noise-free, the joints at rest
-/// (so neither method's data identifies anything); returns its path.
-pub fn still_scenario(dir: &std::path::Path) -> std::path::PathBuf {
+/// Simulates the still scenario (paper-3dof for 10 s, noise-free, the joints at rest, so
+/// neither method's data identifies anything) into `dir/still.mcap`; returns its path.
+pub fn simulate_still(dir: &std::path::Path) -> std::path::PathBuf {
+    let scenario = still_scenario(dir);
+    simulate(
+        dir,
+        "still.mcap",
+        &["--scenario", scenario.to_str().unwrap()],
+    )
+}
+
+/// Writes the still scenario's file into `dir`; returns its path.
+fn still_scenario(dir: &std::path::Path) -> std::path::PathBuf {
     let path = dir.join("still.toml");
     std::fs::write(
         &path,

@@ -771,6 +771,45 @@ mod tests {
         );
     }
 
+    /// With its cache (the sorted groups carried from window to window), the filter slid
+    /// along a long noisy series with spikes, a flat stretch and the replacements written
+    /// back as the conditioner does equals the definition at every window.
+    #[test]
+    fn cached_filter_equals_the_definition_along_a_series() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(21);
+        let noise = Normal::new(0.0, 1.0).unwrap();
+        for (n, mid) in [(31, 15), (31, 3), (9, 4), (8, 4)] {
+            let mut series: Vec<Vector3<f64>> = (0..3000)
+                .map(|j| {
+                    let x = j as f64 * 0.01;
+                    let trend = Vector3::new(50.0 * x.sin(), 3.0, -x * x);
+                    if (1000..1100).contains(&j) {
+                        trend
+                    } else {
+                        trend + Vector3::from_fn(|_, _| noise.sample(&mut rng))
+                    }
+                })
+                .collect();
+            for j in (17..3000).step_by(53) {
+                series[j][j % 3] += 20.0 * noise.sample(&mut rng);
+            }
+            let mut cache: [TrendCache; 3] = Default::default();
+            let mut scratch = Scratch::default();
+            let mut flagged = 0;
+            for start in 0..series.len() - n {
+                let window = &mut series[start..start + n];
+                let want = hampel_by_sorting(window, mid, 8.0);
+                let got = hampel(window, mid, 8.0, &mut scratch, Some(&mut cache));
+                assert_eq!(got, want, "n {n}, window at {start}");
+                if let Some((v, _)) = got {
+                    window[mid] = v;
+                    flagged += 1;
+                }
+            }
+            assert!(flagged > 20, "n {n}: {flagged} flagged");
+        }
+    }
+
     /// The trend reproduces a monotone parabola exactly whichever sample is tested, and a spike on
     /// the tested sample does not move it.
     /// A raw-channel conditioner followed by a base-channel one gives, bit for bit, the

@@ -49,6 +49,20 @@ pub fn half_width_95(batches: &[Vec<f64>]) -> Option<Vec<f64>> {
     )
 }
 
+/// Half-widths of the 95% intervals of an estimate that weighs the batches by `weights`
+/// (summing to 1, one per batch): `t * sd * sqrt(sum w^2)`, with `sd` the batch
+/// estimates' spread and Student's t on `K - 1` degrees of freedom. Equal weights give
+/// [`half_width_95`]. `None` as there, or when the weights do not match the batches.
+pub fn half_width_95_weighted(batches: &[Vec<f64>], weights: &[f64]) -> Option<Vec<f64>> {
+    let k = batches.len();
+    if weights.len() != k || weights.iter().any(|w| !w.is_finite() || *w < 0.0) {
+        return None;
+    }
+    let equal = half_width_95(batches)?;
+    let factor = (k as f64 * weights.iter().map(|w| w * w).sum::<f64>()).sqrt();
+    Some(equal.into_iter().map(|h| h * factor).collect())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -86,6 +100,18 @@ mod tests {
         }
         let rate = covered as f64 / reps as f64;
         assert!((0.93..0.97).contains(&rate), "coverage {rate}");
+    }
+
+    #[test]
+    fn weighted_intervals_reduce_to_equal_weights_and_widen_with_concentration() {
+        let b = vec![vec![1.0], vec![2.0], vec![4.0], vec![3.0]];
+        let eq = half_width_95(&b).unwrap()[0];
+        let w = half_width_95_weighted(&b, &[0.25; 4]).unwrap()[0];
+        assert!((eq - w).abs() < 1e-12);
+        // All weight on one batch: the interval of a single batch, sqrt(K) wider.
+        let one = half_width_95_weighted(&b, &[0.0, 0.0, 0.0, 1.0]).unwrap()[0];
+        assert!((one - 2.0 * eq).abs() < 1e-12);
+        assert!(half_width_95_weighted(&b, &[0.5, 0.5]).is_none());
     }
 
     #[test]

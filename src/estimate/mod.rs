@@ -8,7 +8,9 @@
 //! * [`Rls`]: recursive least squares with forgetting (Eq 72);
 //! * [`Apsa`]: affine projection sign algorithm (Eq 73);
 //! * [`Hybrid`]: RLS then APSA, switching by Eq 76 or Eq 74;
-//! * [`Tls`]: total least squares, batch or recursive (errors in variables).
+//! * [`Tls`]: total least squares, batch or recursive (errors in variables);
+//! * [`ConsistentLs`]: batch least squares of the ten one-step parameters
+//!   `[1/m, a, I#]` constrained to physical bodies.
 //!
 //! [`InformationTracker`] reports how well the data excite the parameters.
 //! Non-finite or misshapen observation blocks are rejected (counted, reported through
@@ -16,6 +18,7 @@
 
 mod apsa;
 pub mod batch_means;
+mod consistent;
 mod hybrid;
 mod information;
 mod ls;
@@ -25,6 +28,7 @@ mod tls;
 mod util;
 
 pub use apsa::{Apsa, ApsaConfig};
+pub use consistent::{ConsistentLs, is_physical};
 pub use hybrid::{Hybrid, HybridConfig, SwitchRule};
 pub use information::{Conditioning, InformationConfig, InformationTracker};
 pub use ls::{BatchLs, LsConfig, solve_normal_equations};
@@ -120,7 +124,7 @@ pub struct Update {
 
 /// A streaming (or accumulating) estimator of `theta` in `a theta = b`.
 pub trait Estimator: Send {
-    /// Short name: "ls", "rls", "apsa", "rls-apsa", "tls" or "rtls".
+    /// Short name: "ls", "rls", "apsa", "rls-apsa", "tls", "rtls" or "ls-physical".
     fn name(&self) -> &'static str;
     /// Number of parameters `p`.
     fn dim(&self) -> usize;
@@ -151,17 +155,20 @@ pub enum EstimatorKind {
     Tls,
     /// [`Tls`] in recursive mode.
     Rtls,
+    /// [`ConsistentLs`]: LS constrained to physical bodies (one-step form only).
+    PhysicalLs,
 }
 
 impl EstimatorKind {
     /// All kinds, in report order.
-    pub const ALL: [EstimatorKind; 6] = [
+    pub const ALL: [EstimatorKind; 7] = [
         EstimatorKind::Ls,
         EstimatorKind::Rls,
         EstimatorKind::Apsa,
         EstimatorKind::RlsApsa,
         EstimatorKind::Tls,
         EstimatorKind::Rtls,
+        EstimatorKind::PhysicalLs,
     ];
 
     /// The name the built estimator reports.
@@ -173,6 +180,7 @@ impl EstimatorKind {
             EstimatorKind::RlsApsa => "rls-apsa",
             EstimatorKind::Tls => "tls",
             EstimatorKind::Rtls => "rtls",
+            EstimatorKind::PhysicalLs => "ls-physical",
         }
     }
 }
@@ -184,7 +192,9 @@ impl std::str::FromStr for EstimatorKind {
         EstimatorKind::ALL
             .into_iter()
             .find(|k| k.name() == s || (s == "hybrid" && *k == EstimatorKind::RlsApsa))
-            .ok_or_else(|| format!("unknown estimator {s:?} (ls, rls, apsa, rls-apsa, tls, rtls)"))
+            .ok_or_else(|| {
+                format!("unknown estimator {s:?} (ls, rls, apsa, rls-apsa, tls, rtls, ls-physical)")
+            })
     }
 }
 

@@ -8,7 +8,7 @@ use super::{
     Apsa, BatchLs, Estimator, EstimatorKind, HybridConfig, InitialCovariance, LsConfig, PaperStep,
     Rls, RlsConfig, Tls, TlsConfig, TlsMode,
 };
-use super::{ApsaConfig, ColumnScaling, Hybrid};
+use super::{ApsaConfig, ColumnScaling, ConsistentLs, Hybrid};
 use crate::key_error::KeyError;
 use serde::{Deserialize, Serialize};
 
@@ -84,8 +84,13 @@ impl StepSettings {
     }
 
     /// The estimator of `kind` for `dim` parameters with these settings.
+    /// [`EstimatorKind::PhysicalLs`] constrains the ten one-step parameters; for any other
+    /// `dim` there is no physical set and it is plain LS (the identification
+    /// configuration refuses that pairing).
     pub fn build(&self, kind: EstimatorKind, dim: usize) -> Box<dyn Estimator> {
         match kind {
+            EstimatorKind::PhysicalLs if dim == 10 => Box::new(ConsistentLs::new(self.ls.clone())),
+            EstimatorKind::PhysicalLs => Box::new(BatchLs::new(dim, self.ls.clone())),
             EstimatorKind::Ls => Box::new(BatchLs::new(dim, self.ls.clone())),
             EstimatorKind::Rls => Box::new(Rls::new(dim, self.rls.clone())),
             EstimatorKind::Apsa => Box::new(Apsa::new(dim, self.apsa.clone())),

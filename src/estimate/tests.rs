@@ -18,7 +18,11 @@ fn run(est: &mut dyn Estimator, data: &[(DMatrix<f64>, DVector<f64>)]) {
 fn every_estimator_is_exact_on_noise_free_data() {
     let th = theta4();
     let data = blocks(&mut rng(20), 3000, 3, &th, None, 0.0);
-    for kind in EstimatorKind::ALL {
+    // The physical LS needs the ten one-step parameters (tested in its own module).
+    for kind in EstimatorKind::ALL
+        .into_iter()
+        .filter(|k| *k != EstimatorKind::PhysicalLs)
+    {
         let mut est: Box<dyn Estimator> = match kind {
             // APSA alone from zero needs a larger step than Table 5's to arrive.
             EstimatorKind::Apsa => Box::new(Apsa::new(

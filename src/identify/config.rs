@@ -20,7 +20,7 @@ pub enum Preset {
     Paper,
     /// grapple's default: Hampel spike rejection, Savitzky-Golay smoothing of the base
     /// channels, the object-frame contact form, Simpson, 0.2 s windows sliding by 2 samples, the
-    /// one-step form; LS and RLS.
+    /// one-step form; LS, RLS and physically consistent LS.
     Grapple,
 }
 
@@ -219,7 +219,11 @@ impl IdentifyConfig {
                 smooth: Some(SmoothConfig::default()),
                 form: Form::OneStep,
                 methods: vec![Method::Contact, Method::Momentum],
-                estimators: vec![EstimatorKind::Ls, EstimatorKind::Rls],
+                estimators: vec![
+                    EstimatorKind::Ls,
+                    EstimatorKind::Rls,
+                    EstimatorKind::PhysicalLs,
+                ],
                 weight_windows: 10,
                 summary_span: 10.0,
                 condition_threshold: 1e8,
@@ -429,6 +433,12 @@ impl IdentifyConfig {
         c.tuning.validate().map_err(|e| e.prefixed("tuning"))?;
         if c.methods.is_empty() || c.estimators.is_empty() {
             return Err(KeyError::new("methods, estimators", "must not be empty"));
+        }
+        if c.form == Form::TwoStep && c.estimators.contains(&EstimatorKind::PhysicalLs) {
+            return Err(KeyError::new(
+                "estimators",
+                "ls-physical needs form = \"one-step\" (the physical set is one of all ten parameters)",
+            ));
         }
         Ok(())
     }

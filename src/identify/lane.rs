@@ -55,8 +55,9 @@ enum Solvers {
     One(Box<dyn Estimator>),
 }
 
-/// Batch means of a one-step LS lane: a fresh batch LS per `period` seconds of windows,
-/// whose estimates give the full-data estimate's 95% interval
+/// Batch means of a one-step lane: a fresh batch LS per `period` seconds of windows. The
+/// spread of their estimates, with the weight the lane's own summary gives each segment
+/// ([`segment_weights`]), gives the summary's 95% interval
 /// ([`crate::estimate::batch_means`]).
 struct Segments {
     period: f64,
@@ -64,7 +65,8 @@ struct Segments {
     current: Option<(Box<dyn Estimator>, usize)>,
     /// Most windows any closed batch had.
     largest: usize,
-    done: Vec<Vec<f64>>,
+    /// Every batch's window count and its estimate if it counts (see [`Self::close`]).
+    closed: Vec<(usize, Option<Vec<f64>>)>,
     tuning: crate::estimate::StepSettings,
 }
 
@@ -72,12 +74,12 @@ impl Segments {
     /// Closes the current batch; it counts if it has at least half the windows of the
     /// largest batch so far (and 10), so a short tail at the end does not.
     fn close(&mut self) {
-        if let Some((est, n)) = self.current.take()
-            && n >= (self.largest / 2).max(10)
-        {
-            self.largest = self.largest.max(n);
-            let p = Parameters::from_theta(&est.estimate());
-            self.done.push(p.values().to_vec());
+        if let Some((est, n)) = self.current.take() {
+            let kept = (n >= (self.largest / 2).max(10)).then(|| {
+                self.largest = self.largest.max(n);
+                Parameters::from_theta(&est.estimate()).values().to_vec()
+            });
+            self.closed.push((n, kept));
         }
     }
 
@@ -95,6 +97,53 @@ impl Segments {
     }
 }
 
+/// The weight of each batch in a lane's summary (the mean of its running estimate over
+/// the last `summary_windows` windows), for batches of `counts` windows in time order:
+/// window `j` enters the running estimate at window `s >= j` with weight
+/// `lambda^(s - j)` (normalised over the windows so far; `lambda = 1` for batch LS), and the
+/// summary averages those estimates. Batches that do not count (`kept` false) are left
+/// out and the rest renormalised. The summary's variance is then
+/// `var(batch estimate) * sum w_b^2`: `1/K` for `K` equal LS batches, nearer 1 when
+/// forgetting keeps only the last batch.
+fn segment_weights(
+    counts: &[usize],
+    kept: &[bool],
+    lambda: f64,
+    summary_windows: usize,
+) -> Vec<f64> {
+    let n: usize = counts.iter().sum();
+    let s0 = n.saturating_sub(summary_windows.max(1));
+    // z(s): sum_{j <= s} lambda^(s - j).
+    let z = |s: usize| {
+        if lambda >= 1.0 {
+            (s + 1) as f64
+        } else {
+            (1.0 - lambda.powi(s as i32 + 1)) / (1.0 - lambda)
+        }
+    };
+    // Backward recurrence: acc(j) = sum_{s >= max(j, s0)} lambda^(s - j) / z(s).
+    let mut window = vec![0.0; n];
+    let mut acc = 0.0;
+    for j in (0..n).rev() {
+        acc *= lambda;
+        if j >= s0 {
+            acc += 1.0 / z(j);
+        }
+        window[j] = acc;
+    }
+    let mut w = Vec::with_capacity(counts.len());
+    let mut start = 0;
+    for (&c, &k) in counts.iter().zip(kept) {
+        let sum: f64 = window[start..start + c].iter().sum();
+        if k {
+            w.push(sum);
+        }
+        start += c;
+    }
+    let total: f64 = w.iter().sum();
+    w.iter().map(|x| x / total).collect()
+}
+
 /// The 95% interval of a lane's final estimate, by batch means.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct LaneUncertainty {
@@ -106,6 +155,9 @@ pub struct LaneUncertainty {
     pub batches: usize,
     /// Batch length, s.
     pub batch_s: f64,
+    /// Effective number of batches behind the summary, `1 / sum w_b^2` (the batch count
+    /// for LS; fewer when the estimator forgets).
+    pub effective_batches: f64,
     /// Half-width of the 95% interval of each of the ten parameters, in their units
     /// ([`super::output::PARAMETER_NAMES`] order).
     pub half_width_95: Vec<f64>,
@@ -119,6 +171,19 @@ pub struct Lane {
     pub kind: EstimatorKind,
     solvers: Solvers,
     segments: Option<Segments>,
+    /// Forgetting factor per window of the estimator, for the batch weights (1 for LS).
+    forgetting: f64,
+    /// Span of the summary (the mean of the last `summary_s` of estimates), s.
+    summary_s: f64,
+}
+
+/// The time spans a lane's interval depends on.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Spans {
+    /// Batch length of the batch means, s; 0 = no interval.
+    pub batch_s: f64,
+    /// The summary's span (config `summary_span`), s.
+    pub summary_s: f64,
 }
 
 impl Lane {
@@ -130,7 +195,7 @@ impl Lane {
         kind: EstimatorKind,
         form: Form,
         tuning: &Tuning,
-        batch_s: f64,
+        spans: Spans,
     ) -> Self {
         let solvers = match form {
             Form::TwoStep if kind == EstimatorKind::Ls => {
@@ -139,15 +204,20 @@ impl Lane {
             Form::TwoStep => Solvers::Two(tuning.step1.build(kind, 4), tuning.step2.build(kind, 6)),
             Form::OneStep => Solvers::One(tuning.step2.build(kind, 10)),
         };
-        let segments = Some(batch_s)
+        let forgetting = match kind {
+            EstimatorKind::Ls | EstimatorKind::PhysicalLs | EstimatorKind::Tls => Some(1.0),
+            EstimatorKind::Rls => Some(tuning.step2.rls.lambda),
+            _ => None,
+        };
+        let segments = Some(spans.batch_s)
             .filter(|p| *p > 0.0 && p.is_finite())
-            .filter(|_| kind == EstimatorKind::Ls && form == Form::OneStep)
+            .filter(|_| form == Form::OneStep && forgetting.is_some())
             .map(|period| Segments {
                 period,
                 index: None,
                 current: None,
                 largest: 0,
-                done: Vec::new(),
+                closed: Vec::new(),
                 tuning: tuning.step2.clone(),
             });
         Self {
@@ -155,20 +225,30 @@ impl Lane {
             kind,
             solvers,
             segments,
+            forgetting: forgetting.unwrap_or(1.0),
+            summary_s: spans.summary_s,
         }
     }
 
-    /// Closes the batches and returns the 95% interval of the final estimate, when the
-    /// lane kept batch means and had at least three full batches.
+    /// Closes the batches and returns the 95% interval of the lane's summary estimate,
+    /// when the lane kept batch means (one-step LS, physical LS, TLS and RLS lanes) and had
+    /// at least three full batches.
     pub fn uncertainty(&mut self) -> Option<LaneUncertainty> {
         let seg = self.segments.as_mut()?;
         seg.close();
-        let half = crate::estimate::batch_means::half_width_95(&seg.done)?;
+        let counts: Vec<usize> = seg.closed.iter().map(|(n, _)| *n).collect();
+        let kept: Vec<bool> = seg.closed.iter().map(|(_, e)| e.is_some()).collect();
+        let done: Vec<Vec<f64>> = seg.closed.iter().filter_map(|(_, e)| e.clone()).collect();
+        let per_second = seg.largest as f64 / seg.period;
+        let summary_windows = (self.summary_s * per_second).round() as usize;
+        let weights = segment_weights(&counts, &kept, self.forgetting, summary_windows);
+        let half = crate::estimate::batch_means::half_width_95_weighted(&done, &weights)?;
         Some(LaneUncertainty {
             method: self.method,
             estimator: self.kind,
-            batches: seg.done.len(),
+            batches: done.len(),
             batch_s: seg.period,
+            effective_batches: 1.0 / weights.iter().map(|w| w * w).sum::<f64>(),
             half_width_95: half,
         })
     }
@@ -337,5 +417,38 @@ fn one_step_update(
         ],
         solvers: [e.active_solver(); 2],
         switches: [u.switch, None],
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::segment_weights;
+
+    /// LS and its final estimate: every window weighs the same, so batches weigh by their
+    /// window counts; a left-out batch is renormalised away.
+    #[test]
+    fn ls_weighs_batches_by_their_windows() {
+        let w = segment_weights(&[100, 100, 50, 100], &[true; 4], 1.0, 1);
+        for (got, want) in w.iter().zip([100.0, 100.0, 50.0, 100.0]) {
+            assert!((got - want / 350.0).abs() < 1e-12, "{w:?}");
+        }
+        let w = segment_weights(&[100, 100, 100, 7], &[true, true, true, false], 1.0, 1);
+        assert_eq!(w.len(), 3);
+        assert!((w.iter().sum::<f64>() - 1.0).abs() < 1e-12);
+        assert!(w.iter().all(|x| (x - 1.0 / 3.0).abs() < 0.01), "{w:?}");
+    }
+
+    /// Strong forgetting (memory ~10 windows of batches of 100): the last batch carries
+    /// nearly all the weight; the mean over a longer summary spreads it back.
+    #[test]
+    fn forgetting_concentrates_the_weight_on_the_last_batches() {
+        let w = segment_weights(&[100; 10], &[true; 10], 0.9, 1);
+        assert!(w[9] > 0.99, "{w:?}");
+        let w = segment_weights(&[100; 10], &[true; 10], 0.9, 300);
+        assert!(
+            (w[9] - w[8]).abs() < 0.05 && (w[7] - w[8]).abs() < 0.01,
+            "{w:?}"
+        );
+        assert!(w[6] < 0.05 && w[0] < 1e-6, "{w:?}");
     }
 }

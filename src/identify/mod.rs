@@ -125,7 +125,11 @@ impl Identifier {
         let mut lanes = Vec::new();
         for &m in &config.methods {
             for &e in &config.estimators {
-                lanes.push(Lane::new(m, e, config.form, &config.tuning, config.batch_s));
+                let spans = lane::Spans {
+                    batch_s: config.batch_s,
+                    summary_s: config.summary_span,
+                };
+                lanes.push(Lane::new(m, e, config.form, &config.tuning, spans));
             }
         }
         let trackers = config

@@ -48,7 +48,7 @@ def main():
         if r["parameter"] in PRINCIPAL and r["truth"] is not None:
             key = r["recording"]
             largest[key] = max(largest[key], abs(r["truth"]))
-    acc = defaultdict(lambda: {"err": [], "cov": 0, "n_ci": 0, "phys": 0, "n": 0})
+    acc = defaultdict(lambda: {"err": [], "cov": 0, "n_ci": 0, "phys": 0, "n": 0, "z": []})
     for r in rows:
         if r["truth"] is None:
             continue
@@ -62,9 +62,11 @@ def main():
         if r["ci95"] is not None and math.isfinite(r["ci95"]):
             a["n_ci"] += 1
             a["cov"] += abs(r["mean"] - r["truth"]) <= r["ci95"]
+            if r["ci95"] > 0:
+                a["z"].append((r["mean"] - r["truth"]) / r["ci95"])
     order = ["m", "ax", "ay", "az", "Ixx", "Ixy", "Ixz", "Iyy", "Iyz", "Izz"]
-    print("| method | estimator | parameter | n | worst | mean | unit | 95 % coverage [Wilson 95 %] | physical |")
-    print("|---|---|---|---|---|---|---|---|---|")
+    print("| method | estimator | parameter | n | worst | mean | unit | 95 % coverage [Wilson 95 %] | error / half-width: mean, rms | physical |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     for key in sorted(acc, key=lambda k: (k[0], k[1], order.index(k[2]) if k[2] in order else 99)):
         a = acc[key]
         errs = [e for e, _ in a["err"]]
@@ -74,9 +76,11 @@ def main():
             cov = f"{100 * a['cov'] / a['n_ci']:.0f} % [{100 * lo:.0f}, {100 * hi:.0f}] of {a['n_ci']}"
         else:
             cov = "no interval"
+        z = a["z"]
+        zs = f"{sum(z) / len(z):+.2f}, {math.sqrt(sum(x * x for x in z) / len(z)):.2f}" if z else "-"
         print(
             f"| {key[0]} | {key[1]} | {key[2]} | {a['n']} | {worst[0]:.3g} ({worst[1]}) | "
-            f"{sum(errs) / len(errs):.3g} | {a['unit']} | {cov} | {a['phys']}/{a['n']} |"
+            f"{sum(errs) / len(errs):.3g} | {a['unit']} | {cov} | {zs} | {a['phys']}/{a['n']} |"
         )
 
 

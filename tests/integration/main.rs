@@ -12,6 +12,7 @@ mod align_stamps;
 mod batch;
 mod identify_cli;
 mod identify_exact;
+mod identify_physical;
 mod identify_run;
 mod identify_tuning;
 mod interop_mcap;

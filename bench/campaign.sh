@@ -5,7 +5,7 @@
 # method x estimator x parameter the worst and mean error and the 95 % interval coverage
 # with its binomial (Wilson) uncertainty.
 #
-# usage: bench/campaign.sh [N=100] [FIRST_SEED=10001] [WORK_DIR=temporary]
+# usage: [PRESETS="paper-3dof paper-7dof"] bench/campaign.sh [N=100] [FIRST_SEED=10001] [WORK_DIR=temporary]
 # Needs .venv with pyarrow (`.ci/run` creates it). About 10 MB and ~2 s per recording.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -16,7 +16,7 @@ LAST=$((FIRST + N - 1))
 PY=${GRAPPLE_PYTHON:-.venv/bin/python}
 cargo build --release --bin grapple >&2
 G=target/release/grapple
-for preset in paper-3dof paper-7dof; do
+for preset in ${PRESETS:-paper-3dof paper-7dof}; do
     if [[ ! -d "$W/$preset" ]]; then
         "$G" simulate --scenario "$preset" --noise paper --seeds "$FIRST..$LAST" \
             -o "$W/$preset.tmp" --quiet >/dev/null

@@ -1,9 +1,14 @@
 //! Forward kinematics and robot momentum of a free-floating chain (docs/design.md section 2).
 //!
+//! The chain is general: joint `i` turns body `i-1`'s frame by its fixed origin rotation
+//! `^{i-1}R_o,i`, then by `Rot(k_i, theta_i)` with `k_i` in that joint frame, so
+//! `R_i = R_{i-1} ^{i-1}R_o,i Rot(k_i, theta_i)` and `w_i = w_{i-1} + R_{i-1} ^{i-1}R_o,i k_i
+//! thetadot_i`. An origin rotation that is exactly the identity is skipped.
+//!
 //! All vectors are in the world (inertial) frame unless a name says otherwise; rotations map
 //! body frame to world. Units: m, m/s, rad/s, kg m/s, kg m^2/s.
 
-use crate::model::RobotModel;
+use crate::model::{Link, RobotModel};
 pub use crate::telemetry::BaseState;
 use nalgebra::{DVector, Matrix3, Rotation3, Vector3};
 
@@ -66,8 +71,9 @@ pub fn forward(
     for (i, link) in model.links.iter().enumerate() {
         let prev = bodies[i];
         let b_prev = prev.rotation * model.body(i).b;
-        let axis_w = prev.rotation * link.axis.into_inner();
-        let rot = prev.rotation * Rotation3::from_axis_angle(&link.axis, theta[i]).into_inner();
+        let frame = joint_frame(link, &prev.rotation);
+        let axis_w = frame * link.axis.into_inner();
+        let rot = frame * Rotation3::from_axis_angle(&link.axis, theta[i]).into_inner();
         let joint = prev.com + b_prev;
         let joint_velocity = prev.com_velocity + prev.angular_velocity.cross(&b_prev);
         let w = prev.angular_velocity + axis_w * theta_dot[i];
@@ -96,6 +102,15 @@ pub fn forward(
         angular_velocity: last.angular_velocity,
     };
     ChainKinematics { bodies, object }
+}
+
+/// `R_{i-1} ^{i-1}R_o,i`: joint `i`'s frame in world, from the previous body's rotation
+/// `parent` (body -> world). Exactly `parent` when the origin rotation is the identity.
+pub fn joint_frame(link: &Link, parent: &Matrix3<f64>) -> Matrix3<f64> {
+    match link.origin_matrix() {
+        None => *parent,
+        Some(o) => parent * o,
+    }
 }
 
 /// Linear and angular momentum, world frame.

@@ -1,9 +1,11 @@
 //! TOML model files (format: `schemas/model.schema.json`, described in `schemas/README.md`).
 //!
 //! A model file is a TOML document with a top-level `name` and `format_version = 1`, a
-//! `[base]` table (the spacecraft), one `[[links]]` table per joint in chain order and an
-//! `[object]` table. All quantities are SI: kg, m, kg m^2, rad. Every body's constants are
-//! in its own frame; a joint axis is in the frame of the previous body (docs/design.md section 2).
+//! `[base]` table (the spacecraft), one `[[links]]` table per joint in chain order, an
+//! `[object]` table and optional `[[frames]]` (named frames fixed to a body). All
+//! quantities are SI: kg, m, kg m^2, rad. Every body's constants are in its own frame; a
+//! joint's optional `origin_rpy` turns the previous body's frame into the joint frame, in
+//! which its axis is given (docs/design.md section 2).
 //! Inertia entries are the tensor's matrix entries about the centre of mass (the products
 //! `ixy`, `ixz`, `iyz` are the off-diagonal matrix entries, as in URDF), default 0.
 //!
@@ -12,7 +14,9 @@
 //! (e.g. `[base]`, `[[links]] #2`, or `top level`) as its body, the key as its field when it
 //! can be located, and carries the toml crate's message with line and column as its reason.
 
-use super::{Body, Link, ModelError, Object, RobotModel, joint_axis};
+use super::{
+    Body, FrameBody, Link, ModelError, NamedFrame, Object, Placement, RobotModel, joint_axis,
+};
 use nalgebra::{Matrix3, Rotation3, Unit, Vector3};
 use serde::{Deserialize, Serialize};
 use std::fmt::Write as _;
@@ -35,6 +39,24 @@ pub struct ModelFile {
     pub links: Vec<LinkTable>,
     /// The grasped object.
     pub object: ObjectTable,
+    /// Named frames fixed to a body (`[[frames]]`), default none.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub frames: Vec<FrameTable>,
+}
+
+/// One `[[frames]]` table: a named frame fixed to a body.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FrameTable {
+    /// Frame name.
+    pub name: String,
+    /// Name of the body it is fixed to (the spacecraft, a link or the object).
+    pub body: String,
+    /// The frame's origin in the body's frame, m.
+    pub xyz: [f64; 3],
+    /// Its rotation (frame -> body frame) as URDF roll, pitch, yaw, rad. Default zeros.
+    #[serde(default)]
+    pub rpy: [f64; 3],
 }
 
 /// Inertia tensor about a body's centre of mass, in the body frame, kg m^2. The products are
@@ -81,7 +103,12 @@ pub struct BodyTable {
 pub struct LinkTable {
     /// Joint name, as in `sensor_msgs/JointState`.
     pub joint: String,
-    /// Joint axis `k_i` in the frame of body `i-1` (normalised on reading; must be non-zero).
+    /// Joint origin rotation `^{i-1}R_o,i` (joint frame -> frame of body `i-1`) as URDF roll,
+    /// pitch, yaw (`R = Rz(yaw) Ry(pitch) Rx(roll)`), rad. Default none (identity).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub origin_rpy: Option<[f64; 3]>,
+    /// Joint axis `k_i` in the joint frame (body `i-1`'s frame turned by `origin_rpy`;
+    /// normalised on reading; must be non-zero).
     pub axis: [f64; 3],
     /// Link name.
     pub name: String,
@@ -174,6 +201,9 @@ impl ModelFile {
                 .iter()
                 .map(|l| LinkTable {
                     joint: l.joint_name.clone(),
+                    origin_rpy: l
+                        .origin_matrix()
+                        .map(|_| rotation_to_rpy(&l.origin_rotation)),
                     axis: arr(&l.axis),
                     name: l.body.name.clone(),
                     mass: l.body.mass,
@@ -189,6 +219,19 @@ impl ModelFile {
                 inertia: InertiaTable::from_matrix(&m.object.inertia),
                 grasp_rpy: rotation_to_rpy(&m.object.grasp_rotation),
             },
+            frames: m
+                .frames
+                .iter()
+                .map(|f| FrameTable {
+                    name: f.name.clone(),
+                    body: match f.body {
+                        FrameBody::Chain(i) => m.body(i).name.clone(),
+                        FrameBody::Object => m.object.name.clone(),
+                    },
+                    xyz: arr(&f.placement.translation),
+                    rpy: rotation_to_rpy(&f.placement.rotation),
+                })
+                .collect(),
         }
     }
 
@@ -215,8 +258,13 @@ impl ModelFile {
                 inertia: l.inertia,
             }
             .to_body();
+            let origin_rotation = match l.origin_rpy {
+                None => Rotation3::identity(),
+                Some(rpy) => rpy_rotation(&l.name, "origin_rpy", &rpy)?,
+            };
             links.push(Link {
                 joint_name: l.joint.clone(),
+                origin_rotation,
                 axis: unit_axis(&l.name, Vector3::from(l.axis))?,
                 body,
             });
@@ -241,11 +289,56 @@ impl ModelFile {
                 inertia: o.inertia.matrix(),
                 grasp_rotation: Rotation3::from_euler_angles(roll, pitch, yaw),
             },
+            frames: Vec::new(),
         };
+        let mut model = model;
+        for f in &self.frames {
+            let body = if f.body == model.object.name {
+                FrameBody::Object
+            } else {
+                match (0..=model.dof()).find(|&i| model.body(i).name == f.body) {
+                    Some(i) => FrameBody::Chain(i),
+                    None => {
+                        return Err(ModelError::new(
+                            &f.name,
+                            "body",
+                            format!("no body is named '{}'", f.body),
+                        ));
+                    }
+                }
+            };
+            if !f.xyz.iter().all(|x| x.is_finite()) {
+                return Err(ModelError::new(&f.name, "xyz", "has a non-finite entry"));
+            }
+            model.frames.push(NamedFrame {
+                name: f.name.clone(),
+                body,
+                placement: Placement {
+                    rotation: rpy_rotation(&f.name, "rpy", &f.rpy)?,
+                    translation: Vector3::from(f.xyz),
+                },
+            });
+        }
         model.validate()?;
         check_distinct_names(&model)?;
         Ok(model)
     }
+}
+
+/// The rotation of URDF roll, pitch, yaw `rpy` (rad): exactly the identity for zeros; an
+/// error naming `body`.`field` for a non-finite entry.
+pub(super) fn rpy_rotation(
+    body: &str,
+    field: &str,
+    rpy: &[f64; 3],
+) -> Result<Rotation3<f64>, ModelError> {
+    if !rpy.iter().all(|x| x.is_finite()) {
+        return Err(ModelError::new(body, field, "has a non-finite entry"));
+    }
+    if rpy.iter().all(|&x| x == 0.0) {
+        return Ok(Rotation3::identity());
+    }
+    Ok(Rotation3::from_euler_angles(rpy[0], rpy[1], rpy[2]))
 }
 
 /// Errors if two bodies (spacecraft, links, object) share a name: messages name bodies.
@@ -559,6 +652,9 @@ pub fn to_toml_string(model: &RobotModel) -> String {
     for l in &f.links {
         let _ = writeln!(s, "\n[[links]]");
         let _ = writeln!(s, "joint = {}", fmt_str(&l.joint));
+        if let Some(rpy) = &l.origin_rpy {
+            let _ = writeln!(s, "origin_rpy = {}", fmt_vec(rpy));
+        }
         let _ = writeln!(s, "axis = {}", fmt_vec(&l.axis));
         let _ = writeln!(s, "name = {}", fmt_str(&l.name));
         let _ = writeln!(s, "mass = {}", fmt_f64(l.mass));
@@ -573,34 +669,20 @@ pub fn to_toml_string(model: &RobotModel) -> String {
     let _ = writeln!(s, "a = {}", fmt_vec(&o.a));
     let _ = writeln!(s, "inertia = {}", fmt_inertia(&o.inertia));
     let _ = writeln!(s, "grasp_rpy = {}", fmt_vec(&o.grasp_rpy));
+    for fr in &f.frames {
+        let _ = writeln!(s, "\n[[frames]]");
+        let _ = writeln!(s, "name = {}", fmt_str(&fr.name));
+        let _ = writeln!(s, "body = {}", fmt_str(&fr.body));
+        let _ = writeln!(s, "xyz = {}", fmt_vec(&fr.xyz));
+        let _ = writeln!(s, "rpy = {}", fmt_vec(&fr.rpy));
+    }
     s
 }
 
-/// Loads a model file: URDF if the extension is `.urdf` (any case), TOML otherwise. An
-/// unreadable file is an error whose body is the path; a syntax error's body is prefixed
-/// with the path; validation errors name the body and field as usual.
+/// Loads a model file with the default options (URDF if the extension is `.urdf`, TOML
+/// otherwise; see [`super::load_model_with`]); warnings are dropped.
 pub fn load_model(path: &Path) -> Result<RobotModel, ModelError> {
-    let shown = path.display().to_string();
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| ModelError::new(&shown, "file", format!("cannot read: {e}")))?;
-    let is_urdf = path
-        .extension()
-        .and_then(|e| e.to_str())
-        .is_some_and(|e| e.eq_ignore_ascii_case("urdf"));
-    if is_urdf {
-        super::urdf::from_urdf_str(&text).map_err(|mut e| {
-            if e.field == "urdf" {
-                e.body = shown.clone();
-            }
-            e
-        })
-    } else {
-        let file = parse_model_file(&text).map_err(|mut e| {
-            e.body = format!("{shown} {}", e.body);
-            e
-        })?;
-        file.to_model()
-    }
+    super::load_model_with(path, &super::LoadOptions::default()).map(|l| l.model)
 }
 
 #[cfg(test)]

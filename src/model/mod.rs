@@ -1,11 +1,15 @@
 //! Robot model: the spacecraft base, a serial chain of revolute links and the grasped
 //! object, with their inertial parameters in SI units (docs/design.md section 2).
 //!
-//! Frames: every body's constants (`a`, `b`, inertia) are given in that body's own frame;
-//! a joint axis `k_i` is given in the frame of body `i-1`. Inertia tensors are about the
-//! body's centre of mass.
+//! Frames: every body's constants (`a`, `b`, inertia) are given in that body's own frame,
+//! whose origin is its joint `p_i`. Joint `i`'s frame is body `i-1`'s frame turned by the
+//! fixed origin rotation `^{i-1}R_o,i` (URDF `<origin rpy>`, identity for the paper's
+//! presets); the joint axis `k_i` is given in that joint frame, and body `i`'s frame is the
+//! joint frame turned by `Rot(k_i, theta_i)`. Inertia tensors are about the body's centre
+//! of mass.
 
 mod file;
+mod frames;
 mod presets;
 mod urdf;
 
@@ -13,8 +17,11 @@ pub use file::{
     BodyTable, InertiaTable, LinkTable, MODEL_FORMAT_VERSION, ModelFile, ObjectTable,
     from_toml_str, load_model, parse_model_file, to_toml_string,
 };
+pub use frames::{FrameBody, NamedFrame, Placement};
 pub use presets::{ScenarioPreset, preset};
-pub use urdf::{from_urdf_str, to_urdf_string};
+pub use urdf::{
+    LoadOptions, LoadedModel, from_urdf_str, from_urdf_str_with, load_model_with, to_urdf_string,
+};
 
 use nalgebra::{Matrix3, Rotation3, Unit, Vector3};
 use thiserror::Error;
@@ -44,10 +51,38 @@ pub struct Body {
 pub struct Link {
     /// Joint name, as it appears in `sensor_msgs/JointState`.
     pub joint_name: String,
-    /// Unit joint axis `k_i`, in the frame of the previous body.
+    /// `^{i-1}R_o,i`: the joint's fixed origin rotation, joint frame -> frame of body
+    /// `i-1` (URDF `<origin rpy>`), applied before the joint's own rotation. Identity for
+    /// the paper's presets (and then skipped in every product, so they compute as before).
+    pub origin_rotation: Rotation3<f64>,
+    /// Unit joint axis `k_i`, in the joint frame (the previous body's frame turned by
+    /// `origin_rotation`).
     pub axis: Unit<Vector3<f64>>,
     /// The link body driven by this joint.
     pub body: Body,
+}
+
+impl Link {
+    /// A joint without an origin rotation (the paper's form): `k_i` in body `i-1`'s frame.
+    pub fn new(joint_name: &str, axis: Unit<Vector3<f64>>, body: Body) -> Self {
+        Self {
+            joint_name: joint_name.to_string(),
+            origin_rotation: Rotation3::identity(),
+            axis,
+            body,
+        }
+    }
+
+    /// The origin rotation's matrix, or `None` when it is exactly the identity (so that
+    /// products with it can be skipped and the presets compute bit for bit as before).
+    pub fn origin_matrix(&self) -> Option<&Matrix3<f64>> {
+        let m = self.origin_rotation.matrix();
+        if *m == Matrix3::identity() {
+            None
+        } else {
+            Some(m)
+        }
+    }
 }
 
 /// The grasped object.
@@ -77,6 +112,9 @@ pub struct RobotModel {
     pub links: Vec<Link>,
     /// The grasped object, fixed to link n at the grasp point.
     pub object: Object,
+    /// Named frames fixed to a body (URDF links merged into a body, sensor mounts), each
+    /// with its placement in that body's frame. Empty for the paper's presets.
+    pub frames: Vec<NamedFrame>,
 }
 
 /// A model that breaks a physical or structural rule; the message names body and field.
@@ -117,6 +155,11 @@ impl RobotModel {
         }
     }
 
+    /// The named frame `name`, if the model has one.
+    pub fn frame(&self, name: &str) -> Option<&NamedFrame> {
+        self.frames.iter().find(|f| f.name == name)
+    }
+
     /// Joint names in chain order.
     pub fn joint_names(&self) -> Vec<String> {
         self.links.iter().map(|l| l.joint_name.clone()).collect()
@@ -144,6 +187,13 @@ impl RobotModel {
             if !link.axis.iter().all(|x| x.is_finite()) {
                 return Err(ModelError::new(&link.body.name, "axis", "is not finite"));
             }
+            if !link.origin_rotation.matrix().iter().all(|x| x.is_finite()) {
+                return Err(ModelError::new(
+                    &link.body.name,
+                    "origin_rpy",
+                    "is not finite",
+                ));
+            }
             if self.links[..i]
                 .iter()
                 .any(|l| l.joint_name == link.joint_name)
@@ -159,6 +209,16 @@ impl RobotModel {
         check_mass(&o.name, o.mass)?;
         check_vector(&o.name, "a", &o.a)?;
         check_inertia(&o.name, &o.inertia)?;
+        for (i, f) in self.frames.iter().enumerate() {
+            f.check(self.dof())?;
+            if self.frames[..i].iter().any(|g| g.name == f.name) {
+                return Err(ModelError::new(
+                    &f.name,
+                    "frame",
+                    format!("frame name '{}' is used twice", f.name),
+                ));
+            }
+        }
         Ok(())
     }
 }

@@ -54,11 +54,7 @@ fn body(name: &str, mass: f64, a: Vector3<f64>, b: Vector3<f64>, i: Matrix3<f64>
 }
 
 fn link(i: usize, axis: Vector3<f64>, body: Body) -> Link {
-    Link {
-        joint_name: format!("joint{i}"),
-        axis: Unit::new_normalize(axis),
-        body,
-    }
+    Link::new(&format!("joint{i}"), Unit::new_normalize(axis), body)
 }
 
 /// The true model of a preset.
@@ -107,6 +103,7 @@ fn paper_3dof() -> RobotModel {
             inertia: inertia([10.0, 20.0, 10.0], [0.0; 3]),
             grasp_rotation: Rotation3::identity(),
         },
+        frames: Vec::new(),
     }
 }
 
@@ -186,5 +183,6 @@ fn paper_7dof() -> RobotModel {
             inertia: inertia([100.0, 200.0, 200.0], [0.0; 3]),
             grasp_rotation: Rotation3::identity(),
         },
+        frames: Vec::new(),
     }
 }

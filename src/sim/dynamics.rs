@@ -131,7 +131,7 @@ fn accelerations_given(
     for (i, link) in model.links.iter().enumerate() {
         let prev = &k.bodies[i];
         let cur = &k.bodies[i + 1];
-        let axis = prev.rotation * link.axis.into_inner();
+        let axis = crate::kinematics::joint_frame(link, &prev.rotation) * link.axis.into_inner();
         let wd = angular[i]
             + axis * motion.acceleration[i]
             + prev.angular_velocity.cross(&axis) * motion.velocity[i];

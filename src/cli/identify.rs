@@ -22,6 +22,7 @@ fn options(a: &IdentifyArgs) -> RunOptions {
             None => ConfigSource::Preset(a.preset),
         },
         model: a.model.clone(),
+        object_link: a.object_link.clone(),
         mapping: a.mapping.clone(),
         lenient: a.lenient,
         from: a.from,

@@ -73,6 +73,9 @@ pub struct SimulateArgs {
     /// Duration, s (overrides the scenario's).
     #[arg(long)]
     duration: Option<f64>,
+    /// The URDF link that is the grasped object (overrides the scenario's `object_link`).
+    #[arg(long, value_name = "NAME")]
+    object_link: Option<String>,
     /// Output file (`.mcap`), or directory with `--seeds`.
     #[arg(short, long)]
     output: PathBuf,
@@ -108,6 +111,9 @@ pub struct IdentifyArgs {
     /// Analysis model file (TOML or URDF) instead of the recording's attachment.
     #[arg(long)]
     pub model: Option<PathBuf>,
+    /// The URDF link of `--model` that is the grasped object (default: README's rule).
+    #[arg(long, value_name = "NAME", requires = "model")]
+    pub object_link: Option<String>,
     /// Topic mapping file (TOML).
     #[arg(long)]
     pub mapping: Option<PathBuf>,

@@ -42,19 +42,31 @@ pub fn run(a: SimulateArgs) -> anyhow::Result<()> {
     if let Some(d) = a.duration {
         s.duration = d;
     }
+    if let Some(o) = a.object_link {
+        s.object_link = Some(o);
+    }
     match a.seeds {
         None => {
             let w = simulate_recording(&s, &a.output, a.quiet)?;
+            for line in &w.warnings {
+                eprintln!("warning: {line}");
+            }
             println!("{}", summary_line(&s, &w));
         }
         Some(range) => {
             std::fs::create_dir_all(&a.output)
                 .with_context(|| format!("cannot create {}", a.output.display()))?;
+            let first = *range.start();
             for seed in range {
                 let mut si = s.clone();
                 si.seed = seed;
                 let path = a.output.join(format!("{}-seed{seed:03}.mcap", s.name));
                 let w = simulate_recording(&si, &path, a.quiet)?;
+                if seed == first {
+                    for line in &w.warnings {
+                        eprintln!("warning: {line}");
+                    }
+                }
                 println!("{}", summary_line(&si, &w));
             }
         }

@@ -26,7 +26,7 @@ use crate::identify::summary::SummaryBuilder;
 use crate::identify::{Fanout, Identifier, IdentifyConfig, Preset, RunReport, Sink, SummaryRow};
 use crate::io::mapping::Mapping;
 use crate::io::mcap_read::ReadOptions;
-use crate::model::{RobotModel, load_model};
+use crate::model::{LoadOptions, RobotModel, load_model_with};
 use crate::sink::parquet::ParquetSink;
 use crate::sink::report::{ReportSeries, write_report};
 use crate::sink::rerun::{RerunSink, RerunTarget};
@@ -93,6 +93,8 @@ pub struct RunOptions {
     pub config: ConfigSource,
     /// Analysis model file (TOML or URDF) instead of the recording's attachment.
     pub model: Option<PathBuf>,
+    /// The URDF link of `model` that is the grasped object (`None`: the default rule).
+    pub object_link: Option<String>,
     /// Topic mapping file (TOML).
     pub mapping: Option<PathBuf>,
     /// Skip corrupt chunks with a warning instead of failing.
@@ -120,6 +122,7 @@ impl Default for RunOptions {
         Self {
             config: ConfigSource::default(),
             model: None,
+            object_link: None,
             mapping: None,
             lenient: false,
             from: None,
@@ -281,7 +284,7 @@ pub fn identify_recording_with(
 ) -> Result<Outcome, RunError> {
     let file = source.to_path_buf();
     let facts = recording_facts(source, options.lenient)?;
-    let model = analysis_model(source, options, &facts)?;
+    let (model, model_warnings) = analysis_model(source, options, &facts)?;
     let (config, config_name) = resolve_config(source, options)?;
     let mut samples = open_aligned(source, options, &model)?;
     let info = RunInfo {
@@ -324,7 +327,7 @@ pub fn identify_recording_with(
         stopped_at: samples.stopped_at(),
         warnings: Vec::new(),
     };
-    let mut warnings = Vec::new();
+    let mut warnings = model_warnings;
     sinks.finish(&file, &info, &outcome, &mut warnings)?;
     outcome.warnings = warnings;
     if let Some(error) = end.failure {
@@ -377,21 +380,33 @@ fn identify_stream(
     (run.finish(sink, truth), end)
 }
 
-/// The analysis model: the file `options.model`, else the recording's attachment.
+/// The analysis model: the file `options.model` (with the reader's warnings), else the
+/// recording's attachment.
 fn analysis_model(
     source: &Path,
     options: &RunOptions,
     facts: &RecordingFacts,
-) -> Result<RobotModel, RunError> {
+) -> Result<(RobotModel, Vec<String>), RunError> {
     match &options.model {
-        Some(path) => load_model(path).map_err(|error| RunError::Model {
-            file: source.to_path_buf(),
-            path: path.clone(),
-            error,
-        }),
-        None => facts.model.clone().ok_or_else(|| RunError::NoModel {
-            file: source.to_path_buf(),
-        }),
+        Some(path) => {
+            let options = LoadOptions {
+                object_link: options.object_link.clone(),
+            };
+            load_model_with(path, &options)
+                .map(|l| (l.model, l.warnings))
+                .map_err(|error| RunError::Model {
+                    file: source.to_path_buf(),
+                    path: path.clone(),
+                    error,
+                })
+        }
+        None => facts
+            .model
+            .clone()
+            .map(|m| (m, Vec::new()))
+            .ok_or_else(|| RunError::NoModel {
+                file: source.to_path_buf(),
+            }),
     }
 }
 

@@ -105,6 +105,8 @@ pub struct Simulated {
     pub recording: WriteSummary,
     /// The name of the true model simulated.
     pub model: String,
+    /// What the model reader decided (URDF bodies held rigid and merged), one line each.
+    pub warnings: Vec<String>,
 }
 
 /// Simulates `s` into the recording at `path` (written to a temporary file and renamed
@@ -114,10 +116,13 @@ pub fn simulate_recording(
     path: &Path,
     quiet: bool,
 ) -> Result<Simulated, SimulateError> {
-    let truth = resolve_model(&s.model).map_err(|error| SimulateError::Model {
-        scenario: s.name.clone(),
-        error,
+    let loaded = resolve_model(&s.model, s.object_link.as_deref()).map_err(|error| {
+        SimulateError::Model {
+            scenario: s.name.clone(),
+            error,
+        }
     })?;
+    let truth = loaded.model;
     s.validate(truth.dof())
         .map_err(|error| SimulateError::Scenario {
             scenario: s.name.clone(),
@@ -165,6 +170,7 @@ pub fn simulate_recording(
     Ok(Simulated {
         recording: writer.finish()?,
         model: truth.name,
+        warnings: loaded.warnings,
     })
 }
 

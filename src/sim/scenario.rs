@@ -5,7 +5,7 @@
 
 use super::noise::NoiseLevel;
 use super::trajectory::CosineAcceleration;
-use crate::model::{ModelError, RobotModel, ScenarioPreset, preset};
+use crate::model::{LoadOptions, LoadedModel, ModelError, RobotModel, ScenarioPreset, preset};
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
@@ -74,8 +74,13 @@ impl Default for ModelErrors {
 pub struct Scenario {
     /// Name written into the recording.
     pub name: String,
-    /// The true model: a preset name (`paper-3dof`, `paper-7dof`) or a model file path.
+    /// The true model: a preset name (`paper-3dof`, `paper-7dof`) or a model file path
+    /// (TOML or URDF, relative to the working directory).
     pub model: String,
+    /// The URDF link that is the grasped object; `None` uses the default rule
+    /// (`grapple::model::urdf` docs, README).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub object_link: Option<String>,
     /// Length of the run, s.
     #[serde(default = "default_duration")]
     pub duration: f64,
@@ -135,6 +140,7 @@ impl Scenario {
         Self {
             name: p.name().to_string(),
             model: p.name().to_string(),
+            object_link: None,
             duration: default_duration(),
             sample_period: default_period(),
             max_step: default_step(),
@@ -231,11 +237,20 @@ pub fn analysis_model(truth: &RobotModel, errors: &ModelErrors) -> RobotModel {
     m
 }
 
-/// The true model a scenario names: a preset, else a model file.
-pub fn resolve_model(name: &str) -> Result<RobotModel, ModelError> {
+/// The true model a scenario names: a preset, else a model file (its URDF object link
+/// `object_link`, default rule if `None`), with the reader's warnings.
+pub fn resolve_model(name: &str, object_link: Option<&str>) -> Result<LoadedModel, ModelError> {
     match ScenarioPreset::from_name(name) {
-        Some(p) => Ok(preset(p)),
-        None => crate::model::load_model(std::path::Path::new(name)),
+        Some(p) => Ok(LoadedModel {
+            model: preset(p),
+            warnings: Vec::new(),
+        }),
+        None => crate::model::load_model_with(
+            std::path::Path::new(name),
+            &LoadOptions {
+                object_link: object_link.map(str::to_string),
+            },
+        ),
     }
 }
 

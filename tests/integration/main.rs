@@ -22,3 +22,5 @@ mod reader_inspect;
 mod reader_truncation;
 mod recordings;
 mod rerun_sink;
+mod vendor_identify;
+mod vendor_pinocchio;

@@ -1,0 +1,97 @@
+//! Vendor arms on a spacecraft identify their object as exactly as the presets do
+//! (docs/design.md sections 2 and 3): noise-free batch LS, both methods, both forms
+//! (momentum 1e-9, contact with Simpson's rule 1e-6), on every composite of
+//! `vendor_pinocchio`; and the grapple preset's paper-noise targets (mass 1%, centroid
+//! 5 mm, inertia 2%, as `rates` states them) on the Panda for three seeds.
+
+use crate::common;
+use crate::vendor_pinocchio::{ARMS, model, urdf};
+
+use grapple::estimate::EstimatorKind;
+use grapple::identify::integrate::Rule;
+use grapple::identify::{Form, IdentifyConfig, Method, NullSink, Parameters, Preset as IdPreset};
+use grapple::model::ScenarioPreset;
+use grapple::sim::noise::NoiseLevel;
+use grapple::sim::scenario::{Scenario, analysis_model};
+
+/// The paper's scenario settings (Table 3, 200 Hz, paper noise, 5% model error) on `arm`.
+fn scenario(arm: &str) -> Scenario {
+    let mut s = Scenario::preset(ScenarioPreset::Paper7Dof);
+    s.name = format!("{arm}-spacecraft");
+    s.model = urdf(arm).display().to_string();
+    s.object_link = Some("object".into());
+    s
+}
+
+#[test]
+fn noise_free_vendor_arms_identify_exactly() {
+    for arm in ARMS {
+        let truth = model(arm);
+        let mut sc = scenario(arm);
+        sc.noise = NoiseLevel::None;
+        sc.duration = 4.0;
+        let samples = common::aligned_samples(&sc, &truth, false);
+        for form in [Form::TwoStep, Form::OneStep] {
+            let mut cfg = IdentifyConfig::preset(IdPreset::Paper);
+            cfg.form = form;
+            cfg.window.rule = Rule::Simpson;
+            cfg.estimators = vec![EstimatorKind::Ls];
+            let report = common::identify(&truth, cfg, samples.clone(), &mut NullSink).report;
+            assert!(report.windows > 30, "{} windows", report.windows);
+            for r in &report.final_estimates {
+                let e = common::worst_error(&r.parameters, &common::object_truth(&truth));
+                let tol = if r.method == Method::Momentum {
+                    1e-9
+                } else {
+                    1e-6
+                };
+                eprintln!("{arm} {form:?} {:?}: {e:?}", r.method);
+                assert!(
+                    e.iter().all(|x| *x < tol),
+                    "{arm} {form:?} {:?}: {e:?}",
+                    r.method
+                );
+            }
+        }
+    }
+}
+
+/// Final contact-LS error of the grapple preset on the Panda under paper noise with the
+/// 5% spacecraft-model error: `[mass %, centroid mm, worst inertia entry % of its true
+/// value or of the largest moment]` (the measure of `rates::paper_noise_error`).
+fn panda_paper_noise_error(seed: u64) -> [f64; 3] {
+    let truth = model("panda");
+    let mut sc = scenario("panda");
+    sc.seed = seed;
+    let analysis = match sc.errors_applied() {
+        Some(e) => analysis_model(&truth, &e),
+        None => truth.clone(),
+    };
+    let samples = common::aligned_samples(&sc, &truth, false);
+    let mut cfg = IdentifyConfig::preset(IdPreset::Grapple);
+    cfg.methods = vec![Method::Contact];
+    cfg.estimators = vec![EstimatorKind::Ls];
+    let report = common::identify(&analysis, cfg, samples, &mut NullSink).report;
+    let o = &truth.object;
+    let t = Parameters::from_truth(&common::object_truth(&truth)).values();
+    let v = report.final_estimates[0].parameters.values();
+    let largest = o.inertia.symmetric_eigen().eigenvalues.max();
+    let mass = 100.0 * ((v[0] - t[0]) / t[0]).abs();
+    let centroid = 1e3 * (1..4).map(|k| (v[k] - t[k]).abs()).fold(0.0, f64::max);
+    let inertia = (4..10)
+        .map(|k| 100.0 * (v[k] - t[k]).abs() / t[k].abs().max(largest))
+        .fold(0.0, f64::max);
+    [mass, centroid, inertia]
+}
+
+#[test]
+fn panda_paper_noise_targets_hold_on_three_seeds() {
+    for seed in 1..=3 {
+        let e = panda_paper_noise_error(seed);
+        eprintln!(
+            "panda seed {seed} paper noise: mass {:.3}%, centroid {:.2} mm, inertia {:.3}%",
+            e[0], e[1], e[2]
+        );
+        assert!(e[0] < 1.0 && e[1] < 5.0 && e[2] < 2.0, "seed {seed}: {e:?}");
+    }
+}

@@ -23,33 +23,57 @@ fn scenario(arm: &str) -> Scenario {
     s
 }
 
+/// Worst noise-free batch-LS errors per method of `arm` over both forms, sampled every
+/// `period` s for 4 s, force integrals by `rule`.
+fn noise_free_errors(arm: &str, period: f64, rule: Rule) -> Vec<(Method, [f64; 3])> {
+    let truth = model(arm);
+    let mut sc = scenario(arm);
+    sc.noise = NoiseLevel::None;
+    sc.duration = 4.0;
+    sc.sample_period = period;
+    sc.max_step = sc.max_step.min(period);
+    let samples = common::aligned_samples(&sc, &truth, false);
+    let mut out: Vec<(Method, [f64; 3])> = Vec::new();
+    for form in [Form::TwoStep, Form::OneStep] {
+        let mut cfg = IdentifyConfig::preset(IdPreset::Paper);
+        cfg.form = form;
+        cfg.window.rule = rule;
+        cfg.estimators = vec![EstimatorKind::Ls];
+        let report = common::identify(&truth, cfg, samples.clone(), &mut NullSink).report;
+        assert!(report.windows > 30, "{} windows", report.windows);
+        for r in &report.final_estimates {
+            let e = common::worst_error(&r.parameters, &common::object_truth(&truth));
+            match out.iter_mut().find(|(m, _)| *m == r.method) {
+                Some((_, w)) => (0..3).for_each(|k| w[k] = w[k].max(e[k])),
+                None => out.push((r.method, e)),
+            }
+        }
+    }
+    out
+}
+
+/// Momentum: 1e-9 at the presets' 200 Hz. Contact: Simpson's rule is its only error
+/// (docs/design.md section 3): under 1e-6 at 400 Hz and with the sixth-order rule at
+/// 200 Hz; at 200 Hz Simpson gives up to 1.4e-6 on the Panda's light object's inertia
+/// (0.3 kg m^2), under 2e-6 on every arm.
 #[test]
 fn noise_free_vendor_arms_identify_exactly() {
     for arm in ARMS {
-        let truth = model(arm);
-        let mut sc = scenario(arm);
-        sc.noise = NoiseLevel::None;
-        sc.duration = 4.0;
-        let samples = common::aligned_samples(&sc, &truth, false);
-        for form in [Form::TwoStep, Form::OneStep] {
-            let mut cfg = IdentifyConfig::preset(IdPreset::Paper);
-            cfg.form = form;
-            cfg.window.rule = Rule::Simpson;
-            cfg.estimators = vec![EstimatorKind::Ls];
-            let report = common::identify(&truth, cfg, samples.clone(), &mut NullSink).report;
-            assert!(report.windows > 30, "{} windows", report.windows);
-            for r in &report.final_estimates {
-                let e = common::worst_error(&r.parameters, &common::object_truth(&truth));
-                let tol = if r.method == Method::Momentum {
+        for (period, rule, contact_tol) in [
+            (0.005, Rule::Simpson, 2e-6),
+            (0.0025, Rule::Simpson, 1e-6),
+            (0.005, Rule::Quintic, 1e-6),
+        ] {
+            for (m, e) in noise_free_errors(arm, period, rule) {
+                let tol = if m == Method::Momentum {
                     1e-9
                 } else {
-                    1e-6
+                    contact_tol
                 };
-                eprintln!("{arm} {form:?} {:?}: {e:?}", r.method);
+                eprintln!("{arm} {} Hz {rule:?} {m:?}: {e:?}", 1.0 / period);
                 assert!(
                     e.iter().all(|x| *x < tol),
-                    "{arm} {form:?} {:?}: {e:?}",
-                    r.method
+                    "{arm} {period} {rule:?} {m:?}: {e:?}"
                 );
             }
         }

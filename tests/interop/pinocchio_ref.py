@@ -151,7 +151,7 @@ def reference(urdf, states_path):
         pin.updateFramePlacements(model, data)
         poses = {}
         for name in spec["links"]:
-            f = data.oMf[model.getFrameId(name)]
+            f = data.oMf[model.getFrameId(name, pin.FrameType.BODY)]
             poses[name] = {
                 "rotation": np.array(f.rotation).tolist(),
                 "translation": np.array(f.translation).tolist(),

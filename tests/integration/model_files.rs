@@ -293,7 +293,8 @@ fn urdf_3dof() -> String {
 
 #[test]
 fn urdf_structure_errors_name_link_and_joint() {
-    // A branch: link1 gets a second child.
+    // A branch: link1 gets a second, moving child off the chain: held rigid at 0 and
+    // merged into link1, with a warning naming its joint; its frame is kept.
     let branch = urdf_3dof().replacen(
         "</robot>",
         "  <link name=\"camera\">\n    <inertial><mass value=\"1\"/>\
@@ -303,11 +304,17 @@ fn urdf_structure_errors_name_link_and_joint() {
          <limit lower=\"-1\" upper=\"1\" effort=\"1\" velocity=\"1\"/></joint>\n</robot>",
         1,
     );
-    assert_names(
-        &from_urdf_str(&branch).unwrap_err(),
-        "link1",
-        "children",
-        "single chain",
+    let loaded = from_urdf_str_with(&branch, &LoadOptions::default()).unwrap();
+    assert_eq!(loaded.model.links[0].body.mass, 6.0);
+    assert_eq!(
+        loaded.model.frame("camera").unwrap().body,
+        FrameBody::Chain(1)
+    );
+    assert_eq!(loaded.warnings.len(), 1);
+    assert!(
+        loaded.warnings[0].contains("'camera_joint'"),
+        "{:?}",
+        loaded.warnings
     );
 
     // A prismatic joint.
@@ -334,27 +341,25 @@ fn urdf_structure_errors_name_link_and_joint() {
         "floating",
     );
 
-    // No fixed object at the end.
+    // No fixed object at the end: no link qualifies as the object.
     let no_object = urdf_3dof().replacen("type=\"fixed\"", "type=\"continuous\"", 1);
     assert_names(
         &from_urdf_str(&no_object).unwrap_err(),
-        "object",
-        "children",
-        "fixed joint",
+        "spacecraft",
+        "object_link",
+        "--object-link",
     );
 
-    // A fixed joint in the middle of the chain.
+    // A fixed joint in the middle of the chain folds link2 into link1.
     let mid_fixed = urdf_3dof().replacen(
         "<joint name=\"joint2\" type=\"continuous\">",
         "<joint name=\"joint2\" type=\"fixed\">",
         1,
     );
-    assert_names(
-        &from_urdf_str(&mid_fixed).unwrap_err(),
-        "joint2",
-        "type",
-        "fixed joint",
-    );
+    let m = from_urdf_str(&mid_fixed).unwrap();
+    assert_eq!(m.joint_names(), ["joint1", "joint3"]);
+    assert_eq!(m.links[0].body.mass, 15.0);
+    assert_eq!(m.frame("link2").unwrap().body, FrameBody::Chain(1));
 
     // Two roots.
     let two_roots = urdf_3dof().replacen(
@@ -379,9 +384,9 @@ fn urdf_structure_errors_name_link_and_joint() {
     );
     assert_names(
         &from_urdf_str(&no_root).unwrap_err(),
-        "paper-3dof",
-        "root",
-        "no root",
+        "spacecraft",
+        "parent",
+        "cycle",
     );
 
     // A chain joint named like the writer's grasp joint still round-trips.
@@ -404,20 +409,18 @@ fn urdf_structure_errors_name_link_and_joint() {
     );
     let e = from_urdf_str(&island).unwrap_err();
     assert!(e.body == "p" || e.body == "q", "{e}");
-    assert!(e.reason.contains("not connected"), "{e}");
+    assert!(e.reason.contains("cycle"), "{e}");
 
-    // A joint origin with a rotation.
+    // A joint origin with a rotation is the joint's origin rotation.
     let rotated = urdf_3dof().replacen(
         "<origin xyz=\"0.4 0 0\" rpy=\"0 0 0\"/>\n    <axis xyz=\"0 1 0\"/>",
         "<origin xyz=\"0.4 0 0\" rpy=\"0 0.1 0\"/>\n    <axis xyz=\"0 1 0\"/>",
         1,
     );
-    assert_names(
-        &from_urdf_str(&rotated).unwrap_err(),
-        "joint2",
-        "origin.rpy",
-        "zero",
-    );
+    let m = from_urdf_str(&rotated).unwrap();
+    let want = Rotation3::from_euler_angles(0.0, 0.1, 0.0);
+    assert_eq!(m.links[1].origin_rotation, want);
+    assert!(m.links[0].origin_matrix().is_none() && m.links[2].origin_matrix().is_none());
 
     // Missing inertial.
     let text = urdf_3dof();
@@ -602,7 +605,12 @@ fn check(inst: &Value, s: &Value, root: &Value, path: &str, exact: bool, errs: &
             }
         }
         if exact {
-            for k in props.keys() {
+            // The general chain's keys are written only when a model has them (the
+            // vendor model's document checks them below).
+            for k in props
+                .keys()
+                .filter(|k| !GENERAL_CHAIN_KEYS.contains(&k.as_str()))
+            {
                 if !obj.contains_key(k) {
                     errs.push(format!(
                         "{path}: schema property {k} is not written by Rust"
@@ -631,6 +639,22 @@ fn check(inst: &Value, s: &Value, root: &Value, path: &str, exact: bool, errs: &
     }
 }
 
+/// Schema keys that only general chains write (origin rotations, named frames).
+const GENERAL_CHAIN_KEYS: [&str; 2] = ["origin_rpy", "frames"];
+
+/// The Panda on a spacecraft, read from its vendor URDF.
+fn panda() -> RobotModel {
+    let options = LoadOptions {
+        object_link: Some("object".into()),
+    };
+    load_model_with(
+        &root().join("recordings/models/panda-spacecraft.urdf"),
+        &options,
+    )
+    .unwrap()
+    .model
+}
+
 fn preset_json(p: ScenarioPreset) -> Value {
     let table: toml::Table = toml::from_str(&to_toml_string(&preset(p))).unwrap();
     serde_json::to_value(table).unwrap()
@@ -653,6 +677,20 @@ fn schema_matches_the_rust_structs() {
         let serde_form = serde_json::to_value(ModelFile::from_model(&preset(p))).unwrap();
         assert_eq!(serde_form, inst);
     }
+
+    // A general chain writes the optional keys, and they are in the schema.
+    let m = panda();
+    let table: toml::Table = toml::from_str(&to_toml_string(&m)).unwrap();
+    let inst = serde_json::to_value(table).unwrap();
+    let mut errs = Vec::new();
+    check(&inst, &root, &root, "$", false, &mut errs);
+    assert!(errs.is_empty(), "panda: {errs:#?}");
+    assert!(inst["links"][1].get("origin_rpy").is_some(), "{inst}");
+    assert!(!inst["frames"].as_array().unwrap().is_empty(), "{inst}");
+    assert_eq!(
+        serde_json::to_value(ModelFile::from_model(&m)).unwrap(),
+        inst
+    );
 
     // The validator is not vacuous: an unknown field fails it.
     let mut inst = preset_json(ScenarioPreset::Paper3Dof);

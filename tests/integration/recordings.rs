@@ -201,6 +201,56 @@ fn regenerating_gives_the_same_bytes() {
     assert!(std::fs::read(&noisy).unwrap() == std::fs::read(recording("paper-7dof.mcap")).unwrap());
 }
 
+/// The Panda sample's scenario file and its true model.
+fn panda_scenario() -> (Scenario, grapple::model::RobotModel) {
+    let text = std::fs::read_to_string(recording("panda-spacecraft.toml")).unwrap();
+    let sc = Scenario::from_toml_str(&text).unwrap();
+    let truth = grapple::sim::scenario::resolve_model(
+        Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join(&sc.model)
+            .to_str()
+            .unwrap(),
+        sc.object_link.as_deref(),
+    )
+    .unwrap()
+    .model;
+    (sc, truth)
+}
+
+/// The Panda sample regenerates byte for byte from its scenario file, and its contact
+/// method (grapple preset, final LS estimate) finds the object within 0.5% in mass, 1 mm in
+/// centroid and 2% in inertia (of the largest moment) from its 20 s of paper noise
+/// (measured: 0.23%, 0.7 mm, 1.2%).
+#[test]
+fn panda_sample_regenerates_and_identifies() {
+    let dir = tempfile::tempdir().unwrap();
+    let again = common::simulate(
+        dir.path(),
+        "panda.mcap",
+        &["--scenario", "recordings/panda-spacecraft.toml"],
+    );
+    let committed = recording("panda-spacecraft.mcap");
+    assert!(std::fs::read(&again).unwrap() == std::fs::read(&committed).unwrap());
+    let o = grapple::run::identify_recording(&committed, &Default::default()).unwrap();
+    let (_, truth) = panda_scenario();
+    let t = common::object_truth(&truth);
+    let lane = o
+        .report
+        .final_estimates
+        .iter()
+        .find(|r| {
+            r.method == grapple::identify::Method::Contact
+                && r.estimator == grapple::estimate::EstimatorKind::Ls
+        })
+        .unwrap();
+    let e = common::worst_error(&lane.parameters, &t);
+    eprintln!("panda sample, contact {:?}: {e:?}", lane.estimator);
+    assert!(
+        e[0] < 2e-3 && e[1] * t.com.norm() < 1e-3 && e[2] < 2e-2,
+        "{e:?}"
+    );
+}
+
 fn f(v: &Value) -> f64 {
     v.as_f64().unwrap()
 }
@@ -213,15 +263,26 @@ fn python_reads_every_committed_recording() {
         return;
     };
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/interop/read_mcap.py");
-    for (file, p, noise, seed) in [
-        ("paper-3dof.mcap", ScenarioPreset::Paper3Dof, "paper", 1),
-        ("paper-7dof.mcap", ScenarioPreset::Paper7Dof, "paper", 1),
+    let preset_scenario = |p: ScenarioPreset, noise: &str, seed: u64| {
+        let mut sc = Scenario::preset(p);
+        sc.noise = grapple::sim::noise::NoiseLevel::from_name(noise).unwrap();
+        sc.seed = seed;
+        (sc, preset(p))
+    };
+    for (file, (sc, truth)) in [
+        (
+            "paper-3dof.mcap",
+            preset_scenario(ScenarioPreset::Paper3Dof, "paper", 1),
+        ),
+        (
+            "paper-7dof.mcap",
+            preset_scenario(ScenarioPreset::Paper7Dof, "paper", 1),
+        ),
         (
             "paper-3dof-clean.mcap",
-            ScenarioPreset::Paper3Dof,
-            "none",
-            0,
+            preset_scenario(ScenarioPreset::Paper3Dof, "none", 0),
         ),
+        ("panda-spacecraft.mcap", panda_scenario()),
     ] {
         let out = Command::new(&py)
             .arg(&script)
@@ -236,14 +297,11 @@ fn python_reads_every_committed_recording() {
         );
         let v: Value = serde_json::from_slice(&out.stdout).unwrap();
         let file_v = &v["files"][0];
-        let mut sc = Scenario::preset(p);
-        sc.noise = grapple::sim::noise::NoiseLevel::from_name(noise).unwrap();
-        sc.seed = seed;
         let mut expect: BTreeMap<String, Vec<Payload>> = BTreeMap::new();
         let mut counts: BTreeMap<String, u64> = BTreeMap::new();
         sensors::run(
             &sc,
-            &preset(p),
+            &truth,
             |s| -> Result<(), ()> {
                 let topic = grapple::io::topics::default_topic(s.channel).to_string();
                 *counts.entry(topic.clone()).or_default() += 1;

@@ -119,3 +119,87 @@ fn panda_paper_noise_targets_hold_on_three_seeds() {
         assert!(e[0] < 1.0 && e[1] < 5.0 && e[2] < 2.0, "seed {seed}: {e:?}");
     }
 }
+
+fn grapple(args: &[&str]) -> std::process::Output {
+    std::process::Command::new(env!("CARGO_BIN_EXE_grapple"))
+        .args(args)
+        .output()
+        .unwrap()
+}
+
+/// The command line on vendor files: `--model` a vendor URDF (default object rule) prints
+/// the off-chain joints it held rigid; a Kinova without `object_link` (its two massive
+/// fingertips also qualify) and an object link behind a prismatic finger joint each fail
+/// with one line naming the links or the joint.
+#[test]
+fn vendor_files_on_the_command_line() {
+    let rec =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("recordings/panda-spacecraft.mcap");
+    let panda = urdf("panda");
+    let o = grapple(&[
+        "identify",
+        rec.to_str().unwrap(),
+        "--model",
+        panda.to_str().unwrap(),
+        "--json",
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(
+        err.contains("'panda_finger_joint1' (prismatic)") && err.contains("'panda_finger_joint2'"),
+        "{err}"
+    );
+    let o = grapple(&[
+        "identify",
+        rec.to_str().unwrap(),
+        "--model",
+        panda.to_str().unwrap(),
+        "--object-link",
+        "panda_leftfinger",
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success());
+    assert_eq!(err.trim().lines().count(), 1, "{err}");
+    assert!(
+        err.contains("panda_finger_joint1") && err.contains("prismatic"),
+        "{err}"
+    );
+    let dir = tempfile::tempdir().unwrap();
+    let scenario = dir.path().join("kinova.toml");
+    std::fs::write(
+        &scenario,
+        format!(
+            "name = \"kinova\"\nmodel = {:?}\nduration = 1.0\nnoise = \"none\"\n",
+            urdf("kinova").display().to_string()
+        ),
+    )
+    .unwrap();
+    let out = dir.path().join("k.mcap");
+    let o = grapple(&[
+        "simulate",
+        "--scenario",
+        scenario.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success());
+    assert_eq!(err.trim().lines().count(), 1, "{err}");
+    assert!(
+        err.contains("j2s6s200_link_finger_tip_1")
+            && err.contains("object")
+            && err.contains("--object-link"),
+        "{err}"
+    );
+    assert!(!out.exists());
+    let o = grapple(&[
+        "simulate",
+        "--scenario",
+        scenario.to_str().unwrap(),
+        "--object-link",
+        "object",
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+}

@@ -4,12 +4,9 @@
 use super::super::file::{rpy_rotation, unit_axis};
 use super::super::{Body, FrameBody, Link, ModelError, NamedFrame, Object, Placement, RobotModel};
 use super::tree::Tree;
-use super::{inertial, v3};
+use super::{Inertial, inertial, v3};
 use nalgebra::{Matrix3, Vector3};
 use urdf_rs::{Joint, JointType};
-
-/// Mass (kg), centre of mass (m) and inertia about it (kg m^2), in a body's frame.
-type Inertial = (f64, Vector3<f64>, Matrix3<f64>);
 
 /// The placement of a joint's origin frame in its parent link's frame (URDF `<origin>`).
 fn origin(j: &Joint) -> Result<Placement, ModelError> {

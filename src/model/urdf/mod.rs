@@ -79,9 +79,12 @@ fn v3(a: &[f64; 3]) -> Vector3<f64> {
     Vector3::new(a[0], a[1], a[2])
 }
 
-/// Mass (kg), centre of mass (m) and inertia about it (kg m^2) of a link's `<inertial>`,
-/// link frame; `None` when it has none (or an all-zero one).
-fn inertial(link: &urdf_rs::Link) -> Result<Option<(f64, Vector3<f64>, Matrix3<f64>)>, ModelError> {
+/// Mass (kg), centre of mass (m) and inertia about it (kg m^2), in one frame.
+type Inertial = (f64, Vector3<f64>, Matrix3<f64>);
+
+/// The [`Inertial`] of a link's `<inertial>`, link frame; `None` when it has none (or an
+/// all-zero one).
+fn inertial(link: &urdf_rs::Link) -> Result<Option<Inertial>, ModelError> {
     let ine = &link.inertial;
     let i = &ine.inertia;
     let entries = [i.ixx, i.ixy, i.ixz, i.iyy, i.iyz, i.izz];

@@ -287,6 +287,8 @@ def identify(model, streams, dt, rule, despike_on):
         d = rot @ offset  # p_{i-1} -> p_i, world
         p = p + d
         pdot = pdot + np.cross(w, d)
+        if "origin_rpy" in link:  # general chain: the joint's fixed origin rotation
+            rot = rot @ rpy_matrix(link["origin_rpy"])
         k = np.asarray(link["axis"], float)
         k = k / np.linalg.norm(k)
         w = w + (rot @ k) * thetadot[:, i : i + 1]

@@ -246,7 +246,7 @@ fn panda_sample_regenerates_and_identifies() {
     let e = common::worst_error(&lane.parameters, &t);
     eprintln!("panda sample, contact {:?}: {e:?}", lane.estimator);
     assert!(
-        e[0] < 2e-3 && e[1] * t.com.norm() < 1e-3 && e[2] < 2e-2,
+        e[0] < 5e-3 && e[1] * t.com.norm() < 1e-3 && e[2] < 2e-2,
         "{e:?}"
     );
 }

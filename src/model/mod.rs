@@ -14,7 +14,7 @@ mod presets;
 mod urdf;
 
 pub use file::{
-    BodyTable, InertiaTable, LinkTable, MODEL_FORMAT_VERSION, ModelFile, ObjectTable,
+    BodyTable, FrameTable, InertiaTable, LinkTable, MODEL_FORMAT_VERSION, ModelFile, ObjectTable,
     from_toml_str, load_model, parse_model_file, to_toml_string,
 };
 pub use frames::{FrameBody, NamedFrame, Placement};

@@ -391,6 +391,7 @@ fn analysis_model(
         Some(path) => {
             let options = LoadOptions {
                 object_link: options.object_link.clone(),
+                held_positions: first_joint_positions(source, options.lenient),
             };
             load_model_with(path, &options)
                 .map(|l| (l.model, l.warnings))
@@ -408,6 +409,40 @@ fn analysis_model(
                 file: source.to_path_buf(),
             }),
     }
+}
+
+/// Joint positions of the recording's first `sensor_msgs/JointState` message, by name
+/// (rad or m): where a URDF model's joints off the chain are held. Empty when the
+/// recording has none or it cannot be read (the run itself then reports why).
+fn first_joint_positions(source: &Path, lenient: bool) -> std::collections::BTreeMap<String, f64> {
+    let mut out = std::collections::BTreeMap::new();
+    let Ok(reader) = crate::io::mcap_read::McapReader::open(
+        source,
+        crate::io::mcap_read::ReadOptions {
+            lenient,
+            ..Default::default()
+        },
+    ) else {
+        return out;
+    };
+    let Ok(messages) = reader.messages() else {
+        return out;
+    };
+    for m in messages {
+        let Ok(m) = m else { break };
+        if crate::io::topics::JOINT_STATE_SCHEMA != m.channel.schema_name
+            && m.channel.schema_name != "sensor_msgs/JointState"
+        {
+            continue;
+        }
+        if let Ok(crate::telemetry::Payload::Joints(j)) =
+            crate::io::ros2::decode(&m.channel.schema_name, &m.data)
+        {
+            out.extend(j.names.into_iter().zip(j.position.iter().copied()));
+        }
+        break;
+    }
+    out
 }
 
 /// The settings `options` ask for, with their name, and the span checked.

@@ -249,6 +249,7 @@ pub fn resolve_model(name: &str, object_link: Option<&str>) -> Result<LoadedMode
             std::path::Path::new(name),
             &LoadOptions {
                 object_link: object_link.map(str::to_string),
+                ..Default::default()
             },
         ),
     }

@@ -646,6 +646,7 @@ const GENERAL_CHAIN_KEYS: [&str; 2] = ["origin_rpy", "frames"];
 fn panda() -> RobotModel {
     let options = LoadOptions {
         object_link: Some("object".into()),
+        ..Default::default()
     };
     load_model_with(
         &root().join("recordings/models/panda-spacecraft.urdf"),

@@ -30,6 +30,7 @@ pub fn urdf(arm: &str) -> PathBuf {
 pub fn model(arm: &str) -> RobotModel {
     let options = LoadOptions {
         object_link: Some("object".into()),
+        ..Default::default()
     };
     load_model_with(&urdf(arm), &options).unwrap().model
 }

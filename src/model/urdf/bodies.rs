@@ -5,7 +5,8 @@ use super::super::file::{rpy_rotation, unit_axis};
 use super::super::{Body, FrameBody, Link, ModelError, NamedFrame, Object, Placement, RobotModel};
 use super::tree::Tree;
 use super::{Inertial, inertial, v3};
-use nalgebra::{Matrix3, Vector3};
+use nalgebra::{Matrix3, Rotation3, Vector3};
+use std::collections::BTreeMap;
 use urdf_rs::{Joint, JointType};
 
 /// The placement of a joint's origin frame in its parent link's frame (URDF `<origin>`).
@@ -43,12 +44,48 @@ struct Walk<'a> {
     warnings: Vec<String>,
 }
 
-/// Walks the tree from `root`, giving every link a body and a placement in it.
+/// The position an off-chain joint is held at: its own value in `held`, else its mimic
+/// position from the mimicked joint's value, else 0 (rad or m).
+fn held_position(j: &Joint, held: &BTreeMap<String, f64>) -> f64 {
+    if let Some(q) = held.get(&j.name) {
+        return *q;
+    }
+    match &j.mimic {
+        Some(m) => match held.get(&m.joint) {
+            Some(q) => m.multiplier.unwrap_or(1.0) * q + m.offset.unwrap_or(0.0),
+            None => 0.0,
+        },
+        None => 0.0,
+    }
+}
+
+/// The motion of a moving joint held at `q`: a rotation about its axis (revolute,
+/// continuous) or a shift along it (prismatic); the identity at 0 or for other types.
+fn held_motion(j: &Joint, q: f64) -> Result<Placement, ModelError> {
+    if q == 0.0 {
+        return Ok(Placement::identity());
+    }
+    let axis = unit_axis(&j.name, v3(&j.axis.xyz.0))?;
+    Ok(match j.joint_type {
+        JointType::Revolute | JointType::Continuous => Placement {
+            rotation: Rotation3::from_axis_angle(&axis, q),
+            translation: Vector3::zeros(),
+        },
+        JointType::Prismatic => Placement {
+            rotation: Rotation3::identity(),
+            translation: axis.into_inner() * q,
+        },
+        _ => Placement::identity(),
+    })
+}
+
+/// Walks the tree from `root`, giving every link a body and a placement in it; moving
+/// joints off the chain are held at `held` (see [`held_position`]).
 fn walk<'a>(
     t: &Tree<'a>,
-    root: &'a urdf_rs::Link,
-    object: &'a urdf_rs::Link,
+    (root, object): (&'a urdf_rs::Link, &'a urdf_rs::Link),
     moving: &[&'a Joint],
+    held: &BTreeMap<String, f64>,
 ) -> Result<Walk<'a>, ModelError> {
     let n = moving.len();
     let mut w = Walk {
@@ -80,11 +117,14 @@ fn walk<'a>(
                 w.groups[n + 1].members.push((child, Placement::identity()));
                 next.push((child, n + 1, Placement::identity()));
             } else {
+                let mut at = at;
                 if j.joint_type != JointType::Fixed {
+                    let q = held_position(j, held);
+                    at = at.then(&held_motion(j, q)?);
                     let into = &w.groups[owner].members[0].0.name;
                     w.warnings.push(format!(
-                        "joint '{}' ({}) is off the chain to the object: held rigid at 0, its \
-                         link '{}' merged into '{}'",
+                        "joint '{}' ({}) is off the chain to the object: held rigid at {q}, \
+                         its link '{}' merged into '{}'",
                         j.name,
                         format!("{:?}", j.joint_type).to_lowercase(),
                         child.name,
@@ -147,9 +187,9 @@ fn merge(group: &Group<'_>) -> Result<Option<Inertial>, ModelError> {
 pub(super) fn assemble(
     t: &Tree<'_>,
     name: String,
-    root: &urdf_rs::Link,
-    object: &urdf_rs::Link,
+    (root, object): (&urdf_rs::Link, &urdf_rs::Link),
     path: &[&Joint],
+    held: &BTreeMap<String, f64>,
 ) -> Result<(RobotModel, Vec<String>), ModelError> {
     let moving: Vec<&Joint> = path
         .iter()
@@ -157,7 +197,7 @@ pub(super) fn assemble(
         .filter(|j| j.joint_type != JointType::Fixed)
         .collect();
     let n = moving.len();
-    let w = walk(t, root, object, &moving)?;
+    let w = walk(t, (root, object), &moving, held)?;
     let mut inertials = Vec::with_capacity(n + 2);
     for g in &w.groups {
         let own = g.members[0].0;

@@ -15,8 +15,8 @@
 //! * `fixed` joints fold their child into the parent body (mass added, centre of mass the
 //!   mass-weighted mean, inertia moved by the parallel-axis theorem after rotating it into
 //!   the body frame), and the child's frame is kept as a [`NamedFrame`]; so do bodies off
-//!   the path (gripper fingers, sensor brackets), held rigid at joint position 0 (each one
-//!   named in a warning);
+//!   the path (gripper fingers, sensor brackets), held rigid at joint position 0 or at
+//!   [`LoadOptions::held_positions`] (each one named in a warning);
 //! * the object link (with everything fixed below it) is the object: its frame origin is
 //!   the grasp point, its rotation in link n's frame the grasp rotation `R_nU`, and its
 //!   `<inertial><origin xyz>` gives `^U a_U`;
@@ -38,11 +38,16 @@ use nalgebra::{Matrix3, Vector3};
 use std::path::Path;
 
 /// How to read a robot description.
-#[derive(Debug, Clone, Default, PartialEq, Eq)]
+#[derive(Debug, Clone, Default, PartialEq)]
 pub struct LoadOptions {
     /// The object link's name; `None` uses the default rule (module docs). For a TOML
     /// model it must name the model's object if given.
     pub object_link: Option<String>,
+    /// Positions (rad for revolute, m for prismatic) at which joints off the chain are held
+    /// rigid, by joint name (e.g. a recording's first `JointState`); a joint not named here
+    /// is held at 0, or, if it mimics a named one, at that joint's mimic position. Chain
+    /// joints named here are ignored.
+    pub held_positions: std::collections::BTreeMap<String, f64>,
 }
 
 /// A model read from a file, with what the reader decided on the user's behalf.
@@ -136,7 +141,13 @@ pub fn from_urdf_str_with(text: &str, options: &LoadOptions) -> Result<LoadedMod
     let root = t.root(&model_name)?;
     let object = t.object_link(root, options.object_link.as_deref())?;
     let path = t.path(root, object)?;
-    let (model, warnings) = bodies::assemble(&t, model_name, root, object, &path)?;
+    let (model, warnings) = bodies::assemble(
+        &t,
+        model_name,
+        (root, object),
+        &path,
+        &options.held_positions,
+    )?;
     model.validate()?;
     super::file::check_distinct_names(&model)?;
     Ok(LoadedModel { model, warnings })

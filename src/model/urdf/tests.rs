@@ -256,6 +256,7 @@ fn vendor_model_round_trips_through_urdf_and_toml() {
 fn error_of(text: &str, object: Option<&str>) -> ModelError {
     let options = LoadOptions {
         object_link: object.map(str::to_string),
+        ..Default::default()
     };
     from_urdf_str_with(text, &options).unwrap_err()
 }
@@ -278,7 +279,8 @@ fn each_error_names_the_link_or_joint() {
         from_urdf_str_with(
             &camera,
             &LoadOptions {
-                object_link: Some("payload".into())
+                object_link: Some("payload".into()),
+                ..Default::default()
             }
         )
         .is_ok()
@@ -335,4 +337,45 @@ fn each_error_names_the_link_or_joint() {
     ] {
         assert!(!e.to_string().contains('\n'), "{e}");
     }
+}
+
+#[test]
+fn off_chain_joints_are_held_at_the_stated_positions() {
+    let at = |held: &[(&str, f64)]| {
+        let options = LoadOptions {
+            held_positions: held.iter().map(|(n, q)| (n.to_string(), *q)).collect(),
+            ..Default::default()
+        };
+        from_urdf_str_with(VENDOR, &options).unwrap()
+    };
+    let zero = at(&[]);
+    // finger_joint2 mimics finger_joint: the fingers open 0.03 m each, along +y and -y
+    // (their axes) in the hand frame.
+    let open = at(&[("finger_joint", 0.03), ("j1", 1.0)]);
+    let y = |l: &LoadedModel, name: &str| l.model.frame(name).unwrap().placement.translation;
+    let hand = open.model.frame("hand").unwrap().placement;
+    let shift = |l: &LoadedModel, f: &str| hand.rotation.inverse() * (y(l, f) - y(&zero, f));
+    let s1 = shift(&open, "finger");
+    assert!(
+        (s1 - nalgebra::Vector3::new(0.0, 0.03, 0.0)).norm() < 1e-15,
+        "{s1}"
+    );
+    assert!((shift(&open, "finger2") - nalgebra::Vector3::new(0.0, -0.03, 0.0)).norm() < 1e-15);
+    assert!(
+        open.warnings[0].contains("held rigid at 0.03"),
+        "{:?}",
+        open.warnings
+    );
+    // The chain joint's value changes nothing. The fingers open symmetrically: the body's
+    // centre of mass stays; about the hand's z its inertia grows by 2 m (y1^2 - y0^2), the
+    // fingers' centres moving from y = ±0.01 to ±0.04.
+    assert_eq!(open.model.links[0], zero.model.links[0]);
+    let (b, b0) = (&open.model.links[1].body, &zero.model.links[1].body);
+    assert!((b.a - b0.a).norm() < 1e-15);
+    let hz = hand.rotation * nalgebra::Vector3::z();
+    let grow = hz.dot(&((b.inertia - b0.inertia) * hz));
+    assert!(
+        (grow - 2.0 * 0.02 * (0.04f64.powi(2) - 0.01f64.powi(2))).abs() < 1e-15,
+        "{grow}"
+    );
 }

@@ -21,6 +21,7 @@ mod buffer;
 mod engine;
 mod pipeline;
 mod report;
+pub mod sources;
 
 pub use engine::Aligner;
 pub use pipeline::{AlignedFile, FileAlignOptions, PipelineError, align_file};

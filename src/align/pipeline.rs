@@ -1,12 +1,12 @@
 //! Reader -> decoder -> aligner over a file, as an iterator of aligned samples.
 //! See docs/design.md section 17.
 
+use super::sources::{SourceError, SourceTopics, Sources};
 use super::{AlignConfig, AlignReport, AlignedSample, Aligner, EventKind};
-use crate::io::json::{decode_any, normalize_schema_name};
-use crate::io::mapping::{Mapping, MappingError, RoleMap, TimeSource, resolve};
+use crate::io::decode::{ChannelDecoder, FrameMessage, Message, Transform};
+use crate::io::mapping::{BaseKind, Mapping, MappingError, RoleMap, TimeSource, resolve};
 use crate::io::mcap_read::{ChannelInfo, McapReader, Messages, RawMessage, ReadError, ReadOptions};
-use crate::io::ros2::KNOWN_SCHEMAS;
-use crate::telemetry::Role;
+use crate::telemetry::{Payload, Role};
 use std::collections::{BTreeMap, VecDeque};
 use std::path::Path;
 
@@ -23,6 +23,9 @@ pub struct FileAlignOptions {
     pub align: AlignConfig,
     /// The model's joint names in chain order (empty: the recording's order).
     pub joint_names: Vec<String>,
+    /// Named fixed frames besides `/tf_static` (the model's, e.g. URDF fixed joints), as
+    /// `parent <- child` transforms; wrench frames and the TF chain resolve through them.
+    pub fixed_frames: Vec<Transform>,
 }
 
 /// Errors of the file pipeline.
@@ -41,8 +44,8 @@ pub enum PipelineError {
     },
     /// A role's topic has a schema or encoding grapple does not read.
     #[error(
-        "{file}: topic `{topic}` has schema `{schema}` ({encoding}); known schemas: {}; encodings: cdr, json",
-        KNOWN_SCHEMAS.join(", ")
+        "{file}: topic `{topic}` has schema `{schema}` ({encoding}): {detail}; known types: {}; encodings: cdr, json, ros1, protobuf",
+        crate::io::decode::MsgKind::ALL.map(|k| k.ros_name()).join(", ")
     )]
     Schema {
         /// File.
@@ -53,7 +56,28 @@ pub enum PipelineError {
         schema: String,
         /// Message encoding found.
         encoding: String,
+        /// Why it cannot be read.
+        detail: String,
     },
+    /// The base state or a sensor frame cannot be resolved (TF, frames, Imu).
+    #[error("{file}: {source}")]
+    Source {
+        /// File.
+        file: String,
+        /// Cause.
+        source: SourceError,
+    },
+}
+
+/// What one channel's messages feed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Feed {
+    Role(Role),
+    Pose,
+    Twist,
+    Tf,
+    TfStatic,
+    Imu,
 }
 
 /// Messages buffered before roles are resolved in a linear scan (channels appear as the
@@ -106,6 +130,11 @@ impl SkewTracker {
 /// How one channel's messages are read.
 #[derive(Debug)]
 struct ChannelState {
+    feed: Feed,
+    topic: String,
+    decoder: ChannelDecoder,
+    /// Wrenches: the link n or object frame the mapping names.
+    want_frame: Option<String>,
     role: Role,
     timestamps: TimeSource,
     clock_offset_ns: i64,
@@ -122,6 +151,9 @@ pub struct AlignedFile {
     /// Per channel id: its role and clock, or `None` for a channel no role reads.
     /// Per channel id (a `BTreeMap`: a handful of small keys, found faster than by SipHash).
     channels: BTreeMap<u16, Option<ChannelState>>,
+    /// Decoders and feeds per topic, built at resolution.
+    plan: BTreeMap<String, (Feed, Role)>,
+    sources: Option<Sources>,
     skew_all: SkewTracker,
     /// `max_stamp_skew_s` in ns.
     skew_limit_ns: u64,
@@ -146,6 +178,8 @@ pub fn align_file(
         options,
         roles: None,
         channels: BTreeMap::new(),
+        plan: BTreeMap::new(),
+        sources: None,
         skew_all: SkewTracker::default(),
         skew_limit_ns,
         held: VecDeque::new(),
@@ -184,19 +218,61 @@ impl AlignedFile {
                 source: Box::new(source),
             },
         )?;
-        for r in rm.roles.values() {
-            if let Some(c) = refs.iter().find(|c| c.topic == r.topic) {
-                let known = KNOWN_SCHEMAS.contains(&normalize_schema_name(&c.schema_name).as_ref());
-                if !known || !matches!(c.message_encoding.as_str(), "cdr" | "json") {
+        let mut plan = BTreeMap::new();
+        let sourced = rm.base.kind != BaseKind::Odometry;
+        for (role, r) in &rm.roles {
+            if *role == Role::Base && sourced {
+                continue;
+            }
+            plan.insert(r.topic.clone(), (Feed::Role(*role), *role));
+        }
+        let b = &rm.base;
+        for (t, f) in [
+            (&b.pose, Feed::Pose),
+            (&b.twist, Feed::Twist),
+            (&b.tf, Feed::Tf),
+            (&b.imu, Feed::Imu),
+            (&rm.tf_static, Feed::TfStatic),
+        ] {
+            if let Some(t) = t {
+                plan.insert(t.clone(), (f, Role::Base));
+            }
+        }
+        for topic in plan.keys() {
+            if let Some(c) = refs.iter().find(|c| c.topic == *topic) {
+                if let Err(e) = ChannelDecoder::new(c) {
                     return Err(PipelineError::Schema {
                         file: self.file.clone(),
                         topic: c.topic.clone(),
                         schema: c.schema_name.clone(),
                         encoding: c.message_encoding.clone(),
+                        detail: e.to_string(),
                     });
                 }
             }
         }
+        if sourced || rm.tf_static.is_some() || !self.options.fixed_frames.is_empty() {
+            let tf: Vec<String> = [&b.tf, &rm.tf_static]
+                .into_iter()
+                .flatten()
+                .cloned()
+                .collect();
+            let topics = SourceTopics {
+                rate: b.twist.clone().or(b.imu.clone()).unwrap_or_default(),
+                tf: tf.join(", "),
+            };
+            let src = Sources::new(b.clone(), topics, &self.options.fixed_frames);
+            let diff = src.differentiated();
+            if sourced && !diff.is_empty() {
+                self.aligner.report_mut().notes.push(format!(
+                    "base {} from differentiating the {} (no topic records it): 9-point finite differences on the stamps, exact on smooth noise-free motion, noise amplified about 1.5/period",
+                    diff.join(" and "),
+                    if b.kind == BaseKind::Tf { "TF pose" } else { "pose" }
+                ));
+            }
+            self.sources = Some(src);
+        }
+        self.plan = plan;
         let topics = rm
             .roles
             .iter()
@@ -218,66 +294,153 @@ impl AlignedFile {
         Ok(())
     }
 
-    fn feed(&mut self, m: &RawMessage) {
-        let Some(roles) = &self.roles else { return };
+    fn feed(&mut self, m: &RawMessage) -> Result<(), PipelineError> {
+        let Some(roles) = &self.roles else {
+            return Ok(());
+        };
+        let plan = &self.plan;
         let state = self.channels.entry(m.channel.id).or_insert_with(|| {
-            roles.role_of(&m.channel.topic).map(|r| ChannelState {
-                role: r.channel.role,
+            let (feed, role) = *plan.get(&m.channel.topic)?;
+            let r = roles.roles.get(&role)?;
+            let decoder = ChannelDecoder::new(&m.channel).ok()?;
+            let want_frame = matches!(role, Role::Wrist | Role::Contact)
+                .then(|| r.frame.clone())
+                .flatten();
+            Some(ChannelState {
+                feed,
+                topic: m.channel.topic.clone(),
+                decoder,
+                want_frame,
+                role,
                 timestamps: r.timestamps,
                 clock_offset_ns: r.clock_offset_ns,
                 skew: SkewTracker::default(),
             })
         });
-        let Some(state) = state else { return };
+        let Some(state) = state else { return Ok(()) };
         let role = state.role;
-        match decode_any(&m.channel.message_encoding, &m.channel.schema_name, &m.data) {
-            Ok(d) => {
-                let header = state.timestamps == TimeSource::Header;
-                // A missing (or never set) header stamp falls back to log time.
-                let raw = d.stamp_ns.filter(|_| header).unwrap_or(m.log_time_ns);
-                let t =
-                    (raw as i128 - state.clock_offset_ns as i128).clamp(0, u64::MAX as i128) as u64;
-                if header && d.stamp_ns.is_some() {
-                    let offset = (raw as i128 - m.log_time_ns as i128)
-                        .clamp(i64::MIN as i128, i64::MAX as i128)
-                        as i64;
-                    let reference = state.skew.reference().or_else(|| self.skew_all.reference());
-                    state.skew.observe(offset);
-                    match reference {
-                        Some(r) if offset.saturating_sub(r).unsigned_abs() > self.skew_limit_ns => {
-                            self.aligner.report_mut().dropped(
-                                EventKind::StampOutlier,
-                                role,
-                                m.log_time_ns,
-                                || {
-                                    format!(
-                                        "header stamp {raw} ns is {:+.3} s from log time, the topic's usual offset is {:+.3} s",
-                                        offset as f64 * 1e-9,
-                                        r as f64 * 1e-9
-                                    )
-                                },
-                            );
-                            return;
-                        }
-                        _ => self.skew_all.observe(offset),
+        let d = match state.decoder.decode(&m.data) {
+            Ok(d) => d,
+            Err(e) => {
+                self.aligner.report_mut().record(
+                    EventKind::Undecodable,
+                    role,
+                    m.log_time_ns,
+                    format!("topic `{}`: {e}", state.topic),
+                );
+                return Ok(());
+            }
+        };
+        let header = state.timestamps == TimeSource::Header;
+        let stamp = d.stamp_ns();
+        // A missing (or never set) header stamp falls back to log time.
+        let raw = stamp.filter(|_| header).unwrap_or(m.log_time_ns);
+        let t = (raw as i128 - state.clock_offset_ns as i128).clamp(0, u64::MAX as i128) as u64;
+        if header && stamp.is_some() && state.feed != Feed::TfStatic {
+            let offset = (raw as i128 - m.log_time_ns as i128)
+                .clamp(i64::MIN as i128, i64::MAX as i128) as i64;
+            let reference = state.skew.reference().or_else(|| self.skew_all.reference());
+            state.skew.observe(offset);
+            match reference {
+                Some(r) if offset.saturating_sub(r).unsigned_abs() > self.skew_limit_ns => {
+                    self.aligner.report_mut().dropped(
+                        EventKind::StampOutlier,
+                        role,
+                        m.log_time_ns,
+                        || {
+                            format!(
+                                "header stamp {raw} ns is {:+.3} s from log time, the topic's usual offset is {:+.3} s",
+                                offset as f64 * 1e-9,
+                                r as f64 * 1e-9
+                            )
+                        },
+                    );
+                    return Ok(());
+                }
+                _ => self.skew_all.observe(offset),
+            }
+        }
+        let file = &self.file;
+        let fail = |source| PipelineError::Source {
+            file: file.clone(),
+            source,
+        };
+        match (state.feed, d) {
+            (Feed::Role(role), Message::Telemetry(mut d)) => {
+                if let (Payload::Wrench(w), Some(src)) = (&d.payload, &self.sources) {
+                    let have = d.frame_id.as_deref().unwrap_or("");
+                    // The mapping's frame is binding once there are transforms; without
+                    // it, a frame with a static parent moves to the top of its chain.
+                    let want = match &state.want_frame {
+                        Some(f) => Some(f.clone()),
+                        None if have.is_empty() => None,
+                        None => src.tree().static_top(have),
+                    };
+                    if let Some(want) = want.filter(|w| !have.is_empty() && w != have) {
+                        let moved = src
+                            .wrench_into(&state.topic, w, have, &want)
+                            .map_err(fail)?;
+                        d.payload = Payload::Wrench(moved);
                     }
                 }
                 self.aligner.push(role, t, &d.payload);
             }
-            Err(e) => self.aligner.report_mut().record(
-                EventKind::Undecodable,
-                role,
-                m.log_time_ns,
-                e.to_string(),
-            ),
+            (feed, Message::Frames { msg, frame_id, .. }) => {
+                let Some(src) = self.sources.as_mut() else {
+                    return Ok(());
+                };
+                let topic = &state.topic;
+                match (feed, msg) {
+                    (Feed::TfStatic, FrameMessage::Transforms(ts)) => src.push_static(&ts),
+                    (Feed::Tf, FrameMessage::Transforms(ts)) => {
+                        src.push_tf(&ts, t).map_err(fail)?
+                    }
+                    (Feed::Pose, FrameMessage::Pose(p)) => {
+                        src.push_pose(topic, t, &frame_id, &p).map_err(fail)?
+                    }
+                    (Feed::Twist, FrameMessage::Twist(tw)) => {
+                        src.push_twist(topic, t, &frame_id, &tw).map_err(fail)?
+                    }
+                    (Feed::Imu, FrameMessage::Imu(i)) => {
+                        src.push_imu(topic, t, &frame_id, &i).map_err(fail)?
+                    }
+                    _ => {}
+                }
+                while let Some((tb, b)) = src.pop() {
+                    self.aligner.push(Role::Base, tb, &Payload::Base(b));
+                }
+            }
+            _ => {}
         }
+        Ok(())
+    }
+
+    /// Ends the base-state source: emits its last samples (a TF chain that never
+    /// connected fails here).
+    fn finish_sources(&mut self) -> Result<(), PipelineError> {
+        if let Some(src) = self.sources.as_mut() {
+            src.finish().map_err(|source| PipelineError::Source {
+                file: self.file.clone(),
+                source,
+            })?;
+            while let Some((tb, b)) = src.pop() {
+                self.aligner.push(Role::Base, tb, &Payload::Base(b));
+            }
+            if src.dropped > 0 {
+                self.aligner.report_mut().notes.push(format!(
+                    "base source: {} poses dropped (no rate sample around them, out of order, or before the TF chain's data)",
+                    src.dropped
+                ));
+            }
+        }
+        Ok(())
     }
 
     fn pull(&mut self) -> Result<bool, PipelineError> {
         match self.messages.next() {
             Some(Ok(m)) => {
                 if self.roles.is_some() {
-                    self.feed(&m);
+                    self.feed(&m)?;
                 } else {
                     self.held.push_back(m);
                     if self.held.len() >= RESOLVE_AFTER {
@@ -302,7 +465,7 @@ impl AlignedFile {
             self.resolve(&channels)?;
         }
         while let Some(m) = self.held.pop_front() {
-            self.feed(&m);
+            self.feed(&m)?;
         }
         Ok(())
     }
@@ -323,6 +486,10 @@ impl Iterator for AlignedFile {
                 Ok(true) => {}
                 Ok(false) => {
                     if let Err(e) = self.resolve_held() {
+                        self.done = true;
+                        return Some(Err(e));
+                    }
+                    if let Err(e) = self.finish_sources() {
                         self.done = true;
                         return Some(Err(e));
                     }

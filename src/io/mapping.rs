@@ -9,7 +9,7 @@
 //! role's hint (`odom`, `joint`, `wrist`, `contact`); otherwise the role is ambiguous.
 //! See docs/design.md section 17.
 
-use crate::io::json::normalize_schema_name;
+use crate::io::decode::{MsgKind, kind_of};
 use crate::io::mcap_read::ChannelInfo;
 use crate::io::topics;
 use crate::telemetry::{Channel, Role};
@@ -73,6 +73,69 @@ pub struct Mapping {
     /// Contact wrench (`geometry_msgs/msg/WrenchStamped`, object frame).
     #[serde(default)]
     pub contact: Option<TopicEntry>,
+    /// Where the base state comes from when it is not one Odometry topic.
+    #[serde(default)]
+    pub base_source: Option<BaseSource>,
+    /// Static transforms topic (`tf2_msgs/TFMessage`) that ties sensor frames to the
+    /// link and object frames (default: a TF topic whose name contains `static`).
+    #[serde(default)]
+    pub tf_static: Option<String>,
+}
+
+/// Which messages make up the base state (docs/design.md section 18).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum BaseKind {
+    /// One `nav_msgs/Odometry` topic: pose in the world, twist in the child (base) frame.
+    #[default]
+    Odometry,
+    /// A `PoseStamped` topic plus a `TwistStamped` topic (twist in the base frame, REP
+    /// 105, or in the world frame: rotated); without a twist topic, both rates come from
+    /// differentiating the pose.
+    PoseTwist,
+    /// The TF chain from the world frame to the base frame (`/tf` and `/tf_static`),
+    /// composed per sample; body rate from an Imu, linear velocity differentiated.
+    Tf,
+}
+
+/// Where the attitude comes from (TF source only).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum AttitudeSource {
+    /// The TF chain's rotation.
+    #[default]
+    Tf,
+    /// The Imu's orientation (must be available: `orientation_covariance[0] != -1`).
+    Imu,
+}
+
+/// The `[base_source]` table of a mapping file.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BaseSource {
+    /// Which messages.
+    pub kind: BaseKind,
+    /// Pose topic (pose_twist).
+    #[serde(default)]
+    pub pose: Option<String>,
+    /// Twist topic (pose_twist; absent: differentiate the pose).
+    #[serde(default)]
+    pub twist: Option<String>,
+    /// Dynamic transforms topic (tf; default `/tf`).
+    #[serde(default)]
+    pub tf: Option<String>,
+    /// Imu topic (tf: body angular rate; absent: differentiate the attitude).
+    #[serde(default)]
+    pub imu: Option<String>,
+    /// The world (inertial) frame: root of the TF chain (default: the base frame's root).
+    #[serde(default)]
+    pub world_frame: Option<String>,
+    /// The base frame (default `base_link`).
+    #[serde(default)]
+    pub base_frame: Option<String>,
+    /// Attitude source (tf only; default the TF chain).
+    #[serde(default)]
+    pub attitude: Option<AttitudeSource>,
 }
 
 /// Errors of mapping files and role resolution.
@@ -164,11 +227,36 @@ pub struct RoleTopic {
     pub frame: Option<String>,
 }
 
+/// The base-state source as resolved: which topics, which frames.
+#[derive(Debug, Clone, PartialEq, Default, Serialize)]
+pub struct BaseSpec {
+    /// Which messages.
+    pub kind: BaseKind,
+    /// Pose topic (pose_twist).
+    pub pose: Option<String>,
+    /// Twist topic (pose_twist).
+    pub twist: Option<String>,
+    /// Dynamic TF topic (tf).
+    pub tf: Option<String>,
+    /// Imu topic (tf).
+    pub imu: Option<String>,
+    /// World frame (`None`: the root of the base frame's chain).
+    pub world_frame: Option<String>,
+    /// Base frame.
+    pub base_frame: String,
+    /// Attitude source.
+    pub attitude: AttitudeSource,
+}
+
 /// The four sensor roles resolved to topics.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RoleMap {
-    /// Base, joints, wrist, contact entries.
+    /// Base, joints, wrist, contact entries (base: the odometry, pose or TF topic).
     pub roles: BTreeMap<Role, RoleTopic>,
+    /// The base-state source.
+    pub base: BaseSpec,
+    /// The static transforms topic, if any.
+    pub tf_static: Option<String>,
 }
 
 impl RoleMap {
@@ -206,13 +294,164 @@ pub fn candidates<'a>(
     role: Role,
     truth: bool,
 ) -> Vec<&'a ChannelInfo> {
-    let schema = topics::schema_name(role);
+    let kind = match role {
+        Role::Base => MsgKind::Odometry,
+        Role::Joints => MsgKind::JointState,
+        Role::Wrist | Role::Contact => MsgKind::Wrench,
+        Role::ObjectInertia => MsgKind::Inertia,
+    };
+    of_kind(channels, kind, truth)
+}
+
+/// The channels whose messages are of `kind` (`/truth/` ones only when `truth`).
+pub fn of_kind<'a>(
+    channels: &[&'a ChannelInfo],
+    kind: MsgKind,
+    truth: bool,
+) -> Vec<&'a ChannelInfo> {
     channels
         .iter()
         .copied()
-        .filter(|c| normalize_schema_name(&c.schema_name) == schema)
+        .filter(|c| kind_of(c) == Some(kind))
         .filter(|c| c.topic.starts_with("/truth/") == truth)
         .collect()
+}
+
+/// Picks one topic of `kind`: the only one, else the one whose name contains `hint`.
+fn pick_kind(
+    channels: &[&ChannelInfo],
+    kind: MsgKind,
+    truth: bool,
+    hint: &str,
+    avoid: &str,
+) -> Result<Option<String>, MappingError> {
+    let c: Vec<_> = of_kind(channels, kind, truth)
+        .into_iter()
+        .filter(|c| avoid.is_empty() || !c.topic.contains(avoid))
+        .collect();
+    if let [one] = c.as_slice() {
+        return Ok(Some(one.topic.clone()));
+    }
+    let hinted: Vec<_> = c.iter().filter(|c| c.topic.contains(hint)).collect();
+    match hinted.as_slice() {
+        _ if c.is_empty() => Ok(None),
+        [one] => Ok(Some(one.topic.clone())),
+        _ => Err(MappingError::Ambiguous {
+            role: "base",
+            candidates: listing(&c),
+        }),
+    }
+}
+
+fn check_topic(
+    channels: &[&ChannelInfo],
+    role: &'static str,
+    topic: &str,
+) -> Result<(), MappingError> {
+    if channels.iter().any(|c| c.topic == topic) {
+        Ok(())
+    } else {
+        Err(MappingError::NoSuchTopic {
+            role,
+            topic: topic.into(),
+            available: listing(channels),
+        })
+    }
+}
+
+/// Resolves the base-state source: the mapping's `[base_source]`, else Odometry when the
+/// recording has it (or the mapping names a `[base]` topic), else a pose topic (with a
+/// twist topic if there is one), else TF (with an Imu if there is one).
+pub fn resolve_base(
+    channels: &[&ChannelInfo],
+    mapping: Option<&Mapping>,
+    truth: bool,
+) -> Result<BaseSpec, MappingError> {
+    let src = mapping.and_then(|m| m.base_source.clone());
+    let kind = match &src {
+        Some(s) => s.kind,
+        None if mapping.is_some_and(|m| m.base.is_some())
+            || !candidates(channels, Role::Base, truth).is_empty() =>
+        {
+            BaseKind::Odometry
+        }
+        None if !of_kind(channels, MsgKind::Pose, truth).is_empty() => BaseKind::PoseTwist,
+        None if !of_kind(channels, MsgKind::Tf, truth).is_empty() => BaseKind::Tf,
+        None => BaseKind::Odometry,
+    };
+    let src = src.unwrap_or_default();
+    let mut spec = BaseSpec {
+        kind,
+        world_frame: src.world_frame.clone(),
+        base_frame: src.base_frame.clone().unwrap_or_else(|| "base_link".into()),
+        attitude: src.attitude.unwrap_or_default(),
+        ..Default::default()
+    };
+    let given = |t: &Option<String>, role| -> Result<Option<String>, MappingError> {
+        match t {
+            Some(t) => check_topic(channels, role, t).map(|_| Some(t.clone())),
+            None => Ok(None),
+        }
+    };
+    match kind {
+        BaseKind::Odometry => {}
+        BaseKind::PoseTwist => {
+            spec.pose = match given(&src.pose, "base_source.pose")? {
+                Some(t) => Some(t),
+                None => pick_kind(channels, MsgKind::Pose, truth, "pose", "")?,
+            };
+            if spec.pose.is_none() {
+                return Err(MappingError::Missing {
+                    role: "base_source.pose",
+                    schema: MsgKind::Pose.ros_name(),
+                    available: listing(channels),
+                });
+            }
+            spec.twist = match given(&src.twist, "base_source.twist")? {
+                Some(t) => Some(t),
+                None => pick_kind(channels, MsgKind::Twist, truth, "twist", "")?,
+            };
+        }
+        BaseKind::Tf => {
+            spec.tf = match given(&src.tf, "base_source.tf")? {
+                Some(t) => Some(t),
+                None => pick_kind(channels, MsgKind::Tf, truth, "/tf", "static")?,
+            };
+            if spec.tf.is_none() {
+                return Err(MappingError::Missing {
+                    role: "base_source.tf",
+                    schema: MsgKind::Tf.ros_name(),
+                    available: listing(channels),
+                });
+            }
+            spec.imu = match given(&src.imu, "base_source.imu")? {
+                Some(t) => Some(t),
+                None => pick_kind(channels, MsgKind::Imu, truth, "imu", "")?,
+            };
+        }
+    }
+    Ok(spec)
+}
+
+/// The static transforms topic: the mapping's `tf_static`, else the one TF topic whose
+/// name contains `static`.
+pub fn resolve_tf_static(
+    channels: &[&ChannelInfo],
+    mapping: Option<&Mapping>,
+    truth: bool,
+) -> Result<Option<String>, MappingError> {
+    if let Some(t) = mapping.and_then(|m| m.tf_static.clone()) {
+        check_topic(channels, "tf_static", &t)?;
+        return Ok(Some(t));
+    }
+    let c: Vec<_> = of_kind(channels, MsgKind::Tf, truth)
+        .into_iter()
+        .filter(|c| c.topic.contains("static"))
+        .collect();
+    Ok(match c.as_slice() {
+        [one] => Some(one.topic.clone()),
+        _ => None,
+    })
 }
 
 /// Picks the role's topic among candidates, or says why not.
@@ -248,10 +487,19 @@ pub fn resolve(
 ) -> Result<RoleMap, MappingError> {
     let truth = truth || mapping.is_some_and(|m| m.truth);
     let default_ts = mapping.map(|m| m.timestamps).unwrap_or_default();
+    let base = resolve_base(channels, mapping, truth)?;
+    let tf_static = resolve_tf_static(channels, mapping, truth)?;
     let mut roles = BTreeMap::new();
     for role in Role::SENSORS {
         let entry = mapping.and_then(|m| m.entry(role));
+        let source_topic = match base.kind {
+            _ if role != Role::Base => None,
+            BaseKind::Odometry => None,
+            BaseKind::PoseTwist => base.pose.clone(),
+            BaseKind::Tf => base.tf.clone(),
+        };
         let topic = match entry {
+            _ if source_topic.is_some() => source_topic.unwrap_or_default(),
             Some(e) => {
                 if !channels.iter().any(|c| c.topic == e.topic) {
                     return Err(MappingError::NoSuchTopic {
@@ -299,7 +547,11 @@ pub fn resolve(
             },
         );
     }
-    Ok(RoleMap { roles })
+    Ok(RoleMap {
+        roles,
+        base,
+        tf_static,
+    })
 }
 
 /// The role each topic would play (without failing): for inspect.

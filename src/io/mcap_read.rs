@@ -46,6 +46,8 @@ pub struct SchemaInfo {
     pub name: String,
     /// Schema encoding, e.g. `ros2msg` or `jsonschema`.
     pub encoding: String,
+    /// Schema content (`ros2msg` text, a protobuf `FileDescriptorSet`, ...).
+    pub data: Arc<[u8]>,
 }
 
 /// A channel with its schema resolved.
@@ -61,6 +63,8 @@ pub struct ChannelInfo {
     pub schema_name: String,
     /// Schema encoding (empty when the channel has no schema).
     pub schema_encoding: String,
+    /// Schema content (empty when the channel has no schema): protobuf decodes with it.
+    pub schema_data: Arc<[u8]>,
     /// Channel metadata.
     pub metadata: BTreeMap<String, String>,
 }

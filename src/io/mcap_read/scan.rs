@@ -27,13 +27,14 @@ impl Registry {
     /// Registers schema and channel records; returns true if the record was one of them.
     pub fn absorb(&mut self, record: &Record<'_>) -> bool {
         match record {
-            Record::Schema { header, .. } => {
+            Record::Schema { header, data } => {
                 self.schemas.insert(
                     header.id,
                     SchemaInfo {
                         id: header.id,
                         name: header.name.clone(),
                         encoding: header.encoding.clone(),
+                        data: Arc::from(data.as_ref()),
                     },
                 );
                 true
@@ -46,6 +47,9 @@ impl Registry {
                     message_encoding: c.message_encoding.clone(),
                     schema_name: schema.map(|s| s.name.clone()).unwrap_or_default(),
                     schema_encoding: schema.map(|s| s.encoding.clone()).unwrap_or_default(),
+                    schema_data: schema
+                        .map(|s| s.data.clone())
+                        .unwrap_or_else(|| Arc::from(&[][..])),
                     metadata: c.metadata.clone(),
                 };
                 self.channels.insert(c.id, Arc::new(info));

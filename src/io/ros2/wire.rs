@@ -214,7 +214,7 @@ impl From<&UnitQuaternion<f64>> for Quaternion {
 
 /// A CDR string: `u32` length including the NUL, bytes, NUL. Read as a byte sequence so
 /// the length is never pre-allocated beyond what serde's cautious size hint allows.
-mod cdr_string {
+pub(crate) mod cdr_string {
     use serde::{Deserialize, Deserializer, Serializer, de::Error};
 
     pub fn serialize<S: Serializer>(s: &str, ser: S) -> Result<S::Ok, S::Error> {

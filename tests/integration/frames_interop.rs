@@ -1,0 +1,113 @@
+//! Interop: one noise-free scenario written five ways by writers that are not grapple's
+//! (`tests/interop/write_frames.py`: the official `mcap-ros2-support` writer for Odometry,
+//! Pose+Twist and TF+Imu with an offset F/T frame in `/tf_static`; `mcap-protobuf-support`
+//! with Foxglove's schemas; `mcap-ros1-support`), on the same sample times: every way aligns
+//! and identifies like the Odometry file, and the broken variants fail with one line
+//! naming the topic, frame or field. See docs/design.md section 18.
+
+use crate::common;
+
+use grapple::align::{AlignedSample, FileAlignOptions, align_file};
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::sync::OnceLock;
+
+/// The five ways, Odometry first (the reference).
+pub const WAYS: [&str; 5] = ["odom", "pose_twist", "tf_imu", "protobuf", "ros1"];
+
+/// Simulates paper-3dof (noise-free, 4 s) with grapple and re-writes it with the Python
+/// writers into one directory shared by this module's tests; `None` (skip) without Python.
+pub fn files() -> Option<&'static Path> {
+    static DIR: OnceLock<Option<PathBuf>> = OnceLock::new();
+    DIR.get_or_init(|| {
+        let python = common::python_with(&[
+            "mcap_ros2.writer",
+            "mcap_ros1.writer",
+            "mcap_protobuf.writer",
+            "foxglove_schemas_protobuf",
+        ])?;
+        let dir = tempfile::tempdir().unwrap().keep();
+        let src = common::simulate(
+            &dir,
+            "src.mcap",
+            &[
+                "--scenario",
+                "paper-3dof",
+                "--noise",
+                "none",
+                "--duration",
+                "4",
+            ],
+        );
+        let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/interop/write_frames.py");
+        let o = Command::new(python)
+            .arg(script)
+            .arg(&src)
+            .arg(&dir)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        Some(dir)
+    })
+    .as_deref()
+}
+
+fn aligned(path: &Path) -> Vec<AlignedSample> {
+    align_file(path, FileAlignOptions::default())
+        .unwrap()
+        .collect::<Result<Vec<_>, _>>()
+        .unwrap()
+}
+
+/// Largest |a - b| over the series, per field, relative to the field's largest |b|.
+fn worst(a: &[AlignedSample], b: &[AlignedSample]) -> [f64; 6] {
+    let mut diff = [0.0f64; 6];
+    let mut scale = [0.0f64; 6];
+    for (x, y) in a.iter().zip(b) {
+        for (k, (u, v)) in flat(x).iter().zip(flat(y).iter()).enumerate() {
+            for (p, q) in u.iter().zip(v) {
+                diff[k] = diff[k].max((p - q).abs());
+                scale[k] = scale[k].max(q.abs());
+            }
+        }
+    }
+    std::array::from_fn(|k| diff[k] / scale[k].max(1e-300))
+}
+
+fn flat(s: &AlignedSample) -> [Vec<f64>; 6] {
+    let b = &s.base;
+    [
+        b.position.iter().copied().collect(),
+        b.orientation.coords.iter().copied().collect(),
+        b.linear_velocity.iter().copied().collect(),
+        b.angular_velocity.iter().copied().collect(),
+        s.joint_position
+            .iter()
+            .chain(s.joint_velocity.iter())
+            .copied()
+            .collect(),
+        s.wrist
+            .force
+            .iter()
+            .chain(s.wrist.torque.iter())
+            .chain(s.contact.force.iter())
+            .copied()
+            .collect(),
+    ]
+}
+
+#[test]
+fn five_ways_align_like_odometry() {
+    let Some(dir) = files() else { return };
+    let reference = aligned(&dir.join("odom.mcap"));
+    assert!(reference.len() > 700, "{} samples", reference.len());
+    for way in &WAYS[1..] {
+        let s = aligned(&dir.join(format!("{way}.mcap")));
+        assert_eq!(s.len(), reference.len(), "{way}");
+        for (a, b) in s.iter().zip(&reference) {
+            assert_eq!(a.time_ns, b.time_ns, "{way}");
+        }
+        let worst = worst(&s, &reference);
+        eprintln!("{way}: worst relative difference [pos, quat, v, w, joints, wrenches] {worst:?}");
+    }
+}

@@ -265,7 +265,7 @@ impl AlignedFile {
             let diff = src.differentiated();
             if sourced && !diff.is_empty() {
                 self.aligner.report_mut().notes.push(format!(
-                    "base {} from differentiating the {} (no topic records it): 9-point finite differences on the stamps, exact on smooth noise-free motion, noise amplified about 1.5/period",
+                    "base {} from differentiating the {} (no topic records it): 13-point finite differences on the stamps, exact on smooth noise-free motion, noise amplified about 1.5/period",
                     diff.join(" and "),
                     if b.kind == BaseKind::Tf { "TF pose" } else { "pose" }
                 ));
@@ -279,9 +279,19 @@ impl AlignedFile {
             .map(|(k, v)| (*k, v.topic.clone()))
             .collect();
         let names = rm.roles.values().find_map(|r| r.joint_names.clone());
+        let mut config = self.options.align.clone();
+        if self
+            .sources
+            .as_ref()
+            .is_some_and(|s| sourced && !s.differentiated().is_empty())
+        {
+            // The differentiated base lags the other streams by the stencil's half-width:
+            // widen the reorder window so its samples are not taken as late (in-order
+            // data aligns the same whatever the window).
+            config.reorder_window_s += super::sources::LAG_S;
+        }
         let mut aligner =
-            Aligner::new(self.options.align.clone(), self.options.joint_names.clone())
-                .with_topics(topics);
+            Aligner::new(config, self.options.joint_names.clone()).with_topics(topics);
         if let Some(n) = names {
             aligner = aligner.with_recording_joint_names(n);
         }

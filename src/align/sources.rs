@@ -12,7 +12,7 @@
 //!   comes from an Imu (rotated from the Imu's frame into the base frame by TF), or its
 //!   attitude from the Imu when asked (refused when REP 145 marks it unavailable).
 //! * What nothing records is differentiated: linear velocity `R^T dp/dt` and body rate
-//!   `2 vec(q* dq/dt)` by a 9-point finite-difference stencil on the samples' own stamps
+//!   `2 vec(q* dq/dt)` by a 13-point finite-difference stencil on the samples' own stamps
 //!   (Fornberg weights; central inside, one-sided at the ends), which is exact to
 //!   about 1e-12 for motions well below the sample rate, and passes noise through
 //!   amplified (about `1.5 / period` on white position noise). Reported in the run's notes.
@@ -24,8 +24,12 @@ use crate::telemetry::{BaseState, Wrench};
 use nalgebra::{Isometry3, Quaternion, UnitQuaternion, Vector3, Vector4};
 use std::collections::VecDeque;
 
-/// Half-width of the differentiation stencil (samples each side).
-const HALF: usize = 4;
+/// Half-width of the differentiation stencil (samples each side): 13 points keep the
+/// one-sided ends as exact as the centre (9 points: 5e-9 at the first and last samples).
+const HALF: usize = 6;
+/// Extra reorder window the aligner gets when the base is differentiated, s: covers the
+/// stencil's lag (`HALF` samples) down to a 12 Hz base rate.
+pub const LAG_S: f64 = 0.5;
 /// Pending TF stamps held while waiting for a chain to become connected before failing.
 const MAX_PENDING: usize = 200;
 

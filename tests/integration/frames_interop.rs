@@ -111,3 +111,103 @@ fn five_ways_align_like_odometry() {
         eprintln!("{way}: worst relative difference [pos, quat, v, w, joints, wrenches] {worst:?}");
     }
 }
+
+/// Final estimates of `path` under `config`: per lane (method, estimator), the ten values.
+fn estimates(
+    path: &Path,
+    config: grapple::identify::IdentifyConfig,
+    mapping: Option<PathBuf>,
+) -> (
+    Vec<(String, [f64; 10])>,
+    grapple::telemetry::InertialParameters,
+) {
+    use grapple::run::{ConfigSource, RunOptions, identify_recording};
+    let o = identify_recording(
+        path,
+        &RunOptions {
+            config: ConfigSource::Given {
+                config: Box::new(config),
+                name: "test".into(),
+            },
+            mapping,
+            ..RunOptions::default()
+        },
+    )
+    .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let truth = common::object_truth(&o.model);
+    let lanes = o
+        .report
+        .final_estimates
+        .iter()
+        .map(|r| {
+            let v = r.parameters.values();
+            (
+                format!("{:?} {:?}", r.method, r.estimator),
+                std::array::from_fn(|k| v[k]),
+            )
+        })
+        .collect();
+    (lanes, truth)
+}
+
+/// The exact configuration of `identify_exact` (paper preset, batch LS, Simpson's rule)
+/// and the default `grapple` preset.
+fn configs() -> [(&'static str, grapple::identify::IdentifyConfig); 2] {
+    use grapple::estimate::EstimatorKind;
+    use grapple::identify::{IdentifyConfig, Preset};
+    let mut exact = IdentifyConfig::preset(Preset::Paper);
+    exact.window.rule = grapple::identify::integrate::Rule::Simpson;
+    exact.estimators = vec![EstimatorKind::Ls];
+    [
+        ("exact", exact),
+        ("grapple", IdentifyConfig::preset(Preset::Grapple)),
+    ]
+}
+
+/// Largest relative difference between two lanes' parameters (each relative to the
+/// largest magnitude of its group: mass, centroid, inertia).
+fn rel10(a: &[f64; 10], b: &[f64; 10]) -> f64 {
+    let groups: [&[usize]; 3] = [&[0], &[1, 2, 3], &[4, 5, 6, 7, 8, 9]];
+    groups
+        .iter()
+        .map(|g| {
+            let s = g.iter().fold(0.0f64, |m, k| m.max(b[*k].abs()));
+            g.iter()
+                .fold(0.0f64, |m, k| m.max((a[*k] - b[*k]).abs() / s))
+        })
+        .fold(0.0, f64::max)
+}
+
+#[test]
+fn five_ways_identify_like_odometry() {
+    let Some(dir) = files() else { return };
+    for (name, cfg) in configs() {
+        let (reference, truth) = estimates(&dir.join("odom.mcap"), cfg.clone(), None);
+        assert!(!reference.is_empty());
+        let t = grapple::identify::Parameters::from_truth(&truth).values();
+        let t: [f64; 10] = std::array::from_fn(|k| t[k]);
+        for (lane, v) in &reference {
+            eprintln!("{name} odom {lane}: error vs truth {:.2e}", rel10(v, &t));
+            if name == "exact" {
+                let tol = if lane.starts_with("Momentum") {
+                    1e-9
+                } else {
+                    1e-6
+                };
+                assert!(rel10(v, &t) < tol, "{lane}: {v:?} vs {t:?}");
+            }
+        }
+        for way in &WAYS[1..] {
+            let (lanes, _) = estimates(&dir.join(format!("{way}.mcap")), cfg.clone(), None);
+            assert_eq!(lanes.len(), reference.len(), "{way}");
+            for ((lane, v), (_, r)) in lanes.iter().zip(&reference) {
+                let d = rel10(v, r);
+                eprintln!(
+                    "{name} {way} {lane}: vs odometry {d:.2e}, vs truth {:.2e}",
+                    rel10(v, &t)
+                );
+                assert!(d < 1e-9, "{name} {way} {lane}: {d:e}");
+            }
+        }
+    }
+}

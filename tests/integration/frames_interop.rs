@@ -211,3 +211,52 @@ fn five_ways_identify_like_odometry() {
         }
     }
 }
+
+/// The run's error for `file` with the mapping `toml` (none when empty), as one line.
+fn failure(file: &str, toml: &str) -> String {
+    let dir = files().unwrap();
+    let mapping = (!toml.is_empty()).then(|| {
+        let p = dir.join(format!("{file}.map.toml"));
+        std::fs::write(&p, toml).unwrap();
+        p
+    });
+    let o = grapple::run::identify_recording(
+        &dir.join(format!("{file}.mcap")),
+        &grapple::run::RunOptions {
+            mapping,
+            ..Default::default()
+        },
+    );
+    let e = o.err().unwrap_or_else(|| panic!("{file} with {toml:?} identified")).to_string();
+    assert!(!e.contains('\n'), "not one line: {e}");
+    eprintln!("{file}: {e}");
+    e
+}
+
+#[test]
+fn broken_frames_and_schemas_fail_with_one_line_naming_them() {
+    if files().is_none() {
+        return;
+    }
+    // TF tree with a missing link: map -> odom is not in /tf_static.
+    let e = failure("tf_missing", "[base_source]\nkind = \"tf\"\nworld_frame = \"map\"\n");
+    assert!(e.contains("`base_link`") && e.contains("root `odom`") && e.contains("`map`"), "{e}");
+    assert!(e.contains("/tf_static"), "{e}");
+    // A wrench frame that never appears in any transform.
+    let e = failure(
+        "frame_never",
+        "[wrist]\ntopic = \"/wrist/wrench\"\nframe = \"wrist_link\"\n",
+    );
+    assert!(e.contains("/wrist/wrench") && e.contains("`ft_sensor` never appears"), "{e}");
+    assert!(e.contains("known frames: base_link, camera, imu_link, map, odom"), "{e}");
+    // An Imu whose orientation is marked unavailable (REP 145) as the attitude source.
+    let e = failure("tf_imu", "[base_source]\nkind = \"tf\"\nattitude = \"imu\"\n");
+    assert!(e.contains("/imu") && e.contains("orientation_covariance[0] = -1"), "{e}");
+    // A protobuf wrench schema without `torque`.
+    let e = failure("proto_missing", "");
+    assert!(
+        e.contains("grapple_user.WrenchNoTorque") && e.contains("no field `torque`"),
+        "{e}"
+    );
+    assert!(e.contains("/wrist/wrench") || e.contains("/object/contact_wrench"), "{e}");
+}

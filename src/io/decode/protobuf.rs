@@ -144,31 +144,31 @@ fn needed(d: &MessageDescriptor, kind: MsgKind) -> Vec<&'static str> {
 fn check(d: &MessageDescriptor, kind: MsgKind) -> Result<(), ProtoError> {
     for path in needed(d, kind) {
         let mut cur = d.clone();
-        let mut ok = true;
         let parts: Vec<&str> = path.split('.').collect();
+        let mut missing = None;
         for (i, p) in parts.iter().enumerate() {
             match cur.get_field_by_name(p) {
                 Some(f) if i + 1 < parts.len() => match f.kind().as_message() {
                     Some(m) => cur = m.clone(),
                     None => {
-                        ok = false;
+                        missing = Some((parts[..=i].join("."), cur.clone(), " (not a message)"));
                         break;
                     }
                 },
                 Some(_) => {}
                 None => {
-                    ok = false;
+                    missing = Some((parts[..=i].join("."), cur.clone(), ""));
                     break;
                 }
             }
         }
-        if !ok {
-            let fields: Vec<String> = d.fields().map(|f| f.name().to_owned()).collect();
+        if let Some((field, at, why)) = missing {
+            let fields: Vec<String> = at.fields().map(|f| f.name().to_owned()).collect();
             return Err(ProtoError::MissingField {
                 schema: d.full_name().into(),
                 kind: kind.ros_name(),
-                field: path.into(),
-                fields: fields.join(", "),
+                field: format!("{field}{why}"),
+                fields: format!("{} has {}", at.full_name(), fields.join(", ")),
             });
         }
     }

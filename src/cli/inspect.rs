@@ -18,7 +18,15 @@ pub fn run(a: InspectArgs) -> anyhow::Result<()> {
             ..Default::default()
         },
     )?;
-    if a.json {
+    if a.suggest_mapping {
+        // The recording's model, if it carries one, gives the joints' chain order.
+        let order = grapple::run::recording_facts(&a.file, false)
+            .ok()
+            .and_then(|f| f.model)
+            .map(|m| m.joint_names());
+        let m = grapple::io::suggest::suggest_mapping(&report, order.as_deref());
+        print!("{}", grapple::io::suggest::to_toml(&report.file, &m));
+    } else if a.json {
         println!("{}", report.to_json());
     } else {
         print!("{}", report.to_text());

@@ -92,6 +92,9 @@ pub struct InspectArgs {
     /// Topic mapping file (TOML).
     #[arg(long)]
     mapping: Option<PathBuf>,
+    /// Print a mapping file (TOML) for the recording instead: roles, frames, joint order.
+    #[arg(long)]
+    suggest_mapping: bool,
 }
 
 /// `grapple identify`.

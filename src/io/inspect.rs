@@ -1,11 +1,12 @@
 //! `grapple inspect`: what a recording holds, per channel, and which role each topic
 //! would play. One streaming pass over the messages; serializable (JSON) and printable.
 
-use crate::io::json::decode_any;
-use crate::io::mapping::{Mapping, guess_roles, resolve};
+use crate::io::decode::{ChannelDecoder, FrameMessage, Message, MsgKind};
+use crate::io::mapping::{BaseSpec, Mapping, guess_roles, resolve, resolve_base};
 use crate::io::mcap_read::{
     AttachmentInfo, ChannelInfo, McapReader, MetadataInfo, ReadError, ReadMode, ReadOptions,
 };
+use crate::io::tf::TfTree;
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -71,6 +72,11 @@ pub struct ChannelReport {
     pub first_decode_error: Option<String>,
     /// The role this topic would play (`base`, `joints`, `wrist`, `contact`).
     pub role: Option<String>,
+    /// Frames the messages name: `header.frame_id` (and `-> child_frame_id` for Odometry
+    /// and TF), each distinct value once, at most 16.
+    pub frames: Vec<String>,
+    /// Joint names of the first joint-state message, in recorded order.
+    pub joint_names: Option<Vec<String>>,
 }
 
 /// Everything [`inspect`] found.
@@ -96,11 +102,19 @@ pub struct InspectReport {
     pub stopped_at: Option<u64>,
     /// Reader warnings (skipped chunks, unknown channels).
     pub warnings: Vec<String>,
+    /// The base-state source the run would use (`None`: cannot be resolved).
+    pub base_source: Option<BaseSpec>,
+    /// Frame conventions checked: what each base-source topic's frames say (REP 105).
+    pub frame_checks: Vec<String>,
+    /// Static transforms seen (`parent -> child`).
+    #[serde(skip)]
+    pub static_tree: TfTree,
 }
 
 #[derive(Default)]
 struct Acc {
     report: ChannelReport,
+    decoder: Option<ChannelDecoder>,
     prev: Option<u64>,
     spacings: Vec<u64>,
     period: Option<u64>,
@@ -172,9 +186,23 @@ pub fn inspect(path: impl AsRef<Path>, opts: &InspectOptions) -> Result<InspectR
             }
         }
         a.prev = Some(m.log_time_ns);
-        match decode_any(&m.channel.message_encoding, &m.channel.schema_name, &m.data) {
+        if a.decoder.is_none() {
+            match ChannelDecoder::new(&m.channel) {
+                Ok(d) => a.decoder = Some(d),
+                Err(e) => {
+                    r.decode_errors += 1;
+                    r.first_decode_error.get_or_insert_with(|| e.to_string());
+                    continue;
+                }
+            }
+        }
+        let Some(decoder) = a.decoder.as_ref() else {
+            continue;
+        };
+        match decoder.decode(&m.data) {
             Ok(d) => {
-                if let Some(s) = d.stamp_ns {
+                note_frames(r, &d, decoder.kind(), &mut out.static_tree);
+                if let Some(s) = d.stamp_ns() {
                     let off = (m.log_time_ns as i128 - s as i128) as f64 * 1e-9;
                     let so = r.stamp_offset.get_or_insert(StampOffset {
                         mean_s: 0.0,
@@ -204,6 +232,7 @@ pub fn inspect(path: impl AsRef<Path>, opts: &InspectOptions) -> Result<InspectR
     out.role_error = resolve(&refs, opts.mapping.as_ref(), opts.truth)
         .err()
         .map(|e| e.to_string());
+    out.base_source = resolve_base(&refs, opts.mapping.as_ref(), opts.truth).ok();
     for (_, mut a) in accs {
         if a.period.is_none() && !a.spacings.is_empty() {
             a.spacings.sort_unstable();
@@ -224,6 +253,7 @@ pub fn inspect(path: impl AsRef<Path>, opts: &InspectOptions) -> Result<InspectR
         out.channels.push(a.report);
     }
     out.channels.sort_by(|a, b| a.topic.cmp(&b.topic));
+    out.frame_checks = frame_checks(&out);
     out.attachments = reader.summary_attachments();
     out.metadata = reader.summary_metadata();
     if out.attachments.is_empty() {
@@ -267,6 +297,9 @@ impl InspectReport {
                     o.mean_s, o.min_s, o.max_s
                 );
             }
+            if !c.frames.is_empty() {
+                s += &format!(", frames {}", c.frames.join(" "));
+            }
             if c.decode_errors > 0 {
                 s += &format!(
                     ", {} undecodable: {}",
@@ -295,6 +328,15 @@ impl InspectReport {
                 }
             }
         }
+        if let Some(b) = &self.base_source {
+            s += &format!(
+                "  base source: {}\n",
+                serde_json::to_string(b).unwrap_or_default()
+            );
+        }
+        for c in &self.frame_checks {
+            s += &format!("  frames: {c}\n");
+        }
         if let Some(e) = &self.role_error {
             s += &format!("  roles: {e}\n");
         }
@@ -306,4 +348,102 @@ impl InspectReport {
         }
         s
     }
+}
+
+/// Records the frames a decoded message names (and static transforms into `tree`).
+fn note_frames(r: &mut ChannelReport, d: &Message, kind: MsgKind, tree: &mut TfTree) {
+    let mut add = |f: String| {
+        if !f.is_empty() && r.frames.len() < 16 && !r.frames.contains(&f) {
+            r.frames.push(f);
+        }
+    };
+    match d {
+        Message::Telemetry(t) => {
+            if let crate::telemetry::Payload::Joints(j) = &t.payload {
+                if r.joint_names.is_none() {
+                    r.joint_names = Some(j.names.clone());
+                }
+            }
+            match (&t.frame_id, &t.child_frame_id) {
+                (Some(f), Some(c)) => add(format!("{f}->{c}")),
+                (Some(f), None) => add(f.clone()),
+                _ => {}
+            }
+        }
+        Message::Frames { msg, frame_id, .. } => match msg {
+            FrameMessage::Transforms(ts) => {
+                for t in ts {
+                    add(format!("{}->{}", t.parent, t.child));
+                    if r.topic.contains("static") && kind == MsgKind::Tf {
+                        tree.add_static(t);
+                    }
+                }
+            }
+            _ => add(frame_id.clone()),
+        },
+    }
+}
+
+/// What the base source's frames say: the Odometry's `frame -> child` against REP 105
+/// (twist in the child frame), a twist's frame against the base frame, the TF chain.
+fn frame_checks(r: &InspectReport) -> Vec<String> {
+    let Some(b) = &r.base_source else {
+        return Vec::new();
+    };
+    let ch = |t: &Option<String>| {
+        t.as_ref()
+            .and_then(|t| r.channels.iter().find(|c| c.topic == *t))
+    };
+    let mut out = Vec::new();
+    match b.kind {
+        crate::io::mapping::BaseKind::Odometry => {
+            if let Some(c) = r
+                .channels
+                .iter()
+                .find(|c| c.role.as_deref() == Some("base"))
+            {
+                out.push(format!(
+                    "{}: pose and twist frames {} (REP 105: pose in the parent frame, twist in the child frame)",
+                    c.topic,
+                    c.frames.join(" ")
+                ));
+            }
+        }
+        crate::io::mapping::BaseKind::PoseTwist => {
+            if let Some(c) = ch(&b.pose) {
+                out.push(format!(
+                    "{}: pose in {} (the world frame)",
+                    c.topic,
+                    c.frames.join(" ")
+                ));
+            }
+            match ch(&b.twist) {
+                Some(c) => {
+                    let ok = c.frames.iter().all(|f| *f == b.base_frame);
+                    out.push(format!(
+                        "{}: twist in {} ({})",
+                        c.topic,
+                        c.frames.join(" "),
+                        if ok {
+                            format!("the base frame `{}`, REP 105", b.base_frame)
+                        } else {
+                            format!("not the base frame `{}`: rotated if it is the world frame, else refused", b.base_frame)
+                        }
+                    ));
+                }
+                None => out.push("no twist topic: velocities differentiated from the pose".into()),
+            }
+        }
+        crate::io::mapping::BaseKind::Tf => {
+            if let Some(c) = ch(&b.tf) {
+                out.push(format!("{}: dynamic {}", c.topic, c.frames.join(" ")));
+            }
+            match ch(&b.imu) {
+                Some(c) => out.push(format!("{}: body rate in {}", c.topic, c.frames.join(" "))),
+                None => out.push("no Imu: body rate differentiated from the TF attitude".into()),
+            }
+            out.push("linear velocity differentiated from the TF position".into());
+        }
+    }
+    out
 }

@@ -8,5 +8,6 @@ pub mod mapping;
 pub mod mcap_read;
 pub mod mcap_write;
 pub mod ros2;
+pub mod suggest;
 pub mod tf;
 pub mod topics;

@@ -51,7 +51,7 @@ pub enum Lookup {
     Before,
 }
 
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, PartialEq)]
 struct Edge {
     parent: String,
     /// Static: one entry (time ignored). Dynamic: time-ordered samples.
@@ -60,7 +60,7 @@ struct Edge {
 }
 
 /// The tree (see the module docs).
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone, Default, PartialEq)]
 pub struct TfTree {
     edges: BTreeMap<String, Edge>,
     frames: BTreeSet<String>,

@@ -227,7 +227,10 @@ fn failure(file: &str, toml: &str) -> String {
             ..Default::default()
         },
     );
-    let e = o.err().unwrap_or_else(|| panic!("{file} with {toml:?} identified")).to_string();
+    let e = o
+        .err()
+        .unwrap_or_else(|| panic!("{file} with {toml:?} identified"))
+        .to_string();
     assert!(!e.contains('\n'), "not one line: {e}");
     eprintln!("{file}: {e}");
     e
@@ -239,24 +242,76 @@ fn broken_frames_and_schemas_fail_with_one_line_naming_them() {
         return;
     }
     // TF tree with a missing link: map -> odom is not in /tf_static.
-    let e = failure("tf_missing", "[base_source]\nkind = \"tf\"\nworld_frame = \"map\"\n");
-    assert!(e.contains("`base_link`") && e.contains("root `odom`") && e.contains("`map`"), "{e}");
+    let e = failure(
+        "tf_missing",
+        "[base_source]\nkind = \"tf\"\nworld_frame = \"map\"\n",
+    );
+    assert!(
+        e.contains("`base_link`") && e.contains("root `odom`") && e.contains("`map`"),
+        "{e}"
+    );
     assert!(e.contains("/tf_static"), "{e}");
     // A wrench frame that never appears in any transform.
     let e = failure(
         "frame_never",
         "[wrist]\ntopic = \"/wrist/wrench\"\nframe = \"wrist_link\"\n",
     );
-    assert!(e.contains("/wrist/wrench") && e.contains("`ft_sensor` never appears"), "{e}");
-    assert!(e.contains("known frames: base_link, camera, imu_link, map, odom"), "{e}");
+    assert!(
+        e.contains("/wrist/wrench") && e.contains("`ft_sensor` never appears"),
+        "{e}"
+    );
+    assert!(
+        e.contains("known frames: base_link, camera, imu_link, map, odom"),
+        "{e}"
+    );
     // An Imu whose orientation is marked unavailable (REP 145) as the attitude source.
-    let e = failure("tf_imu", "[base_source]\nkind = \"tf\"\nattitude = \"imu\"\n");
-    assert!(e.contains("/imu") && e.contains("orientation_covariance[0] = -1"), "{e}");
+    let e = failure(
+        "tf_imu",
+        "[base_source]\nkind = \"tf\"\nattitude = \"imu\"\n",
+    );
+    assert!(
+        e.contains("/imu") && e.contains("orientation_covariance[0] = -1"),
+        "{e}"
+    );
     // A protobuf wrench schema without `torque`.
     let e = failure("proto_missing", "");
     assert!(
         e.contains("grapple_user.WrenchNoTorque") && e.contains("no field `torque`"),
         "{e}"
     );
-    assert!(e.contains("/wrist/wrench") || e.contains("/object/contact_wrench"), "{e}");
+    assert!(
+        e.contains("/wrist/wrench") || e.contains("/object/contact_wrench"),
+        "{e}"
+    );
+}
+
+/// `inspect --suggest-mapping` on each of the five files gives a mapping that, passed
+/// back, identifies identically (bit for bit) to the automatic choice.
+#[test]
+fn suggested_mappings_identify_like_the_automatic_choice() {
+    let Some(dir) = files() else { return };
+    let [(_, exact), _] = configs();
+    for way in WAYS {
+        let file = dir.join(format!("{way}.mcap"));
+        let o = Command::new(env!("CARGO_BIN_EXE_grapple"))
+            .args(["inspect", "--suggest-mapping"])
+            .arg(&file)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let toml = String::from_utf8(o.stdout).unwrap();
+        assert!(
+            toml.contains("[joints]") && toml.contains("names = "),
+            "{toml}"
+        );
+        let map = dir.join(format!("{way}.suggested.toml"));
+        std::fs::write(&map, &toml).unwrap();
+        let (auto, _) = estimates(&file, exact.clone(), None);
+        let (mapped, _) = estimates(&file, exact.clone(), Some(map));
+        assert_eq!(auto, mapped, "{way}: {toml}");
+        eprintln!(
+            "{way}: suggested mapping identifies identically ({} lanes)",
+            auto.len()
+        );
+    }
 }

@@ -265,7 +265,7 @@ impl AlignedFile {
             let diff = src.differentiated();
             if sourced && !diff.is_empty() {
                 self.aligner.report_mut().notes.push(format!(
-                    "base {} from differentiating the {} (no topic records it): 13-point finite differences on the stamps, exact on smooth noise-free motion, noise amplified about 1.5/period",
+                    "base {} from differentiating the {} (no topic records it): 13-point finite differences on the stamps, exact on smooth noise-free motion, white position noise amplified 1.28/period",
                     diff.join(" and "),
                     if b.kind == BaseKind::Tf { "TF pose" } else { "pose" }
                 ));

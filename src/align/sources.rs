@@ -15,7 +15,7 @@
 //!   `2 vec(q* dq/dt)` by a 13-point finite-difference stencil on the samples' own stamps
 //!   (Fornberg weights; central inside, one-sided at the ends), which is exact to
 //!   about 1e-12 for motions well below the sample rate, and passes noise through
-//!   amplified (about `1.5 / period` on white position noise). Reported in the run's notes.
+//!   amplified (`1.28 / period` on white position noise inside, more at the ends). Reported in the run's notes.
 
 use crate::io::decode::{ImuSample, StampedPose, StampedTwist, Transform};
 use crate::io::mapping::{AttitudeSource, BaseKind, BaseSpec};

@@ -34,7 +34,8 @@ pub enum TimeSource {
 pub struct TopicEntry {
     /// Topic name.
     pub topic: String,
-    /// Expected `header.frame_id` (informational; reported by inspect).
+    /// Expected `header.frame_id`. Wrist and contact, when the recording has transforms:
+    /// the frame the wrench is moved into (`align::sources`); otherwise informational.
     #[serde(default)]
     pub frame: Option<String>,
     /// Expected `child_frame_id` (odometry only; informational).

@@ -65,7 +65,7 @@ pub enum PipelineError {
         /// File.
         file: String,
         /// Cause.
-        source: SourceError,
+        source: Box<SourceError>,
     },
 }
 
@@ -239,8 +239,10 @@ impl AlignedFile {
             }
         }
         for topic in plan.keys() {
-            if let Some(c) = refs.iter().find(|c| c.topic == *topic) {
-                if let Err(e) = ChannelDecoder::new(c) {
+            if let Some(c) = refs.iter().find(|c| c.topic == *topic)
+                && let Err(e) = ChannelDecoder::new(c)
+            {
+                {
                     return Err(PipelineError::Schema {
                         file: self.file.clone(),
                         topic: c.topic.clone(),
@@ -373,7 +375,7 @@ impl AlignedFile {
         let file = &self.file;
         let fail = |source| PipelineError::Source {
             file: file.clone(),
-            source,
+            source: Box::new(source),
         };
         match (state.feed, d) {
             (Feed::Role(role), Message::Telemetry(mut d)) => {
@@ -431,7 +433,7 @@ impl AlignedFile {
         if let Some(src) = self.sources.as_mut() {
             src.finish().map_err(|source| PipelineError::Source {
                 file: self.file.clone(),
-                source,
+                source: Box::new(source),
             })?;
             while let Some((tb, b)) = src.pop() {
                 self.aligner.push(Role::Base, tb, &Payload::Base(b));

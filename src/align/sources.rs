@@ -42,7 +42,7 @@ pub enum SourceError {
         /// What was looked up (`base pose world -> base_link`, `topic /wrist/wrench`).
         what: String,
         /// Cause.
-        source: TfError,
+        source: Box<TfError>,
     },
     /// A message has an unusable frame or field.
     #[error("topic `{topic}`: {reason}")]
@@ -227,7 +227,7 @@ impl Sources {
                                 "base pose `{world}` -> `{}` from {}",
                                 self.spec.base_frame, self.topics.tf
                             ),
-                            source,
+                            source: Box::new(source),
                         });
                     }
                     break;
@@ -355,7 +355,7 @@ impl Sources {
                         "base pose `{world}` -> `{}` from {}",
                         self.spec.base_frame, self.topics.tf
                     ),
-                    source,
+                    source: Box::new(source),
                 });
             }
         }
@@ -540,7 +540,7 @@ impl Sources {
             Err(source) => {
                 return Err(SourceError::Tf {
                     what: format!("topic `{topic}` (header.frame_id `{from}`, wanted `{to}`)"),
-                    source,
+                    source: Box::new(source),
                 });
             }
         };

@@ -359,10 +359,10 @@ fn note_frames(r: &mut ChannelReport, d: &Message, kind: MsgKind, tree: &mut TfT
     };
     match d {
         Message::Telemetry(t) => {
-            if let crate::telemetry::Payload::Joints(j) = &t.payload {
-                if r.joint_names.is_none() {
-                    r.joint_names = Some(j.names.clone());
-                }
+            if let crate::telemetry::Payload::Joints(j) = &t.payload
+                && r.joint_names.is_none()
+            {
+                r.joint_names = Some(j.names.clone());
             }
             match (&t.frame_id, &t.child_frame_id) {
                 (Some(f), Some(c)) => add(format!("{f}->{c}")),

@@ -79,7 +79,7 @@ fn has(d: &MessageDescriptor, f: &str) -> bool {
 /// The kind of the protobuf message `schema` described by `data` (see the module docs).
 pub fn kind_of(schema: &str, data: &[u8]) -> Option<MsgKind> {
     let d = descriptor(schema, data).ok()?;
-    Some(guess(&d)?)
+    guess(&d)
 }
 
 fn guess(d: &MessageDescriptor) -> Option<MsgKind> {

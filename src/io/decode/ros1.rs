@@ -311,3 +311,49 @@ pub fn decode(kind: MsgKind, data: &[u8]) -> Result<Message, Ros1Error> {
         }
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn wrench_bytes() -> Vec<u8> {
+        let mut b = Vec::new();
+        b.extend(7u32.to_le_bytes()); // seq
+        b.extend(12u32.to_le_bytes()); // sec
+        b.extend(5u32.to_le_bytes()); // nsec
+        b.extend(9u32.to_le_bytes());
+        b.extend(b"ft_sensor");
+        for x in [1.0f64, 2.0, 3.0, -0.5, 0.25, 0.125] {
+            b.extend(x.to_le_bytes());
+        }
+        b
+    }
+
+    #[test]
+    fn wrench_reads_and_every_truncation_is_an_error_naming_the_field() {
+        let b = wrench_bytes();
+        let Message::Telemetry(d) = decode(MsgKind::Wrench, &b).unwrap() else {
+            panic!()
+        };
+        assert_eq!(d.stamp_ns, Some(12_000_000_005));
+        assert_eq!(d.frame_id.as_deref(), Some("ft_sensor"));
+        let Payload::Wrench(w) = d.payload else {
+            panic!()
+        };
+        assert_eq!(w.torque, Vector3::new(-0.5, 0.25, 0.125));
+        for n in 0..b.len() {
+            let e = decode(MsgKind::Wrench, &b[..n]).unwrap_err().to_string();
+            assert!(
+                e.contains("geometry_msgs/msg/WrenchStamped (ros1)") && e.contains('`'),
+                "{e}"
+            );
+        }
+        // A huge string length cannot allocate: it is checked against the bytes left.
+        let mut bad = b.clone();
+        bad[12..16].copy_from_slice(&u32::MAX.to_le_bytes());
+        assert!(decode(MsgKind::Wrench, &bad).is_err());
+        for kind in MsgKind::ALL {
+            let _ = decode(kind, &b);
+        }
+    }
+}

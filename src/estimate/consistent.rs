@@ -9,7 +9,9 @@
 //! `1/m = exp(phi_0)`, `a = phi_1..3` and `Sigma = L L^T` with `L` lower triangular
 //! (`phi_4..9`), so every `phi` is a physical body. The diagonal of `L` is left signed
 //! rather than logarithmic, so that a body on the boundary (a thin plate, `Sigma` singular)
-//! is reached exactly instead of approached for ever. The LS cost
+//! is reached instead of approached for ever; a floor of `1e-9 tr(Sigma)` on `Sigma`'s
+//! eigenvalues ([`ETA`]) keeps the inertia strictly positive definite, so a degenerate
+//! optimum (a rod, a point) is never returned as one. The LS cost
 //! `theta^T N theta - 2 r^T theta` over the accumulated normal equations is then minimised
 //! over `phi` by Levenberg-Marquardt. The problem is convex in `theta` and the factorised
 //! form has full rank, so its minimum is the global one; and when the unconstrained LS
@@ -98,8 +100,7 @@ fn second_moment(i: &Matrix3<f64>) -> Matrix3<f64> {
 
 /// `theta = [1/m, a, I#]` of the factorised parameters `phi`.
 fn theta_of(phi: &Vec10) -> Vec10 {
-    let l = lower(phi);
-    let sigma = l * l.transpose();
+    let sigma = sigma_of(&lower(phi));
     let i = Matrix3::identity() * sigma.trace() - sigma;
     let iv = inertia_to_vector(&i);
     let mut th = Vec10::zeros();
@@ -107,6 +108,18 @@ fn theta_of(phi: &Vec10) -> Vec10 {
     th.fixed_rows_mut::<3>(1).copy_from(&phi.fixed_rows::<3>(1));
     th.fixed_rows_mut::<6>(4).copy_from(&iv);
     th
+}
+
+/// Relative floor of the second moment's eigenvalues: `Sigma = L L^T + ETA tr(L L^T) 1`.
+/// It keeps the inertia strictly positive definite and the triangle inequality strict
+/// (a rod or a point mass, two or three zero eigenvalues of `L L^T`, is not a body the
+/// verdict accepts), while a plate lands on its face of the boundary to 1e-9.
+const ETA: f64 = 1e-9;
+
+/// `Sigma = L L^T + ETA tr(L L^T) 1`.
+fn sigma_of(l: &Matrix3<f64>) -> Matrix3<f64> {
+    let s = l * l.transpose();
+    s + Matrix3::identity() * (ETA * s.trace())
 }
 
 /// The lower-triangular factor `L` held in `phi_4..9` (row by row).
@@ -132,7 +145,8 @@ fn jacobian(phi: &Vec10) -> Mat10 {
     for (c, &(p, q)) in L_ENTRIES.iter().enumerate() {
         let mut e = Matrix3::zeros();
         e[(p, q)] = 1.0;
-        let d_sigma = e * l.transpose() + l * e.transpose();
+        let d_s = e * l.transpose() + l * e.transpose();
+        let d_sigma = d_s + Matrix3::identity() * (ETA * d_s.trace());
         let d_i = Matrix3::identity() * d_sigma.trace() - d_sigma;
         j.fixed_view_mut::<6, 1>(4, 4 + c)
             .copy_from(&inertia_to_vector(&d_i));
@@ -148,7 +162,10 @@ fn start(theta: &Vec10) -> Vec10 {
     phi.fixed_rows_mut::<3>(1)
         .copy_from(&theta.fixed_rows::<3>(1));
     let i = inertia_from_vector(&theta.fixed_rows::<6>(4).into_owned());
-    let eig = second_moment(&i).symmetric_eigen();
+    // L L^T = Sigma - ETA tr(L L^T) 1, with tr(L L^T) = tr(Sigma) / (1 + 3 ETA).
+    let sigma = second_moment(&i);
+    let shift = ETA * sigma.trace() / (1.0 + 3.0 * ETA);
+    let eig = (sigma - Matrix3::identity() * shift).symmetric_eigen();
     let floor = 1e-6 * eig.eigenvalues.amax().max(f64::MIN_POSITIVE);
     let d = eig.eigenvalues.map(|v| v.max(floor));
     let sigma = eig.eigenvectors * Matrix3::from_diagonal(&d) * eig.eigenvectors.transpose();
@@ -307,5 +324,19 @@ mod tests {
             assert!((e[9] - 30.0).abs() < 0.5, "seed {seed}: Izz {}", e[9]);
         }
         assert!(outside >= 3, "only {outside} LS estimates were outside");
+    }
+
+    /// Data of a point mass (no inertia at all, outside the strict physical set): the
+    /// estimate is still a body the verdict accepts, with inertia near zero.
+    #[test]
+    fn a_degenerate_optimum_is_still_a_body() {
+        let truth = body([0.0; 6]);
+        for seed in 0..5 {
+            let mut est = ConsistentLs::new(LsConfig::default());
+            feed(&mut est, &truth, 0.05, seed);
+            let e = Vec10::from_iterator(est.estimate().iter().copied());
+            assert!(is_physical(e.as_slice()), "seed {seed}: {e}");
+            assert!(e.rows(4, 6).amax() < 0.1, "seed {seed}: {e}");
+        }
     }
 }

@@ -34,6 +34,8 @@ pub struct BatchItem {
     pub summary: Vec<SummaryRow>,
     /// Windows processed.
     pub windows: u64,
+    /// What data was lost (damaged chunks skipped, truncation), `None` for a complete read.
+    pub data_lost: Option<String>,
 }
 
 /// Why a runner failed on one recording (its text goes into the status table).
@@ -95,10 +97,33 @@ pub fn identify_into(
             path.display()
         );
     }
+    for l in &outcome.lost {
+        eprintln!("warning: {l}");
+    }
     Ok(BatchItem {
+        data_lost: data_lost(&outcome),
         summary: outcome.summary,
         windows: outcome.report.windows,
     })
+}
+
+/// What a lossy run lost, in a few words (`2 damaged chunks skipped (4310 messages lost);
+/// truncated at byte N`), `None` for a complete read.
+pub fn data_lost(o: &crate::run::Outcome) -> Option<String> {
+    let mut parts = Vec::new();
+    if !o.lost.is_empty() {
+        let known: u64 = o.lost.iter().filter_map(|l| l.messages).sum();
+        let unknown = o.lost.iter().any(|l| l.messages.is_none());
+        parts.push(format!(
+            "{} damaged chunk(s) skipped ({known}{} messages lost)",
+            o.lost.len(),
+            if unknown { "+" } else { "" }
+        ));
+    }
+    if let Some(at) = o.stopped_at {
+        parts.push(format!("truncated at byte {at}"));
+    }
+    (!parts.is_empty()).then(|| parts.join("; "))
 }
 
 /// One line of the status table.
@@ -112,6 +137,8 @@ pub struct RecordingStatus {
     pub ok: bool,
     /// The error, when it failed.
     pub error: Option<String>,
+    /// What data was lost, when the run succeeded on a damaged or truncated recording.
+    pub data_lost: Option<String>,
     /// Windows processed (0 on failure).
     pub windows: u64,
     /// Wall time of the run, s.
@@ -227,6 +254,7 @@ fn run_one(
                 path: path.to_path_buf(),
                 ok: true,
                 error: None,
+                data_lost: item.data_lost,
                 windows: item.windows,
                 seconds,
             },
@@ -238,6 +266,7 @@ fn run_one(
                 path: path.to_path_buf(),
                 ok: false,
                 error: Some(e),
+                data_lost: None,
                 windows: 0,
                 seconds,
             },

@@ -6,8 +6,12 @@ use clap::Parser;
 
 fn main() {
     let args = cli::Cli::parse();
-    if let Err(e) = cli::run(args) {
-        eprintln!("grapple: {e:#}");
-        std::process::exit(1);
+    match cli::run(args) {
+        Ok(cli::Exit::Complete) => {}
+        Ok(cli::Exit::Lossy) => std::process::exit(cli::EXIT_LOSSY),
+        Err(e) => {
+            eprintln!("grapple: {e:#}");
+            std::process::exit(1);
+        }
     }
 }

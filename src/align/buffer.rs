@@ -91,6 +91,9 @@ pub(crate) struct RoleStream {
     window_ns: u64,
     gap_factor: f64,
     max_raw: usize,
+    /// A hole in the input (a lost chunk) after this time: the next sample past it starts
+    /// a new segment; the text says what was lost.
+    hole: Option<(u64, String)>,
 }
 
 impl RoleStream {
@@ -108,6 +111,15 @@ impl RoleStream {
             window_ns,
             gap_factor,
             max_raw,
+            hole: None,
+        }
+    }
+
+    /// Marks a hole in the input after the newest sample pushed so far (`what`: the lost
+    /// chunk): the samples either side are not bridged.
+    pub fn mark_hole(&mut self, what: &str) {
+        if let Some(n) = self.newest {
+            self.hole = Some((n, what.to_string()));
         }
     }
 
@@ -184,11 +196,24 @@ impl RoleStream {
                         self.spacings = Vec::new();
                     }
                 }
-                if let Some(p) = self.period_ns
-                    && dt as f64 > self.gap_factor * p as f64
-                {
+                let hole = match &self.hole {
+                    Some((h, what)) if prev <= *h && t > *h => Some(what.clone()),
+                    _ => None,
+                };
+                if hole.is_some() {
+                    self.hole = None;
+                }
+                let long = self
+                    .period_ns
+                    .is_some_and(|p| dt as f64 > self.gap_factor * p as f64);
+                if long || hole.is_some() {
                     self.seg += 1;
-                    let detail = || format!("{:.6} s without samples", dt as f64 * 1e-9);
+                    let detail = || match &hole {
+                        Some(what) => {
+                            format!("{:.6} s without samples ({what})", dt as f64 * 1e-9)
+                        }
+                        None => format!("{:.6} s without samples", dt as f64 * 1e-9),
+                    };
                     rep.record_with(EventKind::Gap, self.role, prev, detail);
                 }
             }

@@ -197,6 +197,15 @@ impl Aligner {
             + self.ready.len()
     }
 
+    /// Marks a hole in the input (a chunk the reader skipped, described by `what`): in
+    /// every role the samples pushed so far and those after are not bridged (a gap, a new
+    /// segment).
+    pub fn mark_hole(&mut self, what: &str) {
+        for s in &mut self.streams {
+            s.mark_hole(what);
+        }
+    }
+
     /// Next ready aligned sample, if any.
     pub fn pop(&mut self) -> Option<AlignedSample> {
         self.ready.pop_front()

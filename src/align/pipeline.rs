@@ -4,7 +4,9 @@
 use super::{AlignConfig, AlignReport, AlignedSample, Aligner, EventKind};
 use crate::io::json::{decode_any, normalize_schema_name};
 use crate::io::mapping::{Mapping, MappingError, RoleMap, TimeSource, resolve};
-use crate::io::mcap_read::{ChannelInfo, McapReader, Messages, RawMessage, ReadError, ReadOptions};
+use crate::io::mcap_read::{
+    ChannelInfo, LostChunk, McapReader, Messages, RawMessage, ReadError, ReadOptions,
+};
 use crate::io::ros2::KNOWN_SCHEMAS;
 use crate::telemetry::Role;
 use std::collections::{BTreeMap, VecDeque};
@@ -13,7 +15,7 @@ use std::path::Path;
 /// Options of [`align_file`].
 #[derive(Debug, Clone, Default)]
 pub struct FileAlignOptions {
-    /// Reader options (lenient CRC handling, forced linear scan).
+    /// Reader options (strict stop at the first damaged chunk, forced linear scan).
     pub read: ReadOptions,
     /// Topic mapping (`None`: roles by message type).
     pub mapping: Option<Mapping>,
@@ -128,6 +130,8 @@ pub struct AlignedFile {
     held: VecDeque<RawMessage>,
     aligner: Aligner,
     stopped_at: Option<u64>,
+    /// Lost chunks already marked as holes in the aligner.
+    holes: usize,
     done: bool,
 }
 
@@ -151,6 +155,7 @@ pub fn align_file(
         held: VecDeque::new(),
         aligner,
         stopped_at: None,
+        holes: 0,
         done: false,
     };
     let channels = reader.summary_channels();
@@ -174,6 +179,23 @@ impl AlignedFile {
     /// Byte offset where reading of a truncated file stopped.
     pub fn stopped_at(&self) -> Option<u64> {
         self.stopped_at
+    }
+
+    /// The chunks the reader skipped (damaged), so far; complete once the iterator ended.
+    pub fn lost(&self) -> &[LostChunk] {
+        self.messages.lost()
+    }
+
+    /// Marks the chunks lost since the last call as holes in the aligner.
+    fn mark_holes(&mut self) {
+        let lost = self.messages.lost();
+        if lost.len() > self.holes {
+            for l in &lost[self.holes..] {
+                let what = format!("chunk at byte {} lost", l.offset);
+                self.aligner.mark_hole(&what);
+            }
+            self.holes = lost.len();
+        }
     }
 
     fn resolve(&mut self, channels: &[std::sync::Arc<ChannelInfo>]) -> Result<(), PipelineError> {
@@ -274,7 +296,11 @@ impl AlignedFile {
     }
 
     fn pull(&mut self) -> Result<bool, PipelineError> {
-        match self.messages.next() {
+        let next = self.messages.next();
+        if self.roles.is_some() {
+            self.mark_holes();
+        }
+        match next {
             Some(Ok(m)) => {
                 if self.roles.is_some() {
                     self.feed(&m);
@@ -304,6 +330,7 @@ impl AlignedFile {
         while let Some(m) = self.held.pop_front() {
             self.feed(&m);
         }
+        self.mark_holes();
         Ok(())
     }
 }
@@ -328,6 +355,9 @@ impl Iterator for AlignedFile {
                     }
                     for w in self.messages.warnings() {
                         self.aligner.report_mut().notes.push(w.clone());
+                    }
+                    for l in self.messages.lost() {
+                        self.aligner.report_mut().notes.push(l.to_string());
                     }
                     self.aligner.finish();
                     self.done = true;

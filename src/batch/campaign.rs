@@ -209,6 +209,7 @@ pub fn write_tables(
         text("path"),
         field("ok", DataType::Boolean, false, "", ""),
         field("error", DataType::Utf8, true, "", ""),
+        field("data_lost", DataType::Utf8, true, "", ""),
         field("windows", DataType::Int64, false, "1", ""),
         field("seconds", DataType::Float64, false, "s", ""),
     ]);
@@ -219,7 +220,8 @@ pub fn write_tables(
             row.str(&s.recording)
                 .str(&s.path.display().to_string())
                 .bool(s.ok)
-                .opt_str(s.error.as_deref());
+                .opt_str(s.error.as_deref())
+                .opt_str(s.data_lost.as_deref());
             row.i64(s.windows as i64).f64(s.seconds);
         })
         .map_err(table_err)?;
@@ -246,11 +248,12 @@ pub fn markdown(
         ok,
         status.len() - ok
     );
-    s += "## Status\n\n| recording | status | error | windows | seconds |\n|---|---|---|---|---|\n";
+    s += "## Status\n\n| recording | status | error or data lost | windows | seconds |\n|---|---|---|---|---|\n";
     for r in status {
         let err = r
             .error
             .as_deref()
+            .or(r.data_lost.as_deref())
             .unwrap_or("")
             .replace('|', "\\|")
             .replace('\n', " ");
@@ -258,7 +261,11 @@ pub fn markdown(
             s,
             "| {} | {} | {} | {} | {:.2} |",
             r.recording,
-            if r.ok { "ok" } else { "failed" },
+            match (r.ok, &r.data_lost) {
+                (false, _) => "failed",
+                (true, Some(_)) => "lossy",
+                (true, None) => "ok",
+            },
             err,
             r.windows,
             r.seconds

@@ -1,7 +1,8 @@
 //! `grapple identify`: the arguments as [`RunOptions`], and the Table 6 print (or JSON).
 
-use super::IdentifyArgs;
+use super::{Exit, IdentifyArgs};
 use grapple::identify::summary::render_table;
+use grapple::io::mcap_read::LostChunk;
 use grapple::run::{ConfigSource, Outcome, RunOptions, Sinks, identify_recording};
 use std::path::Path;
 
@@ -23,7 +24,7 @@ fn options(a: &IdentifyArgs) -> RunOptions {
         },
         model: a.model.clone(),
         mapping: a.mapping.clone(),
-        lenient: a.lenient,
+        strict: a.strict,
         from: a.from,
         to: a.to,
         last: a.last,
@@ -38,14 +39,15 @@ fn options(a: &IdentifyArgs) -> RunOptions {
 }
 
 /// Runs `grapple identify`.
-pub fn run(a: &IdentifyArgs) -> anyhow::Result<()> {
+pub fn run(a: &IdentifyArgs) -> anyhow::Result<Exit> {
     let format = if a.json { Format::Json } else { Format::Table };
     report(&a.file, &options(a), format)
 }
 
 /// Identifies `file` and prints the outcome in `format`; a run that stopped part way or
-/// formed no window prints what it has, then fails.
-pub fn report(file: &Path, options: &RunOptions, format: Format) -> anyhow::Result<()> {
+/// formed no window prints what it has, then fails. Each damaged chunk skipped, and a
+/// truncation, is one warning line on stderr; the run is then [`Exit::Lossy`].
+pub fn report(file: &Path, options: &RunOptions, format: Format) -> anyhow::Result<Exit> {
     let (outcome, error) = match identify_recording(file, options) {
         Ok(o) => (o, None),
         Err(e) => match e.partial() {
@@ -66,9 +68,26 @@ pub fn report(file: &Path, options: &RunOptions, format: Format) -> anyhow::Resu
             outcome.file.display()
         );
     }
+    for l in &outcome.lost {
+        eprintln!("warning: {l}{}", seconds_into(&outcome, l));
+    }
     match error {
         Some(e) => Err(anyhow::Error::msg(e.to_string())),
-        None => Ok(()),
+        None if outcome.is_lossy() => Ok(Exit::Lossy),
+        None => Ok(Exit::Complete),
+    }
+}
+
+/// ` (12.300 .. 14.625 s into the recording)` for a lost chunk with a known time range,
+/// measured from the recording's first message.
+fn seconds_into(o: &Outcome, l: &LostChunk) -> String {
+    match o.facts.span_ns {
+        Some((first, _)) if l.end_ns >= l.start_ns && l.start_ns >= first => format!(
+            " ({:.3} .. {:.3} s into the recording)",
+            (l.start_ns - first) as f64 * 1e-9,
+            (l.end_ns - first) as f64 * 1e-9
+        ),
+        _ => String::new(),
     }
 }
 
@@ -94,6 +113,10 @@ fn json(o: &Outcome) -> serde_json::Value {
             })
         }).collect::<Vec<_>>(),
         "ill_conditioned": report.ill_conditioned,
+        "complete": !o.is_lossy(),
+        "lost_chunks": o.lost,
+        "messages_lost": o.lost.iter().filter_map(|l| l.messages).sum::<u64>(),
+        "truncated_at": o.stopped_at,
     })
 }
 

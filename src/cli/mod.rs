@@ -111,8 +111,12 @@ pub struct IdentifyArgs {
     /// Topic mapping file (TOML).
     #[arg(long)]
     pub mapping: Option<PathBuf>,
-    /// Skip corrupt chunks with a warning instead of failing.
+    /// Stop at the first chunk that fails its CRC or decompression (exit 1) instead of
+    /// skipping it (the default: reported, exit 3).
     #[arg(long)]
+    pub strict: bool,
+    /// Accepted for old scripts and ignored: skipping damaged chunks is the default now.
+    #[arg(long, hide = true, conflicts_with = "strict")]
     pub lenient: bool,
     /// Print JSON instead of the table.
     #[arg(long)]
@@ -153,11 +157,26 @@ pub struct DemoArgs {
     output: PathBuf,
 }
 
+/// How a command that did its job ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Exit {
+    /// Everything was read (exit status 0).
+    Complete,
+    /// Done, but data was lost: a damaged chunk skipped or a truncated file (exit status
+    /// [`EXIT_LOSSY`]).
+    Lossy,
+}
+
+/// Exit status of a run that finished on a damaged or truncated recording (1: failed,
+/// 2: bad command line).
+pub const EXIT_LOSSY: i32 = 3;
+
 /// Runs a parsed command line.
-pub fn run(cli: Cli) -> anyhow::Result<()> {
+pub fn run(cli: Cli) -> anyhow::Result<Exit> {
+    let done = |r: anyhow::Result<()>| r.map(|()| Exit::Complete);
     match cli.command {
-        Command::Simulate(a) => simulate::run(a),
-        Command::Inspect(a) => inspect::run(a),
+        Command::Simulate(a) => done(simulate::run(a)),
+        Command::Inspect(a) => done(inspect::run(a)),
         Command::Identify(a) => identify::run(&a),
         Command::Batch(a) => batch::run(a),
         Command::Demo(a) => demo(&a),
@@ -165,7 +184,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
 }
 
 /// `grapple demo`: the whole job on one recording into one folder.
-fn demo(a: &DemoArgs) -> anyhow::Result<()> {
+fn demo(a: &DemoArgs) -> anyhow::Result<Exit> {
     std::fs::create_dir_all(&a.output)?;
     let rrd = a.output.join("identify.rrd");
     let options = grapple::run::RunOptions {
@@ -177,7 +196,7 @@ fn demo(a: &DemoArgs) -> anyhow::Result<()> {
         progress: true,
         ..Default::default()
     };
-    identify::report(&a.file, &options, identify::Format::Table)?;
+    let exit = identify::report(&a.file, &options, identify::Format::Table)?;
     println!("demo: wrote {}", a.output.display());
     println!("  Rerun recording: {}", rrd.display());
     println!("  Parquet tables:  {}", a.output.join("tables").display());
@@ -185,5 +204,5 @@ fn demo(a: &DemoArgs) -> anyhow::Result<()> {
         "  report:          {}",
         a.output.join("report/summary.md").display()
     );
-    Ok(())
+    Ok(exit)
 }

@@ -3,10 +3,15 @@
 //!
 //! Streaming: messages come out chunk by chunk; the reader holds the decompressed records
 //! of the chunks that overlap in time (usually one), never the whole file. Chunk CRCs are
-//! checked; a mismatch is an error naming the chunk's offset and time range, or in
-//! `lenient` mode a warning and the chunk skipped. A truncated file yields every complete
-//! message before the cut, then one [`ReadError::Truncated`] naming the byte offset where
-//! reading stopped.
+//! checked. By default a chunk that fails its CRC or its decompression is skipped and
+//! described by a [`LostChunk`] (file, byte offset, log-time range, messages lost, from the
+//! message index) in [`Messages::lost`]; reading goes on with the next chunk (indexed:
+//! through the chunk index; linear: by the record length, or by resynchronising on the
+//! next valid record when the length itself is damaged, see `loss.rs`). With
+//! [`ReadOptions::strict`] the first damaged chunk is an error naming its offset and time
+//! range. A summary whose CRC does not match is not trusted (linear scan instead). A
+//! truncated file yields every complete message before the cut, then one
+//! [`ReadError::Truncated`] naming the byte offset where reading stopped.
 //!
 //! Ordering: in indexed mode messages come in log-time order (a merge over overlapping
 //! chunks); in linear mode each chunk's messages are sorted by log time and chunks come in
@@ -14,6 +19,7 @@
 
 mod attach;
 mod indexed;
+mod loss;
 mod scan;
 
 use std::collections::BTreeMap;
@@ -23,6 +29,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 pub use indexed::IndexedMessages;
+pub use loss::LostChunk;
 pub use scan::LinearMessages;
 
 /// The 8-byte MCAP magic that opens and closes a file.
@@ -31,8 +38,9 @@ pub const MAGIC: &[u8; 8] = b"\x89MCAP0\r\n";
 /// How the reader behaves on damaged input.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct ReadOptions {
-    /// Skip chunks whose CRC does not match (with a warning) instead of failing.
-    pub lenient: bool,
+    /// Stop at the first chunk that fails its CRC or decompression (an error) instead of
+    /// skipping it (the default, which reports it in [`Messages::lost`]).
+    pub strict: bool,
     /// Ignore the summary and scan linearly even when the file has an index.
     pub force_linear: bool,
 }
@@ -194,6 +202,8 @@ pub struct McapReader {
     file_len: u64,
     options: ReadOptions,
     summary: Option<indexed::SummaryData>,
+    /// Why the summary was not used, when it fails its CRC.
+    summary_note: Option<String>,
 }
 
 impl McapReader {
@@ -215,16 +225,20 @@ impl McapReader {
         } else if &magic != MAGIC {
             return Err(ReadError::NotMcap { file: path });
         }
+        let mut summary_note = None;
         let summary = if options.force_linear {
             None
         } else {
-            indexed::read_summary(&mut file, file_len).ok().flatten()
+            indexed::read_summary(&mut file, file_len, &mut summary_note)
+                .ok()
+                .flatten()
         };
         Ok(Self {
             path,
             file_len,
             options,
             summary,
+            summary_note,
         })
     }
 
@@ -294,7 +308,7 @@ impl McapReader {
             source,
         };
         let file = File::open(&self.path).map_err(io)?;
-        Ok(match &self.summary {
+        let mut messages = match &self.summary {
             Some(s) if !s.chunks.is_empty() => Messages::Indexed(IndexedMessages::new(
                 file,
                 self.path.clone(),
@@ -307,7 +321,11 @@ impl McapReader {
                 self.file_len,
                 self.options,
             )),
-        })
+        };
+        if let (Some(note), Messages::Linear(m)) = (&self.summary_note, &mut messages) {
+            m.warnings.push(format!("{}: {note}", self.path.display()));
+        }
+        Ok(messages)
     }
 }
 
@@ -322,11 +340,19 @@ pub enum Messages {
 }
 
 impl Messages {
-    /// Warnings so far (skipped chunks in lenient mode, unknown records).
+    /// Warnings so far (unknown channels, an untrusted summary, damaged index records).
     pub fn warnings(&self) -> &[String] {
         match self {
             Messages::Indexed(m) => &m.warnings,
             Messages::Linear(m) => &m.warnings,
+        }
+    }
+
+    /// The chunks (or damaged stretches) skipped so far, in the order met.
+    pub fn lost(&self) -> &[LostChunk] {
+        match self {
+            Messages::Indexed(m) => &m.lost,
+            Messages::Linear(m) => &m.lost,
         }
     }
 

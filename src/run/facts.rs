@@ -33,8 +33,9 @@ impl RecordingFacts {
     }
 }
 
-/// Reads the model attachment, scenario metadata, truth and time span of a recording.
-pub fn recording_facts(path: &Path, lenient: bool) -> Result<RecordingFacts, RunError> {
+/// Reads the model attachment, scenario metadata, truth and time span of a recording
+/// (`strict`: a damaged chunk among the first messages is an error, else it is skipped).
+pub fn recording_facts(path: &Path, strict: bool) -> Result<RecordingFacts, RunError> {
     let read = |error| RunError::Read {
         file: path.to_path_buf(),
         error,
@@ -42,7 +43,7 @@ pub fn recording_facts(path: &Path, lenient: bool) -> Result<RecordingFacts, Run
     let reader = McapReader::open(
         path,
         ReadOptions {
-            lenient,
+            strict,
             ..Default::default()
         },
     )

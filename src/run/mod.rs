@@ -25,7 +25,7 @@ use crate::identify::condition::Conditioner;
 use crate::identify::summary::SummaryBuilder;
 use crate::identify::{Fanout, Identifier, IdentifyConfig, Preset, RunReport, Sink, SummaryRow};
 use crate::io::mapping::Mapping;
-use crate::io::mcap_read::ReadOptions;
+use crate::io::mcap_read::{LostChunk, ReadOptions};
 use crate::model::{RobotModel, load_model};
 use crate::sink::parquet::ParquetSink;
 use crate::sink::report::{ReportSeries, write_report};
@@ -95,8 +95,9 @@ pub struct RunOptions {
     pub model: Option<PathBuf>,
     /// Topic mapping file (TOML).
     pub mapping: Option<PathBuf>,
-    /// Skip corrupt chunks with a warning instead of failing.
-    pub lenient: bool,
+    /// Stop at the first damaged chunk (an error, [`RunError::Interrupted`]) instead of
+    /// skipping it and reporting it in [`Outcome::lost`].
+    pub strict: bool,
     /// Identify from this time on, s after the first aligned sample (earlier samples are
     /// read but not used).
     pub from: Option<f64>,
@@ -121,7 +122,7 @@ impl Default for RunOptions {
             config: ConfigSource::default(),
             model: None,
             mapping: None,
-            lenient: false,
+            strict: false,
             from: None,
             to: None,
             last: None,
@@ -157,6 +158,9 @@ pub struct Outcome {
     /// Byte offset where reading of a truncated file stopped; the results cover the data
     /// before it.
     pub stopped_at: Option<u64>,
+    /// The damaged chunks skipped (file, byte offset, log-time range, messages lost); the
+    /// aligner marked each as a gap.
+    pub lost: Vec<LostChunk>,
     /// Sinks that could not do their part (the run went on without them).
     pub warnings: Vec<String>,
 }
@@ -169,7 +173,14 @@ impl Outcome {
             report: &self.report,
             align_report: self.align.to_text(),
             topics: self.topics.clone(),
+            lost: &self.lost,
+            stopped_at: self.stopped_at,
         }
+    }
+
+    /// True when data was lost: a damaged chunk skipped or the file truncated.
+    pub fn is_lossy(&self) -> bool {
+        !self.lost.is_empty() || self.stopped_at.is_some()
     }
 }
 
@@ -280,7 +291,7 @@ pub fn identify_recording_with(
     extra: &mut dyn Sink,
 ) -> Result<Outcome, RunError> {
     let file = source.to_path_buf();
-    let facts = recording_facts(source, options.lenient)?;
+    let facts = recording_facts(source, options.strict)?;
     let model = analysis_model(source, options, &facts)?;
     let (config, config_name) = resolve_config(source, options)?;
     let mut samples = open_aligned(source, options, &model)?;
@@ -322,6 +333,7 @@ pub fn identify_recording_with(
         align: samples.report().clone(),
         topics: role_topics(&samples),
         stopped_at: samples.stopped_at(),
+        lost: samples.lost().to_vec(),
         warnings: Vec::new(),
     };
     let mut warnings = Vec::new();
@@ -465,7 +477,7 @@ fn open_aligned(
     };
     let align = FileAlignOptions {
         read: ReadOptions {
-            lenient: options.lenient,
+            strict: options.strict,
             ..Default::default()
         },
         mapping,

@@ -5,6 +5,10 @@
 
 pub mod parquet;
 pub mod report;
+#[cfg(feature = "rerun")]
+pub mod rerun;
+#[cfg(not(feature = "rerun"))]
+#[path = "rerun_off.rs"]
 pub mod rerun;
 
 use crate::estimate::EstimatorKind;
@@ -85,6 +89,10 @@ pub struct RunResults<'a> {
     /// The topic each role was read from (`base` -> `/spacecraft/odom`), as resolved by the
     /// reader; empty when the run had no recording behind it.
     pub topics: BTreeMap<String, String>,
+    /// The damaged chunks the reader skipped.
+    pub lost: &'a [crate::io::mcap_read::LostChunk],
+    /// Byte offset where reading of a truncated recording stopped.
+    pub stopped_at: Option<u64>,
 }
 
 /// Where a rejected sample came from in the recording: topic and ROS 2 message field.

@@ -4,8 +4,8 @@
 //! * Streamed tables (`telemetry`, `estimates`, `residuals`, `events`, `identifiability`)
 //!   are written as the run goes: every [`ParquetOptions::batch_rows`] rows become one row
 //!   group, so memory does not grow with the recording.
-//! * End-of-run tables (`summary`, `rejections`, `ill_conditioned`) are written by
-//!   [`ParquetSink::finish`].
+//! * End-of-run tables (`summary`, `rejections`, `ill_conditioned`, `lost_chunks`) are
+//!   written by [`ParquetSink::finish`].
 //! * Units and frames are in the Arrow field metadata (`unit`, `frame`); the recording name,
 //!   its scenario and the run's settings are in the file key-value metadata (`grapple.*`).
 //! * Atomic: each file is written under a hidden temporary name in the same directory and
@@ -81,7 +81,7 @@ impl ExportSummary {
 }
 
 /// The names of all tables a [`ParquetSink`] writes, in order.
-pub const TABLES: [&str; 8] = [
+pub const TABLES: [&str; 9] = [
     "telemetry",
     "estimates",
     "residuals",
@@ -90,6 +90,7 @@ pub const TABLES: [&str; 8] = [
     "summary",
     "rejections",
     "ill_conditioned",
+    "lost_chunks",
 ];
 
 /// The file key-value metadata of a run: `grapple.recording`, `grapple.recording_path`,
@@ -242,6 +243,19 @@ impl ParquetSink {
                 row.str(r.method.name()).f64(r.from).f64(r.to).f64(r.worst);
             })?;
         }
+        let mut lost = self.table("lost_chunks", schema::lost_chunks())?;
+        let int = |v: u64| i64::try_from(v).unwrap_or(i64::MAX);
+        for l in results.lost {
+            lost.push(|row| {
+                row.str(&l.file.display().to_string())
+                    .i64(int(l.offset))
+                    .i64(int(l.length))
+                    .i64(int(l.start_ns))
+                    .i64(int(l.end_ns))
+                    .opt_i64(l.messages.map(int))
+                    .str(&l.reason);
+            })?;
+        }
         let mut out = ExportSummary::default();
         for t in [
             self.telemetry,
@@ -252,6 +266,7 @@ impl ParquetSink {
             summary,
             rejections,
             ill,
+            lost,
         ] {
             out.tables.push(t.finish()?);
         }

@@ -191,7 +191,34 @@ pub fn header_markdown(info: &RunInfo) -> String {
     s
 }
 
-/// The text of `summary.md` of one run, without the list of plots.
+/// The `## Data lost` section: one row per damaged chunk skipped (byte offset, log-time
+/// range in ns, messages lost, reason) and the truncation point; empty when nothing was.
+pub fn data_lost_markdown(results: &RunResults) -> String {
+    if results.lost.is_empty() && results.stopped_at.is_none() {
+        return String::new();
+    }
+    let mut s = String::from(
+        "\n## Data lost\n\nThe results cover the rest of the recording; each lost chunk is a gap on the aligned timeline.\n\n",
+    );
+    if !results.lost.is_empty() {
+        s += "| byte offset | bytes | first log time (ns) | last log time (ns) | messages lost | reason |\n|---|---|---|---|---|---|\n";
+        for l in results.lost {
+            let n = l.messages.map_or("unknown".to_string(), |n| n.to_string());
+            let _ = writeln!(
+                s,
+                "| {} | {} | {} | {} | {n} | {} |",
+                l.offset, l.length, l.start_ns, l.end_ns, l.reason
+            );
+        }
+    }
+    if let Some(at) = results.stopped_at {
+        let _ = writeln!(s, "\nThe file is truncated: reading stopped at byte {at}.");
+    }
+    s
+}
+
+/// The text of `summary.md` of one run, without the list of plots: header, counts, data
+/// lost, Table 6, rejections, ill-conditioned stretches, alignment, configuration.
 pub fn summary_markdown(info: &RunInfo, results: &RunResults) -> String {
     let r = results.report;
     let mut s = header_markdown(info);
@@ -202,6 +229,7 @@ pub fn summary_markdown(info: &RunInfo, results: &RunResults) -> String {
     );
     let total: usize = r.rejected_counts.values().sum();
     let _ = writeln!(s, "- rejected samples (spike filter): {total}");
+    s += &data_lost_markdown(results);
     s += "\n## Table 6: mean over the last span and error against truth\n\n";
     s += "Errors: relative to the true value for mass and principal inertias, to |a_U| for the centroid, to the largest principal inertia for products of inertia. ± is the 95% interval of the lane's estimate by batch means (one-step LS lanes: the spread of the estimates of consecutive recording segments). It covers random error only; a bias every segment shares, such as the momentum method's spacecraft-model error, is not in it.\n\n";
     if results.summary.is_empty() {

@@ -26,6 +26,7 @@ fn fake_runner(path: &Path, work: &Path) -> Result<BatchItem, RunnerError> {
     Ok(BatchItem {
         summary: synthetic::summary(SAMPLES),
         windows,
+        data_lost: None,
     })
 }
 

@@ -187,6 +187,8 @@ fn child_export(dir: &Path) {
             report: &report,
             align_report: String::new(),
             topics: Default::default(),
+            lost: &[],
+            stopped_at: None,
         })
         .unwrap();
         run += 1;
@@ -294,6 +296,8 @@ fn report_of_a_simulated_run() {
         report: &run.report,
         align_report: String::new(),
         topics: Default::default(),
+        lost: &[],
+        stopped_at: None,
     };
     let tables = pq.finish(&results).unwrap();
     assert_eq!(tables.rows("estimates"), Some(run.report.windows * 4));

@@ -132,7 +132,17 @@ fn read_all(path: &Path, options: ReadOptions) -> (usize, Option<ReadError>, Vec
             }
         }
     }
-    (n, err, msgs.warnings().to_vec())
+    let mut notes = msgs.warnings().to_vec();
+    notes.extend(msgs.lost().iter().map(|l| l.to_string()));
+    (n, err, notes)
+}
+
+/// The chunks the reader skipped in a full read of `path` with `options`.
+fn lost_of(path: &Path, options: ReadOptions) -> Vec<grapple::io::mcap_read::LostChunk> {
+    let reader = McapReader::open(path, options).expect("open");
+    let mut msgs = reader.messages().expect("iter");
+    for _ in msgs.by_ref() {}
+    msgs.lost().to_vec()
 }
 
 fn cut_offsets(bytes: &[u8], chunk_starts: &[u64]) -> Vec<usize> {
@@ -261,7 +271,7 @@ fn truncated_zstd_recovers_complete_chunks_and_whole_blocks() {
 }
 
 #[test]
-fn flipped_byte_gives_crc_error_and_lenient_skips_the_chunk() {
+fn flipped_byte_skips_the_chunk_and_strict_stops_there() {
     let dir = tempfile::tempdir().expect("tempdir");
     let path = dir.path().join("ok.mcap");
     for compression in [None, Some(mcap::Compression::Zstd)] {
@@ -283,7 +293,7 @@ fn flipped_byte_gives_crc_error_and_lenient_skips_the_chunk() {
         std::fs::write(&bad, &bytes).expect("write");
         for force_linear in [false, true] {
             let opts = ReadOptions {
-                lenient: false,
+                strict: true,
                 force_linear,
             };
             let reader = McapReader::open(&bad, opts).expect("open");
@@ -307,19 +317,26 @@ fn flipped_byte_gives_crc_error_and_lenient_skips_the_chunk() {
                 "{text}"
             );
             assert!(text.contains(&ci.message_start_time.to_string()), "{text}");
-            let (n, err, warnings) = read_all(
-                &bad,
-                ReadOptions {
-                    lenient: true,
-                    force_linear,
-                },
-            );
+            let skip = ReadOptions {
+                strict: false,
+                force_linear,
+            };
+            let (n, err, warnings) = read_all(&bad, skip);
             assert!(err.is_none(), "{err:?}");
             assert_eq!(n, 600 - skipped);
             assert!(
                 warnings.iter().any(|w| w.contains("skipped")),
                 "{warnings:?}"
             );
+            // The loss names the chunk, its log-time range and the messages lost (from
+            // the message index), in both modes.
+            let lost = lost_of(&bad, skip);
+            assert_eq!(lost.len(), 1, "{lost:?}");
+            assert_eq!(lost[0].offset, ci.chunk_start_offset);
+            assert_eq!(lost[0].messages, Some(skipped as u64));
+            assert_eq!(lost[0].start_ns, ci.message_start_time);
+            assert_eq!(lost[0].end_ns, ci.message_end_time);
+            assert_eq!(lost[0].file, bad);
         }
     }
 }
@@ -366,12 +383,12 @@ fn random_corruption_never_panics() {
                 b[at] = next() as u8;
             }
             std::fs::write(&bad, &b).expect("write");
-            for lenient in [false, true] {
+            for strict in [false, true] {
                 for force_linear in [false, true] {
                     let _ = read_all(
                         &bad,
                         ReadOptions {
-                            lenient,
+                            strict,
                             force_linear,
                         },
                     );

@@ -49,9 +49,20 @@ pub(crate) fn find_attachment(
             continue;
         }
         let buf = super::read_at(&mut file, offset, length).map_err(io)?;
-        if let Ok(Record::Attachment { header, data, .. }) = mcap::parse_record(buf[0], &buf[9..])
+        if let Ok(Record::Attachment { header, data, crc }) = mcap::parse_record(buf[0], &buf[9..])
             && header.name == name
         {
+            // The CRC covers the record body up to (not including) the CRC itself.
+            let computed = crc32fast::hash(&buf[9..buf.len().saturating_sub(4).max(9)]);
+            if crc != 0 && crc != computed {
+                return Err(ReadError::Corrupt {
+                    file: path.to_path_buf(),
+                    offset,
+                    detail: format!(
+                        "attachment `{name}` fails its CRC (stored {crc:08x}, computed {computed:08x})"
+                    ),
+                });
+            }
             return Ok(Some(data.into_owned()));
         }
     }

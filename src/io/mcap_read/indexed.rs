@@ -1,6 +1,7 @@
 //! Summary parsing and indexed, log-time-ordered reading chunk by chunk.
 
-use super::scan::{Registry, chunk_error, decode_chunk};
+use super::loss::{LostChunk, index_entries, span};
+use super::scan::{Registry, chunk_error, decode_chunk, loss_reason};
 use super::{
     AttachmentInfo, ChannelInfo, ChunkLoc, MAGIC, MetadataInfo, RawMessage, ReadError, ReadOptions,
     read_at,
@@ -18,6 +19,8 @@ pub(crate) struct SummaryData {
     pub schemas: BTreeMap<u16, super::SchemaInfo>,
     pub chunks: Vec<ChunkLoc>,
     pub chunk_lengths: Vec<u64>,
+    /// Per chunk: bytes of its message index records, which follow the chunk.
+    pub index_lengths: Vec<u64>,
     pub attachments: Vec<AttachmentInfo>,
     pub attachment_records: Vec<(u64, u64)>,
     pub metadata: Vec<MetadataInfo>,
@@ -26,8 +29,13 @@ pub(crate) struct SummaryData {
     pub message_span_ns: Option<(u64, u64)>,
 }
 
-/// Reads the footer and summary; `Ok(None)` when the file has no usable summary.
-pub(crate) fn read_summary(file: &mut File, file_len: u64) -> std::io::Result<Option<SummaryData>> {
+/// Reads the footer and summary; `Ok(None)` when the file has no usable summary. A summary
+/// whose CRC does not match is not used; `note` then says so.
+pub(crate) fn read_summary(
+    file: &mut File,
+    file_len: u64,
+    note: &mut Option<String>,
+) -> std::io::Result<Option<SummaryData>> {
     if file_len < 8 + 8 + 37 {
         return Ok(None);
     }
@@ -47,6 +55,19 @@ pub(crate) fn read_summary(file: &mut File, file_len: u64) -> std::io::Result<Op
         footer.summary_start,
         footer_start - footer.summary_start,
     )?;
+    if footer.summary_crc != 0 {
+        let mut h = crc32fast::Hasher::new();
+        h.update(&buf);
+        h.update(&tail[..25]);
+        let crc = h.finalize();
+        if crc != footer.summary_crc {
+            *note = Some(format!(
+                "summary section at byte {} fails its CRC (stored {:08x}, computed {crc:08x}); read by a linear scan instead",
+                footer.summary_start, footer.summary_crc
+            ));
+            return Ok(None);
+        }
+    }
     let mut reg = Registry::default();
     let mut out = SummaryData::default();
     let mut chunks = Vec::new();
@@ -74,6 +95,7 @@ pub(crate) fn read_summary(file: &mut File, file_len: u64) -> std::io::Result<Op
                     end_ns: c.message_end_time,
                 },
                 c.chunk_length,
+                c.message_index_length,
             )),
             Record::AttachmentIndex(a) => {
                 out.attachments.push(AttachmentInfo {
@@ -105,9 +127,10 @@ pub(crate) fn read_summary(file: &mut File, file_len: u64) -> std::io::Result<Op
         }
         out.metadata.push(MetadataInfo { name, entries });
     }
-    chunks.sort_by_key(|(c, _)| (c.start_ns, c.offset));
-    out.chunks = chunks.iter().map(|(c, _)| *c).collect();
-    out.chunk_lengths = chunks.iter().map(|(_, l)| *l).collect();
+    chunks.sort_by_key(|(c, _, _)| (c.start_ns, c.offset));
+    out.chunks = chunks.iter().map(|(c, _, _)| *c).collect();
+    out.chunk_lengths = chunks.iter().map(|(_, l, _)| *l).collect();
+    out.index_lengths = chunks.iter().map(|(_, _, m)| *m).collect();
     out.channels = reg.channels.into_iter().collect();
     out.schemas = reg.schemas;
     if out
@@ -129,11 +152,13 @@ pub struct IndexedMessages {
     options: ReadOptions,
     chunks: Vec<ChunkLoc>,
     lengths: Vec<u64>,
+    index_lengths: Vec<u64>,
     next_chunk: usize,
     loaded: Vec<VecDeque<RawMessage>>,
     reg: Registry,
     pub(crate) channels: BTreeMap<u16, Arc<ChannelInfo>>,
     pub(crate) warnings: Vec<String>,
+    pub(crate) lost: Vec<LostChunk>,
     done: bool,
 }
 
@@ -151,11 +176,13 @@ impl IndexedMessages {
             options,
             chunks: s.chunks.clone(),
             lengths: s.chunk_lengths.clone(),
+            index_lengths: s.index_lengths.clone(),
             next_chunk: 0,
             loaded: Vec::new(),
             reg,
             channels,
             warnings: Vec::new(),
+            lost: Vec::new(),
             done: false,
         }
     }
@@ -176,7 +203,7 @@ impl IndexedMessages {
                 offset: loc.offset,
                 detail: "chunk index points at a record that is not a chunk".into(),
             };
-            return self.fail_or_skip(err);
+            return self.fail_or_skip(i, err);
         }
         match decode_chunk(&record, &mut self.reg, &mut self.warnings) {
             Ok(msgs) => {
@@ -187,19 +214,35 @@ impl IndexedMessages {
             }
             Err(f) => {
                 let err = chunk_error(&self.path, loc, f);
-                self.fail_or_skip(err)
+                self.fail_or_skip(i, err)
             }
         }
     }
 
-    fn fail_or_skip(&mut self, err: ReadError) -> Result<(), ReadError> {
-        if self.options.lenient {
-            self.warnings.push(format!("skipped: {err}"));
-            Ok(())
-        } else {
+    /// Strict: `err` ends the reading. Else chunk `i` is recorded as lost, its messages
+    /// counted from its message index records (which follow the chunk).
+    fn fail_or_skip(&mut self, i: usize, err: ReadError) -> Result<(), ReadError> {
+        if self.options.strict {
             self.done = true;
-            Err(err)
+            return Err(err);
         }
+        let loc = self.chunks[i];
+        let index_at = loc.offset.saturating_add(self.lengths[i]);
+        let index = match self.index_lengths[i] {
+            0 => None,
+            n => read_at(&mut self.file, index_at, n).ok(),
+        };
+        let counted = index.map(|b| span(&index_entries(&b).1));
+        self.lost.push(LostChunk {
+            file: self.path.clone(),
+            offset: loc.offset,
+            length: self.lengths[i],
+            start_ns: counted.filter(|c| c.0 > 0).map_or(loc.start_ns, |c| c.1),
+            end_ns: counted.filter(|c| c.0 > 0).map_or(loc.end_ns, |c| c.2),
+            messages: counted.map(|c| c.0),
+            reason: loss_reason(&err),
+        });
+        Ok(())
     }
 }
 

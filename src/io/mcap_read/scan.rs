@@ -1,6 +1,7 @@
 //! Linear scan of an MCAP file, chunk decoding shared with the indexed path, and recovery
 //! of the complete records of a truncated file.
 
+use super::loss::{LostChunk, index_entries, resync, span};
 use super::{
     AttachmentInfo, ChannelInfo, ChunkLoc, MetadataInfo, RawMessage, ReadError, ReadOptions,
     SchemaInfo, read_up_to,
@@ -9,15 +10,18 @@ use mcap::records::{Record, op};
 use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
 use std::collections::{BTreeMap, VecDeque};
 use std::fs::File;
-use std::io::{BufReader, Read};
+use std::io::{BufReader, Read, Seek, SeekFrom};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 /// Largest decompressed chunk accepted, bytes.
 const MAX_CHUNK: u64 = 1 << 30;
 
+/// Bytes after a damaged record searched for the next valid one.
+const RESYNC_WINDOW: u64 = 256 << 20;
+
 /// Schemas and channels seen so far.
-#[derive(Debug, Default)]
+#[derive(Debug, Default, Clone)]
 pub(crate) struct Registry {
     pub schemas: BTreeMap<u16, SchemaInfo>,
     pub channels: BTreeMap<u16, Arc<ChannelInfo>>,
@@ -236,6 +240,13 @@ pub struct LinearMessages {
     pub(crate) attachments: Vec<AttachmentInfo>,
     pub(crate) metadata: Vec<MetadataInfo>,
     pub(crate) stopped_at: Option<u64>,
+    pub(crate) lost: Vec<LostChunk>,
+    /// The lost chunk whose message index records are being counted.
+    counting: Option<usize>,
+    /// `(channel, log time)` of the messages of the last chunk decoded, sorted.
+    last_keys: Vec<(u16, u64)>,
+    /// The previous record was damaged: the next header must look valid.
+    after_damage: bool,
 }
 
 impl LinearMessages {
@@ -256,6 +267,90 @@ impl LinearMessages {
             attachments: Vec::new(),
             metadata: Vec::new(),
             stopped_at: None,
+            lost: Vec::new(),
+            counting: None,
+            last_keys: Vec::new(),
+            after_damage: false,
+        }
+    }
+
+    /// After a damaged record at `start` (opcode and length as read): looks for the next
+    /// valid record within [`RESYNC_WINDOW`] bytes; when one is found, records what was
+    /// skipped and moves there (true). Otherwise leaves the file just after the header.
+    fn try_resync(&mut self, start: u64, opcode: u8, len: u64) -> Result<bool, ReadError> {
+        let want = self.file_len.saturating_sub(start).min(RESYNC_WINDOW);
+        let mut buf = Vec::new();
+        self.file
+            .seek(SeekFrom::Start(start))
+            .map_err(|e| self.io(e))?;
+        (&mut self.file)
+            .take(want)
+            .read_to_end(&mut buf)
+            .map_err(|e| self.io(e))?;
+        let Some((p, entries)) = resync(&buf, &self.reg) else {
+            self.file
+                .seek(SeekFrom::Start(start + 9))
+                .map_err(|e| self.io(e))?;
+            return Ok(false);
+        };
+        let resumed = start + p as u64;
+        let had_index = !entries.is_empty();
+        let fresh: Vec<(u16, u64)> = entries
+            .into_iter()
+            .filter(|k| self.last_keys.binary_search(k).is_err())
+            .collect();
+        if had_index && fresh.is_empty() {
+            self.warnings.push(format!(
+                "{}: damaged message index record at byte {start} skipped up to byte {resumed}; no messages lost (its chunk was read)",
+                self.path.display()
+            ));
+        } else {
+            let (n, mut first, mut last) = span(&fresh);
+            if fresh.is_empty()
+                && opcode == op::CHUNK
+                && let Some((s, e, _, _)) = chunk_header(&buf[9.min(buf.len())..])
+            {
+                (first, last) = (s, e);
+            }
+            self.lost.push(LostChunk {
+                file: self.path.clone(),
+                offset: start,
+                length: p as u64,
+                start_ns: first,
+                end_ns: last,
+                messages: had_index.then_some(n),
+                reason: format!(
+                    "damaged record (opcode 0x{opcode:02x}, length {len}); reading resumed at the next valid record, byte {resumed}"
+                ),
+            });
+        }
+        self.file
+            .seek(SeekFrom::Start(resumed))
+            .map_err(|e| self.io(e))?;
+        self.pos = resumed;
+        self.counting = None;
+        self.after_damage = false;
+        Ok(true)
+    }
+
+    /// Adds the message index record `body` to the count of the lost chunk it follows.
+    fn count_lost(&mut self, k: usize, head: &[u8; 9], body: &[u8]) {
+        let mut rec = Vec::with_capacity(9 + body.len());
+        rec.extend_from_slice(head);
+        rec.extend_from_slice(body);
+        let (_, entries) = index_entries(&rec);
+        let (n, first, last) = span(&entries);
+        if let Some(l) = self.lost.get_mut(k)
+            && n > 0
+        {
+            let had = l.messages.unwrap_or(0);
+            if had == 0 {
+                (l.start_ns, l.end_ns) = (first, last);
+            } else {
+                l.start_ns = l.start_ns.min(first);
+                l.end_ns = l.end_ns.max(last);
+            }
+            l.messages = Some(had + n);
         }
     }
 
@@ -300,6 +395,16 @@ impl LinearMessages {
         let opcode = head[0];
         let len = u64::from_le_bytes(head[1..9].try_into().unwrap_or([0; 8]));
         let avail = self.file_len.saturating_sub(self.pos + 9);
+        let known = (0x01..=0x0F).contains(&opcode);
+        let suspicious =
+            opcode == 0 || (0x10..0x80).contains(&opcode) || (self.after_damage && !known);
+        if (len > avail || suspicious)
+            && !self.options.strict
+            && self.try_resync(self.pos, opcode, len)?
+        {
+            return Ok(());
+        }
+        self.after_damage = false;
         if len > avail {
             let mut partial = Vec::new();
             (&mut self.file)
@@ -344,11 +449,13 @@ impl LinearMessages {
         let mut body = vec![0u8; len as usize];
         self.file.read_exact(&mut body).map_err(|e| self.io(e))?;
         self.pos += 9 + len;
-        let corrupt = |detail: String| ReadError::Corrupt {
-            file: self.path.clone(),
-            offset: rec_start,
-            detail,
-        };
+        if opcode == op::MESSAGE_INDEX
+            && let Some(k) = self.counting
+        {
+            self.count_lost(k, &head, &body);
+            return Ok(());
+        }
+        self.counting = None;
         match opcode {
             op::CHUNK => {
                 let loc = match chunk_header(&body) {
@@ -368,15 +475,29 @@ impl LinearMessages {
                 record.extend_from_slice(&body);
                 drop(body);
                 match decode_chunk(&record, &mut self.reg, &mut self.warnings) {
-                    Ok(msgs) => self.pending.extend(msgs),
+                    Ok(msgs) => {
+                        self.last_keys =
+                            msgs.iter().map(|m| (m.channel.id, m.log_time_ns)).collect();
+                        self.last_keys.sort_unstable();
+                        self.pending.extend(msgs);
+                    }
                     Err(f) => {
                         let err = chunk_error(&self.path, loc, f);
-                        if self.options.lenient {
-                            self.warnings.push(format!("skipped: {err}"));
-                        } else {
+                        if self.options.strict {
                             self.done = true;
                             return Err(err);
                         }
+                        self.counting = Some(self.lost.len());
+                        self.after_damage = true;
+                        self.lost.push(LostChunk {
+                            file: self.path.clone(),
+                            offset: rec_start,
+                            length: 9 + len,
+                            start_ns: loc.start_ns,
+                            end_ns: loc.end_ns,
+                            messages: None,
+                            reason: loss_reason(&err),
+                        });
                     }
                 }
                 self.sync_channels();
@@ -391,10 +512,21 @@ impl LinearMessages {
                 self.done = true;
             }
             op::ATTACHMENT | op::METADATA | op::SCHEMA | op::CHANNEL | op::MESSAGE => {
-                let rec = mcap::parse_record(opcode, &body).map_err(|e| {
-                    self.done = true;
-                    corrupt(e.to_string())
-                })?;
+                let rec = match mcap::parse_record(opcode, &body) {
+                    Ok(rec) => rec,
+                    Err(e) => {
+                        let detail = e.to_string();
+                        if !self.options.strict && self.try_resync(rec_start, opcode, len)? {
+                            return Ok(());
+                        }
+                        self.done = true;
+                        return Err(ReadError::Corrupt {
+                            file: self.path.clone(),
+                            offset: rec_start,
+                            detail,
+                        });
+                    }
+                };
                 match rec {
                     Record::Attachment { header, data, .. } => {
                         self.attachments.push(AttachmentInfo {
@@ -426,6 +558,19 @@ impl LinearMessages {
         if self.channels.len() != self.reg.channels.len() {
             self.channels = self.reg.channels.clone();
         }
+    }
+}
+
+/// The reason of a lost chunk: the error's text without the file and location prefix.
+pub(crate) fn loss_reason(err: &ReadError) -> String {
+    match err {
+        ReadError::ChunkCrc {
+            saved, calculated, ..
+        } => format!("CRC mismatch (stored {saved:08x}, computed {calculated:08x})"),
+        ReadError::Corrupt { detail, .. } => detail
+            .split_once("): ")
+            .map_or(detail.clone(), |(_, d)| d.to_string()),
+        other => other.to_string(),
     }
 }
 

@@ -188,3 +188,19 @@ pub fn ill_conditioned() -> Schema {
         f64c("worst_condition", "1", ""),
     ])
 }
+
+/// `lost_chunks`: the damaged chunks the reader skipped, one row each (an empty table for
+/// a complete read). `file` is the recording, `offset` the chunk's byte offset, `length`
+/// the bytes skipped, `start_ns`/`end_ns` the log times of the messages lost (ns since the
+/// Unix epoch), `messages` how many (null when the file has no message index for them).
+pub fn lost_chunks() -> Schema {
+    Schema::new(vec![
+        text("file"),
+        field("offset", DataType::Int64, false, "byte", ""),
+        field("length", DataType::Int64, false, "byte", ""),
+        field("start_ns", DataType::Int64, false, "ns", ""),
+        field("end_ns", DataType::Int64, false, "ns", ""),
+        field("messages", DataType::Int64, true, "1", ""),
+        text("reason"),
+    ])
+}

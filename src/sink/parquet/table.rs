@@ -97,6 +97,10 @@ impl Row<'_> {
         i64, i64, I64, |b, v| b.append_value(v)
     );
     cell!(
+        /// A nullable 64-bit integer.
+        opt_i64, Option<i64>, I64, |b, v| b.append_option(v)
+    );
+    cell!(
         /// A 32-bit integer.
         i32, i32, I32, |b, v| b.append_value(v)
     );

@@ -145,6 +145,8 @@ pub fn run_with(target: RerunTarget, seconds: f64, midway: impl FnOnce()) -> (Co
         report: &report,
         align_report: "synthetic".into(),
         topics: Default::default(),
+        lost: &[],
+        stopped_at: None,
     };
     let warnings = tee.sink.warnings();
     tee.sink.finish(&results).expect("finish");

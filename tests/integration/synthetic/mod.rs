@@ -241,6 +241,8 @@ pub fn export(
         report: &report,
         align_report: "aligned: synthetic".into(),
         topics: BTreeMap::from([("base".to_string(), "/sc/odom".to_string())]),
+        lost: &[],
+        stopped_at: None,
     };
     pq.finish(&results).map_err(|e| e.to_string())?;
     if let Some(r) = report_dir {

@@ -1,0 +1,8 @@
+//! The MCAP reader's linear scan (summary ignored), then the file pipeline.
+#![no_main]
+use libfuzzer_sys::fuzz_target;
+
+#[path = "mcap_common.rs"]
+mod mcap_common;
+
+fuzz_target!(|data: &[u8]| mcap_common::run(data, true));

@@ -7,10 +7,14 @@ use crate::telemetry::{BaseState, Payload, Role, Sample, Wrench};
 use nalgebra::DVector;
 use std::collections::{BTreeMap, VecDeque};
 
-/// A joint of the model that a joint-state message does not name.
+/// A joint of the model that a joint-state message does not name, or names twice.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-#[error("no joint `{0}`")]
-struct MissingJoint(String);
+enum MissingJoint {
+    #[error("no joint `{0}`")]
+    Missing(String),
+    #[error("joint `{0}` named twice")]
+    Twice(String),
+}
 
 /// Streaming aligner over the four sensor roles (see the module docs).
 #[derive(Debug)]
@@ -172,6 +176,15 @@ impl Aligner {
             return Ok(self.perm.as_ref().map_or(&[], |(_, p)| p.as_slice()));
         }
         let wanted = self.recording_names.as_ref().unwrap_or(&self.joint_names);
+        let named = |n: &String| names.iter().filter(|x| *x == n).count();
+        let twice = if wanted.is_empty() {
+            names.iter().find(|n| named(n) > 1)
+        } else {
+            wanted.iter().find(|n| named(n) > 1)
+        };
+        if let Some(n) = twice {
+            return Err(MissingJoint::Twice(n.clone()));
+        }
         let p: Vec<usize> = if wanted.is_empty() {
             (0..names.len()).collect()
         } else {
@@ -181,7 +194,7 @@ impl Aligner {
                     names
                         .iter()
                         .position(|n| n == w)
-                        .ok_or_else(|| MissingJoint(w.clone()))
+                        .ok_or_else(|| MissingJoint::Missing(w.clone()))
                 })
                 .collect::<Result<_, _>>()?
         };

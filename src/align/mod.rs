@@ -24,7 +24,7 @@ mod report;
 
 pub use engine::Aligner;
 pub use pipeline::{AlignedFile, FileAlignOptions, PipelineError, align_file};
-pub use report::{AlignReport, Event, EventKind, RoleCounts};
+pub use report::{AlignReport, DroppedGroup, Event, EventKind, RoleCounts};
 
 use crate::telemetry::{BaseState, Wrench};
 use nalgebra::DVector;

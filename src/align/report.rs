@@ -32,6 +32,47 @@ pub enum EventKind {
     StampOutlier,
 }
 
+impl EventKind {
+    /// True for the decisions that drop a sample (as opposed to re-sorting it, marking a
+    /// gap or skipping a timeline point).
+    pub fn drops(self) -> bool {
+        !matches!(self, Self::Reordered | Self::Gap | Self::Skipped)
+    }
+
+    /// What the decision means, for one line of output.
+    pub fn describe(self) -> &'static str {
+        match self {
+            Self::Reordered => "re-sorted (arrived out of order)",
+            Self::Late => "too late for the reorder window",
+            Self::Duplicate => "duplicate time stamp",
+            Self::NonFinite => "NaN or infinite value",
+            Self::JointNames => "joint names missing or repeated",
+            Self::Gap => "gap not bridged",
+            Self::Skipped => "timeline point not covered",
+            Self::RawOverflow => "raw wrench buffer full",
+            Self::Undecodable => "message could not be decoded",
+            Self::StampOutlier => "header stamp far from its topic's offset to log time",
+        }
+    }
+}
+
+/// The samples of one role dropped for one reason: how many, and the first instance.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct DroppedGroup {
+    /// Role name.
+    pub role: &'static str,
+    /// Topic, when known.
+    pub topic: Option<String>,
+    /// Why.
+    pub kind: EventKind,
+    /// Samples dropped.
+    pub count: u64,
+    /// Time of the first instance kept, ns since the Unix epoch.
+    pub first_time_ns: Option<u64>,
+    /// Its details.
+    pub first_detail: Option<String>,
+}
+
 /// One instance of a decision.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Event {
@@ -144,6 +185,36 @@ impl AlignReport {
 
     pub(crate) fn role_mut(&mut self, role: Role) -> &mut RoleCounts {
         self.roles.entry(role.name()).or_default()
+    }
+
+    /// Every role x reason with dropped samples, with the first instance of each.
+    pub fn dropped_groups(&self) -> Vec<DroppedGroup> {
+        let mut out = Vec::new();
+        for (role, c) in &self.roles {
+            for (kind, n) in &c.decisions {
+                if !kind.drops() || *n == 0 {
+                    continue;
+                }
+                let first = self
+                    .events
+                    .iter()
+                    .find(|e| e.kind == *kind && e.role == *role);
+                out.push(DroppedGroup {
+                    role,
+                    topic: first.and_then(|e| e.topic.clone()).or_else(|| {
+                        self.topics
+                            .iter()
+                            .find(|(r, _)| r.name() == *role)
+                            .map(|(_, t)| t.clone())
+                    }),
+                    kind: *kind,
+                    count: *n,
+                    first_time_ns: first.map(|e| e.time_ns),
+                    first_detail: first.map(|e| e.detail.clone()),
+                });
+            }
+        }
+        out
     }
 
     /// A human summary, one line per role plus notes and instances.

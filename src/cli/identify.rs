@@ -1,6 +1,7 @@
 //! `grapple identify`: the arguments as [`RunOptions`], and the Table 6 print (or JSON).
 
 use super::{Exit, IdentifyArgs};
+use grapple::align::DroppedGroup;
 use grapple::identify::summary::render_table;
 use grapple::io::mcap_read::LostChunk;
 use grapple::run::{ConfigSource, Outcome, RunOptions, Sinks, identify_recording};
@@ -71,11 +72,35 @@ pub fn report(file: &Path, options: &RunOptions, format: Format) -> anyhow::Resu
     for l in &outcome.lost {
         eprintln!("warning: {l}{}", seconds_into(&outcome, l));
     }
+    for d in outcome.align.dropped_groups() {
+        eprintln!("warning: {}", dropped_line(&outcome, &d));
+    }
     match error {
         Some(e) => Err(anyhow::Error::msg(e.to_string())),
         None if outcome.is_lossy() => Ok(Exit::Lossy),
         None => Ok(Exit::Complete),
     }
+}
+
+/// `FILE: dropped 3 wrist sample(s) of /wrist/wrench: NaN or infinite value (first at
+/// 1.000 s into the recording: DETAIL)`.
+fn dropped_line(o: &Outcome, d: &DroppedGroup) -> String {
+    let first = match (d.first_time_ns, &d.first_detail, o.facts.span_ns) {
+        (Some(t), Some(detail), Some((start, _))) if t >= start => format!(
+            " (first at {:.3} s into the recording: {detail})",
+            (t - start) as f64 * 1e-9
+        ),
+        (Some(t), Some(detail), _) => format!(" (first at {t} ns: {detail})"),
+        _ => String::new(),
+    };
+    format!(
+        "{}: dropped {} {} sample(s) of {}: {}{first}",
+        o.file.display(),
+        d.count,
+        d.role,
+        d.topic.as_deref().unwrap_or("?"),
+        d.kind.describe()
+    )
 }
 
 /// ` (12.300 .. 14.625 s into the recording)` for a lost chunk with a known time range,
@@ -117,6 +142,7 @@ fn json(o: &Outcome) -> serde_json::Value {
         "lost_chunks": o.lost,
         "messages_lost": o.lost.iter().filter_map(|l| l.messages).sum::<u64>(),
         "truncated_at": o.stopped_at,
+        "dropped": o.align.dropped_groups(),
     })
 }
 

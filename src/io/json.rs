@@ -200,6 +200,12 @@ pub fn decode_json(schema_name: &str, data: &[u8]) -> Result<Decoded, JsonError>
             if !n.is_finite() || n < 1e-9 {
                 return Err(c.err("pose.pose.orientation", "is zero or not finite"));
             }
+            if (n - 1.0).abs() > crate::io::ros2::UNIT_TOLERANCE {
+                return Err(c.err(
+                    "pose.pose.orientation",
+                    &format!("is not a unit quaternion (norm {n})"),
+                ));
+            }
             header(Payload::Base(BaseState {
                 position: c.vec3(&v, "pose.pose.position")?,
                 orientation: UnitQuaternion::from_quaternion(quat),

@@ -423,6 +423,10 @@ fn from_cdr<T: for<'de> Deserialize<'de>>(
         .map_err(|source| DecodeError::Cdr { schema, source })
 }
 
+/// How far from 1 an orientation quaternion's norm may be: closer is rounding (it is
+/// normalised), further is not an orientation (the message is refused and counted).
+pub const UNIT_TOLERANCE: f64 = 1e-3;
+
 fn unit_quaternion(
     schema: &'static str,
     q: &Quaternion,
@@ -434,6 +438,13 @@ fn unit_quaternion(
             schema,
             field: "pose.pose.orientation",
             reason: format!("is not a rotation (norm {norm})"),
+        });
+    }
+    if (norm - 1.0).abs() > UNIT_TOLERANCE {
+        return Err(DecodeError::Field {
+            schema,
+            field: "pose.pose.orientation",
+            reason: format!("is not a unit quaternion (norm {norm})"),
         });
     }
     if (norm - 1.0).abs() <= 1e-6 {

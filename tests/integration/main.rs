@@ -10,6 +10,7 @@ mod align_decisions;
 mod align_interop;
 mod align_stamps;
 mod batch;
+mod hostile;
 mod identify_cli;
 mod identify_exact;
 mod identify_run;

@@ -228,8 +228,10 @@ impl IndexedMessages {
         }
         let loc = self.chunks[i];
         let index_at = loc.offset.saturating_add(self.lengths[i]);
+        let file_len = self.file.metadata().map_or(0, |m| m.len());
         let index = match self.index_lengths[i] {
             0 => None,
+            n if index_at.saturating_add(n) > file_len => None,
             n => read_at(&mut self.file, index_at, n).ok(),
         };
         let counted = index.map(|b| span(&index_entries(&b).1));

@@ -441,3 +441,109 @@ fn cut_chunk_at_60_percent(compression: mcap::Compression) {
         n - in_first
     );
 }
+
+/// Top-level `(offset, opcode)` of every record of a valid file.
+fn layout(bytes: &[u8]) -> Vec<(usize, u8)> {
+    let mut out = Vec::new();
+    let mut i = 8;
+    while i + 9 <= bytes.len() - 8 {
+        let len = u64::from_le_bytes(bytes[i + 1..i + 9].try_into().unwrap()) as usize;
+        out.push((i, bytes[i]));
+        i += 9 + len;
+    }
+    out
+}
+
+/// A damaged record length in the linear scan: after a chunk it costs that chunk (counted
+/// from its message index, found by resynchronising); in a message index record it costs
+/// nothing and is one warning. A summary that fails its CRC is read linearly instead.
+#[test]
+fn linear_scan_resynchronises_after_a_damaged_length_and_a_bad_summary_is_not_trusted() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = dir.path().join("ok.mcap");
+    let bytes = write_recording(&path, 600, Some(mcap::Compression::Zstd));
+    let recs = layout(&bytes);
+    let linear = ReadOptions {
+        strict: false,
+        force_linear: true,
+    };
+    let bad = dir.path().join("bad.mcap");
+    // The length of the third chunk: its high byte set.
+    let chunk = recs.iter().filter(|r| r.1 == 0x06).nth(2).unwrap().0;
+    let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+    let ci = summary
+        .chunk_indexes
+        .iter()
+        .find(|c| c.chunk_start_offset == chunk as u64)
+        .unwrap();
+    let in_chunk: usize = summary
+        .read_message_indexes(&bytes, ci)
+        .unwrap()
+        .values()
+        .map(Vec::len)
+        .sum();
+    let mut b = bytes.clone();
+    b[chunk + 8] ^= 0x40;
+    std::fs::write(&bad, &b).unwrap();
+    let (n, err, _) = read_all(&bad, linear);
+    assert!(err.is_none(), "{err:?}");
+    assert_eq!(n, 600 - in_chunk);
+    let lost = lost_of(&bad, linear);
+    assert_eq!(lost.len(), 1, "{lost:?}");
+    assert_eq!(lost[0].offset, chunk as u64);
+    assert_eq!(lost[0].messages, Some(in_chunk as u64));
+    assert!(lost[0].reason.contains("resumed"), "{}", lost[0].reason);
+    // The length of the second message index record after a chunk.
+    let idx = recs
+        .windows(3)
+        .find(|w| w[0].1 == 0x06 && w[1].1 == 0x07 && w[2].1 == 0x07)
+        .unwrap()[2]
+        .0;
+    let mut b = bytes.clone();
+    b[idx + 8] ^= 0x40;
+    std::fs::write(&bad, &b).unwrap();
+    let (n, err, notes) = read_all(&bad, linear);
+    assert!(err.is_none(), "{err:?}");
+    assert_eq!(n, 600);
+    assert!(lost_of(&bad, linear).is_empty());
+    assert!(
+        notes.iter().any(|w| w.contains("no messages lost")),
+        "{notes:?}"
+    );
+    // Each single-bit flip of a chunk's opcode byte: the chunk is still read (its CRC
+    // covers its records), or skipped and counted; never silently dropped, and never taken
+    // for the footer.
+    for bit in 0..8 {
+        let mut b = bytes.clone();
+        b[chunk] ^= 1 << bit;
+        std::fs::write(&bad, &b).unwrap();
+        let (n, err, notes) = read_all(&bad, linear);
+        assert!(err.is_none(), "bit {bit}: {err:?}");
+        let lost: u64 = lost_of(&bad, linear)
+            .iter()
+            .map(|l| l.messages.unwrap_or(0))
+            .sum();
+        assert_eq!(n as u64 + lost, 600, "bit {bit}: {notes:?}");
+        assert!(!notes.is_empty(), "bit {bit}");
+    }
+    // One flipped bit in the summary: read linearly, nothing lost, a note says why.
+    let start = summary_start(&bytes);
+    let mut b = bytes.clone();
+    b[start + 20] ^= 0x01;
+    std::fs::write(&bad, &b).unwrap();
+    let r = McapReader::open(&bad, ReadOptions::default()).unwrap();
+    assert_eq!(r.mode(), ReadMode::Linear);
+    let (n, err, notes) = read_all(&bad, ReadOptions::default());
+    assert!(err.is_none(), "{err:?}");
+    assert_eq!(n, 600);
+    assert!(
+        notes.iter().any(|w| w.contains("fails its CRC")),
+        "{notes:?}"
+    );
+}
+
+/// The footer's `summary_start`.
+fn summary_start(bytes: &[u8]) -> usize {
+    let footer = bytes.len() - 8 - 29;
+    u64::from_le_bytes(bytes[footer + 9..footer + 17].try_into().unwrap()) as usize
+}

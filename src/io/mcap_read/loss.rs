@@ -62,6 +62,14 @@ pub(crate) fn index_entries(buf: &[u8]) -> (usize, Vec<(u16, u64)>) {
     (i, out)
 }
 
+/// True when `body` has the structure of a message index record body.
+pub(crate) fn is_message_index(body: &[u8]) -> bool {
+    body.get(2..6)
+        .and_then(|b| b.try_into().ok())
+        .map(u32::from_le_bytes)
+        .is_some_and(|n| body.len() >= 6 && n as usize == body.len() - 6 && n % 16 == 0)
+}
+
 /// The length and body of a well-formed message index record at `i` in `buf`.
 fn message_index_at(buf: &[u8], i: usize) -> Option<(usize, &[u8])> {
     let head = buf.get(i..i.checked_add(9)?)?;
@@ -142,7 +150,7 @@ fn chain_at(buf: &[u8], p: usize, reg: &Registry) -> Option<Vec<(u16, u64)>> {
 
 /// A chunk body whose header is self-consistent: a known compression and a compressed
 /// size that ends exactly at the record's end.
-fn plausible_chunk(body: &[u8]) -> Option<()> {
+pub(crate) fn plausible_chunk(body: &[u8]) -> Option<()> {
     let clen = u32::from_le_bytes(body.get(28..32)?.try_into().ok()?) as usize;
     if clen > 8 {
         return None;

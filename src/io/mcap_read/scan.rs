@@ -1,7 +1,7 @@
 //! Linear scan of an MCAP file, chunk decoding shared with the indexed path, and recovery
 //! of the complete records of a truncated file.
 
-use super::loss::{LostChunk, index_entries, resync, span};
+use super::loss::{LostChunk, index_entries, is_message_index, plausible_chunk, resync, span};
 use super::{
     AttachmentInfo, ChannelInfo, ChunkLoc, MetadataInfo, RawMessage, ReadError, ReadOptions,
     SchemaInfo, read_up_to,
@@ -299,7 +299,7 @@ impl LinearMessages {
             .into_iter()
             .filter(|k| self.last_keys.binary_search(k).is_err())
             .collect();
-        if had_index && fresh.is_empty() {
+        if (had_index && fresh.is_empty()) || (!had_index && opcode == op::MESSAGE_INDEX) {
             self.warnings.push(format!(
                 "{}: damaged message index record at byte {start} skipped up to byte {resumed}; no messages lost (its chunk was read)",
                 self.path.display()
@@ -396,8 +396,17 @@ impl LinearMessages {
         let len = u64::from_le_bytes(head[1..9].try_into().unwrap_or([0; 8]));
         let avail = self.file_len.saturating_sub(self.pos + 9);
         let known = (0x01..=0x0F).contains(&opcode);
-        let suspicious =
-            opcode == 0 || (0x10..0x80).contains(&opcode) || (self.after_damage && !known);
+        // Records of a fixed length with another length are damaged.
+        let fixed = match opcode {
+            op::FOOTER => Some(20),
+            op::DATA_END => Some(4),
+            op::SUMMARY_OFFSET => Some(17),
+            _ => None,
+        };
+        let suspicious = opcode == 0
+            || (0x10..0x80).contains(&opcode)
+            || fixed.is_some_and(|f| f != len)
+            || (self.after_damage && !known);
         if (len > avail || suspicious)
             && !self.options.strict
             && self.try_resync(self.pos, opcode, len)?
@@ -449,7 +458,21 @@ impl LinearMessages {
         let mut body = vec![0u8; len as usize];
         self.file.read_exact(&mut body).map_err(|e| self.io(e))?;
         self.pos += 9 + len;
-        if opcode == op::MESSAGE_INDEX
+        let mut opcode = opcode;
+        if !self.options.strict && opcode != op::CHUNK && plausible_chunk(&body).is_some() {
+            // A chunk whose opcode byte is damaged (its CRC covers its records, not this).
+            self.warnings.push(format!(
+                "{}: record at byte {rec_start} has opcode 0x{opcode:02x} but is a chunk; read as one",
+                self.path.display()
+            ));
+            opcode = op::CHUNK;
+            head[0] = op::CHUNK;
+        }
+        if opcode == op::MESSAGE_INDEX && !self.options.strict && !is_message_index(&body) {
+            if self.try_resync(rec_start, opcode, len)? {
+                return Ok(());
+            }
+        } else if opcode == op::MESSAGE_INDEX
             && let Some(k) = self.counting
         {
             self.count_lost(k, &head, &body);

@@ -13,7 +13,10 @@ Classified by exit status and output against the run on the intact file:
                  chunks + 2 window lengths per lost chunk, for the windows straddling the
                  hole's edges) / recording span;
   * failed     exit 1 with one `grapple: ...` line (a damaged model attachment, ...)
-Usage: flip_campaign.py --bin BIN --flips N [--jobs J] [--seed S] [--out FILE] REC...
+Usage: flip_campaign.py --bin BIN --flips N [--jobs J] [--seed S] [--out FILE]
+                        [--minutes M] REC...
+With --minutes, flips not started within M minutes are left out (the figures say how many
+ran). Each result is appended to --out as it completes.
 """
 
 import argparse
@@ -53,7 +56,9 @@ def span_s(binary, path):
 
 
 def one(args):
-    binary, rec, data, offset, bit, ref, ref_windows, span, layout, tmpdir = args
+    binary, rec, data, offset, bit, ref, ref_windows, span, layout, tmpdir, stop = args
+    if time.time() > stop:
+        return None
     kind, start = region(layout, offset)
     b = bytearray(data)
     b[offset] ^= 1 << bit
@@ -104,10 +109,12 @@ def main():
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--seed", type=int, default=13)
     ap.add_argument("--out", default=None)
+    ap.add_argument("--minutes", type=float, default=1e9)
     ap.add_argument("recordings", nargs="+")
     a = ap.parse_args()
     rng = random.Random(a.seed)
     t0 = time.time()
+    stop = t0 + a.minutes * 60
     work = []
     tmpdir = tempfile.mkdtemp(prefix="grapple-flips-")
     sizes = [os.path.getsize(r) for r in a.recordings]
@@ -123,24 +130,28 @@ def main():
             a.flips - sum(round(a.flips * s / sum(sizes)) for s in sizes[:-1])
         for _ in range(n):
             work.append((a.bin, rec, data, rng.randrange(len(data)), rng.randrange(8), ref,
-                         ref["windows"], span, layout, tmpdir))
+                         ref["windows"], span, layout, tmpdir, stop))
+    rng.shuffle(work)  # a run cut short by --minutes still covers every recording
     results = []
+    sink = open(a.out, "w") if a.out else None
     with cf.ThreadPoolExecutor(a.jobs) as ex:
         for k, r in enumerate(ex.map(one, work)):
+            if r is None:
+                continue
             results.append(r)
+            if sink:
+                sink.write(json.dumps(r) + "\n")
+                sink.flush()
             if (k + 1) % 50 == 0:
                 print(f"  {k + 1}/{len(work)} flips, {time.time() - t0:.0f} s", file=sys.stderr)
-    if a.out:
-        with open(a.out, "w") as f:
-            for r in results:
-                f.write(json.dumps(r) + "\n")
     count = lambda c: sum(1 for r in results if r["class"] == c)  # noqa: E731
     lossy = [r for r in results if r["class"] == "lossy"]
     by_region = {}
     for r in results:
         by_region.setdefault(r["region"], {}).setdefault(r["class"], 0)
         by_region[r["region"]][r["class"]] += 1
-    print(f"flips: {len(results)} over {len(a.recordings)} recordings in {time.time() - t0:.0f} s")
+    print(f"flips: {len(results)} of {len(work)} run, over {len(a.recordings)} recordings "
+          f"in {time.time() - t0:.0f} s")
     for c in ["panic", "silent", "same", "lossy", "failed", "other"]:
         print(f"  {c}: {count(c)}")
     print(f"  lossy runs reporting the damaged chunk: "

@@ -6,7 +6,9 @@ chunk the official reader yields from the same prefix (grapple may deliver more:
 complete records at the start of the cut chunk), and no more than those plus the cut
 chunk's messages. The official reader's per-chunk message count is taken from its own
 decoding of the chunk (breakup_chunk), once per chunk.
-Usage: truncation_campaign.py --bin BIN --cuts N [--jobs J] [--seed S] REC...
+Usage: truncation_campaign.py --bin BIN --cuts N [--jobs J] [--seed S] [--minutes M] REC...
+With --minutes, each recording gets an equal share of M minutes; cuts not started within
+it are left out (the figures say how many ran).
 """
 
 import argparse
@@ -68,6 +70,7 @@ def main():
     ap.add_argument("--cuts", type=int, default=1000)
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--seed", type=int, default=13)
+    ap.add_argument("--minutes", type=float, default=1e9)
     ap.add_argument("recordings", nargs="+")
     a = ap.parse_args()
     rng = random.Random(a.seed)
@@ -79,10 +82,13 @@ def main():
         layout = records(data)
         chunk_ends = [s + n for s, n, kind in layout if kind == "chunk"]
         chunk_starts = [s for s, n, kind in layout if kind == "chunk"]
-        cuts = sorted(rng.sample(range(len(data)), a.cuts))
+        cuts = rng.sample(range(len(data)), a.cuts)
+        stop = t0 + a.minutes * 60 / len(a.recordings)
         counts = chunk_counts(data)
 
         def one(cut):
+            if time.time() > stop:
+                return None
             path = os.path.join(tmpdir, f"cut-{os.getpid()}-{cut}.mcap")
             with open(path, "wb") as f:
                 f.write(data[:cut])
@@ -91,7 +97,7 @@ def main():
             return cut, got, rc, panic
 
         with cf.ThreadPoolExecutor(a.jobs) as ex:
-            runs = list(ex.map(one, cuts))
+            runs = [r for r in ex.map(one, cuts) if r is not None]
         panics = short = over = extra_msgs = 0
         for cut, got, rc, panic in runs:
             want = official_count(data[:cut], counts)
@@ -108,7 +114,7 @@ def main():
                 print(f"  OVER {rec} cut {cut}: grapple {got} > official {want} + {room}")
             extra_msgs += got - want
         failures += panics + short + over
-        print(f"{os.path.basename(rec)}: {len(runs)} cuts in {time.time() - t0:.0f} s: "
+        print(f"{os.path.basename(rec)}: {len(runs)} of {len(cuts)} cuts in {time.time() - t0:.0f} s: "
               f"{panics} panics, {short} with fewer messages than the official reader, "
               f"{over} with more than it could salvage; "
               f"{extra_msgs} messages salvaged from cut chunks in all")

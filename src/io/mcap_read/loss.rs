@@ -67,7 +67,7 @@ pub(crate) fn is_message_index(body: &[u8]) -> bool {
     body.get(2..6)
         .and_then(|b| b.try_into().ok())
         .map(u32::from_le_bytes)
-        .is_some_and(|n| body.len() >= 6 && n as usize == body.len() - 6 && n % 16 == 0)
+        .is_some_and(|n| body.len() >= 6 && n as usize == body.len() - 6 && n.is_multiple_of(16))
 }
 
 /// The length and body of a well-formed message index record at `i` in `buf`.
@@ -79,7 +79,7 @@ fn message_index_at(buf: &[u8], i: usize) -> Option<(usize, &[u8])> {
     let len = usize::try_from(u64::from_le_bytes(head[1..9].try_into().ok()?)).ok()?;
     let body = buf.get(i + 9..(i + 9).checked_add(len)?)?;
     let n = u32::from_le_bytes(body.get(2..6)?.try_into().ok()?) as usize;
-    (len >= 6 && n == len - 6 && n % 16 == 0).then_some((len, body))
+    (len >= 6 && n == len - 6 && n.is_multiple_of(16)).then_some((len, body))
 }
 
 /// The number of entries and the log-time range of `entries`.

@@ -10,8 +10,9 @@ Classified by exit status and output against the run on the intact file:
   * lossy      exit 3 with `lost_chunks` or `truncated_at` in the JSON; checked:
                - the damaged chunk (the flip's record) is among `lost_chunks`;
                - windows >= intact windows x (1 - share), share = (time span of the lost
-                 chunks + 2 window lengths per lost chunk, for the windows straddling the
-                 hole's edges) / recording span;
+                 chunks' messages + a sample period at each end, the hole in the data, + 2
+                 window lengths per lost chunk, for the windows straddling the hole's edges
+                 and the conditioning restart after it) / recording span;
   * failed     exit 1 with one `grapple: ...` line (a damaged model attachment, ...)
 Usage: flip_campaign.py --bin BIN --flips N [--jobs J] [--seed S] [--out FILE]
                         [--minutes M] REC...
@@ -33,6 +34,7 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from mcap_layout import records, region  # noqa: E402
 
 WINDOW_S = 0.1  # the presets' window length (identify --preset grapple)
+PERIOD_S = 0.005  # the committed recordings' sample period (200 Hz)
 
 
 def identify(binary, path):
@@ -84,9 +86,13 @@ def one(args):
     if rc == 3 and doc is not None:
         lost = doc.get("lost_chunks", [])
         r["class"] = "lossy"
-        r["lost"] = [(l["offset"], l["messages"]) for l in lost]
+        r["lost"] = [(l["offset"], l["messages"], l["start_ns"], l["end_ns"]) for l in lost]
         r["windows"] = doc["windows"]
-        lost_s = sum((l["end_ns"] - l["start_ns"]) * 1e-9 + 2 * WINDOW_S for l in lost)
+        # The hole runs from the sample before the first lost one to the sample after the
+        # last: the lost span plus a sample period at each end.
+        lost_s = sum(
+            (l["end_ns"] - l["start_ns"]) * 1e-9 + 2 * PERIOD_S + 2 * WINDOW_S for l in lost
+        )
         share = min(1.0, lost_s / span)
         r["share"] = share
         r["window_drop"] = 1 - doc["windows"] / ref_windows

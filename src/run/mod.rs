@@ -25,7 +25,7 @@ use crate::identify::condition::Conditioner;
 use crate::identify::summary::SummaryBuilder;
 use crate::identify::{Fanout, Identifier, IdentifyConfig, Preset, RunReport, Sink, SummaryRow};
 use crate::io::mapping::Mapping;
-use crate::io::mcap_read::ReadOptions;
+use crate::io::mcap_read::{LostChunk, ReadOptions};
 use crate::model::{LoadOptions, RobotModel, load_model_with};
 use crate::sink::parquet::ParquetSink;
 use crate::sink::report::{ReportSeries, write_report};
@@ -97,8 +97,9 @@ pub struct RunOptions {
     pub object_link: Option<String>,
     /// Topic mapping file (TOML).
     pub mapping: Option<PathBuf>,
-    /// Skip corrupt chunks with a warning instead of failing.
-    pub lenient: bool,
+    /// Stop at the first damaged chunk (an error, [`RunError::Interrupted`]) instead of
+    /// skipping it and reporting it in [`Outcome::lost`].
+    pub strict: bool,
     /// Identify from this time on, s after the first aligned sample (earlier samples are
     /// read but not used).
     pub from: Option<f64>,
@@ -124,7 +125,7 @@ impl Default for RunOptions {
             model: None,
             object_link: None,
             mapping: None,
-            lenient: false,
+            strict: false,
             from: None,
             to: None,
             last: None,
@@ -160,6 +161,9 @@ pub struct Outcome {
     /// Byte offset where reading of a truncated file stopped; the results cover the data
     /// before it.
     pub stopped_at: Option<u64>,
+    /// The damaged chunks skipped (file, byte offset, log-time range, messages lost); the
+    /// aligner marked each as a gap.
+    pub lost: Vec<LostChunk>,
     /// Sinks that could not do their part (the run went on without them).
     pub warnings: Vec<String>,
 }
@@ -172,7 +176,14 @@ impl Outcome {
             report: &self.report,
             align_report: self.align.to_text(),
             topics: self.topics.clone(),
+            lost: &self.lost,
+            stopped_at: self.stopped_at,
         }
+    }
+
+    /// True when data was lost: a damaged chunk skipped or the file truncated.
+    pub fn is_lossy(&self) -> bool {
+        !self.lost.is_empty() || self.stopped_at.is_some()
     }
 }
 
@@ -283,7 +294,7 @@ pub fn identify_recording_with(
     extra: &mut dyn Sink,
 ) -> Result<Outcome, RunError> {
     let file = source.to_path_buf();
-    let facts = recording_facts(source, options.lenient)?;
+    let facts = recording_facts(source, options.strict)?;
     let (model, model_warnings) = analysis_model(source, options, &facts)?;
     let (config, config_name) = resolve_config(source, options)?;
     let mut samples = open_aligned(source, options, &model)?;
@@ -325,6 +336,7 @@ pub fn identify_recording_with(
         align: samples.report().clone(),
         topics: role_topics(&samples),
         stopped_at: samples.stopped_at(),
+        lost: samples.lost().to_vec(),
         warnings: Vec::new(),
     };
     let mut warnings = model_warnings;
@@ -391,7 +403,7 @@ fn analysis_model(
         Some(path) => {
             let options = LoadOptions {
                 object_link: options.object_link.clone(),
-                held_positions: first_joint_positions(source, options.lenient),
+                held_positions: first_joint_positions(source, options.strict),
             };
             load_model_with(path, &options)
                 .map(|l| (l.model, l.warnings))
@@ -414,12 +426,12 @@ fn analysis_model(
 /// Joint positions of the recording's first `sensor_msgs/JointState` message, by name
 /// (rad or m): where a URDF model's joints off the chain are held. Empty when the
 /// recording has none or it cannot be read (the run itself then reports why).
-fn first_joint_positions(source: &Path, lenient: bool) -> std::collections::BTreeMap<String, f64> {
+fn first_joint_positions(source: &Path, strict: bool) -> std::collections::BTreeMap<String, f64> {
     let mut out = std::collections::BTreeMap::new();
     let Ok(reader) = crate::io::mcap_read::McapReader::open(
         source,
         crate::io::mcap_read::ReadOptions {
-            lenient,
+            strict,
             ..Default::default()
         },
     ) else {
@@ -515,7 +527,7 @@ fn open_aligned(
     };
     let align = FileAlignOptions {
         read: ReadOptions {
-            lenient: options.lenient,
+            strict: options.strict,
             ..Default::default()
         },
         mapping,

@@ -11,6 +11,7 @@ mod align_interop;
 mod align_stamps;
 mod batch;
 mod frames_interop;
+mod hostile;
 mod identify_cli;
 mod identify_exact;
 mod identify_physical;

@@ -199,3 +199,45 @@ fn every_table_reads_in_pyarrow_and_duckdb() {
     eprintln!("{text}");
     assert!(o.status.success(), "{text}");
 }
+
+/// A recording with one damaged chunk is `lossy` in the status table (the chunk and its
+/// messages named), its `lost_chunks` table has the chunk, and the intact one is `ok`.
+#[test]
+fn a_damaged_recording_is_lossy_in_the_status_table() {
+    let dir = tempfile::tempdir().unwrap();
+    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("recordings/paper-3dof-clean.mcap");
+    let mut bytes = std::fs::read(&src).unwrap();
+    let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+    let ci = summary.chunk_indexes[5].clone();
+    bytes[(ci.chunk_start_offset + ci.chunk_length / 2) as usize] ^= 0x10;
+    let inputs = dir.path().join("in");
+    std::fs::create_dir_all(&inputs).unwrap();
+    std::fs::write(inputs.join("damaged.mcap"), &bytes).unwrap();
+    std::fs::copy(&src, inputs.join("intact.mcap")).unwrap();
+    let out = dir.path().join("out");
+    let options = BatchOptions {
+        jobs: 2,
+        progress: false,
+        plots: false,
+        ..Default::default()
+    };
+    let r = grapple::batch::run_batch(&[inputs], &out, &options).unwrap();
+    let by = |name: &str| r.status.iter().find(|s| s.recording == name).unwrap();
+    let damaged = by("damaged");
+    assert!(damaged.ok, "{damaged:?}");
+    let lost = damaged.data_lost.as_deref().expect("data lost");
+    assert!(lost.contains("1 damaged chunk(s) skipped"), "{lost}");
+    assert_eq!(by("intact").data_lost, None);
+    let md = std::fs::read_to_string(out.join("summary.md")).unwrap();
+    assert!(
+        md.lines()
+            .any(|l| l.starts_with("| damaged | lossy | 1 damaged chunk(s) skipped")),
+        "{md}"
+    );
+    assert!(md.lines().any(|l| l.starts_with("| intact | ok |")), "{md}");
+    let table = out.join("lost_chunks/recording=damaged/part-0.parquet");
+    let f = parquet::file::reader::SerializedFileReader::new(std::fs::File::open(&table).unwrap())
+        .unwrap();
+    use parquet::file::reader::FileReader;
+    assert_eq!(f.metadata().file_metadata().num_rows(), 1);
+}

@@ -248,7 +248,11 @@ fn odometry_quaternions() {
     };
     assert!(decode(topics::ODOMETRY_SCHEMA, &with_q(0.0)).is_err());
     assert!(decode(topics::ODOMETRY_SCHEMA, &with_q(f64::NAN)).is_err());
-    let Payload::Base(d) = decode(topics::ODOMETRY_SCHEMA, &with_q(2.0)).unwrap() else {
+    // Norm 2 is not an orientation (refused, and counted by the pipeline); a norm off by
+    // rounding is normalised.
+    let e = decode(topics::ODOMETRY_SCHEMA, &with_q(2.0)).unwrap_err();
+    assert!(e.to_string().contains("not a unit quaternion"), "{e}");
+    let Payload::Base(d) = decode(topics::ODOMETRY_SCHEMA, &with_q(1.0 + 1e-4)).unwrap() else {
         unreachable!()
     };
     assert_eq!(d.orientation, UnitQuaternion::identity());

@@ -3,33 +3,67 @@
 //! Compiled into the crate as `grapple::sink::rerun::blueprint`; the entity paths it names
 //! are the ones `src/sink/rerun.rs` logs.
 
+use ::rerun::blueprint::components::{PanelState, PlayState};
 use ::rerun::blueprint::{
-    Blueprint, ContainerLike, Grid, Horizontal, Spatial3DView, Tabs, TextDocumentView, TextLogView,
-    TimeSeriesView, Vertical,
+    Blueprint, BlueprintPanel, ContainerLike, Grid, Horizontal, SelectionPanel, Spatial3DView,
+    Tabs, TextDocumentView, TextLogView, TimePanel, TimeSeriesView, Vertical,
 };
 
-/// Plot panel of one parameter (`estimates/{p}`) or its error (`errors/{p}`).
-fn plot(root: &str, p: &str, title: &str) -> ContainerLike {
+/// Plot panel of parameter `p` for one method: its estimates (`estimates/{p}/{method}`)
+/// with the truth as the reference line and its solver-switch markers, or its errors
+/// (`errors/{p}/{method}`) with the zero line. One panel per method, so each method gets
+/// its own y range: a 0.1 % contact error stays readable beside a 300 % momentum error.
+fn plot(root: &str, p: &str, method: &str, title: &str) -> ContainerLike {
+    let mut contents = vec![
+        format!("+ /{root}/{p}/{method}/**"),
+        format!("+ /{root}/{p}/truth"),
+    ];
+    if root == "estimates" {
+        contents.push(format!("+ /{root}/{p}/switches/{method}/**"));
+    }
     TimeSeriesView::new(title)
         .with_origin(format!("/{root}/{p}"))
+        .with_contents(contents)
         .into()
 }
 
-/// A tab of plots: estimates on the first row, errors in % below.
-fn group(name: &str, params: &[(&str, &str)], with_errors: bool) -> ContainerLike {
-    let mut views: Vec<ContainerLike> = params
-        .iter()
-        .map(|(p, unit)| plot("estimates", p, &format!("{p} ({unit})")))
-        .collect();
-    if with_errors {
-        views.extend(
-            params
-                .iter()
-                .map(|(p, _)| plot("errors", p, &format!("{p} error (%)"))),
-        );
+/// Unit of parameter `p` in plot titles.
+fn unit(p: &str) -> &'static str {
+    match p {
+        "m" => "kg",
+        "ax" | "ay" | "az" => "m",
+        _ => "kg m2",
+    }
+}
+
+/// Title of the plot of `root` (`estimates` or `errors`) of parameter `p` for `method`
+/// (the sink finds the view by it to set its y range).
+pub fn plot_title(root: &str, method: &str, p: &str) -> String {
+    match root {
+        "estimates" => format!("{method}: {p} ({})", unit(p)),
+        _ => format!("{method}: {p} error (%)"),
+    }
+}
+
+/// A tab of plots: per method a row of estimates, then (with truth) per method a row of
+/// errors in %.
+fn group(name: &str, methods: &[&str], params: &[&str], roots: &[&str]) -> ContainerLike {
+    let mut views: Vec<ContainerLike> = Vec::new();
+    for root in roots {
+        for m in methods {
+            views.extend(
+                params
+                    .iter()
+                    .map(|p| plot(root, p, m, &plot_title(root, m, p))),
+            );
+        }
     }
     Grid::new(views)
-        .with_grid_columns(params.len().min(3) as u32)
+        .with_grid_columns(if params.len() == 1 {
+            methods.len().max(1) as u32
+        } else {
+            params.len().min(3) as u32
+        })
         .with_name(name)
         .into()
 }
@@ -87,34 +121,20 @@ pub fn blueprint(methods: &[crate::identify::Method], with_truth: bool) -> Bluep
             .with_origin("/physical")
             .into(),
     ]);
-    let inertia = [
-        ("Ixx", "kg m2"),
-        ("Iyy", "kg m2"),
-        ("Izz", "kg m2"),
-        ("Ixy", "kg m2"),
-        ("Ixz", "kg m2"),
-        ("Iyz", "kg m2"),
-    ];
+    let inertia = ["Ixx", "Iyy", "Izz", "Ixy", "Ixz", "Iyz"];
+    let names: Vec<&str> = methods.iter().map(|m| m.name()).collect();
+    let with_errors: &[&str] = if with_truth {
+        &["estimates", "errors"]
+    } else {
+        &["estimates"]
+    };
     let mut tabs = vec![
-        group("Mass", &[("m", "kg")], with_truth),
-        group(
-            "Centroid",
-            &[("ax", "m"), ("ay", "m"), ("az", "m")],
-            with_truth,
-        ),
-        group("Inertia", &inertia, false),
+        group("Mass", &names, &["m"], with_errors),
+        group("Centroid", &names, &["ax", "ay", "az"], with_errors),
+        group("Inertia", &names, &inertia, &["estimates"]),
     ];
     if with_truth {
-        let errs: Vec<ContainerLike> = inertia
-            .iter()
-            .map(|(p, _)| plot("errors", p, &format!("{p} error (%)")))
-            .collect();
-        tabs.push(
-            Grid::new(errs)
-                .with_grid_columns(3)
-                .with_name("Inertia error")
-                .into(),
-        );
+        tabs.push(group("Inertia error", &names, &inertia, &["errors"]));
     }
     tabs.push(
         Grid::new(residuals)
@@ -135,6 +155,16 @@ pub fn blueprint(methods: &[crate::identify::Method], with_truth: bool) -> Bluep
             .into(),
     );
     let right = Tabs::new(tabs);
+    // Side panels folded away so the views get the window; the time cursor follows the
+    // latest data, so a saved run opens on its end (converged estimates, whole plots).
     Blueprint::new(Horizontal::new([left.into(), right.into()]).with_column_shares([2.0, 3.0]))
         .with_auto_views(false)
+        .with_blueprint_panel(BlueprintPanel::from_state(PanelState::Collapsed))
+        .with_selection_panel(SelectionPanel::from_state(PanelState::Collapsed))
+        .with_time_panel(
+            TimePanel::new()
+                .with_state(PanelState::Collapsed)
+                .with_timeline(crate::sink::rerun::columns::TIMELINE)
+                .with_play_state(PlayState::Following),
+        )
 }

@@ -6,6 +6,7 @@
 pub mod parquet;
 pub mod report;
 pub mod rerun;
+pub mod verdicts;
 
 use crate::estimate::EstimatorKind;
 use crate::identify::{Method, RunReport, SummaryRow};

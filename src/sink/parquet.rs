@@ -19,7 +19,9 @@ pub use table::{Row, TableWriter, write_atomic};
 
 use super::{RunInfo, RunResults};
 use crate::align::AlignedSample;
-use crate::identify::{EstimateRow, EventRow, IdentifiabilityRow, Sink};
+use crate::estimate::EstimatorKind;
+use crate::identify::{EstimateRow, EventRow, IdentifiabilityRow, Method, Physical, Sink};
+use crate::sink::verdicts::{Dwell, Output, RawChange, VERDICT_DWELL};
 use std::path::{Path, PathBuf};
 
 /// What can go wrong while exporting.
@@ -145,7 +147,16 @@ pub struct ParquetSink {
     residuals: TableWriter,
     events: TableWriter,
     identifiability: TableWriter,
+    /// Dwell filters of the physical verdict per lane and of the conditioning per method.
+    verdicts: Vec<(VerdictLane, Dwell)>,
     error: Option<ExportError>,
+}
+
+/// Whose verdict a dwell filter follows.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum VerdictLane {
+    Physical(Method, EstimatorKind),
+    Conditioning(Method),
 }
 
 impl ParquetSink {
@@ -176,6 +187,7 @@ impl ParquetSink {
             dir: dir.to_path_buf(),
             metadata,
             options,
+            verdicts: Vec::new(),
             error: None,
         })
     }
@@ -202,8 +214,53 @@ impl ParquetSink {
         )
     }
 
+    /// Feeds a verdict to its lane's dwell filter and writes the raw changes it resolves.
+    fn verdict(&mut self, lane: VerdictLane, t: f64, verdict: bool) {
+        let i = match self.verdicts.iter().position(|(l, _)| *l == lane) {
+            Some(i) => i,
+            None => {
+                self.verdicts.push((lane, Dwell::default()));
+                self.verdicts.len() - 1
+            }
+        };
+        for out in self.verdicts[i].1.push(t, verdict) {
+            if let Output::Raw(c) = out {
+                self.verdict_row(lane, &c);
+            }
+        }
+    }
+
+    /// One raw verdict change as an `events` row (see `schemas/tables.md`).
+    fn verdict_row(&mut self, lane: VerdictLane, c: &RawChange) {
+        let (kind, method, estimator, names) = match lane {
+            VerdictLane::Physical(m, e) => ("physical", m, e.name(), ["not-physical", "physical"]),
+            VerdictLane::Conditioning(m) => (
+                "conditioning",
+                m,
+                "",
+                ["well-conditioned", "ill-conditioned"],
+            ),
+        };
+        let r = self.events.push(|row| {
+            row.f64(c.t).str(method.name()).str(estimator).i32(0);
+            row.str(names[usize::from(c.from)])
+                .str(names[usize::from(c.to)])
+                .str("dwell")
+                .f64(VERDICT_DWELL)
+                .f64(c.held);
+            row.i64(0).str(kind).bool(c.reported);
+        });
+        self.record(r);
+    }
+
     /// Writes the end-of-run tables and renames every table to its final name.
     pub fn finish(mut self, results: &RunResults) -> Result<ExportSummary, ExportError> {
+        for i in 0..self.verdicts.len() {
+            let lane = self.verdicts[i].0;
+            if let Some(c) = self.verdicts[i].1.finish() {
+                self.verdict_row(lane, &c);
+            }
+        }
         if let Some(e) = self.error.take() {
             return Err(e);
         }
@@ -317,6 +374,11 @@ impl Sink for ParquetSink {
                 .opt_str(e.physical_reason.as_deref());
         });
         self.record(r);
+        self.verdict(
+            VerdictLane::Physical(e.method, e.estimator),
+            e.t,
+            e.physical == Physical::Yes,
+        );
         for (step, res) in [(1, e.residual_step1), (2, e.residual_step2)] {
             let r = self.residuals.push(|row| {
                 row.f64(e.t)
@@ -349,7 +411,9 @@ impl Sink for ParquetSink {
                 .str(&criterion)
                 .f64(ev.threshold)
                 .f64(ev.value);
-            row.i64(i64::try_from(ev.update_index).unwrap_or(i64::MAX));
+            row.i64(i64::try_from(ev.update_index).unwrap_or(i64::MAX))
+                .str("switch")
+                .bool(true);
         });
         self.record(r);
     }
@@ -365,5 +429,6 @@ impl Sink for ParquetSink {
                 .bool(i.ill_conditioned);
         });
         self.record(r);
+        self.verdict(VerdictLane::Conditioning(i.method), i.t, i.ill_conditioned);
     }
 }

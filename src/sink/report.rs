@@ -62,7 +62,10 @@ pub fn write_report(
         .map_err(|e| ReportError::Io(md.clone(), e))?;
     let mut out = vec![md];
     for f in figs {
-        out.extend(write_figure(dir, &f, FIGURE_SIZE)?);
+        // Taller figures for more rows of panels, so each panel keeps a readable height.
+        let rows = f.panels.len().div_ceil(f.columns.max(1)) as u32;
+        let size = (FIGURE_SIZE.0, FIGURE_SIZE.1.max(80 + 300 * rows));
+        out.extend(write_figure(dir, &f, size)?);
     }
     Ok(out)
 }
@@ -246,27 +249,46 @@ pub fn summary_markdown(info: &RunInfo, results: &RunResults) -> String {
 }
 
 fn lane_lines(series: &ReportSeries, value: impl Fn(&SeriesPoint) -> f64) -> Vec<Line> {
+    method_lines(series, None, value)
+}
+
+/// The lines of the lanes of `method` (all lanes when `None`), coloured as in every plot.
+fn method_lines(
+    series: &ReportSeries,
+    method: Option<Method>,
+    value: impl Fn(&SeriesPoint) -> f64,
+) -> Vec<Line> {
     let (mut kc, mut km) = (0, 0);
     series
         .lanes()
-        .map(|l| {
+        .filter_map(|l| {
             let contact = l.method == Method::Contact;
             let k = if contact { &mut kc } else { &mut km };
             let color = plot::lane_color(contact, *k);
             *k += 1;
+            if method.is_some_and(|m| m != l.method) {
+                return None;
+            }
             let points = l.points.items().iter().map(|p| (p.t, value(p))).collect();
-            Line {
+            Some(Line {
                 label: format!("{} {}", l.method.name(), l.estimator.name()),
                 color,
                 points,
-            }
+            })
         })
         .collect()
 }
 
 fn switch_marks(series: &ReportSeries, lines: &[Line]) -> Vec<Mark> {
+    method_marks(series, None, lines)
+}
+
+/// The solver switches of the lanes of `method` (all when `None`), `lines` as given by
+/// [`method_lines`] for the same method.
+fn method_marks(series: &ReportSeries, method: Option<Method>, lines: &[Line]) -> Vec<Mark> {
     series
         .lanes()
+        .filter(|l| method.is_none_or(|m| m == l.method))
         .zip(lines)
         .flat_map(|(l, line)| {
             l.switches.iter().map(|s| Mark {
@@ -289,12 +311,19 @@ pub fn figures(info: &RunInfo, series: &ReportSeries) -> Vec<Figure> {
 /// The x axis of every figure.
 const TIME_AXIS: &str = "time (s)";
 
-/// One panel of parameter `k` (estimates of every lane, the truth, solver switches).
-fn parameter_panel(series: &ReportSeries, truth: Option<&[f64; 10]>, k: usize) -> Panel {
-    let lines = lane_lines(series, |p| p.values[k]);
-    let marks = switch_marks(series, &lines);
+/// One panel of parameter `k` for one method (estimates of its lanes, the truth as the
+/// dashed reference line, solver switches): each method on its own y range, so the
+/// contact method's 0.1 % is not flattened by the momentum method's 300 %.
+fn parameter_panel(
+    series: &ReportSeries,
+    truth: Option<&[f64; 10]>,
+    k: usize,
+    method: Method,
+) -> Panel {
+    let lines = method_lines(series, Some(method), |p| p.values[k]);
+    let marks = method_marks(series, Some(method), &lines);
     Panel {
-        caption: PARAMETER_NAMES[k].to_string(),
+        caption: format!("{}: {}", method.name(), PARAMETER_NAMES[k]),
         y_label: format!("{} ({})", PARAMETER_NAMES[k], PARAMETER_UNITS[k]),
         log_y: false,
         scatter: false,
@@ -311,20 +340,23 @@ fn convergence_figures(info: &RunInfo, series: &ReportSeries) -> Vec<Figure> {
         .truth
         .as_ref()
         .map(|t| Parameters::from_truth(t).values());
+    let mut methods: Vec<Method> = series.lanes().map(|l| l.method).collect();
+    methods.dedup();
     let figure = |name: &str, what: &str, columns: usize, ks: std::ops::Range<usize>| Figure {
         name: name.into(),
         title: format!(
-            "{}: {what} estimates vs truth (dashed: solver switches)",
+            "{}: {what} estimates vs truth (dashed black), per method (dashed: solver switches)",
             info.recording
         ),
         x_label: TIME_AXIS.into(),
         columns,
-        panels: ks
-            .map(|k| parameter_panel(series, truth.as_ref(), k))
+        panels: methods
+            .iter()
+            .flat_map(|m| ks.clone().map(|k| parameter_panel(series, truth.as_ref(), k, *m)))
             .collect(),
     };
     vec![
-        figure("convergence_mass", "mass", 1, 0..1),
+        figure("convergence_mass", "mass", methods.len().max(1), 0..1),
         figure("convergence_com", "centroid offset (object frame)", 3, 1..4),
         figure(
             "convergence_inertia",

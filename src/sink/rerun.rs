@@ -10,6 +10,7 @@
 //! | `estimates/{p}/truth` | the true value (recordings with truth), one row per window |
 //! | `estimates/{p}/switches/{method}/{estimator}` | a marker at each solver switch of the step `p` belongs to |
 //! | `errors/{p}/{method}/{estimator}` | error in % (as in the summary table), recordings with truth |
+//! | `errors/{p}/truth` | the zero line of the error plots, with the truth's rows |
 //! | `residuals/{method}/step{1,2}/{estimator}` | norm of the a-priori residual (Eq 75) |
 //! | `identifiability/{method}` | log10 of the condition number, per window |
 //! | `physical/{method}/{estimator}` | 1 when the estimate is a physical body, else 0 |
@@ -31,6 +32,7 @@ pub mod blueprint;
 pub mod columns;
 mod connection;
 pub mod lanes;
+mod properties;
 pub mod scene;
 mod summary;
 mod tracks;
@@ -129,6 +131,9 @@ pub enum RerunError {
     /// A batch could not be serialised.
     #[error("Rerun: {0}")]
     Serialize(#[from] ::rerun::SerializationError),
+    /// The blueprint's view properties could not be built.
+    #[error("Rerun blueprint: {0}")]
+    Blueprint(String),
 }
 
 /// Series ids of the aligned telemetry.
@@ -147,6 +152,9 @@ pub struct RerunSink {
     lanes: Lanes,
     telemetry: Option<Telemetry>,
     last_flush: Option<f64>,
+    /// The blueprint as sent (for the scene's camera and the error plots' y ranges).
+    blueprint: Option<properties::SentBlueprint>,
+    eye_sent: bool,
 }
 
 impl RerunSink {
@@ -171,24 +179,29 @@ impl RerunSink {
             lanes: Lanes::new(truth, info.estimators.clone()),
             telemetry: None,
             last_flush: None,
+            blueprint: None,
+            eye_sent: false,
         };
-        let setup = |rec: &RecordingStream| -> Result<(), RerunError> {
+        let setup = |rec: &RecordingStream| -> Result<properties::SentBlueprint, RerunError> {
             rec.set_log_tick_enabled(false);
             rec.set_log_time_enabled(false);
-            blueprint::blueprint(&info.methods, info.truth.is_some())
-                .send(rec, ::rerun::blueprint::BlueprintActivation::default())?;
+            let bp = properties::send(
+                rec,
+                &blueprint::blueprint(&info.methods, info.truth.is_some()),
+            )?;
             Scene::send_static(rec)?;
             let doc = crate::sink::report::header_markdown(info);
             rec.log_static(
                 "summary",
                 &::rerun::TextDocument::new(doc).with_media_type(::rerun::MediaType::markdown()),
             )?;
-            Ok(())
+            Ok(bp)
         };
-        if let Some(rec) = &sink.rec
-            && let Err(e) = setup(rec)
-        {
-            sink.fail(e);
+        if let Some(rec) = &sink.rec {
+            match setup(rec) {
+                Ok(bp) => sink.blueprint = Some(bp),
+                Err(e) => sink.fail(e),
+            }
         }
         Ok(sink)
     }
@@ -267,7 +280,10 @@ impl RerunSink {
         self.with(|s, rec| {
             s.lanes.finish();
             s.columns.flush(rec)?;
-            s.scene.flush(rec)?;
+            s.scene.flush(rec, true)?;
+            if let Some(bp) = &mut s.blueprint {
+                bp.set(rec, &s.lanes.error_ranges())?;
+            }
             summary::send_rejections(rec, results)?;
             rec.log_static(
                 "summary",
@@ -322,10 +338,16 @@ impl Sink for RerunSink {
             }
             let truth = me.lanes.truth().copied();
             me.scene.sample(rec, &me.info.model, truth.as_ref(), s)?;
+            if !me.eye_sent
+                && let (Some(eye), Some(bp)) = (me.scene.eye(), &mut me.blueprint)
+            {
+                me.eye_sent = true;
+                bp.set(rec, &[("Scene".to_string(), properties::Property::Eye(eye))])?;
+            }
             if me.last_flush.is_none_or(|l| s.t >= l + FLUSH_PERIOD) {
                 me.last_flush = Some(s.t);
                 me.columns.flush(rec)?;
-                me.scene.flush(rec)?;
+                me.scene.flush(rec, false)?;
             }
             Ok(())
         });

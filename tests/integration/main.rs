@@ -22,3 +22,4 @@ mod reader_inspect;
 mod reader_truncation;
 mod recordings;
 mod rerun_sink;
+mod verdict_events;

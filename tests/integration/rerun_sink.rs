@@ -5,6 +5,7 @@
 //! a run with no viewer listening finishes with exactly one warning.
 
 mod check;
+mod browser;
 mod support;
 
 use check::check_contents;

@@ -130,6 +130,8 @@ pub fn events() -> Schema {
         f64c("threshold", "criterion", ""),
         f64c("value", "criterion", ""),
         field("update_index", DataType::Int64, false, "1", ""),
+        text("kind"),
+        field("reported", DataType::Boolean, false, "", ""),
     ])
 }
 

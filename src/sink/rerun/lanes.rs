@@ -7,6 +7,12 @@ use super::scene::{TRUTH_COLOR, method_color};
 use crate::estimate::{EstimatorKind, SwitchCriterion};
 use crate::identify::output::PARAMETER_NAMES;
 use crate::identify::{EstimateRow, EventRow, IdentifiabilityRow, Method, Parameters, Physical};
+use super::blueprint;
+use super::properties::Property;
+use crate::sink::report::series::Decimated;
+use crate::sink::verdicts::{Dwell, Output, VERDICT_DWELL};
+use ::rerun::components::Range1D;
+use ::rerun::external::re_sdk_types::blueprint::archetypes::ScalarAxis;
 use ::rerun::{RecordingStream, TextLog, TextLogLevel};
 
 /// Recording time between two rows of a lane's series (and of the truth and the
@@ -29,7 +35,8 @@ struct Lane {
     marks: [Option<SeriesId>; 10],
     color: [u8; 3],
     pending: Vec<EventRow>,
-    last_physical: Option<Physical>,
+    /// The physical verdict's dwell filter (`true`: physical).
+    physical_dwell: Dwell,
     last_t: Option<f64>,
 }
 
@@ -37,6 +44,8 @@ struct Ident {
     method: Method,
     series: SeriesId,
     ill: Option<bool>,
+    /// The conditioning verdict's dwell filter (`true`: ill-conditioned).
+    ill_dwell: Dwell,
     last_t: Option<f64>,
 }
 
@@ -52,10 +61,47 @@ struct Truth {
 pub(super) struct Lanes {
     truth: Option<Truth>,
     truth_ids: Option<[SeriesId; 10]>,
+    /// The zero line of the error plots (`errors/{p}/truth`).
+    zero_ids: Option<[SeriesId; 10]>,
     estimators: Vec<EstimatorKind>,
     lanes: Vec<Lane>,
     idents: Vec<Ident>,
     last_truth: Option<f64>,
+    /// Per method: the plotted estimates and errors of its lanes, decimated, for the y
+    /// ranges of its plots ([`Lanes::error_ranges`]).
+    plotted: Vec<(Method, Vec<Decimated<(f64, f64)>>)>,
+}
+
+/// Points kept per method and plot for the y ranges.
+const RANGE_POINTS: usize = 4096;
+
+/// A robust y range of `points` `(t, y)`: the 2nd to 98th percentile of the points in the
+/// last 80 % of their time span, with `reference` included, at least `min_span` wide,
+/// padded by 10 % on each side (the report's rule). `None` without finite points.
+pub fn robust_range(points: &[(f64, f64)], reference: f64, min_span: f64) -> Option<(f64, f64)> {
+    let (t0, t1) = points
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| {
+            (a.min(p.0), b.max(p.0))
+        });
+    let from = t0 + 0.2 * (t1 - t0);
+    let mut v: Vec<f64> = points
+        .iter()
+        .filter(|p| p.0 >= from && p.1.is_finite())
+        .map(|p| p.1)
+        .collect();
+    if v.is_empty() {
+        return None;
+    }
+    v.sort_by(f64::total_cmp);
+    let q = |f: f64| v[((v.len() - 1) as f64 * f).round() as usize];
+    let (mut lo, mut hi) = (q(0.02).min(reference), q(0.98).max(reference));
+    if hi - lo < min_span {
+        let c = 0.5 * (lo + hi);
+        (lo, hi) = (c - 0.5 * min_span, c + 0.5 * min_span);
+    }
+    let pad = 0.1 * (hi - lo);
+    Some((lo - pad, hi + pad))
 }
 
 impl Lanes {
@@ -68,10 +114,12 @@ impl Lanes {
         Self {
             truth,
             truth_ids: None,
+            zero_ids: None,
             estimators,
             lanes: Vec::new(),
             idents: Vec::new(),
             last_truth: None,
+            plotted: Vec::new(),
         }
     }
 
@@ -123,6 +171,14 @@ impl Lanes {
             self.truth_ids = Some(
                 PARAMETER_NAMES.map(|p| cols.add(format!("estimates/{p}/truth"), 1, t.clone())),
             );
+            let zero = Style::Lines {
+                names: vec!["truth (0 %)".into()],
+                colors: vec![TRUTH_COLOR],
+                width: 2.5,
+            };
+            self.zero_ids = Some(
+                PARAMETER_NAMES.map(|p| cols.add(format!("errors/{p}/truth"), 1, zero.clone())),
+            );
         }
         cols.send_styles(rec)?;
         self.lanes.push(Lane {
@@ -135,7 +191,7 @@ impl Lanes {
             marks: [None; 10],
             color,
             pending: Vec::new(),
-            last_physical: None,
+            physical_dwell: Dwell::default(),
             last_t: None,
         });
         Ok(self.lanes.len() - 1)
@@ -162,12 +218,28 @@ impl Lanes {
             for (id, x) in ids.iter().zip(t.p.values()) {
                 cols.push(rec, *id, row.t, &[x])?;
             }
+            for id in self.zero_ids.iter().flatten() {
+                cols.push(rec, *id, row.t, &[0.0])?;
+            }
         }
         let truth = self.truth;
         let lane = &mut self.lanes[i];
         if lane_due {
             lane.last_t = Some(row.t);
-            lane.series(cols, rec, row, &v, truth)?;
+            let errors = lane.series(cols, rec, row, &v, truth)?;
+            let j = match self.plotted.iter().position(|(m, _)| *m == row.method) {
+                Some(j) => j,
+                None => {
+                    let d = (0..20).map(|_| Decimated::new(RANGE_POINTS)).collect();
+                    self.plotted.push((row.method, d));
+                    self.plotted.len() - 1
+                }
+            };
+            let plotted = &mut self.plotted[j].1;
+            for k in 0..10 {
+                plotted[k].push((row.t, v[k]));
+                plotted[10 + k].push((row.t, errors[k]));
+            }
         }
         lane.physical(rec, row)?;
         lane.markers(cols, rec, row, &v)
@@ -175,6 +247,7 @@ impl Lanes {
 }
 
 impl Lane {
+    /// Sends the lane's series of one row; returns its errors in % (NaN without truth).
     fn series(
         &self,
         cols: &mut Columns,
@@ -182,10 +255,11 @@ impl Lane {
         row: &EstimateRow,
         v: &[f64; 10],
         truth: Option<Truth>,
-    ) -> Result<(), RerunError> {
+    ) -> Result<[f64; 10], RerunError> {
         for (k, id) in self.est.iter().enumerate() {
             cols.push(rec, *id, row.t, &[v[k]])?;
         }
+        let mut errors = [f64::NAN; 10];
         if let (Some(t), Some(err)) = (truth, self.err) {
             let tv = t.p.values();
             for (k, id) in err.iter().enumerate() {
@@ -195,39 +269,49 @@ impl Lane {
                 } else {
                     f64::NAN
                 };
+                errors[k] = e;
                 cols.push(rec, *id, row.t, &[e])?;
             }
         }
         cols.push(rec, self.res[0], row.t, &[row.residual_step1])?;
         cols.push(rec, self.res[1], row.t, &[row.residual_step2])?;
         let ok = row.physical == Physical::Yes;
-        cols.push(rec, self.physical, row.t, &[if ok { 1.0 } else { 0.0 }])
+        cols.push(rec, self.physical, row.t, &[if ok { 1.0 } else { 0.0 }])?;
+        Ok(errors)
     }
 
-    /// A text log entry when the physical verdict changes.
+    /// A text log entry when the physical verdict changes and the new verdict has held
+    /// [`VERDICT_DWELL`] s (stamped when it began; see [`crate::sink::verdicts`]).
     fn physical(&mut self, rec: &RecordingStream, row: &EstimateRow) -> Result<(), RerunError> {
-        if self.last_physical != Some(row.physical) {
-            let ok = row.physical == Physical::Yes;
-            if self.last_physical.is_some() || !ok {
-                let lane = format!("{} {}", row.method.name(), row.estimator.name());
-                let (text, level) = if ok {
-                    (
-                        format!("{lane}: estimate physical again"),
-                        TextLogLevel::INFO,
-                    )
-                } else {
-                    (
-                        format!(
-                            "{lane}: estimate not physical ({})",
-                            row.physical_reason.as_deref().unwrap_or_default()
-                        ),
-                        TextLogLevel::WARN,
-                    )
-                };
-                rec.set_duration_secs(TIMELINE, row.t);
-                rec.log("events/physical", &TextLog::new(text).with_level(level))?;
-            }
-            self.last_physical = Some(row.physical);
+        let lane = format!("{} {}", row.method.name(), row.estimator.name());
+        let why = row.physical_reason.as_deref().unwrap_or_default();
+        for out in self.physical_dwell.push(row.t, row.physical == Physical::Yes) {
+            let (t, text, level) = match out {
+                Output::Initial(t, false) => (
+                    t,
+                    format!("{lane}: estimate not physical ({why})"),
+                    TextLogLevel::WARN,
+                ),
+                Output::Report { t, to: false, raw } => (
+                    t,
+                    format!(
+                        "{lane}: estimate not physical for {VERDICT_DWELL} s from here \
+                         ({raw} raw change(s) since the last entry; now: {why})"
+                    ),
+                    TextLogLevel::WARN,
+                ),
+                Output::Report { t, to: true, raw } => (
+                    t,
+                    format!(
+                        "{lane}: estimate physical again for {VERDICT_DWELL} s from here \
+                         ({raw} raw change(s) since the last entry)"
+                    ),
+                    TextLogLevel::INFO,
+                ),
+                Output::Initial(_, true) | Output::Raw(_) => continue,
+            };
+            rec.set_duration_secs(TIMELINE, t);
+            rec.log("events/physical", &TextLog::new(text).with_level(level))?;
         }
         Ok(())
     }
@@ -335,6 +419,7 @@ impl Lanes {
                     method: row.method,
                     series,
                     ill: None,
+                    ill_dwell: Dwell::default(),
                     last_t: None,
                 });
                 self.idents.len() - 1
@@ -353,33 +438,70 @@ impl Lanes {
             id.last_t = Some(row.t);
             cols.push(rec, id.series, row.t, &[c])?;
         }
-        if id.ill != Some(row.ill_conditioned) {
-            if id.ill.is_some() || row.ill_conditioned {
-                let (text, level) = if row.ill_conditioned {
-                    (
-                        format!(
-                            "{}: data ill-conditioned (condition {:.3e})",
-                            row.method.name(),
-                            row.condition
-                        ),
-                        TextLogLevel::WARN,
-                    )
-                } else {
-                    (
-                        format!(
-                            "{}: data well-conditioned again (condition {:.3e})",
-                            row.method.name(),
-                            row.condition
-                        ),
-                        TextLogLevel::INFO,
-                    )
-                };
-                rec.set_duration_secs(TIMELINE, row.t);
-                rec.log("events/conditioning", &TextLog::new(text).with_level(level))?;
-            }
-            id.ill = Some(row.ill_conditioned);
+        id.ill = Some(row.ill_conditioned);
+        let m = row.method.name();
+        for out in id.ill_dwell.push(row.t, row.ill_conditioned) {
+            let (t, text, level) = match out {
+                Output::Initial(t, true) => (
+                    t,
+                    format!("{m}: data ill-conditioned (condition {:.3e})", row.condition),
+                    TextLogLevel::WARN,
+                ),
+                Output::Report { t, to: true, raw } => (
+                    t,
+                    format!(
+                        "{m}: data ill-conditioned for {VERDICT_DWELL} s from here \
+                         ({raw} raw change(s) since the last entry; now: condition {:.3e})",
+                        row.condition
+                    ),
+                    TextLogLevel::WARN,
+                ),
+                Output::Report { t, to: false, raw } => (
+                    t,
+                    format!(
+                        "{m}: data well-conditioned again for {VERDICT_DWELL} s from here \
+                         ({raw} raw change(s) since the last entry; now: condition {:.3e})",
+                        row.condition
+                    ),
+                    TextLogLevel::INFO,
+                ),
+                Output::Initial(_, false) | Output::Raw(_) => continue,
+            };
+            rec.set_duration_secs(TIMELINE, t);
+            rec.log("events/conditioning", &TextLog::new(text).with_level(level))?;
         }
         Ok(())
+    }
+
+    /// The y ranges of every method's estimate and error plots ([`robust_range`], so the
+    /// start-up transient does not flatten the converged lanes): estimates with the truth
+    /// included and at least 0.2 % of it (or 1 mm, 0.01 kg m^2 without one) wide, errors
+    /// with 0 included and at least 0.2 % wide. Keyed by the plots' titles.
+    pub(super) fn error_ranges(&self) -> Vec<(String, Property)> {
+        let mut out = Vec::new();
+        let truth = self.truth.map(|t| t.p.values());
+        for (method, plotted) in &self.plotted {
+            for (k, p) in PARAMETER_NAMES.iter().enumerate() {
+                let tv = truth.map(|t| t[k]);
+                let floor = if k == 0 { 0.01 } else if k < 4 { 1e-3 } else { 1e-2 };
+                let span = tv.map_or(floor, |t| (2e-3 * t.abs()).max(floor));
+                let est = robust_range(&plotted[k].items(), tv.unwrap_or(f64::NAN), span);
+                let err = robust_range(&plotted[10 + k].items(), 0.0, 0.2);
+                for (root, r) in [("estimates", est), ("errors", err)] {
+                    if root == "errors" && truth.is_none() {
+                        continue;
+                    }
+                    if let Some((lo, hi)) = r {
+                        let axis = ScalarAxis::new().with_range(Range1D::new(lo, hi));
+                        out.push((
+                            blueprint::plot_title(root, method.name(), p),
+                            Property::YRange(axis),
+                        ));
+                    }
+                }
+            }
+        }
+        out
     }
 
     /// Drops the markers of switches that no estimate followed (they have no value to sit

@@ -61,6 +61,29 @@ impl Track {
         }
     }
 
+    /// True when no row is buffered.
+    pub(super) fn is_empty(&self) -> bool {
+        self.times.is_empty()
+    }
+
+    /// Largest norm of the buffered `b` vectors (arrows: their vectors), 0 when none.
+    pub(super) fn max_b(&self) -> f64 {
+        self.b
+            .iter()
+            .map(|v| v.iter().map(|x| f64::from(*x).powi(2)).sum::<f64>().sqrt())
+            .fold(0.0, f64::max)
+    }
+
+    /// Multiplies the buffered `b` vectors by `scale` and shortens any longer than `cap`
+    /// to `cap` (arrows: from newtons to metres).
+    pub(super) fn scale_b(&mut self, scale: f64, cap: f64) {
+        for v in &mut self.b {
+            let n = v.iter().map(|x| f64::from(*x).powi(2)).sum::<f64>().sqrt() * scale;
+            let f = if n > cap { scale * cap / n } else { scale };
+            *v = v.map(|x| (f64::from(x) * f) as f32);
+        }
+    }
+
     /// A row of one line strip.
     pub(super) fn strip(&mut self, t: f64, strip: Vec<[f32; 3]>) {
         self.times.push(t);

@@ -1,0 +1,102 @@
+//! What the engineer sees: `grapple demo`'s `.rrd` (both presets) in Rerun's own web viewer
+//! (`rerun --serve-web` of the venv's rerun-sdk 0.36.3) in headless Chromium (Debian's
+//! `chromium`, driven by Playwright, `tests/interop/viewer_screenshots.py`). The viewer must
+//! load the recording without an error in the console and settle; screenshots of the
+//! Scene and of the Mass, Inertia error and Residuals tabs are kept in
+//! `target/viewer/{recording}/` for a look.
+
+use super::support::rerun_cli;
+use crate::common::python_with;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+/// Debian's Chromium (`.ci/run` installs it), or `None` with a notice (a failure under CI).
+fn chromium() -> Option<PathBuf> {
+    let p = PathBuf::from(
+        std::env::var_os("GRAPPLE_CHROMIUM").unwrap_or_else(|| "/usr/bin/chromium".into()),
+    );
+    if p.exists() {
+        return Some(p);
+    }
+    assert!(
+        std::env::var("CI").as_deref() != Ok("true"),
+        "CI=true but {} is missing (apt-get install chromium)",
+        p.display()
+    );
+    eprintln!("skipping: {} is missing (apt-get install chromium)", p.display());
+    None
+}
+
+/// Number of distinct colours in a PNG (a blank or failed page has a handful).
+fn colours(png: &Path) -> usize {
+    let out = Command::new(crate::common::python_with(&["PIL"]).unwrap())
+        .args([
+            "-c",
+            "import sys; from PIL import Image; im = Image.open(sys.argv[1]).convert('RGB'); \
+             print(im.size[0], im.size[1], len(im.getcolors(1 << 24)))",
+        ])
+        .arg(png)
+        .output()
+        .unwrap();
+    let s = String::from_utf8_lossy(&out.stdout);
+    let v: Vec<usize> = s.split_whitespace().filter_map(|x| x.parse().ok()).collect();
+    assert_eq!(v.len(), 3, "{}: {s}", png.display());
+    assert_eq!((v[0], v[1]), (1600, 1000), "{}", png.display());
+    v[2]
+}
+
+#[test]
+fn demo_recordings_load_in_the_web_viewer_without_console_errors() {
+    let Some(rerun) = rerun_cli() else { return };
+    let Some(python) = python_with(&["playwright", "PIL"]) else {
+        return;
+    };
+    let Some(chromium) = chromium() else { return };
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    for name in ["paper-3dof", "paper-7dof"] {
+        let demo = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("viewer-demo-{name}"));
+        let _ = std::fs::remove_dir_all(&demo);
+        let out = Command::new(env!("CARGO_BIN_EXE_grapple"))
+            .arg("demo")
+            .arg("--file")
+            .arg(root.join(format!("recordings/{name}.mcap")))
+            .arg("-o")
+            .arg(&demo)
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "demo: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let stdout = String::from_utf8_lossy(&out.stdout);
+        assert!(
+            stdout.contains(&format!("rerun {}", demo.join("identify.rrd").display())),
+            "{stdout}"
+        );
+        assert!(stdout.contains("rerun-sdk==0.36.3"), "{stdout}");
+        let shots = root.join("target/viewer").join(name);
+        let out = Command::new(&python)
+            .arg(root.join("tests/interop/viewer_screenshots.py"))
+            .arg(&rerun)
+            .arg(demo.join("identify.rrd"))
+            .arg(&shots)
+            .arg(&chromium)
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "viewer_screenshots.py: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        eprintln!("{name}: {v:#}");
+        assert_eq!(v["console_errors"], serde_json::json!([]), "{name}");
+        assert_eq!(v["settled"]["scene"], true, "{name}: the viewer kept changing");
+        for key in ["scene", "mass", "inertia_error", "residuals"] {
+            let png = shots.join(format!("{key}.png"));
+            let n = colours(&png);
+            assert!(n > 500, "{}: {n} colours, a blank page?", png.display());
+        }
+    }
+}

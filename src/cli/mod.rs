@@ -185,7 +185,9 @@ fn demo(a: &DemoArgs) -> anyhow::Result<()> {
         "  report:          {}",
         a.output.join("report/summary.md").display()
     );
-    println!("open the Rerun recording with the viewer of the same version (pip install rerun-sdk==0.36.3):");
+    println!(
+        "open the Rerun recording with the viewer of the same version (pip install rerun-sdk==0.36.3):"
+    );
     println!("  rerun {}", rrd.display());
     println!(
         "or stream a run to a new viewer as it goes: grapple identify {} --rerun spawn",

@@ -352,7 +352,10 @@ fn convergence_figures(info: &RunInfo, series: &ReportSeries) -> Vec<Figure> {
         columns,
         panels: methods
             .iter()
-            .flat_map(|m| ks.clone().map(|k| parameter_panel(series, truth.as_ref(), k, *m)))
+            .flat_map(|m| {
+                ks.clone()
+                    .map(|k| parameter_panel(series, truth.as_ref(), k, *m))
+            })
             .collect(),
     };
     vec![

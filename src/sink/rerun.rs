@@ -342,7 +342,10 @@ impl Sink for RerunSink {
                 && let (Some(eye), Some(bp)) = (me.scene.eye(), &mut me.blueprint)
             {
                 me.eye_sent = true;
-                bp.set(rec, &[("Scene".to_string(), properties::Property::Eye(eye))])?;
+                bp.set(
+                    rec,
+                    &[("Scene".to_string(), properties::Property::Eye(eye))],
+                )?;
             }
             if me.last_flush.is_none_or(|l| s.t >= l + FLUSH_PERIOD) {
                 me.last_flush = Some(s.t);

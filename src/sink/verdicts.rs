@@ -217,7 +217,13 @@ mod tests {
         // Runs of 10, 3, 12, 9.9 and 15 s.
         let mut rows = Vec::new();
         let mut t = 0.0;
-        for (len, v) in [(10.0, true), (3.0, false), (12.0, true), (9.9, false), (15.0, true)] {
+        for (len, v) in [
+            (10.0, true),
+            (3.0, false),
+            (12.0, true),
+            (9.9, false),
+            (15.0, true),
+        ] {
             let end: f64 = t + len;
             while t < end - 1e-9 {
                 rows.push((t, v));

@@ -4,8 +4,8 @@
 //! `tests/interop/rerun_check.py`); a live `rerun --serve-grpc` receives a streamed run;
 //! a run with no viewer listening finishes with exactly one warning.
 
-mod check;
 mod browser;
+mod check;
 mod support;
 
 use check::check_contents;

@@ -61,7 +61,11 @@ fn reported_verdict_changes_are_ten_seconds_apart_on_the_committed_recordings() 
         // Raw changes of the physical verdict per lane, from the per-window rows.
         let mut raw: BTreeMap<Lane, (Option<String>, usize)> = BTreeMap::new();
         for b in read(&dir.join("estimates.parquet")) {
-            let (m, e, p) = (strs(&b, "method"), strs(&b, "estimator"), strs(&b, "physical"));
+            let (m, e, p) = (
+                strs(&b, "method"),
+                strs(&b, "estimator"),
+                strs(&b, "physical"),
+            );
             for i in 0..b.num_rows() {
                 let key = ("physical".into(), m.value(i).into(), e.value(i).into());
                 let lane = raw.entry(key).or_default();
@@ -75,8 +79,12 @@ fn reported_verdict_changes_are_ten_seconds_apart_on_the_committed_recordings() 
         for b in read(&dir.join("events.parquet")) {
             let (t, kind) = (f64s(&b, "t"), strs(&b, "kind"));
             let (m, e) = (strs(&b, "method"), strs(&b, "estimator"));
-            let reported: &BooleanArray =
-                b.column_by_name("reported").unwrap().as_any().downcast_ref().unwrap();
+            let reported: &BooleanArray = b
+                .column_by_name("reported")
+                .unwrap()
+                .as_any()
+                .downcast_ref()
+                .unwrap();
             for i in 0..b.num_rows() {
                 if kind.value(i) == "switch" {
                     assert!(reported.value(i));

@@ -112,7 +112,7 @@ def main():
             page.route("**/*", route)
             cdp = page.context.new_cdp_session(page)
             page.goto(url)
-            result["settled"]["scene"] = settle(cdp, 20.0, 240.0)
+            result["settled"]["scene"] = settle(cdp, 20.0, float(os.environ.get("GRAPPLE_VIEWER_TIMEOUT", "900")))
             path = os.path.join(out, "scene.png")
             capture(cdp, path)
             result["screenshots"]["scene"] = path

@@ -278,12 +278,18 @@ fn render<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, f: &Figure) -> Resul
     } else {
         (0.0, 1.0)
     };
-    for (i, (p, area)) in f.panels.iter().zip(areas.iter()).enumerate() {
+    // A legend on the first panel and on each panel whose lines differ from the previous
+    // panel's (the first panel of each method).
+    let labels = |p: &Panel| p.lines.iter().map(|l| l.label.clone()).collect::<Vec<_>>();
+    let mut previous: Option<Vec<String>> = None;
+    for (p, area) in f.panels.iter().zip(areas.iter()) {
         let y = y_range(p, x);
+        let legend = previous.as_ref() != Some(&labels(p));
+        previous = Some(labels(p));
         if p.log_y {
-            draw_panel(area, p, x, &f.x_label, y, (y.0..y.1).log_scale(), i == 0)?;
+            draw_panel(area, p, x, &f.x_label, y, (y.0..y.1).log_scale(), legend)?;
         } else {
-            draw_panel(area, p, x, &f.x_label, y, y.0..y.1, i == 0)?;
+            draw_panel(area, p, x, &f.x_label, y, y.0..y.1, legend)?;
         }
     }
     root.present().map_err(err)

@@ -2,13 +2,13 @@
 //! identifiability per method, and the `events` text log.
 
 use super::RerunError;
+use super::blueprint;
 use super::columns::{Columns, SeriesId, Style, TIMELINE};
+use super::properties::Property;
 use super::scene::{TRUTH_COLOR, method_color};
 use crate::estimate::{EstimatorKind, SwitchCriterion};
 use crate::identify::output::PARAMETER_NAMES;
 use crate::identify::{EstimateRow, EventRow, IdentifiabilityRow, Method, Parameters, Physical};
-use super::blueprint;
-use super::properties::Property;
 use crate::sink::report::series::Decimated;
 use crate::sink::verdicts::{Dwell, Output, VERDICT_DWELL};
 use ::rerun::components::Range1D;
@@ -285,7 +285,10 @@ impl Lane {
     fn physical(&mut self, rec: &RecordingStream, row: &EstimateRow) -> Result<(), RerunError> {
         let lane = format!("{} {}", row.method.name(), row.estimator.name());
         let why = row.physical_reason.as_deref().unwrap_or_default();
-        for out in self.physical_dwell.push(row.t, row.physical == Physical::Yes) {
+        for out in self
+            .physical_dwell
+            .push(row.t, row.physical == Physical::Yes)
+        {
             let (t, text, level) = match out {
                 Output::Initial(t, false) => (
                     t,
@@ -444,7 +447,10 @@ impl Lanes {
             let (t, text, level) = match out {
                 Output::Initial(t, true) => (
                     t,
-                    format!("{m}: data ill-conditioned (condition {:.3e})", row.condition),
+                    format!(
+                        "{m}: data ill-conditioned (condition {:.3e})",
+                        row.condition
+                    ),
                     TextLogLevel::WARN,
                 ),
                 Output::Report { t, to: true, raw } => (
@@ -483,7 +489,13 @@ impl Lanes {
         for (method, plotted) in &self.plotted {
             for (k, p) in PARAMETER_NAMES.iter().enumerate() {
                 let tv = truth.map(|t| t[k]);
-                let floor = if k == 0 { 0.01 } else if k < 4 { 1e-3 } else { 1e-2 };
+                let floor = if k == 0 {
+                    0.01
+                } else if k < 4 {
+                    1e-3
+                } else {
+                    1e-2
+                };
                 let span = tv.map_or(floor, |t| (2e-3 * t.abs()).max(floor));
                 let est = robust_range(&plotted[k].items(), tv.unwrap_or(f64::NAN), span);
                 let err = robust_range(&plotted[10 + k].items(), 0.0, 0.2);

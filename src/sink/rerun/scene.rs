@@ -32,9 +32,24 @@ pub const SCALE_SPAN: f64 = 5.0;
 
 /// The arrows: entity path, colour, what they show, and whether a torque (else a force).
 const ARROWS: [(&str, [u8; 3], &str, bool); 3] = [
-    ("scene/forces/contact", [240, 70, 70], "contact force", false),
-    ("scene/forces/wrist_force", [240, 150, 200], "wrist force", false),
-    ("scene/forces/wrist_torque", [170, 110, 240], "wrist torque", true),
+    (
+        "scene/forces/contact",
+        [240, 70, 70],
+        "contact force",
+        false,
+    ),
+    (
+        "scene/forces/wrist_force",
+        [240, 150, 200],
+        "wrist force",
+        false,
+    ),
+    (
+        "scene/forces/wrist_torque",
+        [170, 110, 240],
+        "wrist torque",
+        true,
+    ),
 ];
 
 /// Colour of the flag on a non-physical estimate.
@@ -307,7 +322,7 @@ impl Scene {
             let f = Points3D::update_fields()
                 .with_radii([0.12])
                 .with_colors([rgb(FLAG_COLOR)])
-                .with_labels([format!("{label}: NOT PHYSICAL (no ellipsoid)")]);
+                .with_labels([format!("{key}: NOT PHYSICAL")]);
             rec.log_static(path.as_str(), &f)?;
             Some(Track::new(path, Kind::Points))
         };
@@ -386,14 +401,17 @@ impl Scene {
 
     /// What does not move: sizes, colours, labels (static, logged with the first frame).
     fn statics(&self, rec: &RecordingStream, model: &RobotModel) -> Result<(), RerunError> {
+        // A wireframe, so the arm and the object in front of or behind it stay visible.
         let body = Boxes3D::update_fields()
             .with_half_sizes([self.half])
-            .with_colors([Color::from_rgb(170, 170, 185)])
+            .with_colors([Color::from_rgb(90, 90, 110)])
+            .with_fill_mode(FillMode::MajorWireframe)
+            .with_radii([0.01])
             .with_labels([model.base.name.as_str()]);
         rec.log_static("scene/spacecraft", &body)?;
         let links = LineStrips3D::update_fields()
-            .with_radii([0.02])
-            .with_colors([Color::from_rgb(220, 220, 220)]);
+            .with_radii([0.04])
+            .with_colors([Color::from_rgb(60, 60, 70)]);
         rec.log_static("scene/links", &links)?;
         let names: Vec<&str> = model.links.iter().map(|l| l.joint_name.as_str()).collect();
         rec.log_static(
@@ -429,12 +447,16 @@ impl Scene {
 pub fn camera(k: &ChainKinematics, half: [f32; 3]) -> ([f32; 3], [f32; 3]) {
     let c = k.bodies[0].com;
     let h = Vector3::new(f64::from(half[0]), f64::from(half[1]), f64::from(half[2]));
-    let points = k
-        .bodies
-        .iter()
-        .flat_map(|b| [b.joint, b.com])
-        .chain([k.object.joint, k.object.com, c + h, c - h]);
-    let (mut lo, mut hi) = (Vector3::repeat(f64::INFINITY), Vector3::repeat(f64::NEG_INFINITY));
+    let points = k.bodies.iter().flat_map(|b| [b.joint, b.com]).chain([
+        k.object.joint,
+        k.object.com,
+        c + h,
+        c - h,
+    ]);
+    let (mut lo, mut hi) = (
+        Vector3::repeat(f64::INFINITY),
+        Vector3::repeat(f64::NEG_INFINITY),
+    );
     for p in points {
         lo = lo.inf(&p);
         hi = hi.sup(&p);
@@ -457,7 +479,11 @@ fn robot_size(k: &ChainKinematics, half: [f32; 3]) -> f64 {
         .chain([k.object.joint, k.object.com])
         .map(|p| (p - c).norm())
         .fold(0.0, f64::max);
-    let h = half.iter().map(|x| f64::from(*x).powi(2)).sum::<f64>().sqrt();
+    let h = half
+        .iter()
+        .map(|x| f64::from(*x).powi(2))
+        .sum::<f64>()
+        .sqrt();
     (reach + h).max(0.5)
 }
 
@@ -479,7 +505,11 @@ fn object(t: f64, o: &mut SceneObject, k: &ChainKinematics, p: &Parameters) {
         None => o.inertia.row(t, &[], &[], None),
     }
     if let Some(f) = &mut o.flag {
-        let pts: &[[f32; 3]] = if ellipsoid.is_some() { &[] } else { &[p3(&com)] };
+        let pts: &[[f32; 3]] = if ellipsoid.is_some() {
+            &[]
+        } else {
+            &[p3(&com)]
+        };
         f.row(t, pts, &[], None);
     }
 }
@@ -514,8 +544,7 @@ mod tests {
         assert!(inertia_ellipsoid(-1.0, &Matrix3::identity()).is_none());
         // A lamina of zero thickness keeps a tenth of its largest semi-axis.
         let (a, _) =
-            inertia_ellipsoid(1.0, &Matrix3::from_diagonal(&Vector3::new(1.0, 1.0, 2.0)))
-                .unwrap();
+            inertia_ellipsoid(1.0, &Matrix3::from_diagonal(&Vector3::new(1.0, 1.0, 2.0))).unwrap();
         let max = a.iter().copied().fold(0.0, f64::max);
         assert!(a.iter().any(|x| (x - 0.1 * max).abs() < 1e-12), "{a:?}");
     }
@@ -532,5 +561,4 @@ mod tests {
         assert_eq!(scale_text(50.0, "N"), "1 m = 50 N");
         assert_eq!(scale_text(0.05, "N m"), "1 m = 0.05 N m");
     }
-
 }

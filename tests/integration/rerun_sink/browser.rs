@@ -23,7 +23,10 @@ fn chromium() -> Option<PathBuf> {
         "CI=true but {} is missing (apt-get install chromium)",
         p.display()
     );
-    eprintln!("skipping: {} is missing (apt-get install chromium)", p.display());
+    eprintln!(
+        "skipping: {} is missing (apt-get install chromium)",
+        p.display()
+    );
     None
 }
 
@@ -39,7 +42,10 @@ fn colours(png: &Path) -> usize {
         .output()
         .unwrap();
     let s = String::from_utf8_lossy(&out.stdout);
-    let v: Vec<usize> = s.split_whitespace().filter_map(|x| x.parse().ok()).collect();
+    let v: Vec<usize> = s
+        .split_whitespace()
+        .filter_map(|x| x.parse().ok())
+        .collect();
     assert_eq!(v.len(), 3, "{}: {s}", png.display());
     assert_eq!((v[0], v[1]), (1600, 1000), "{}", png.display());
     v[2]
@@ -92,7 +98,10 @@ fn demo_recordings_load_in_the_web_viewer_without_console_errors() {
         let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
         eprintln!("{name}: {v:#}");
         assert_eq!(v["console_errors"], serde_json::json!([]), "{name}");
-        assert_eq!(v["settled"]["scene"], true, "{name}: the viewer kept changing");
+        assert_eq!(
+            v["settled"]["scene"], true,
+            "{name}: the viewer kept changing"
+        );
         for key in ["scene", "mass", "inertia_error", "residuals"] {
             let png = shots.join(format!("{key}.png"));
             let n = colours(&png);

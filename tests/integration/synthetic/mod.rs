@@ -161,9 +161,37 @@ pub fn feed(sink: &mut dyn Sink, samples: usize, mut pause: impl FnMut(usize)) -
     k
 }
 
-/// Expected event rows of [`feed`] (2 hybrid lanes x 2 steps when it reaches 2 s).
+/// Expected event rows of [`feed`]: 2 hybrid lanes x 2 steps when it reaches 2 s, and one
+/// row per raw change of each lane's physical verdict and each method's conditioning
+/// verdict (the same rows through `grapple::sink::verdicts::Dwell`).
 pub fn expected_events(samples: usize) -> usize {
-    if samples > 400 { 4 } else { 0 }
+    use grapple::sink::verdicts::{Dwell, Output};
+    let switches = if samples > 400 { 4 } else { 0 };
+    let mut physical = vec![Dwell::default(); LANES.len()];
+    let mut conditioning = vec![Dwell::default(); 2];
+    let mut raw = 0;
+    let mut count = |outs: Vec<Output>| {
+        raw += outs.iter().filter(|o| matches!(o, Output::Raw(_))).count();
+    };
+    let mut k = 0u64;
+    for i in (20..samples).step_by(20) {
+        let t = sample(i).t;
+        let condition = 1e3 * (1.0 + (-t).exp() * 1e6);
+        for d in &mut conditioning {
+            count(d.push(t, condition > 1e8));
+        }
+        for (lane, d) in physical.iter_mut().enumerate() {
+            let e = estimate(k, t, lane);
+            count(d.push(t, e.physical == grapple::identify::Physical::Yes));
+        }
+        k += 1;
+    }
+    let finished = physical
+        .iter_mut()
+        .chain(conditioning.iter_mut())
+        .filter_map(Dwell::finish)
+        .count();
+    switches + raw + finished
 }
 
 /// A run report with two rejections and one ill-conditioned stretch.

@@ -344,7 +344,10 @@ impl Sink for RerunSink {
                 me.eye_sent = true;
                 bp.set(
                     rec,
-                    &[("Scene".to_string(), properties::Property::Eye(eye))],
+                    &[(
+                        "Scene".to_string(),
+                        properties::Property::Eye(Box::new(eye)),
+                    )],
                 )?;
             }
             if me.last_flush.is_none_or(|l| s.t >= l + FLUSH_PERIOD) {

@@ -69,8 +69,11 @@ pub(super) struct Lanes {
     last_truth: Option<f64>,
     /// Per method: the plotted estimates and errors of its lanes, decimated, for the y
     /// ranges of its plots ([`Lanes::error_ranges`]).
-    plotted: Vec<(Method, Vec<Decimated<(f64, f64)>>)>,
+    plotted: Vec<(Method, Vec<Plotted>)>,
 }
+
+/// The decimated `(t, value)` points of one plot of one method.
+type Plotted = Decimated<(f64, f64)>;
 
 /// Points kept per method and plot for the y ranges.
 const RANGE_POINTS: usize = 4096;

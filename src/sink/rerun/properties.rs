@@ -89,7 +89,7 @@ impl SentBlueprint {
                 continue;
             };
             let (leaf, arch): (&str, &dyn AsComponents) = match p {
-                Property::Eye(e) => ("EyeControls3D", e),
+                Property::Eye(e) => ("EyeControls3D", e.as_ref()),
                 Property::YRange(a) => ("ScalarAxis", a),
             };
             let path = format!("{}/{leaf}", path.trim_start_matches('/'));
@@ -109,7 +109,7 @@ impl SentBlueprint {
 #[derive(Debug, Clone)]
 pub(super) enum Property {
     /// The 3D view's camera.
-    Eye(EyeControls3D),
+    Eye(Box<EyeControls3D>),
     /// A time series view's y range.
     YRange(ScalarAxis),
 }

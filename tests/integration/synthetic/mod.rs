@@ -173,8 +173,8 @@ pub fn expected_events(samples: usize) -> usize {
     let mut count = |outs: Vec<Output>| {
         raw += outs.iter().filter(|o| matches!(o, Output::Raw(_))).count();
     };
-    let mut k = 0u64;
-    for i in (20..samples).step_by(20) {
+    for (k, i) in (20..samples).step_by(20).enumerate() {
+        let k = k as u64;
         let t = sample(i).t;
         let condition = 1e3 * (1.0 + (-t).exp() * 1e6);
         for d in &mut conditioning {
@@ -184,7 +184,6 @@ pub fn expected_events(samples: usize) -> usize {
             let e = estimate(k, t, lane);
             count(d.push(t, e.physical == grapple::identify::Physical::Yes));
         }
-        k += 1;
     }
     let finished = physical
         .iter_mut()

@@ -27,3 +27,4 @@ mod recordings;
 mod rerun_sink;
 mod vendor_identify;
 mod vendor_pinocchio;
+mod verdict_events;

@@ -4,6 +4,7 @@
 //! `tests/interop/rerun_check.py`); a live `rerun --serve-grpc` receives a streamed run;
 //! a run with no viewer listening finishes with exactly one warning.
 
+mod browser;
 mod check;
 mod support;
 

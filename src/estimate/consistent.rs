@@ -179,6 +179,12 @@ fn start(theta: &Vec10) -> Vec10 {
     phi
 }
 
+/// The change of the LS cost from `a` to `b`, `(b - a)^T (N (a + b) - 2 r)`: exact to
+/// rounding of the change itself, where the difference of two costs would lose it.
+fn cost_change(n: &Mat10, r: &Vec10, a: &Vec10, b: &Vec10) -> f64 {
+    (b - a).dot(&(n * (a + b) - 2.0 * r))
+}
+
 /// The LS cost `theta^T N theta - 2 r^T theta` (the constant `b^T b` left out).
 fn cost(n: &Mat10, r: &Vec10, theta: &Vec10) -> f64 {
     theta.dot(&(n * theta)) - 2.0 * r.dot(theta)
@@ -193,15 +199,14 @@ fn solve(n: &Mat10, r: &Vec10, unconstrained: &Vec10, warm: Option<Vec10>) -> Ve
         Some(w) if cost(n, r, &theta_of(&w)) < cost(n, r, &theta_of(&fresh)) => w,
         _ => fresh,
     };
-    let mut f = cost(n, r, &theta_of(&phi));
-    let scale = cost(n, r, unconstrained).abs().max(f64::MIN_POSITIVE);
     let mut mu = 1e-3;
     for _ in 0..200 {
         let theta = theta_of(&phi);
         let j = jacobian(&phi);
         let grad = j.transpose() * (n * theta - r);
         let h = j.transpose() * n * j;
-        let mut accepted = false;
+        let mut moved = false;
+        let mut converged = false;
         for _ in 0..30 {
             let mut damped = h;
             for k in 0..10 {
@@ -212,18 +217,19 @@ fn solve(n: &Mat10, r: &Vec10, unconstrained: &Vec10, warm: Option<Vec10>) -> Ve
                 continue;
             };
             let trial = phi + step;
-            let f_trial = cost(n, r, &theta_of(&trial));
-            if f_trial.is_finite() && f_trial <= f {
-                let gain = f - f_trial;
+            let change = cost_change(n, r, &theta, &theta_of(&trial));
+            if change.is_finite() && change <= 0.0 {
                 phi = trial;
-                f = f_trial;
                 mu = (mu / 3.0).max(1e-12);
-                accepted = gain > 1e-15 * scale;
+                moved = true;
+                // Converged on the step, not on the cost: the cost's own rounding would
+                // stop a flat direction at sqrt(eps) of the parameters.
+                converged = step.amax() <= 1e-13 * (1.0 + phi.amax());
                 break;
             }
             mu *= 4.0;
         }
-        if !accepted {
+        if !moved || converged {
             break;
         }
     }

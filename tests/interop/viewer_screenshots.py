@@ -17,6 +17,7 @@ import hashlib
 import json
 import os
 import socket
+import signal
 import subprocess
 import sys
 import time
@@ -81,7 +82,10 @@ def main():
     server = subprocess.Popen(
         [rerun, "--serve-web", "--web-viewer-port", str(web), "--port", str(grpc),
          "--hide-welcome-screen", rrd],
-        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, env=env,
+        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env,
+        # Its own process group: the pip `rerun` entry point is a wrapper that starts the
+        # real viewer binary as a child, which a terminate() of the wrapper leaves running.
+        start_new_session=True,
     )
     result = {"screenshots": {}, "console_errors": [], "failed_requests": [], "settled": {}}
     try:
@@ -128,12 +132,27 @@ def main():
         result["console_errors"] = [t for (k, t) in console if k == "error"]
         result["console_warnings"] = [t for (k, t) in console if k == "warning"]
     finally:
-        server.terminate()
-        try:
-            server.wait(10)
-        except subprocess.TimeoutExpired:
-            server.kill()
+        stop_group(server)
     json.dump(result, sys.stdout, indent=1)
+
+
+def stop_group(server):
+    """Stops the viewer's whole process group: SIGTERM, then SIGKILL after 10 s."""
+    for sig, wait in ((signal.SIGTERM, 10), (signal.SIGKILL, 5)):
+        try:
+            os.killpg(server.pid, sig)
+        except ProcessLookupError:
+            return
+        try:
+            server.wait(wait)
+        except subprocess.TimeoutExpired:
+            continue
+        # The wrapper is gone; make sure its children are too.
+        try:
+            os.killpg(server.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+        return
 
 
 if __name__ == "__main__":

@@ -10,6 +10,7 @@ pub mod rerun;
 #[cfg(not(feature = "rerun"))]
 #[path = "rerun_off.rs"]
 pub mod rerun;
+pub mod rerun_target;
 pub mod verdicts;
 
 use crate::estimate::EstimatorKind;

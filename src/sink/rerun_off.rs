@@ -5,49 +5,8 @@
 
 use crate::identify::Sink;
 use crate::sink::{RunInfo, RunResults};
-use std::path::PathBuf;
 
-/// Where the Rerun data would go.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub enum RerunTarget {
-    /// Start a viewer.
-    Spawn,
-    /// Stream to a running viewer.
-    Connect(Option<String>),
-    /// Write an `.rrd` file.
-    Save(PathBuf),
-}
-
-impl RerunTarget {
-    /// Parses `spawn`, `connect`, `connect=URL` or `save=FILE.rrd`.
-    pub fn parse(s: &str) -> Result<Self, TargetError> {
-        let s = s.trim();
-        match s.split_once('=') {
-            None if s == "spawn" => Ok(Self::Spawn),
-            None if s == "connect" => Ok(Self::Connect(None)),
-            Some(("connect", url)) if !url.trim().is_empty() => {
-                Ok(Self::Connect(Some(url.trim().to_string())))
-            }
-            Some(("save", file)) if !file.trim().is_empty() => {
-                Ok(Self::Save(PathBuf::from(file.trim())))
-            }
-            _ => Err(TargetError {
-                value: s.to_string(),
-                reason: "expected spawn, connect, connect=URL or save=FILE.rrd".into(),
-            }),
-        }
-    }
-}
-
-/// A Rerun target that is not understood.
-#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-#[error("`{value}`: {reason}")]
-pub struct TargetError {
-    /// The value given.
-    pub value: String,
-    /// What is wrong with it.
-    pub reason: String,
-}
+pub use super::rerun_target::{RerunTarget, TargetError};
 
 /// Errors of the Rerun sink.
 #[derive(Debug, thiserror::Error)]

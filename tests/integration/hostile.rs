@@ -2,6 +2,7 @@
 //! recording written with the value in it: nothing panics, no estimate is NaN, and every
 //! sample dropped is counted (`dropped` in the JSON) and named on one stderr line.
 
+use crate::common;
 use grapple::io::mcap_read::{McapReader, ReadOptions};
 use grapple::io::mcap_write::{RecordingMeta, RecordingWriter};
 use grapple::model::{ScenarioPreset, preset};
@@ -268,17 +269,7 @@ fn a_10_gb_record_length_costs_one_chunk_counted_in_either_mode() {
     let p = tmp(&dir, "10gb.mcap");
     std::fs::write(&p, &bytes).unwrap();
     let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
-    let ci = summary
-        .chunk_indexes
-        .iter()
-        .find(|c| c.chunk_start_offset == at as u64)
-        .unwrap();
-    let in_chunk: usize = summary
-        .read_message_indexes(&bytes, ci)
-        .unwrap()
-        .values()
-        .map(Vec::len)
-        .sum();
+    let in_chunk = common::messages_in_chunk(&bytes, at);
     for force_linear in [false, true] {
         let r = McapReader::open(
             &p,

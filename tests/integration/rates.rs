@@ -10,7 +10,7 @@ use crate::common;
 
 use grapple::estimate::EstimatorKind;
 use grapple::identify::integrate::Rule;
-use grapple::identify::{IdentifyConfig, Method, NullSink, Parameters, Preset as IdPreset};
+use grapple::identify::{IdentifyConfig, Method, NullSink, Preset as IdPreset};
 use grapple::model::{ScenarioPreset, preset};
 use grapple::sim::noise::NoiseLevel;
 use grapple::sim::scenario::Scenario;
@@ -123,25 +123,7 @@ fn paper_noise_error(p: ScenarioPreset, period: f64, seed: u64) -> [f64; 3] {
     sc.sample_period = period;
     sc.max_step = sc.max_step.min(period);
     sc.seed = seed;
-    let model = match sc.errors_applied() {
-        Some(e) => grapple::sim::scenario::analysis_model(&truth, &e),
-        None => truth.clone(),
-    };
-    let samples = common::aligned_samples(&sc, &truth, false);
-    let mut cfg = IdentifyConfig::preset(IdPreset::Grapple);
-    cfg.methods = vec![Method::Contact];
-    cfg.estimators = vec![EstimatorKind::Ls];
-    let report = common::identify(&model, cfg, samples, &mut NullSink).report;
-    let o = &truth.object;
-    let t = Parameters::from_truth(&common::object_truth(&truth)).values();
-    let v = report.final_estimates[0].parameters.values();
-    let largest = o.inertia.symmetric_eigen().eigenvalues.max();
-    let mass = 100.0 * ((v[0] - t[0]) / t[0]).abs();
-    let centroid = 1e3 * (1..4).map(|k| (v[k] - t[k]).abs()).fold(0.0, f64::max);
-    let inertia = (4..10)
-        .map(|k| 100.0 * (v[k] - t[k]).abs() / t[k].abs().max(largest))
-        .fold(0.0, f64::max);
-    [mass, centroid, inertia]
+    common::paper_noise_error(&truth, &sc)
 }
 
 /// The grapple preset's accuracy under the paper's noise (mass 1%, centroid 5 mm, inertia

@@ -1,5 +1,6 @@
 //! Reader robustness: truncation at many offsets, chunk CRC errors, lenient mode.
 
+use crate::common;
 use grapple::io::mcap_read::{McapReader, ReadError, ReadMode, ReadOptions};
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -470,18 +471,7 @@ fn linear_scan_resynchronises_after_a_damaged_length_and_a_bad_summary_is_not_tr
     let bad = dir.path().join("bad.mcap");
     // The length of the third chunk: its high byte set.
     let chunk = recs.iter().filter(|r| r.1 == 0x06).nth(2).unwrap().0;
-    let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
-    let ci = summary
-        .chunk_indexes
-        .iter()
-        .find(|c| c.chunk_start_offset == chunk as u64)
-        .unwrap();
-    let in_chunk: usize = summary
-        .read_message_indexes(&bytes, ci)
-        .unwrap()
-        .values()
-        .map(Vec::len)
-        .sum();
+    let in_chunk = common::messages_in_chunk(&bytes, chunk);
     let mut b = bytes.clone();
     b[chunk + 8] ^= 0x40;
     std::fs::write(&bad, &b).unwrap();

@@ -9,10 +9,10 @@ use crate::vendor_pinocchio::{ARMS, model, urdf};
 
 use grapple::estimate::EstimatorKind;
 use grapple::identify::integrate::Rule;
-use grapple::identify::{Form, IdentifyConfig, Method, NullSink, Parameters, Preset as IdPreset};
+use grapple::identify::{Form, IdentifyConfig, Method, NullSink, Preset as IdPreset};
 use grapple::model::ScenarioPreset;
 use grapple::sim::noise::NoiseLevel;
-use grapple::sim::scenario::{Scenario, analysis_model};
+use grapple::sim::scenario::Scenario;
 
 /// The paper's scenario settings (Table 3, 200 Hz, paper noise, 5% model error) on `arm`.
 fn scenario(arm: &str) -> Scenario {
@@ -87,25 +87,7 @@ fn panda_paper_noise_error(seed: u64) -> [f64; 3] {
     let truth = model("panda");
     let mut sc = scenario("panda");
     sc.seed = seed;
-    let analysis = match sc.errors_applied() {
-        Some(e) => analysis_model(&truth, &e),
-        None => truth.clone(),
-    };
-    let samples = common::aligned_samples(&sc, &truth, false);
-    let mut cfg = IdentifyConfig::preset(IdPreset::Grapple);
-    cfg.methods = vec![Method::Contact];
-    cfg.estimators = vec![EstimatorKind::Ls];
-    let report = common::identify(&analysis, cfg, samples, &mut NullSink).report;
-    let o = &truth.object;
-    let t = Parameters::from_truth(&common::object_truth(&truth)).values();
-    let v = report.final_estimates[0].parameters.values();
-    let largest = o.inertia.symmetric_eigen().eigenvalues.max();
-    let mass = 100.0 * ((v[0] - t[0]) / t[0]).abs();
-    let centroid = 1e3 * (1..4).map(|k| (v[k] - t[k]).abs()).fold(0.0, f64::max);
-    let inertia = (4..10)
-        .map(|k| 100.0 * (v[k] - t[k]).abs() / t[k].abs().max(largest))
-        .fold(0.0, f64::max);
-    [mass, centroid, inertia]
+    common::paper_noise_error(&truth, &sc)
 }
 
 #[test]

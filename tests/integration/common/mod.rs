@@ -198,3 +198,45 @@ pub fn worst_error(
         .fold(0.0, f64::max);
     [m, a, i]
 }
+
+/// The grapple preset's contact LS error on `sc` (simulated from `truth`, identified
+/// against the scenario's analysis model): `[mass %, worst centroid component mm, worst
+/// inertia entry % of its value or of the largest principal moment]`.
+pub fn paper_noise_error(truth: &RobotModel, sc: &grapple::sim::scenario::Scenario) -> [f64; 3] {
+    use grapple::identify::{IdentifyConfig, Method, NullSink, Parameters, Preset};
+    let model = match sc.errors_applied() {
+        Some(e) => grapple::sim::scenario::analysis_model(truth, &e),
+        None => truth.clone(),
+    };
+    let samples = aligned_samples(sc, truth, false);
+    let mut cfg = IdentifyConfig::preset(Preset::Grapple);
+    cfg.methods = vec![Method::Contact];
+    cfg.estimators = vec![grapple::estimate::EstimatorKind::Ls];
+    let report = identify(&model, cfg, samples, &mut NullSink).report;
+    let t = Parameters::from_truth(&object_truth(truth)).values();
+    let v = report.final_estimates[0].parameters.values();
+    let largest = truth.object.inertia.symmetric_eigen().eigenvalues.max();
+    let mass = 100.0 * ((v[0] - t[0]) / t[0]).abs();
+    let centroid = 1e3 * (1..4).map(|k| (v[k] - t[k]).abs()).fold(0.0, f64::max);
+    let inertia = (4..10)
+        .map(|k| 100.0 * (v[k] - t[k]).abs() / t[k].abs().max(largest))
+        .fold(0.0, f64::max);
+    [mass, centroid, inertia]
+}
+
+/// Messages in the chunk that starts at byte `chunk_start` of the MCAP file `bytes`, by
+/// the official `mcap` crate's summary and message indexes.
+pub fn messages_in_chunk(bytes: &[u8], chunk_start: usize) -> usize {
+    let summary = mcap::Summary::read(bytes).unwrap().unwrap();
+    let ci = summary
+        .chunk_indexes
+        .iter()
+        .find(|c| c.chunk_start_offset == chunk_start as u64)
+        .unwrap();
+    summary
+        .read_message_indexes(bytes, ci)
+        .unwrap()
+        .values()
+        .map(Vec::len)
+        .sum()
+}

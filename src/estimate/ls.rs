@@ -123,17 +123,40 @@ impl BatchLs {
             return u;
         }
         let residual = b - a * &self.theta;
+        if self.grow(a, b, weight) {
+            self.theta = self.solution();
+        }
+        self.counters.accept(residual, None)
+    }
+
+    /// Adds the block to the normal equations when the sums stay finite; whether it did.
+    fn grow(&mut self, a: &DMatrix<f64>, b: &DVector<f64>, weight: f64) -> bool {
         let at = a.transpose() * weight;
         let n_new = &self.n + &at * a;
         let r_new = &self.r + &at * b;
         let bb_new = self.bb + weight * b.norm_squared();
-        if n_new.iter().chain(r_new.iter()).all(|x| x.is_finite()) && bb_new.is_finite() {
+        let finite = n_new.iter().chain(r_new.iter()).all(|x| x.is_finite()) && bb_new.is_finite();
+        if finite {
             self.n = n_new;
             self.r = r_new;
             self.bb = bb_new;
-            self.theta = solve_normal_equations(&self.n, &self.r, self.cfg.rcond);
         }
-        self.counters.accept(residual, None)
+        finite
+    }
+
+    /// As [`Estimator::update`] without solving: only the sums grow (checked and counted
+    /// alike), for a caller that needs only the final [`Self::solution`] (batch means).
+    pub fn accumulate(&mut self, t: f64, a: &DMatrix<f64>, b: &DVector<f64>) {
+        if self.counters.check(self.dim(), t, a, b).is_ok() {
+            self.grow(a, b, 1.0);
+            self.counters.accept(DVector::zeros(0), None);
+        }
+    }
+
+    /// The all-data solution of the current normal equations (what [`Estimator::estimate`]
+    /// holds after an update).
+    pub fn solution(&self) -> DVector<f64> {
+        solve_normal_equations(&self.n, &self.r, self.cfg.rcond)
     }
 
     /// The accumulated normal matrix `sum a^T w a`.

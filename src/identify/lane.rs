@@ -62,7 +62,7 @@ enum Solvers {
 struct Segments {
     period: f64,
     index: Option<i64>,
-    current: Option<(Box<dyn Estimator>, usize)>,
+    current: Option<(crate::estimate::BatchLs, usize)>,
     /// Most windows any closed batch had.
     largest: usize,
     /// Every batch's window count and its estimate if it counts (see [`Self::close`]).
@@ -77,7 +77,7 @@ impl Segments {
         if let Some((est, n)) = self.current.take() {
             let kept = (n >= (self.largest / 2).max(10)).then(|| {
                 self.largest = self.largest.max(n);
-                Parameters::from_theta(&est.estimate()).values().to_vec()
+                Parameters::from_theta(&est.solution()).values().to_vec()
             });
             self.closed.push((n, kept));
         }
@@ -88,10 +88,10 @@ impl Segments {
         if self.index != Some(k) {
             self.close();
             self.index = Some(k);
-            self.current = Some((self.tuning.build(EstimatorKind::Ls, 10), 0));
+            self.current = Some((crate::estimate::BatchLs::new(10, self.tuning.ls.clone()), 0));
         }
         if let Some((est, n)) = &mut self.current {
-            est.update(t, a, b);
+            est.accumulate(t, a, b);
             *n += 1;
         }
     }

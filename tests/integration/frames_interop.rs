@@ -26,7 +26,11 @@ pub fn files() -> Option<&'static Path> {
             "mcap_protobuf.writer",
             "foxglove_schemas_protobuf",
         ])?;
-        let dir = tempfile::tempdir().unwrap().keep();
+        // One fixed folder under cargo's test scratch space, emptied per run (a temporary
+        // directory in a static is never dropped, so each run left its files behind).
+        let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("frames_interop");
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
         let src = common::simulate(
             &dir,
             "src.mcap",

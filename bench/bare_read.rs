@@ -4,7 +4,7 @@
 //! `mcap::MessageStream` over the bytes: every chunk decompressed, every message record
 //! parsed) and prints the message count and the total payload bytes. No grapple code.
 //!
-//! Usage: cargo run --release --example bare_read -- FILE.mcap
+//! Usage: cargo run --release -p grapple-bench --bin bare_read -- FILE.mcap
 
 use std::time::Instant;
 

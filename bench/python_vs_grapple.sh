@@ -25,7 +25,7 @@ if ! .venv/bin/python -c 'import mcap, mcap_ros2, numpy' 2>/dev/null; then
 fi
 py=.venv/bin/python
 
-cargo build --release --bin grapple --example bare_read # as bench/rates.sh: one build of grapple
+cargo build --release -p grapple -p grapple-bench --bin grapple --bin bare_read # as bench/rates.sh: one build of grapple
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
 cp target/release/grapple "$tmp/grapple" # the target directory is shared: measure a fixed copy

@@ -5,7 +5,7 @@
 #                              $DURATIONS seconds (default "600 3600"): wall time of
 #                              `grapple identify FILE --json` (default preset: both methods,
 #                              the default lanes) against a bare `mcap::MessageStream`
-#                              iteration of the same file (examples/bare_read, best of 3),
+#                              iteration of the same file (bench/bare_read.rs, best of 3),
 #                              peak RSS of identify per duration and the longest against the
 #                              shortest, then the Table 6 errors of every lane on the longest
 #                              file.
@@ -32,7 +32,7 @@ case $mode in
   *) echo "usage: bench/rates.sh [speed|accuracy]" >&2; exit 2 ;;
 esac
 
-cargo build --release --bin grapple --example bare_read
+cargo build --release -p grapple -p grapple-bench --bin grapple --bin bare_read
 
 if [[ -n ${KEEP:-} ]]; then
   dir=$KEEP
@@ -44,7 +44,7 @@ fi
 # Private copies: the target directory is shared, and a rebuild during the run must not
 # change the binaries being measured.
 cp target/release/grapple "$dir/grapple"
-cp target/release/examples/bare_read "$dir/bare_read"
+cp "${CARGO_TARGET_DIR:-target}"/release/bare_read "$dir/bare_read"
 bin=$dir/grapple
 bare=$dir/bare_read
 

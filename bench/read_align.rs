@@ -12,11 +12,11 @@
 //!   peak-memory measurements and a breakdown of the time).
 
 use criterion::Criterion;
-use grapple::align::{FileAlignOptions, align_file};
-use grapple::io::json::decode_any;
-use grapple::io::mcap_read::{McapReader, ReadOptions};
-use grapple::io::mcap_write::{RecordingMeta, RecordingWriter};
-use grapple::telemetry::{BaseState, Channel, JointState, Payload, Role, Sample, Wrench};
+use grapple_io::align::{FileAlignOptions, align_file};
+use grapple_io::json::decode_any;
+use grapple_io::mcap_read::{McapReader, ReadOptions};
+use grapple_io::mcap_write::{RecordingMeta, RecordingWriter};
+use grapple_physics::telemetry::{BaseState, Channel, JointState, Payload, Role, Sample, Wrench};
 use nalgebra::{DVector, UnitQuaternion, Vector3};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};

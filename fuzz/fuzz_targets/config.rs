@@ -1,7 +1,7 @@
 //! The identification configuration file (TOML) and its validation; a parsed config
 //! must write back to TOML that parses.
 #![no_main]
-use grapple::identify::IdentifyConfig;
+use grapple_physics::identify::IdentifyConfig;
 use libfuzzer_sys::fuzz_target;
 
 fuzz_target!(|data: &[u8]| {

@@ -1,7 +1,7 @@
 //! The JSON decoders of the known schemas; the first byte picks the schema.
 #![no_main]
-use grapple::io::json::decode_any;
-use grapple::io::ros2::KNOWN_SCHEMAS;
+use grapple_io::json::decode_any;
+use grapple_io::ros2::KNOWN_SCHEMAS;
 use libfuzzer_sys::fuzz_target;
 
 fuzz_target!(|data: &[u8]| {

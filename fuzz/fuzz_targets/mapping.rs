@@ -1,7 +1,7 @@
 //! The topic mapping file, parsed and resolved against the topics of the paper recordings.
 #![no_main]
-use grapple::io::mapping::{Mapping, resolve};
-use grapple::io::mcap_read::ChannelInfo;
+use grapple_io::mapping::{Mapping, resolve};
+use grapple_io::mcap_read::ChannelInfo;
 use libfuzzer_sys::fuzz_target;
 use std::collections::BTreeMap;
 
@@ -12,6 +12,7 @@ fn channel(id: u16, topic: &str, schema: &str) -> ChannelInfo {
         message_encoding: "cdr".into(),
         schema_name: schema.into(),
         schema_encoding: "ros2msg".into(),
+        schema_data: Vec::new().into(),
         metadata: BTreeMap::new(),
     }
 }
@@ -27,7 +28,11 @@ fuzz_target!(|data: &[u8]| {
         channel(1, "/spacecraft/odom", "nav_msgs/msg/Odometry"),
         channel(2, "/joint_states", "sensor_msgs/msg/JointState"),
         channel(3, "/wrist/wrench", "geometry_msgs/msg/WrenchStamped"),
-        channel(4, "/object/contact_wrench", "geometry_msgs/msg/WrenchStamped"),
+        channel(
+            4,
+            "/object/contact_wrench",
+            "geometry_msgs/msg/WrenchStamped",
+        ),
         channel(5, "/truth/spacecraft/odom", "nav_msgs/msg/Odometry"),
         channel(6, "/truth/joint_states", "sensor_msgs/msg/JointState"),
     ];

@@ -2,8 +2,8 @@
 // whole file pipeline (decoders, aligner). The reader needs a path, so each process writes
 // its input to one scratch file of its own.
 
-use grapple::align::{FileAlignOptions, align_file};
-use grapple::io::mcap_read::{McapReader, ReadOptions};
+use grapple_io::align::{FileAlignOptions, align_file};
+use grapple_io::mcap_read::{McapReader, ReadOptions};
 use std::path::PathBuf;
 
 fn scratch() -> PathBuf {

@@ -4,6 +4,7 @@ mod batch;
 mod identify;
 mod inspect;
 mod simulate;
+mod values;
 
 use clap::{Args, Parser, Subcommand};
 use grapple::identify::Preset;
@@ -47,7 +48,7 @@ pub struct BatchArgs {
     #[arg(long, default_value_t = 0)]
     jobs: usize,
     /// Named configuration.
-    #[arg(long, value_enum, default_value_t = Preset::Grapple)]
+    #[arg(long, value_parser = values::preset(), default_value = "grapple")]
     preset: Preset,
     /// No progress bar.
     #[arg(long)]
@@ -61,7 +62,7 @@ pub struct SimulateArgs {
     #[arg(long, default_value = "paper-3dof", value_parser = ScenarioSource::parse)]
     scenario: ScenarioSource,
     /// Noise (overrides the scenario's).
-    #[arg(long, value_enum, ignore_case = true)]
+    #[arg(long, value_parser = values::noise(), ignore_case = true)]
     noise: Option<NoiseLevel>,
     /// Random seed (overrides the scenario's).
     #[arg(long)]
@@ -106,7 +107,7 @@ pub struct IdentifyArgs {
     /// The recording.
     pub file: PathBuf,
     /// Named configuration.
-    #[arg(long, value_enum, default_value_t = Preset::Grapple)]
+    #[arg(long, value_parser = values::preset(), default_value = "grapple")]
     pub preset: Preset,
     /// Configuration file (TOML, `schemas/identify.schema.json`); overrides the preset.
     #[arg(long)]

@@ -1,0 +1,551 @@
+//! Reader -> decoder -> aligner over a file, as an iterator of aligned samples.
+//! See docs/design.md section 17.
+
+use super::sources::{SourceError, SourceTopics, Sources};
+use super::{AlignConfig, AlignReport, AlignedSample, Aligner, EventKind};
+use crate::decode::{ChannelDecoder, FrameMessage, Message, Transform};
+use crate::mapping::{BaseKind, Mapping, MappingError, RoleMap, TimeSource, resolve};
+use crate::mcap_read::{
+    ChannelInfo, LostChunk, McapReader, Messages, RawMessage, ReadError, ReadOptions,
+};
+use grapple_physics::telemetry::{Payload, Role};
+use std::collections::{BTreeMap, VecDeque};
+use std::path::Path;
+
+/// Options of [`align_file`].
+#[derive(Debug, Clone, Default)]
+pub struct FileAlignOptions {
+    /// Reader options (strict stop at the first damaged chunk, forced linear scan).
+    pub read: ReadOptions,
+    /// Topic mapping (`None`: roles by message type).
+    pub mapping: Option<Mapping>,
+    /// Use the `/truth/` topics.
+    pub truth: bool,
+    /// Aligner settings.
+    pub align: AlignConfig,
+    /// The model's joint names in chain order (empty: the recording's order).
+    pub joint_names: Vec<String>,
+    /// Named fixed frames besides `/tf_static` (the model's, e.g. URDF fixed joints), as
+    /// `parent <- child` transforms; wrench frames and the TF chain resolve through them.
+    pub fixed_frames: Vec<Transform>,
+}
+
+/// Errors of the file pipeline.
+#[derive(Debug, thiserror::Error)]
+pub enum PipelineError {
+    /// The reader failed.
+    #[error(transparent)]
+    Read(#[from] ReadError),
+    /// Roles could not be resolved.
+    #[error("{file}: {source}")]
+    Mapping {
+        /// File.
+        file: String,
+        /// Cause.
+        source: Box<MappingError>,
+    },
+    /// A role's topic has a schema or encoding grapple does not read.
+    #[error(
+        "{file}: topic `{topic}` has schema `{schema}` ({encoding}): {detail}; known types: {}; encodings: cdr, json, ros1, protobuf",
+        crate::decode::MsgKind::ALL.map(|k| k.ros_name()).join(", ")
+    )]
+    Schema {
+        /// File.
+        file: String,
+        /// Topic.
+        topic: String,
+        /// Schema found.
+        schema: String,
+        /// Message encoding found.
+        encoding: String,
+        /// Why it cannot be read.
+        detail: String,
+    },
+    /// The base state or a sensor frame cannot be resolved (TF, frames, Imu).
+    #[error("{file}: {source}")]
+    Source {
+        /// File.
+        file: String,
+        /// Cause.
+        source: Box<SourceError>,
+    },
+}
+
+/// What one channel's messages feed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Feed {
+    Role(Role),
+    Pose,
+    Twist,
+    Tf,
+    TfStatic,
+    Imu,
+}
+
+/// Messages buffered before roles are resolved in a linear scan (channels appear as the
+/// scan goes).
+const RESOLVE_AFTER: usize = 256;
+
+/// Recent `header stamp - log time` offsets of one topic (or of all), ns, and their
+/// median, refreshed every few samples (a clock offset drifts slowly; sorting per message
+/// would cost more than the decode).
+#[derive(Debug, Default)]
+struct SkewTracker {
+    recent: VecDeque<i64>,
+    median: Option<i64>,
+    since_refresh: usize,
+}
+
+impl SkewTracker {
+    /// Offsets kept for the reference.
+    const KEEP: usize = 15;
+    /// Observations between two refreshes of the median.
+    const REFRESH: usize = 8;
+
+    /// The median of the recent offsets, once there are three.
+    fn reference(&self) -> Option<i64> {
+        self.median
+    }
+
+    /// Remembers an offset (outliers included, so a lasting clock change is followed
+    /// after about `KEEP / 2` samples).
+    fn observe(&mut self, offset: i64) {
+        if self.recent.len() == Self::KEEP {
+            self.recent.pop_front();
+        }
+        self.recent.push_back(offset);
+        self.since_refresh += 1;
+        if self.recent.len() >= 3 && (self.median.is_none() || self.since_refresh >= Self::REFRESH)
+        {
+            let mut v = [0i64; Self::KEEP];
+            let n = self.recent.len();
+            for (slot, x) in v.iter_mut().zip(&self.recent) {
+                *slot = *x;
+            }
+            v[..n].sort_unstable();
+            self.median = Some(v[n / 2]);
+            self.since_refresh = 0;
+        }
+    }
+}
+
+/// How one channel's messages are read.
+#[derive(Debug)]
+struct ChannelState {
+    feed: Feed,
+    topic: String,
+    decoder: ChannelDecoder,
+    /// Wrenches: the link n or object frame the mapping names.
+    want_frame: Option<String>,
+    role: Role,
+    timestamps: TimeSource,
+    clock_offset_ns: i64,
+    skew: SkewTracker,
+}
+
+/// The aligned samples of a file, streamed.
+#[derive(Debug)]
+pub struct AlignedFile {
+    file: String,
+    messages: Messages,
+    options: FileAlignOptions,
+    roles: Option<RoleMap>,
+    /// Per channel id: its role and clock, or `None` for a channel no role reads.
+    /// Per channel id (a `BTreeMap`: a handful of small keys, found faster than by SipHash).
+    channels: BTreeMap<u16, Option<ChannelState>>,
+    /// Decoders and feeds per topic, built at resolution.
+    plan: BTreeMap<String, (Feed, Role)>,
+    sources: Option<Sources>,
+    skew_all: SkewTracker,
+    /// `max_stamp_skew_s` in ns.
+    skew_limit_ns: u64,
+    held: VecDeque<RawMessage>,
+    aligner: Aligner,
+    stopped_at: Option<u64>,
+    /// Lost chunks already marked as holes in the aligner.
+    holes: usize,
+    done: bool,
+}
+
+/// Opens `path` and returns the iterator of its aligned samples.
+pub fn align_file(
+    path: impl AsRef<Path>,
+    options: FileAlignOptions,
+) -> Result<AlignedFile, PipelineError> {
+    let reader = McapReader::open(path.as_ref(), options.read)?;
+    let messages = reader.messages()?;
+    let aligner = Aligner::new(options.align.clone(), options.joint_names.clone());
+    let skew_limit_ns = (options.align.max_stamp_skew_s.max(0.0) * 1e9) as u64;
+    let mut f = AlignedFile {
+        file: path.as_ref().display().to_string(),
+        messages,
+        options,
+        roles: None,
+        channels: BTreeMap::new(),
+        plan: BTreeMap::new(),
+        sources: None,
+        skew_all: SkewTracker::default(),
+        skew_limit_ns,
+        held: VecDeque::new(),
+        aligner,
+        stopped_at: None,
+        holes: 0,
+        done: false,
+    };
+    let channels = reader.summary_channels();
+    if !channels.is_empty() {
+        f.resolve(&channels)?;
+    }
+    Ok(f)
+}
+
+impl AlignedFile {
+    /// The aligner's report (complete once the iterator has ended).
+    pub fn report(&self) -> &AlignReport {
+        self.aligner.report()
+    }
+
+    /// The resolved roles, once known.
+    pub fn roles(&self) -> Option<&RoleMap> {
+        self.roles.as_ref()
+    }
+
+    /// Byte offset where reading of a truncated file stopped.
+    pub fn stopped_at(&self) -> Option<u64> {
+        self.stopped_at
+    }
+
+    /// The chunks the reader skipped (damaged), so far; complete once the iterator ended.
+    pub fn lost(&self) -> &[LostChunk] {
+        self.messages.lost()
+    }
+
+    /// Marks the chunks lost since the last call as holes in the aligner.
+    fn mark_holes(&mut self) {
+        let lost = self.messages.lost();
+        if lost.len() > self.holes {
+            for l in &lost[self.holes..] {
+                let what = format!("chunk at byte {} lost", l.offset);
+                self.aligner.mark_hole(&what);
+            }
+            self.holes = lost.len();
+        }
+    }
+
+    fn resolve(&mut self, channels: &[std::sync::Arc<ChannelInfo>]) -> Result<(), PipelineError> {
+        let refs: Vec<&ChannelInfo> = channels.iter().map(|c| c.as_ref()).collect();
+        let rm = resolve(&refs, self.options.mapping.as_ref(), self.options.truth).map_err(
+            |source| PipelineError::Mapping {
+                file: self.file.clone(),
+                source: Box::new(source),
+            },
+        )?;
+        let mut plan = BTreeMap::new();
+        let sourced = rm.base.kind != BaseKind::Odometry;
+        for (role, r) in &rm.roles {
+            if *role == Role::Base && sourced {
+                continue;
+            }
+            plan.insert(r.topic.clone(), (Feed::Role(*role), *role));
+        }
+        let b = &rm.base;
+        for (t, f) in [
+            (&b.pose, Feed::Pose),
+            (&b.twist, Feed::Twist),
+            (&b.tf, Feed::Tf),
+            (&b.imu, Feed::Imu),
+            (&rm.tf_static, Feed::TfStatic),
+        ] {
+            if let Some(t) = t {
+                plan.insert(t.clone(), (f, Role::Base));
+            }
+        }
+        for topic in plan.keys() {
+            if let Some(c) = refs.iter().find(|c| c.topic == *topic)
+                && let Err(e) = ChannelDecoder::new(c)
+            {
+                {
+                    return Err(PipelineError::Schema {
+                        file: self.file.clone(),
+                        topic: c.topic.clone(),
+                        schema: c.schema_name.clone(),
+                        encoding: c.message_encoding.clone(),
+                        detail: e.to_string(),
+                    });
+                }
+            }
+        }
+        if sourced || rm.tf_static.is_some() || !self.options.fixed_frames.is_empty() {
+            let tf: Vec<String> = [&b.tf, &rm.tf_static]
+                .into_iter()
+                .flatten()
+                .cloned()
+                .collect();
+            let topics = SourceTopics {
+                rate: b.twist.clone().or(b.imu.clone()).unwrap_or_default(),
+                tf: tf.join(", "),
+            };
+            let src = Sources::new(b.clone(), topics, &self.options.fixed_frames);
+            let diff = src.differentiated();
+            if sourced && !diff.is_empty() {
+                self.aligner.report_mut().notes.push(format!(
+                    "base {} from differentiating the {} (no topic records it): 13-point finite differences on the stamps, exact on smooth noise-free motion, white position noise amplified 1.28/period",
+                    diff.join(" and "),
+                    if b.kind == BaseKind::Tf { "TF pose" } else { "pose" }
+                ));
+            }
+            self.sources = Some(src);
+        }
+        self.plan = plan;
+        let topics = rm
+            .roles
+            .iter()
+            .map(|(k, v)| (*k, v.topic.clone()))
+            .collect();
+        let names = rm.roles.values().find_map(|r| r.joint_names.clone());
+        let mut config = self.options.align.clone();
+        if self
+            .sources
+            .as_ref()
+            .is_some_and(|s| sourced && !s.differentiated().is_empty())
+        {
+            // The differentiated base lags the other streams by the stencil's half-width:
+            // widen the reorder window so its samples are not taken as late (in-order
+            // data aligns the same whatever the window).
+            config.reorder_window_s += super::sources::LAG_S;
+        }
+        let mut aligner =
+            Aligner::new(config, self.options.joint_names.clone()).with_topics(topics);
+        if let Some(n) = names {
+            aligner = aligner.with_recording_joint_names(n);
+        }
+        aligner
+            .report_mut()
+            .notes
+            .append(&mut self.aligner.report_mut().notes);
+        self.aligner = aligner;
+        self.roles = Some(rm);
+        Ok(())
+    }
+
+    fn feed(&mut self, m: &RawMessage) -> Result<(), PipelineError> {
+        let Some(roles) = &self.roles else {
+            return Ok(());
+        };
+        let plan = &self.plan;
+        let state = self.channels.entry(m.channel.id).or_insert_with(|| {
+            let (feed, role) = *plan.get(&m.channel.topic)?;
+            let r = roles.roles.get(&role)?;
+            let decoder = ChannelDecoder::new(&m.channel).ok()?;
+            let want_frame = matches!(role, Role::Wrist | Role::Contact)
+                .then(|| r.frame.clone())
+                .flatten();
+            Some(ChannelState {
+                feed,
+                topic: m.channel.topic.clone(),
+                decoder,
+                want_frame,
+                role,
+                timestamps: r.timestamps,
+                clock_offset_ns: r.clock_offset_ns,
+                skew: SkewTracker::default(),
+            })
+        });
+        let Some(state) = state else { return Ok(()) };
+        let role = state.role;
+        let d = match state.decoder.decode(&m.data) {
+            Ok(d) => d,
+            Err(e) => {
+                self.aligner.report_mut().record(
+                    EventKind::Undecodable,
+                    role,
+                    m.log_time_ns,
+                    format!("topic `{}`: {e}", state.topic),
+                );
+                return Ok(());
+            }
+        };
+        let header = state.timestamps == TimeSource::Header;
+        let stamp = d.stamp_ns();
+        // A missing (or never set) header stamp falls back to log time.
+        let raw = stamp.filter(|_| header).unwrap_or(m.log_time_ns);
+        let t = (raw as i128 - state.clock_offset_ns as i128).clamp(0, u64::MAX as i128) as u64;
+        if header && stamp.is_some() && state.feed != Feed::TfStatic {
+            let offset = (raw as i128 - m.log_time_ns as i128)
+                .clamp(i64::MIN as i128, i64::MAX as i128) as i64;
+            let reference = state.skew.reference().or_else(|| self.skew_all.reference());
+            state.skew.observe(offset);
+            match reference {
+                Some(r) if offset.saturating_sub(r).unsigned_abs() > self.skew_limit_ns => {
+                    self.aligner.report_mut().dropped(
+                        EventKind::StampOutlier,
+                        role,
+                        m.log_time_ns,
+                        || {
+                            format!(
+                                "header stamp {raw} ns is {:+.3} s from log time, the topic's usual offset is {:+.3} s",
+                                offset as f64 * 1e-9,
+                                r as f64 * 1e-9
+                            )
+                        },
+                    );
+                    return Ok(());
+                }
+                _ => self.skew_all.observe(offset),
+            }
+        }
+        let file = &self.file;
+        let fail = |source| PipelineError::Source {
+            file: file.clone(),
+            source: Box::new(source),
+        };
+        match (state.feed, d) {
+            (Feed::Role(role), Message::Telemetry(mut d)) => {
+                if let (Payload::Wrench(w), Some(src)) = (&d.payload, &self.sources) {
+                    let have = d.frame_id.as_deref().unwrap_or("");
+                    // The mapping's frame is binding once there are transforms; without
+                    // it, a frame with a static parent moves to the top of its chain.
+                    let want = match &state.want_frame {
+                        Some(f) => Some(f.clone()),
+                        None if have.is_empty() => None,
+                        None => src.tree().static_top(have),
+                    };
+                    if let Some(want) = want.filter(|w| !have.is_empty() && w != have) {
+                        let moved = src
+                            .wrench_into(&state.topic, w, have, &want)
+                            .map_err(fail)?;
+                        d.payload = Payload::Wrench(moved);
+                    }
+                }
+                self.aligner.push(role, t, &d.payload);
+            }
+            (feed, Message::Frames { msg, frame_id, .. }) => {
+                let Some(src) = self.sources.as_mut() else {
+                    return Ok(());
+                };
+                let topic = &state.topic;
+                match (feed, msg) {
+                    (Feed::TfStatic, FrameMessage::Transforms(ts)) => src.push_static(&ts),
+                    (Feed::Tf, FrameMessage::Transforms(ts)) => {
+                        src.push_tf(&ts, t).map_err(fail)?
+                    }
+                    (Feed::Pose, FrameMessage::Pose(p)) => {
+                        src.push_pose(topic, t, &frame_id, &p).map_err(fail)?
+                    }
+                    (Feed::Twist, FrameMessage::Twist(tw)) => {
+                        src.push_twist(topic, t, &frame_id, &tw).map_err(fail)?
+                    }
+                    (Feed::Imu, FrameMessage::Imu(i)) => {
+                        src.push_imu(topic, t, &frame_id, &i).map_err(fail)?
+                    }
+                    _ => {}
+                }
+                while let Some((tb, b)) = src.pop() {
+                    self.aligner.push(Role::Base, tb, &Payload::Base(b));
+                }
+            }
+            _ => {}
+        }
+        Ok(())
+    }
+
+    /// Ends the base-state source: emits its last samples (a TF chain that never
+    /// connected fails here).
+    fn finish_sources(&mut self) -> Result<(), PipelineError> {
+        if let Some(src) = self.sources.as_mut() {
+            src.finish().map_err(|source| PipelineError::Source {
+                file: self.file.clone(),
+                source: Box::new(source),
+            })?;
+            while let Some((tb, b)) = src.pop() {
+                self.aligner.push(Role::Base, tb, &Payload::Base(b));
+            }
+            if src.dropped > 0 {
+                self.aligner.report_mut().notes.push(format!(
+                    "base source: {} poses dropped (no rate sample around them, out of order, or before the TF chain's data)",
+                    src.dropped
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    fn pull(&mut self) -> Result<bool, PipelineError> {
+        let next = self.messages.next();
+        if self.roles.is_some() {
+            self.mark_holes();
+        }
+        match next {
+            Some(Ok(m)) => {
+                if self.roles.is_some() {
+                    self.feed(&m)?;
+                } else {
+                    self.held.push_back(m);
+                    if self.held.len() >= RESOLVE_AFTER {
+                        self.resolve_held()?;
+                    }
+                }
+                Ok(true)
+            }
+            Some(Err(e)) if e.is_truncation() => {
+                self.stopped_at = self.messages.stopped_at();
+                self.aligner.report_mut().notes.push(e.to_string());
+                Ok(false)
+            }
+            Some(Err(e)) => Err(e.into()),
+            None => Ok(false),
+        }
+    }
+
+    fn resolve_held(&mut self) -> Result<(), PipelineError> {
+        if self.roles.is_none() {
+            let channels = self.messages.channels();
+            self.resolve(&channels)?;
+        }
+        while let Some(m) = self.held.pop_front() {
+            self.feed(&m)?;
+        }
+        self.mark_holes();
+        Ok(())
+    }
+}
+
+impl Iterator for AlignedFile {
+    type Item = Result<AlignedSample, PipelineError>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        loop {
+            if let Some(s) = self.aligner.pop() {
+                return Some(Ok(s));
+            }
+            if self.done {
+                return None;
+            }
+            match self.pull() {
+                Ok(true) => {}
+                Ok(false) => {
+                    if let Err(e) = self.resolve_held() {
+                        self.done = true;
+                        return Some(Err(e));
+                    }
+                    if let Err(e) = self.finish_sources() {
+                        self.done = true;
+                        return Some(Err(e));
+                    }
+                    for w in self.messages.warnings() {
+                        self.aligner.report_mut().notes.push(w.clone());
+                    }
+                    for l in self.messages.lost() {
+                        self.aligner.report_mut().notes.push(l.to_string());
+                    }
+                    self.aligner.finish();
+                    self.done = true;
+                }
+                Err(e) => {
+                    self.done = true;
+                    return Some(Err(e));
+                }
+            }
+        }
+    }
+}

@@ -1,0 +1,936 @@
+//! Conditioning between the aligner and the identifiers: a Hampel filter (median and MAD
+//! over a sliding window) on every measured channel before any differencing (docs/design.md
+//! section 8). Each component is first detrended by a robust local parabola (through the
+//! medians of three groups of the window), so a steep or curving smooth signal is not taken
+//! for a spike; a component further than `threshold` scaled MADs from the median of the
+//! detrended window is replaced by the trend plus that median. Every rejected sample is recorded with its
+//! channel and time. The defaults (±15 samples, 8 MADs) catch every impulse of the paper's
+//! noise model and nearly nothing else: on `paper-3dof.mcap` and `paper-7dof.mcap` 28 of
+//! 28 impulse samples and 1 other sample each.
+//! Delays the stream by `half_width` aligned samples; holds a bounded buffer.
+
+use crate::telemetry::{AlignedSample, TimedWrench};
+use nalgebra::{UnitQuaternion, Vector3};
+use serde::Serialize;
+use std::collections::VecDeque;
+
+/// Hampel filter settings.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HampelConfig {
+    /// Samples each side of the one tested.
+    pub half_width: usize,
+    /// Rejection threshold in units of the scaled MAD (1.4826 MAD ~ one standard deviation).
+    pub threshold: f64,
+}
+
+impl Default for HampelConfig {
+    fn default() -> Self {
+        Self {
+            half_width: 15,
+            threshold: 8.0,
+        }
+    }
+}
+
+/// One rejected sample.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Rejected {
+    /// Channel: `base.attitude`, `base.linear_velocity`, `base.angular_velocity`,
+    /// `wrist.force`, `wrist.torque`, `contact.force`, `contact.torque`.
+    pub channel: &'static str,
+    /// Time, s on the aligned timeline.
+    pub t: f64,
+    /// Absolute time of the sample, ns since the Unix epoch (the recording's clock).
+    pub time_ns: u64,
+    /// Largest deviation from the median, in scaled MADs.
+    pub score: f64,
+}
+
+/// The median of `v` (reorders it; linear time).
+fn median(v: &mut [f64]) -> f64 {
+    let n = v.len();
+    if n > 0 && v.iter().all(|x| x.is_finite()) {
+        let m = select_finite(v, n / 2);
+        if n % 2 == 1 {
+            return m;
+        }
+        return 0.5 * (v[..n / 2].iter().copied().fold(f64::NEG_INFINITY, f64::max) + m);
+    }
+    let (lower, m, _) = v.select_nth_unstable_by(n / 2, f64::total_cmp);
+    let m = *m;
+    if n % 2 == 1 {
+        m
+    } else {
+        0.5 * (lower.iter().copied().fold(f64::NEG_INFINITY, f64::max) + m)
+    }
+}
+
+/// The `k`-th smallest of finite values (Hoare's quickselect with a median-of-three
+/// pivot), leaving every smaller value before index `k`. The same value as a selection
+/// by `total_cmp` (up to the sign of a zero), at a fraction of its cost on the short
+/// windows of the filter.
+fn select_finite(v: &mut [f64], k: usize) -> f64 {
+    let (mut lo, mut hi) = (0, v.len() - 1);
+    while hi > lo {
+        let m = lo + (hi - lo) / 2;
+        // median of three to v[m]
+        if v[m] < v[lo] {
+            v.swap(m, lo);
+        }
+        if v[hi] < v[lo] {
+            v.swap(hi, lo);
+        }
+        if v[hi] < v[m] {
+            v.swap(hi, m);
+        }
+        let pivot = v[m];
+        let (mut i, mut j) = (lo, hi);
+        loop {
+            while v[i] < pivot {
+                i += 1;
+            }
+            while pivot < v[j] {
+                j -= 1;
+            }
+            if i <= j {
+                v.swap(i, j);
+                i += 1;
+                if j == 0 {
+                    break;
+                }
+                j -= 1;
+            }
+            if i > j {
+                break;
+            }
+        }
+        // v[lo..=j] <= pivot <= v[i..=hi], and v[j+1..i] == pivot
+        if k <= j {
+            hi = j;
+        } else if k >= i {
+            lo = i;
+        } else {
+            return v[k];
+        }
+    }
+    v[k]
+}
+
+/// Buffers reused by every Hampel test (no allocation per sample).
+#[derive(Default)]
+struct Scratch {
+    col: Vec<f64>,
+    res: Vec<f64>,
+    group: Vec<f64>,
+}
+
+/// Which samples of a window make the robust trend's three groups: for a window of `n`
+/// samples tested at `mid`, per group the window indices it takes (ascending; the tested
+/// sample belongs to none) and the index its median is placed at. Windows under 7 samples
+/// have no groups (the plain median).
+#[derive(Debug, Clone, PartialEq, Default)]
+struct GroupPlan {
+    n: usize,
+    mid: usize,
+    members: [Vec<usize>; 3],
+    middle: [usize; 3],
+    /// When the window moves on by one sample: the old window's indices of the samples
+    /// that leave each group, and the new window's indices of those that enter it.
+    leaves: [Vec<usize>; 3],
+    enters: [Vec<usize>; 3],
+}
+
+impl GroupPlan {
+    fn new(n: usize, mid: usize) -> Self {
+        let mut plan = Self {
+            n,
+            mid,
+            ..Self::default()
+        };
+        if n < 7 {
+            return plan;
+        }
+        for g in 0..3 {
+            let (lo, hi) = (g * n / 3, (g + 1) * n / 3);
+            let mut count = hi - lo - usize::from((lo..hi).contains(&mid));
+            // An odd group has a middle sample, where a monotone stretch puts its median.
+            if count.is_multiple_of(2) {
+                count -= 1;
+            }
+            plan.members[g] = (lo..hi).filter(|&j| j != mid).take(count).collect();
+            plan.middle[g] = plan.members[g][count / 2];
+            let m = &plan.members[g];
+            // The old window's sample j sits at j - 1 in the new one.
+            plan.leaves[g] = m
+                .iter()
+                .copied()
+                .filter(|&j| j == 0 || !m.contains(&(j - 1)))
+                .collect();
+            plan.enters[g] = m
+                .iter()
+                .copied()
+                .filter(|&j| !m.contains(&(j + 1)))
+                .collect();
+        }
+        plan
+    }
+}
+
+/// The sorted values of the three groups of the last window of one component, so that the
+/// next window, the same samples moved on by one, updates them instead of selecting anew
+/// (a few insertions into sorted runs of about `n / 3` instead of three selections). The
+/// result is the same bit for bit: the median of a sorted odd run is its middle value.
+#[derive(Debug, Clone, Default)]
+pub(crate) struct TrendCache {
+    col: Vec<f64>,
+    plan: GroupPlan,
+    sorted: [Vec<f64>; 3],
+}
+
+fn sorted_remove(v: &mut Vec<f64>, x: f64) {
+    if let Some(i) = v.iter().position(|y| y.to_bits() == x.to_bits()) {
+        v.remove(i);
+    }
+}
+
+fn sorted_insert(v: &mut Vec<f64>, x: f64) {
+    let i = v.partition_point(|y| y.total_cmp(&x).is_lt());
+    v.insert(i, x);
+}
+
+impl TrendCache {
+    /// The three `(index, median)` nodes of the window `col` tested at `mid`.
+    fn nodes(&mut self, col: &[f64], mid: usize) -> Option<[(f64, f64); 3]> {
+        let n = col.len();
+        if n < 7 {
+            return None;
+        }
+        let slid = self.plan.n == n
+            && self.plan.mid == mid
+            && self.col.len() == n
+            && col[..n - 1]
+                .iter()
+                .zip(&self.col[1..])
+                .all(|(a, b)| a.to_bits() == b.to_bits());
+        if slid {
+            for g in 0..3 {
+                for &j in &self.plan.leaves[g] {
+                    sorted_remove(&mut self.sorted[g], self.col[j]);
+                }
+                for &j in &self.plan.enters[g] {
+                    sorted_insert(&mut self.sorted[g], col[j]);
+                }
+            }
+        } else {
+            if self.plan.n != n || self.plan.mid != mid {
+                self.plan = GroupPlan::new(n, mid);
+            }
+            for g in 0..3 {
+                let v = &mut self.sorted[g];
+                v.clear();
+                v.extend(self.plan.members[g].iter().map(|&j| col[j]));
+                v.sort_by(f64::total_cmp);
+            }
+        }
+        self.col.clear();
+        self.col.extend_from_slice(col);
+        Some([0, 1, 2].map(|g| {
+            let v = &self.sorted[g];
+            (self.plan.middle[g] as f64, v[v.len() / 2])
+        }))
+    }
+}
+
+/// The parabola through three nodes, as a function of the window index (Lagrange form,
+/// its denominators computed once).
+fn parabola(nodes: [(f64, f64); 3]) -> impl Fn(usize) -> f64 {
+    let [(x0, y0), (x1, y1), (x2, y2)] = nodes;
+    let c0 = y0 / ((x0 - x1) * (x0 - x2));
+    let c1 = y1 / ((x1 - x0) * (x1 - x2));
+    let c2 = y2 / ((x2 - x0) * (x2 - x1));
+    move |j| {
+        let x = j as f64;
+        c0 * (x - x1) * (x - x2) + c1 * (x - x0) * (x - x2) + c2 * (x - x0) * (x - x1)
+    }
+}
+
+/// The robust local trend of one component: the parabola through the medians of three
+/// consecutive groups of the window (the tested sample `mid` belongs to none), each placed
+/// at its middle index. On a monotone stretch a group's median is the value at that index,
+/// so the trend follows any smooth signal to third order and a spike cannot move it.
+/// Windows under 7 samples fall back to the plain median.
+#[cfg(test)]
+fn robust_trend(col: &[f64], mid: usize, scratch: &mut Vec<f64>) -> impl Fn(usize) -> f64 {
+    parabola(trend_nodes(col, mid, scratch))
+}
+
+/// The nodes of the robust trend (the parabola of `robust_trend`), by selection.
+fn trend_nodes(col: &[f64], mid: usize, scratch: &mut Vec<f64>) -> [(f64, f64); 3] {
+    let n = col.len();
+    let plan = GroupPlan::new(n, mid);
+    if n >= 7 {
+        [0, 1, 2].map(|g| {
+            scratch.clear();
+            scratch.extend(plan.members[g].iter().map(|&j| col[j]));
+            (plan.middle[g] as f64, median(scratch))
+        })
+    } else {
+        scratch.clear();
+        scratch.extend_from_slice(col);
+        let m = median(scratch);
+        [(0.0, m), (1.0, m), (2.0, m)]
+    }
+}
+
+/// Hampel test of element `mid` of `series` (3 components each, evenly spaced), after
+/// removing a robust local parabola so that a steep but smooth signal is not mistaken for a
+/// spike: the replacement value and its score, or `None` if it is not an outlier.
+fn hampel(
+    series: &[Vector3<f64>],
+    mid: usize,
+    threshold: f64,
+    scratch: &mut Scratch,
+    mut cache: Option<&mut [TrendCache; 3]>,
+) -> Option<(Vector3<f64>, f64)> {
+    if series.len() < 3 {
+        return None;
+    }
+    let mut out = series[mid];
+    let mut worst = 0.0f64;
+    let Scratch {
+        col, res, group, ..
+    } = scratch;
+    for k in 0..3 {
+        col.clear();
+        col.extend(series.iter().map(|v| v[k]));
+        let nodes = match cache.as_deref_mut() {
+            Some(c) => c[k]
+                .nodes(col, mid)
+                .unwrap_or_else(|| trend_nodes(col, mid, group)),
+            None => trend_nodes(col, mid, group),
+        };
+        let line = parabola(nodes);
+        res.clear();
+        res.extend(col.iter().enumerate().map(|(j, x)| x - line(j)));
+        let r_mid = res[mid];
+        let med = median(res);
+        for e in res.iter_mut() {
+            *e = (*e - med).abs();
+        }
+        let d = (r_mid - med).abs();
+        let scale = col.iter().map(|x| x.abs()).fold(0.0, f64::max);
+        // Nearly every sample passes: decide that without the MAD's selection. The median
+        // of the deviations is at least `y` when at most (n - 1) / 2 of them fall below
+        // it; then the MAD exceeds 1e-9 scale and d / MAD <= threshold, so the full test
+        // below would not flag the sample either (the 1e-12 covers the rounding of y).
+        let y = (d / threshold).max(2e-9 * scale) / 1.4826 * (1.0 + 1e-12);
+        if res.iter().filter(|e| **e < y).count() <= (res.len() - 1) / 2 {
+            continue;
+        }
+        let mad = 1.4826 * median(res);
+        let score = if mad > 1e-9 * scale {
+            d / mad
+        } else if d > 1e-6 * scale {
+            f64::INFINITY
+        } else {
+            0.0
+        };
+        if score > threshold {
+            out[k] = line(mid) + med;
+            worst = worst.max(score);
+        }
+    }
+    (worst > 0.0).then_some((out, worst.min(f64::MAX)))
+}
+
+/// Which channels a [`Conditioner`] tests. Channels are independent (a window holds one
+/// channel's samples, a replacement changes only its own channel), so a [`Channels::Raw`]
+/// conditioner followed by a [`Channels::Base`] one gives what one [`Channels::All`]
+/// gives; the two halves can run on two threads.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Channels {
+    /// Every channel.
+    All,
+    /// The base state: linear and angular velocity, attitude.
+    Base,
+    /// The raw force samples: wrist and contact, force and torque.
+    Raw,
+}
+
+/// Streaming Hampel conditioner over aligned samples.
+pub struct Conditioner {
+    config: HampelConfig,
+    channels: Channels,
+    buffer: VecDeque<AlignedSample>,
+    rejected: Vec<Rejected>,
+    counts: std::collections::BTreeMap<&'static str, usize>,
+    segment: Option<usize>,
+    scratch: Scratch,
+    series: Vec<Vector3<f64>>,
+    torques: Vec<Vector3<f64>>,
+    raw: Vec<TimedWrench>,
+    /// Sorted groups of the last window, per channel (in [`CHANNELS`] order) and component.
+    trend: [[TrendCache; 3]; 7],
+    /// The attitude chart: buffered attitudes as rotation vectors from `chart_ref`.
+    chart: VecDeque<Vector3<f64>>,
+    chart_ref: UnitQuaternion<f64>,
+    /// Samples pushed since the chart's reference was chosen.
+    since_rebase: usize,
+}
+
+/// The channels tested, in the order of [`Conditioner`]'s caches.
+const CHANNELS: [&str; 7] = [
+    "base.linear_velocity",
+    "base.angular_velocity",
+    "base.attitude",
+    "wrist.force",
+    "wrist.torque",
+    "contact.force",
+    "contact.torque",
+];
+
+/// Indices into [`CHANNELS`].
+const BASE_LINEAR: usize = 0;
+const BASE_ANGULAR: usize = 1;
+const BASE_ATTITUDE: usize = 2;
+const WRIST_FORCE: usize = 3;
+const WRIST_TORQUE: usize = 4;
+const CONTACT_FORCE: usize = 5;
+const CONTACT_TORQUE: usize = 6;
+
+/// The position of a channel name in [`CHANNELS`] (the order of rejections at one time).
+pub fn channel_index(name: &str) -> usize {
+    CHANNELS.iter().position(|c| *c == name).unwrap_or(0)
+}
+
+impl Conditioner {
+    /// A conditioner of every channel with `config`.
+    pub fn new(config: HampelConfig) -> Self {
+        Self::for_channels(config, Channels::All)
+    }
+
+    /// A conditioner of `channels` with `config`.
+    pub fn for_channels(config: HampelConfig, channels: Channels) -> Self {
+        Self {
+            config,
+            channels,
+            buffer: VecDeque::new(),
+            rejected: Vec::new(),
+            counts: Default::default(),
+            segment: None,
+            scratch: Scratch::default(),
+            series: Vec::new(),
+            torques: Vec::new(),
+            raw: Vec::new(),
+            trend: Default::default(),
+            chart: VecDeque::new(),
+            chart_ref: UnitQuaternion::identity(),
+            since_rebase: 0,
+        }
+    }
+
+    /// The channels this conditioner tests.
+    pub fn channels(&self) -> Channels {
+        self.channels
+    }
+
+    /// Every rejected sample so far, in time order per channel.
+    pub fn rejected(&self) -> &[Rejected] {
+        &self.rejected
+    }
+
+    /// Rejected-sample count per channel.
+    pub fn counts(&self) -> &std::collections::BTreeMap<&'static str, usize> {
+        &self.counts
+    }
+
+    /// Records a rejection at timeline time `t`; `anchor` is a buffered sample whose
+    /// `(t, time_ns)` pair converts `t` to the recording's clock.
+    fn reject(&mut self, anchor: usize, channel: &'static str, t: f64, score: f64) {
+        let a = &self.buffer[anchor];
+        let offset_ns = ((t - a.t) * 1e9).round() as i128;
+        let time_ns = (a.time_ns as i128 + offset_ns).clamp(0, u64::MAX as i128) as u64;
+        *self.counts.entry(channel).or_default() += 1;
+        self.rejected.push(Rejected {
+            channel,
+            t,
+            time_ns,
+            score,
+        });
+    }
+
+    /// Feeds one sample; returns the samples that are now conditioned (delayed).
+    pub fn push(&mut self, s: AlignedSample) -> Vec<AlignedSample> {
+        let mut out = Vec::new();
+        if self.segment.is_some_and(|seg| seg != s.segment) {
+            out.extend(self.drain());
+        }
+        self.segment = Some(s.segment);
+        let k = self.config.half_width;
+        if self.channels != Channels::Raw {
+            self.chart_push(&s);
+        }
+        self.buffer.push_back(s);
+        if self.buffer.len() > k {
+            let mid = self.buffer.len() - 1 - k;
+            self.filter_at(mid);
+            if self.buffer.len() > 2 * k {
+                out.extend(self.buffer.pop_front());
+                if !self.chart.is_empty() {
+                    self.chart.pop_front();
+                }
+            }
+        }
+        out
+    }
+
+    /// Adds the attitude of `s`, about to be buffered, to the chart (choosing a new
+    /// reference, inside the window, every `2 half_width + 1` samples).
+    fn chart_push(&mut self, s: &AlignedSample) {
+        let k = self.config.half_width;
+        if self.buffer.is_empty() || self.since_rebase > 2 * k {
+            self.chart_ref = self
+                .buffer
+                .get(self.buffer.len().saturating_sub(k + 1))
+                .unwrap_or(s)
+                .base
+                .orientation;
+            let inv = self.chart_ref.inverse();
+            self.chart.clear();
+            self.chart.extend(
+                self.buffer
+                    .iter()
+                    .map(|b| (inv * b.base.orientation).scaled_axis()),
+            );
+            self.since_rebase = 0;
+        }
+        self.chart
+            .push_back((self.chart_ref.inverse() * s.base.orientation).scaled_axis());
+        self.since_rebase += 1;
+    }
+
+    /// Flushes the samples still held (end of stream or of a segment).
+    pub fn finish(&mut self) -> Vec<AlignedSample> {
+        self.drain()
+    }
+
+    fn drain(&mut self) -> Vec<AlignedSample> {
+        // The last half-width samples are tested against the neighbours they have.
+        let k = self.config.half_width;
+        let n = self.buffer.len();
+        for mid in n.saturating_sub(k)..n {
+            self.filter_at(mid);
+        }
+        self.chart.clear();
+        self.buffer.drain(..).collect()
+    }
+
+    fn filter_at(&mut self, mid: usize) {
+        if self.channels != Channels::Raw {
+            self.filter_base_channels(mid);
+        }
+        if self.channels != Channels::Base {
+            self.filter_raw(mid, |s| &mut s.raw_wrist, [WRIST_FORCE, WRIST_TORQUE]);
+            self.filter_raw(mid, |s| &mut s.raw_contact, [CONTACT_FORCE, CONTACT_TORQUE]);
+        }
+    }
+
+    fn filter_base_channels(&mut self, mid: usize) {
+        self.filter_base(
+            mid,
+            BASE_LINEAR,
+            |s| s.base.linear_velocity,
+            |s, v| s.base.linear_velocity = v,
+        );
+        self.filter_base(
+            mid,
+            BASE_ANGULAR,
+            |s| s.base.angular_velocity,
+            |s, v| s.base.angular_velocity = v,
+        );
+        // The attitude as rotation vectors in the chart at a nearby reference.
+        self.series.clear();
+        self.series.extend(self.chart.iter().copied());
+        let th = self.config.threshold;
+        let cache = &mut self.trend[BASE_ATTITUDE];
+        if let Some((v, score)) = hampel(&self.series, mid, th, &mut self.scratch, Some(cache)) {
+            self.chart[mid] = v;
+            self.buffer[mid].base.orientation =
+                self.chart_ref * UnitQuaternion::from_scaled_axis(v);
+            let t = self.buffer[mid].t;
+            self.reject(mid, CHANNELS[BASE_ATTITUDE], t, score);
+        }
+    }
+
+    /// Tests one base channel of buffer entry `mid` (`get` reads it as a 3-vector from
+    /// each buffered sample, `set` writes the replacement back) and records a rejection.
+    fn filter_base(
+        &mut self,
+        mid: usize,
+        channel: usize,
+        get: impl Fn(&AlignedSample) -> Vector3<f64>,
+        set: impl FnOnce(&mut AlignedSample, Vector3<f64>),
+    ) {
+        self.series.clear();
+        self.series.extend(self.buffer.iter().map(get));
+        let th = self.config.threshold;
+        let cache = &mut self.trend[channel];
+        if let Some((v, score)) = hampel(&self.series, mid, th, &mut self.scratch, Some(cache)) {
+            set(&mut self.buffer[mid], v);
+            let t = self.buffer[mid].t;
+            self.reject(mid, CHANNELS[channel], t, score);
+        }
+    }
+
+    /// Tests the raw force samples carried by buffer entry `mid` against the raw samples of
+    /// the whole buffer (about the same time span).
+    fn filter_raw(
+        &mut self,
+        mid: usize,
+        field: fn(&mut AlignedSample) -> &mut Vec<TimedWrench>,
+        [force, torque]: [usize; 2],
+    ) {
+        let mut all = std::mem::take(&mut self.raw);
+        all.clear();
+        let mut start = 0;
+        for (i, s) in self.buffer.iter_mut().enumerate() {
+            if i == mid {
+                start = all.len();
+            }
+            all.extend(field(s).iter().copied());
+        }
+        let count = field(&mut self.buffer[mid]).len();
+        let (k, th) = (self.config.half_width, self.config.threshold);
+        let mut hits = Vec::new();
+        for j in start..start + count {
+            let lo = j.saturating_sub(k);
+            let hi = (j + k + 1).min(all.len());
+            self.series.clear();
+            self.series
+                .extend(all[lo..hi].iter().map(|w| w.wrench.force));
+            self.torques.clear();
+            self.torques
+                .extend(all[lo..hi].iter().map(|w| w.wrench.torque));
+            let mut w = all[j];
+            let cache = &mut self.trend[force];
+            if let Some((v, s)) = hampel(&self.series, j - lo, th, &mut self.scratch, Some(cache)) {
+                w.wrench.force = v;
+                hits.push((CHANNELS[force], w.t, s));
+            }
+            let cache = &mut self.trend[torque];
+            if let Some((v, s)) = hampel(&self.torques, j - lo, th, &mut self.scratch, Some(cache))
+            {
+                w.wrench.torque = v;
+                hits.push((CHANNELS[torque], w.t, s));
+            }
+            field(&mut self.buffer[mid])[j - start] = w;
+        }
+        self.raw = all;
+        for (c, t, s) in hits {
+            self.reject(mid, c, t, s);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+    use rand_distr::{Distribution, Normal};
+
+    /// A steep sine (a change of up to 5 noise sigmas per sample) with unit white noise and
+    /// three spikes: exactly the spikes are flagged, and each is replaced by a value within
+    /// the noise of the true signal.
+    #[test]
+    fn detrended_filter_flags_exactly_the_spikes_of_a_steep_noisy_signal() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        let noise = Normal::new(0.0, 1.0).unwrap();
+        let truth = |i: usize| {
+            let x = i as f64 / 20.0;
+            Vector3::new(100.0 * x.sin(), 60.0 * (0.7 * x).cos(), 0.5 * i as f64)
+        };
+        let mut series: Vec<Vector3<f64>> = (0..2000)
+            .map(|i| truth(i) + Vector3::from_fn(|_, _| noise.sample(&mut rng)))
+            .collect();
+        let spikes = [
+            (300, Vector3::new(25.0, 0.0, 0.0)),
+            (900, Vector3::new(0.0, -12.0, 0.0)),
+            (1500, Vector3::new(0.0, 0.0, 40.0)),
+        ];
+        for (i, d) in spikes {
+            series[i] += d;
+        }
+        let k = HampelConfig::default().half_width;
+        let th = HampelConfig::default().threshold;
+        let mut flagged = Vec::new();
+        for mid in k..series.len() - k {
+            if let Some((v, _)) = hampel(
+                &series[mid - k..=mid + k],
+                k,
+                th,
+                &mut Scratch::default(),
+                None,
+            ) {
+                flagged.push(mid);
+                assert!(
+                    (v - truth(mid)).amax() < 4.0,
+                    "{mid}: {v} vs {}",
+                    truth(mid)
+                );
+            }
+        }
+        assert_eq!(flagged, vec![300, 900, 1500]);
+    }
+
+    /// The test by definition, medians by sorting: what `hampel` must return bit for bit
+    /// (its shortcut only skips the MAD of samples that cannot be flagged).
+    fn hampel_by_sorting(
+        series: &[Vector3<f64>],
+        mid: usize,
+        threshold: f64,
+    ) -> Option<(Vector3<f64>, f64)> {
+        let sorted_median = |v: &[f64]| {
+            let mut v = v.to_vec();
+            v.sort_by(f64::total_cmp);
+            let n = v.len();
+            if n % 2 == 1 {
+                v[n / 2]
+            } else {
+                0.5 * (v[n / 2 - 1] + v[n / 2])
+            }
+        };
+        let mut out = series[mid];
+        let mut worst = 0.0f64;
+        for k in 0..3 {
+            let col: Vec<f64> = series.iter().map(|v| v[k]).collect();
+            let mut group = Vec::new();
+            let line = robust_trend(&col, mid, &mut group);
+            let res: Vec<f64> = col.iter().enumerate().map(|(j, x)| x - line(j)).collect();
+            let med = sorted_median(&res);
+            let dev: Vec<f64> = res.iter().map(|e| (e - med).abs()).collect();
+            let mad = 1.4826 * sorted_median(&dev);
+            let d = (res[mid] - med).abs();
+            let scale = col.iter().map(|x| x.abs()).fold(0.0, f64::max);
+            let score = if mad > 1e-9 * scale {
+                d / mad
+            } else if d > 1e-6 * scale {
+                f64::INFINITY
+            } else {
+                0.0
+            };
+            if score > threshold {
+                out[k] = line(mid) + med;
+                worst = worst.max(score);
+            }
+        }
+        (worst > 0.0).then_some((out, worst.min(f64::MAX)))
+    }
+
+    /// On noisy windows of odd and even length, with spikes of every size around the
+    /// threshold, flat (zero-MAD) stretches and thresholds from 0.5 to 20, the filter
+    /// agrees with the definition exactly: same flags, replacements and scores.
+    #[test]
+    fn filter_equals_the_definition_on_random_windows() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        let noise = Normal::new(0.0, 1.0).unwrap();
+        let (mut flagged, mut passed) = (0, 0);
+        let mut scratch = Scratch::default();
+        for case in 0..4000 {
+            let n = 4 + case % 31;
+            let mid = case % n;
+            let flat = case % 7 == 0;
+            let mut series: Vec<Vector3<f64>> = (0..n)
+                .map(|j| {
+                    let trend = Vector3::new(0.2 * j as f64, 3.0, -((j * j) as f64) * 0.01);
+                    if flat {
+                        trend
+                    } else {
+                        trend + Vector3::from_fn(|_, _| noise.sample(&mut rng))
+                    }
+                })
+                .collect();
+            let spike = (case % 13) as f64 * 0.8 * noise.sample(&mut rng);
+            series[mid][case % 3] += spike;
+            let threshold = [0.5, 2.0, 3.0, 5.0, 8.0, 20.0][case % 6];
+            let got = hampel(&series, mid, threshold, &mut scratch, None);
+            let want = hampel_by_sorting(&series, mid, threshold);
+            assert_eq!(
+                got, want,
+                "case {case}: n {n}, mid {mid}, threshold {threshold}"
+            );
+            if got.is_some() {
+                flagged += 1
+            } else {
+                passed += 1
+            }
+        }
+        // both outcomes are exercised in quantity
+        assert!(
+            flagged > 500 && passed > 500,
+            "{flagged} flagged, {passed} passed"
+        );
+    }
+
+    /// With its cache (the sorted groups carried from window to window), the filter slid
+    /// along a long noisy series with spikes, a flat stretch and the replacements written
+    /// back as the conditioner does equals the definition at every window.
+    #[test]
+    fn cached_filter_equals_the_definition_along_a_series() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(21);
+        let noise = Normal::new(0.0, 1.0).unwrap();
+        for (n, mid) in [(31, 15), (31, 3), (9, 4), (8, 4)] {
+            let mut series: Vec<Vector3<f64>> = (0..3000)
+                .map(|j| {
+                    let x = j as f64 * 0.01;
+                    let trend = Vector3::new(50.0 * x.sin(), 3.0, -x * x);
+                    if (1000..1100).contains(&j) {
+                        trend
+                    } else {
+                        trend + Vector3::from_fn(|_, _| noise.sample(&mut rng))
+                    }
+                })
+                .collect();
+            for j in (17..3000).step_by(53) {
+                series[j][j % 3] += 20.0 * noise.sample(&mut rng);
+            }
+            let mut cache: [TrendCache; 3] = Default::default();
+            let mut scratch = Scratch::default();
+            let mut flagged = 0;
+            for start in 0..series.len() - n {
+                let window = &mut series[start..start + n];
+                let want = hampel_by_sorting(window, mid, 8.0);
+                let got = hampel(window, mid, 8.0, &mut scratch, Some(&mut cache));
+                assert_eq!(got, want, "n {n}, window at {start}");
+                if let Some((v, _)) = got {
+                    window[mid] = v;
+                    flagged += 1;
+                }
+            }
+            assert!(flagged > 20, "n {n}: {flagged} flagged");
+        }
+    }
+
+    /// The trend reproduces a monotone parabola exactly whichever sample is tested, and a spike on
+    /// the tested sample does not move it.
+    /// A raw-channel conditioner followed by a base-channel one gives, bit for bit, the
+    /// samples and the rejections of one conditioner of every channel, across a segment
+    /// boundary and with spikes on every channel.
+    #[test]
+    fn split_conditioners_equal_one() {
+        use crate::telemetry::{BaseState, Wrench};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let noise = Normal::new(0.0, 1e-3).unwrap();
+        let mut v3 = |x: f64, spike: bool| {
+            Vector3::new(x.sin(), (2.0 * x).cos(), 0.3 * x)
+                + Vector3::from_fn(|_, _| noise.sample(&mut rng))
+                + if spike {
+                    Vector3::new(0.5, 0.0, 0.0)
+                } else {
+                    Vector3::zeros()
+                }
+        };
+        let samples: Vec<AlignedSample> = (0..400)
+            .map(|i| {
+                let t = i as f64 * 0.005;
+                let spike = i % 97 == 13;
+                let mut base = BaseState::at_rest();
+                base.linear_velocity = v3(t, spike);
+                base.angular_velocity = v3(2.0 * t, i % 89 == 40);
+                base.orientation = UnitQuaternion::from_scaled_axis(v3(0.1 * t, spike) * 0.1);
+                let w = Wrench {
+                    force: v3(3.0 * t, i % 61 == 7),
+                    torque: v3(t + 1.0, false),
+                };
+                let c = Wrench {
+                    force: v3(t, false),
+                    torque: v3(0.5 * t, i % 71 == 3),
+                };
+                AlignedSample {
+                    t,
+                    time_ns: (t * 1e9) as u64,
+                    segment: usize::from(i >= 250),
+                    base,
+                    joint_position: nalgebra::DVector::zeros(0),
+                    joint_velocity: nalgebra::DVector::zeros(0),
+                    wrist: w,
+                    contact: c,
+                    raw_wrist: vec![TimedWrench { t, wrench: w }],
+                    raw_contact: vec![TimedWrench { t, wrench: c }],
+                }
+            })
+            .collect();
+        let config = HampelConfig::default();
+        let mut all = Conditioner::new(config);
+        let (mut raw, mut base) = (
+            Conditioner::for_channels(config, Channels::Raw),
+            Conditioner::for_channels(config, Channels::Base),
+        );
+        let (mut one, mut two) = (Vec::new(), Vec::new());
+        for s in samples {
+            one.extend(all.push(s.clone()));
+            for r in raw.push(s) {
+                two.extend(base.push(r));
+            }
+        }
+        one.extend(all.finish());
+        for r in raw.finish() {
+            two.extend(base.push(r));
+        }
+        two.extend(base.finish());
+        assert_eq!(one, two);
+        let key = |r: &Rejected| (r.time_ns, r.channel);
+        let mut split: Vec<Rejected> = raw
+            .rejected()
+            .iter()
+            .chain(base.rejected())
+            .cloned()
+            .collect();
+        split.sort_by_key(key);
+        let mut whole = all.rejected().to_vec();
+        whole.sort_by_key(key);
+        assert!(whole.len() >= 20, "{} rejections", whole.len());
+        assert_eq!(whole, split);
+    }
+
+    /// The quickselect agrees with a sort on random, repeated and sorted inputs.
+    #[test]
+    fn select_finite_equals_sorting() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let noise = Normal::<f64>::new(0.0, 1.0).unwrap();
+        for case in 0..3000 {
+            let n = 1 + case % 40;
+            let mut v: Vec<f64> = (0..n)
+                .map(|j| match case % 4 {
+                    0 => noise.sample(&mut rng),
+                    1 => (2.0f64 * noise.sample(&mut rng)).round(),
+                    2 => j as f64,
+                    _ => -(j as f64),
+                })
+                .collect();
+            let mut sorted = v.clone();
+            sorted.sort_by(f64::total_cmp);
+            let k = case % n;
+            assert_eq!(select_finite(&mut v, k), sorted[k], "case {case}");
+            assert!(v[..k].iter().all(|x| *x <= sorted[k]), "case {case}");
+        }
+    }
+
+    #[test]
+    fn robust_trend_follows_a_parabola_exactly() {
+        let f = |j: usize| 3.0 + 2.5 * j as f64 - 0.03 * (j * j) as f64; // monotone on 0..31
+        for mid in [0, 7, 15, 30] {
+            let mut col: Vec<f64> = (0..31).map(f).collect();
+            col[mid] += 1e3;
+            let mut scratch = Vec::new();
+            let trend = robust_trend(&col, mid, &mut scratch);
+            for j in 0..31 {
+                assert!(
+                    (trend(j) - f(j)).abs() < 1e-9,
+                    "mid {mid}, j {j}: {} vs {}",
+                    trend(j),
+                    f(j)
+                );
+            }
+        }
+    }
+}

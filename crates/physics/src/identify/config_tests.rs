@@ -1,0 +1,158 @@
+//! `IdentifyConfig::from_toml_str`: presets, the `[tuning]` overlay and its errors.
+
+use super::*;
+use crate::estimate::InitialCovariance;
+
+fn parse(text: &str) -> IdentifyConfig {
+    IdentifyConfig::from_toml_str(text).unwrap_or_else(|e| panic!("{e}\n{text}"))
+}
+
+fn error(text: &str) -> String {
+    IdentifyConfig::from_toml_str(text)
+        .expect_err(text)
+        .to_string()
+}
+
+#[test]
+fn no_tuning_is_table5_in_both_presets() {
+    assert_eq!(parse("").tuning, Tuning::default());
+    assert_eq!(parse("preset = \"paper\"").tuning, Tuning::default());
+}
+
+#[test]
+fn a_tuning_table_changes_only_what_it_names() {
+    let c = parse("[tuning.rls-apsa]\ntwo_way = true\n[tuning.rls-apsa.apsa]\nmemory = 4\n");
+    let mut want = Tuning::default();
+    for s in [&mut want.step1, &mut want.step2] {
+        s.rls_apsa.two_way = true;
+        s.rls_apsa.apsa.memory = 4;
+    }
+    assert_eq!(c.tuning, want);
+    assert_eq!(c.tuning.step1.rls_apsa.apsa.mu, 1e-5, "Table 5 stays");
+}
+
+#[test]
+fn step_tables_override_the_shared_one() {
+    let c = parse("[tuning.rls]\nlambda = 0.99\n[tuning.step2.rls]\nlambda = 0.98\n");
+    assert_eq!(
+        (c.tuning.step1.rls.lambda, c.tuning.step2.rls.lambda),
+        (0.99, 0.98)
+    );
+}
+
+#[test]
+fn an_enum_setting_switches_variant() {
+    let c = parse("[tuning.rls]\ninitial_covariance = { scaled = 1e4 }\n");
+    assert_eq!(
+        c.tuning.step2.rls.initial_covariance,
+        InitialCovariance::Scaled(1e4)
+    );
+    let c = parse("[tuning.rtls]\nmode = { inverse_power = { iterations = 3 } }\n");
+    assert_eq!(
+        c.tuning.step1.rtls.mode,
+        crate::estimate::TlsMode::InversePower { iterations: 3 }
+    );
+}
+
+#[test]
+fn bad_tuning_names_the_field() {
+    let e = error("[tuning.rsl]\nlambda = 0.9\n");
+    assert!(e.starts_with("tuning.rsl: unknown estimator 'rsl'"), "{e}");
+    let e = error("[tuning.rls]\nlamda = 0.9\n");
+    assert!(e.starts_with("tuning.rls:") && e.contains("lamda"), "{e}");
+    let e = error("[tuning.step1.apsa]\nmemory = 0\n");
+    assert_eq!(
+        e,
+        "tuning.step1.apsa.memory: must be 1 to 1000 blocks, got 0"
+    );
+    let e = error("[tuning.apsa]\nmemory = 1000000000\n");
+    assert!(e.contains("memory: must be 1 to 1000"), "{e}");
+    let e = error("[tuning.step3.rls]\nlambda = 0.9\n");
+    assert!(e.starts_with("tuning.step3: unknown step"), "{e}");
+    let e = error("[tuning.rls]\nlambda = 1.5\n");
+    assert_eq!(e, "tuning.step1.rls.lambda: must be in (0, 1], got 1.5");
+    let e = error("[hampel]\nhalf_width = 0\nthreshold = 8.0\n");
+    assert!(e.starts_with("hampel:"), "{e}");
+    assert!(error("summary_span = nan\n").starts_with("summary_span:"));
+    assert!(error("smooth_half_width = 100000\n").starts_with("smooth_half_width"));
+    assert!(error("dt = 1e9\n").starts_with("dt:"));
+    assert!(error("condition_threshold = -1.0\n").starts_with("condition_threshold:"));
+    assert!(error("batch_s = -10.0\n").starts_with("batch_s:"));
+    assert!(error("[tuning.rls-apsa]\nrho_1 = inf\n").contains("rho_1"));
+}
+
+#[test]
+fn identify_config_example_in_schemas_readme_parses() {
+    let readme = include_str!("../../../../schemas/README.md");
+    let section = &readme[readme.find("## Identification config").unwrap()..];
+    let start = section.find("```toml\n").unwrap() + "```toml\n".len();
+    let block = &section[start..start + section[start..].find("```").unwrap()];
+    let c = parse(block);
+    assert_eq!(c.estimators.len(), 4);
+    assert!(c.tuning.step1.rls_apsa.two_way && c.tuning.step2.rls_apsa.two_way);
+    assert_eq!(c.tuning.step1.rls_apsa.rho_1, 1e-3);
+    assert_eq!(c.tuning.step2.rls_apsa.rho_1, 0.01);
+    assert_eq!(
+        c.tuning.step2.rls.initial_covariance,
+        InitialCovariance::Auto { factor: 1e8 }
+    );
+}
+
+#[test]
+fn to_toml_reads_back_to_the_same_settings() {
+    let tuned = parse("preset = \"paper\"\n[tuning.step2.rls-apsa]\ntwo_way = true\n");
+    for c in [
+        IdentifyConfig::preset(Preset::Grapple),
+        IdentifyConfig::preset(Preset::Paper),
+        tuned,
+    ] {
+        let text = c.to_toml();
+        assert_eq!(parse(&text), c, "{text}");
+    }
+}
+
+#[test]
+fn errors_carry_the_key_and_the_reason() {
+    let e = IdentifyConfig::from_toml_str("[tuning.rls]\nlambda = 1.5\n").unwrap_err();
+    assert_eq!(e.key, "tuning.step1.rls.lambda");
+    assert_eq!(e.reason, "must be in (0, 1], got 1.5");
+    let e = IdentifyConfig::from_toml_str("dt = -1.0\n").unwrap_err();
+    assert_eq!(
+        (e.key.as_str(), e.reason.as_str()),
+        ("dt", "must be in (0, 60] s, got -1")
+    );
+}
+
+#[test]
+fn widths_in_samples_and_in_seconds_both_read_back() {
+    use super::super::smooth::Extent;
+    use super::super::windows::Stride;
+    let samples = parse("stride = 3\nsmooth_half_width = 12\nsmooth_attitude_half_width = 40\n");
+    assert_eq!(samples.window.stride, Stride::Samples(3));
+    let sm = samples.smooth.expect("smoothing on");
+    assert_eq!(sm.half_width, Extent::Samples(12));
+    assert_eq!(sm.attitude_half_width, Extent::Samples(40));
+    let seconds = parse("stride_s = 0.02\nsmooth_s = 0.1\n");
+    assert_eq!(seconds.window.stride, Stride::Seconds(0.02));
+    let sm = seconds.smooth.expect("smoothing on");
+    assert_eq!(sm.half_width, Extent::Seconds(0.1));
+    // the attitude keeps at least the default 0.25 s
+    assert_eq!(sm.attitude_half_width, Extent::Seconds(0.25));
+    assert_eq!(parse("stride_s = 0.0\n").window.stride, Stride::Hop);
+    assert_eq!(parse("smooth_s = 0.0\n").smooth, None);
+    for c in [samples, seconds] {
+        assert_eq!(parse(&c.to_toml()), c);
+    }
+}
+
+#[test]
+fn a_width_in_both_units_is_an_error_naming_both_keys() {
+    assert!(error("stride = 2\nstride_s = 0.01\n").starts_with("stride, stride_s:"));
+    assert!(
+        error("smooth_half_width = 2\nsmooth_s = 0.01\n")
+            .starts_with("smooth_half_width, smooth_s:")
+    );
+    assert!(error("stride_s = -1.0\n").starts_with("stride_s:"));
+    assert!(error("smooth_s = 100.0\n").starts_with("smooth_half_width / smooth_s:"));
+    assert!(error("rule = \"cubic\"\n").contains("rule"));
+}

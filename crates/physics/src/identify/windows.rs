@@ -1,0 +1,247 @@
+//! Streaming window builder: turns aligned samples into [`Window`]s of length `dt`, hopping
+//! (disjoint windows) or sliding (a new window every `stride`), with the force and
+//! kinematic integrals read off running integrals of the raw samples (docs/design.md
+//! section 11): a window costs the same whatever its length or the sample rate. Holds only
+//! the samples of the open windows.
+
+use super::integrate::{Rule, RunningIntegral};
+use super::regressor::{
+    self, BodyIntegrand, ContactFrame, ContactIntegrand, StatePoint, Window, WindowIntegrals,
+    WristIntegrand,
+};
+use crate::model::RobotModel;
+use crate::telemetry::AlignedSample;
+use nalgebra::{Matrix3, Rotation3, UnitQuaternion};
+use std::collections::VecDeque;
+
+/// How windows are laid on the timeline.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WindowConfig {
+    /// Window length, s (the paper's integration period, 0.1 s).
+    pub dt: f64,
+    /// How far apart window starts are.
+    pub stride: Stride,
+    /// Force integration rule (also for the object-frame kinematic integrals).
+    pub rule: Rule,
+    /// The frame of the contact method's equations.
+    pub contact_frame: ContactFrame,
+}
+
+/// The distance between the starts of consecutive windows.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Stride {
+    /// Disjoint windows: the stride is the window length.
+    Hop,
+    /// A fixed number of aligned samples.
+    Samples(usize),
+    /// A time, s, rounded to whole samples of the timeline (at least one): the same
+    /// windows per second at any sample rate.
+    Seconds(f64),
+}
+
+impl Stride {
+    /// The stride in samples on a timeline with `period` s between samples, for windows
+    /// of `len` samples.
+    pub fn samples(self, period: f64, len: usize) -> usize {
+        match self {
+            Self::Hop => len,
+            Self::Samples(n) => n,
+            Self::Seconds(s) => (s / period).round() as usize,
+        }
+        .max(1)
+    }
+}
+
+/// Builds windows from a stream of aligned samples.
+pub struct WindowBuilder {
+    model: RobotModel,
+    config: WindowConfig,
+    /// Window length and stride in samples, once the timeline's spacing is known.
+    len: Option<(usize, usize)>,
+    segment: Option<usize>,
+    /// State points of the open windows; `states[k]` has index `front_index + k`.
+    states: VecDeque<StatePoint>,
+    front_index: usize,
+    contact: RunningIntegral<ContactIntegrand>,
+    wrist: RunningIntegral<WristIntegrand>,
+    /// Object-frame kinematic integrands at the aligned samples (object frame only).
+    body: RunningIntegral<BodyIntegrand>,
+    index: usize,
+    start_index: usize,
+    skipped: usize,
+}
+
+fn slerp(r0: &Matrix3<f64>, r1: &Matrix3<f64>, s: f64) -> Matrix3<f64> {
+    let q0 = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(*r0));
+    let q1 = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(*r1));
+    q0.try_slerp(&q1, s, 1e-12)
+        .unwrap_or(q0)
+        .to_rotation_matrix()
+        .into_inner()
+}
+
+impl WindowBuilder {
+    /// A builder using the analysis `model` for kinematics and link n's parameters.
+    pub fn new(model: RobotModel, config: WindowConfig) -> Self {
+        Self {
+            model,
+            config,
+            len: None,
+            segment: None,
+            states: VecDeque::new(),
+            front_index: 0,
+            contact: RunningIntegral::new(config.rule),
+            wrist: RunningIntegral::new(config.rule),
+            body: RunningIntegral::new(config.rule),
+            index: 0,
+            start_index: 0,
+            skipped: 0,
+        }
+    }
+
+    /// Windows that could not be formed (a force stream had no sample around an endpoint).
+    pub fn skipped(&self) -> usize {
+        self.skipped
+    }
+
+    /// Window length in samples, once known.
+    pub fn window_samples(&self) -> Option<usize> {
+        self.len.map(|(len, _)| len)
+    }
+
+    fn reset(&mut self) {
+        self.states.clear();
+        self.front_index = 0;
+        self.contact.clear();
+        self.wrist.clear();
+        self.body.clear();
+        self.index = 0;
+        self.start_index = 0;
+    }
+
+    /// Feeds one aligned sample; returns the window that became complete, if any.
+    pub fn push(&mut self, s: &AlignedSample) -> Option<Window> {
+        if self.segment != Some(s.segment) {
+            self.segment = Some(s.segment);
+            self.reset();
+        }
+        let p = regressor::state_point(
+            &self.model,
+            s.t,
+            &s.base,
+            &s.joint_position,
+            &s.joint_velocity,
+        );
+        let prev = self.states.back().copied();
+        if let Some(q) = prev
+            && self.len.is_none()
+            && s.t > q.t
+        {
+            let period = s.t - q.t;
+            let len = ((self.config.dt / period).round() as usize).max(1);
+            self.len = Some((len, self.config.stride.samples(period, len)));
+        }
+        // Raw samples since the previous aligned sample; a segment's first sample keeps
+        // only those at its own time. The attitude chain at a raw sample's time is the slerp
+        // between the two aligned samples around it (world frame only: the object-frame
+        // integrands need no attitude).
+        let q = prev.unwrap_or(p);
+        let keep = |t: f64| prev.is_some() || t >= s.t;
+        let frac = |t: f64| {
+            if s.t > q.t {
+                ((t - q.t) / (s.t - q.t)).clamp(0.0, 1.0)
+            } else {
+                0.0
+            }
+        };
+        for raw in s.raw_contact.iter().filter(|r| keep(r.t)) {
+            let v = match self.config.contact_frame {
+                ContactFrame::World => {
+                    let u = frac(raw.t);
+                    let ru = slerp(&q.object_rotation, &p.object_rotation, u);
+                    let rn = slerp(&q.link_rotation, &p.link_rotation, u);
+                    regressor::contact_integrand(&self.model, &raw.wrench, &ru, &rn)
+                }
+                ContactFrame::Object => {
+                    regressor::contact_integrand_object(&self.model, &raw.wrench)
+                }
+            };
+            self.contact.push(raw.t, v);
+        }
+        for raw in s.raw_wrist.iter().filter(|r| keep(r.t)) {
+            let v = match self.config.contact_frame {
+                ContactFrame::World => {
+                    let rn = slerp(&q.link_rotation, &p.link_rotation, frac(raw.t));
+                    regressor::wrist_integrand(&self.model, &raw.wrench, &rn)
+                }
+                ContactFrame::Object => regressor::wrist_integrand_object(&self.model, &raw.wrench),
+            };
+            self.wrist.push(raw.t, v);
+        }
+        if self.config.contact_frame == ContactFrame::Object {
+            self.body.push(p.t, p.body_integrand());
+        }
+        self.states.push_back(p);
+        self.index += 1;
+        let out = self.try_window();
+        self.prune();
+        out
+    }
+
+    /// The state point of aligned sample `index`, if held.
+    fn state(&self, index: usize) -> Option<&StatePoint> {
+        self.states.get(index.checked_sub(self.front_index)?)
+    }
+
+    /// Emits the window starting at `start_index` once the force streams reach past its end.
+    fn try_window(&mut self) -> Option<Window> {
+        let (len, stride) = self.len?;
+        let s0 = *self.state(self.start_index)?;
+        let s1 = *self.state(self.start_index + len)?;
+        let last_c = self.contact.last_time().unwrap_or(f64::NEG_INFINITY);
+        let last_w = self.wrist.last_time().unwrap_or(f64::NEG_INFINITY);
+        let newest = self.states.back()?.t;
+        if (last_c < s1.t || last_w < s1.t) && newest <= s1.t {
+            return None; // wait for the force samples past the window's end
+        }
+        self.start_index += stride;
+        let body = match self.config.contact_frame {
+            ContactFrame::World => Some(BodyIntegrand::default()),
+            ContactFrame::Object => self.body.integral(s0.t, s1.t),
+        };
+        match (
+            self.contact.integral(s0.t, s1.t),
+            self.wrist.integral(s0.t, s1.t),
+            body,
+        ) {
+            (Some(contact), Some(wrist), Some(body)) => Some(regressor::window(
+                &s0,
+                &s1,
+                &WindowIntegrals {
+                    contact,
+                    wrist,
+                    body,
+                },
+                self.config.contact_frame,
+            )),
+            _ => {
+                self.skipped += 1;
+                None
+            }
+        }
+    }
+
+    fn prune(&mut self) {
+        while self.front_index < self.start_index && !self.states.is_empty() {
+            self.states.pop_front();
+            self.front_index += 1;
+        }
+        let Some(first) = self.states.front() else {
+            return;
+        };
+        let t = first.t;
+        self.contact.prune_before(t);
+        self.wrist.prune_before(t);
+        self.body.prune_before(t);
+    }
+}

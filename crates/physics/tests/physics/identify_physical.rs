@@ -1,0 +1,115 @@
+//! The physically consistent LS lane (`ls-physical`, docs/design.md section 14): exact on
+//! noise-free data wherever LS is, a physical body at every window, and with a 95 %
+//! interval like every default one-step lane.
+
+use grapple_physics::estimate::EstimatorKind;
+use grapple_physics::identify::{IdentifyConfig, Method, Physical, Preset as IdPreset};
+use grapple_physics::model::{ScenarioPreset, preset};
+use grapple_physics::sim::noise::NoiseLevel;
+use grapple_physics::sim::scenario::Scenario;
+
+/// Noise-free, both presets' robots (the 3-DOF object is a thin plate on the physical
+/// boundary): the physical lane identifies both methods to 1e-6 and is
+/// a physical body at every window once the data determine all ten parameters.
+#[test]
+fn physical_lane_is_exact_and_physical_on_noise_free_data() {
+    for p in [ScenarioPreset::Paper3Dof, ScenarioPreset::Paper7Dof] {
+        let truth = preset(p);
+        let mut sc = Scenario::preset(p);
+        sc.noise = NoiseLevel::None;
+        sc.duration = 6.0;
+        let samples = grapple_testkit::aligned_samples(&sc, &truth, false);
+        // The grapple preset without its filters (the smoother bends even noise-free data
+        // by ~1e-4, docs/design.md section 12): what is tested is the estimator.
+        let mut cfg = IdentifyConfig::preset(IdPreset::Grapple);
+        cfg.hampel = None;
+        cfg.smooth = None;
+        cfg.estimators = vec![EstimatorKind::PhysicalLs, EstimatorKind::Ls];
+        let mut rows = grapple_testkit::Rows::default();
+        let out = grapple_testkit::identify(&truth, cfg, samples, &mut rows);
+        let ip = grapple_testkit::object_truth(&truth);
+        for m in [Method::Contact, Method::Momentum] {
+            let last = out
+                .report
+                .final_estimates
+                .iter()
+                .find(|r| r.method == m && r.estimator == EstimatorKind::PhysicalLs)
+                .expect("a physical lane per method");
+            let e = grapple_testkit::worst_error(&last.parameters, &ip);
+            assert!(e.iter().all(|x| *x < 1e-6), "{p:?} {m:?}: {e:?}");
+            let lane: Vec<_> = rows
+                .estimates
+                .iter()
+                .filter(|r| r.method == m && r.estimator == EstimatorKind::PhysicalLs)
+                .collect();
+            // After the first second every window's estimate is a body (before it the
+            // normal equations are still rank-deficient and the mass may be unknown).
+            let late = lane.iter().filter(|r| r.t > 1.0);
+            for r in late {
+                assert_eq!(
+                    r.physical,
+                    Physical::Yes,
+                    "{p:?} {m:?} at {} s: {:?}",
+                    r.t,
+                    r.physical_reason
+                );
+            }
+        }
+    }
+}
+
+/// Under noise the unconstrained LS estimate of the plate often leaves the physical set;
+/// the physical lane never does, every default lane carries an interval, and the
+/// physical lane's summary stays within the LS interval of the LS summary.
+#[test]
+fn physical_lane_stays_physical_and_close_to_ls_under_noise() {
+    let truth = preset(ScenarioPreset::Paper3Dof);
+    let mut sc = Scenario::preset(ScenarioPreset::Paper3Dof);
+    sc.duration = 40.0;
+    sc.seed = 7;
+    let samples = grapple_testkit::aligned_samples(&sc, &truth, false);
+    let cfg = IdentifyConfig::preset(IdPreset::Grapple);
+    let mut rows = grapple_testkit::Rows::default();
+    let out = grapple_testkit::identify(&truth, cfg, samples, &mut rows);
+    let unphysical = rows
+        .estimates
+        .iter()
+        .filter(|r| r.estimator == EstimatorKind::PhysicalLs && r.t > 5.0)
+        .filter(|r| r.physical != Physical::Yes)
+        .count();
+    assert_eq!(unphysical, 0);
+    let summary = &out.summary;
+    for est in [
+        EstimatorKind::Ls,
+        EstimatorKind::Rls,
+        EstimatorKind::PhysicalLs,
+    ] {
+        let n = summary
+            .iter()
+            .filter(|r| r.method == Method::Contact && r.estimator == est)
+            .filter(|r| r.ci95.is_some_and(|c| c > 0.0 && c.is_finite()))
+            .count();
+        assert_eq!(n, 10, "{est:?}: {n} of 10 parameters have an interval");
+    }
+    for r in summary
+        .iter()
+        .filter(|r| r.method == Method::Contact && r.estimator == EstimatorKind::PhysicalLs)
+    {
+        let ls = summary
+            .iter()
+            .find(|s| {
+                s.method == Method::Contact
+                    && s.estimator == EstimatorKind::Ls
+                    && s.parameter == r.parameter
+            })
+            .unwrap();
+        assert!(
+            (r.mean - ls.mean).abs() <= ls.ci95.unwrap(),
+            "{}: physical {} vs LS {} +- {}",
+            r.parameter,
+            r.mean,
+            ls.mean,
+            ls.ci95.unwrap()
+        );
+    }
+}

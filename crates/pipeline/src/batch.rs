@@ -1,0 +1,368 @@
+//! Batch runs over many recordings: a rayon pool of `jobs` threads, a progress
+//! bar on a terminal, a Hive-partitioned dataset and a campaign summary.
+//!
+//! Layout of `OUT`:
+//!
+//! * `TABLE/recording=NAME/part-0.parquet` for every table a run wrote (`estimates`,
+//!   `summary`, `events`, ...): DuckDB (`hive_partitioning=true`), Spark and polars read each
+//!   as one table with a `recording` column.
+//! * `runs/NAME/`: the run's working folder (its report, when the runner writes one).
+//! * `campaign_summary.parquet`, `status.parquet`, `summary.md`, `error_distribution.{png,svg}`.
+//!
+//! [`run_batch`] identifies each recording with [`crate::run::identify_recording`] into a
+//! folder (Parquet tables and report); [`run_batch_with`] takes any single-recording
+//! runner instead. A recording that fails (error or panic) gets a status row and does not
+//! stop the others. See docs/design.md section 7.
+
+pub mod campaign;
+pub mod inputs;
+
+pub use campaign::CampaignRow;
+pub use inputs::{expand_inputs, partition_value, recording_names, wildcard_match};
+
+use crate::run::{RunError, RunOptions, Sinks, identify_recording};
+use grapple_physics::identify::SummaryRow;
+use rayon::prelude::*;
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// What the runner returns for one recording.
+#[derive(Debug, Clone, Default)]
+pub struct BatchItem {
+    /// The run's Table 6 rows.
+    pub summary: Vec<SummaryRow>,
+    /// Windows processed.
+    pub windows: u64,
+    /// What data was lost (damaged chunks skipped, truncation), `None` for a complete read.
+    pub data_lost: Option<String>,
+}
+
+/// Why a runner failed on one recording (its text goes into the status table).
+pub type RunnerError = Box<dyn std::error::Error + Send + Sync>;
+
+/// The single-recording runner: `(recording, output folder) -> summary`.
+pub type Runner<'a> = &'a (dyn Fn(&Path, &Path) -> Result<BatchItem, RunnerError> + Sync);
+
+/// Batch settings.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BatchOptions {
+    /// Worker threads; 0 means all cores.
+    pub jobs: usize,
+    /// Show a progress bar when stderr is a terminal.
+    pub progress: bool,
+    /// Write the error distribution plot.
+    pub plots: bool,
+    /// How [`run_batch`] identifies each recording (its sinks and progress bar are set
+    /// per recording).
+    pub identify: RunOptions,
+}
+
+impl Default for BatchOptions {
+    /// All cores, progress bar, plots; each recording with the `grapple` preset on one
+    /// thread (the jobs use the cores).
+    fn default() -> Self {
+        Self {
+            jobs: 0,
+            progress: true,
+            plots: true,
+            identify: RunOptions {
+                threads: 1,
+                ..RunOptions::default()
+            },
+        }
+    }
+}
+
+/// Identifies the recording at `path` as `template` says, with its Parquet tables and
+/// report written into `work` and no progress bar.
+pub fn identify_into(
+    path: &Path,
+    work: &Path,
+    template: &RunOptions,
+) -> Result<BatchItem, RunError> {
+    let options = RunOptions {
+        sinks: Sinks {
+            rerun: None,
+            parquet: Some(work.to_path_buf()),
+            report: Some(work.to_path_buf()),
+        },
+        progress: false,
+        ..template.clone()
+    };
+    let outcome = identify_recording(path, &options)?;
+    if let Some(at) = outcome.stopped_at {
+        eprintln!(
+            "warning: {}: reading stopped at byte {at} (file truncated); results cover the data before it",
+            path.display()
+        );
+    }
+    for l in &outcome.lost {
+        eprintln!("warning: {l}");
+    }
+    Ok(BatchItem {
+        data_lost: data_lost(&outcome),
+        summary: outcome.summary,
+        windows: outcome.report.windows,
+    })
+}
+
+/// What a lossy run lost, in a few words (`2 damaged chunks skipped (4310 messages lost);
+/// truncated at byte N`), `None` for a complete read.
+pub fn data_lost(o: &crate::run::Outcome) -> Option<String> {
+    let mut parts = Vec::new();
+    if !o.lost.is_empty() {
+        let known: u64 = o.lost.iter().filter_map(|l| l.messages).sum();
+        let unknown = o.lost.iter().any(|l| l.messages.is_none());
+        parts.push(format!(
+            "{} damaged chunk(s) skipped ({known}{} messages lost)",
+            o.lost.len(),
+            if unknown { "+" } else { "" }
+        ));
+    }
+    if let Some(at) = o.stopped_at {
+        parts.push(format!("truncated at byte {at}"));
+    }
+    (!parts.is_empty()).then(|| parts.join("; "))
+}
+
+/// One line of the status table.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct RecordingStatus {
+    /// Recording name (partition value).
+    pub recording: String,
+    /// Input path.
+    pub path: PathBuf,
+    /// Whether the run succeeded.
+    pub ok: bool,
+    /// The error, when it failed.
+    pub error: Option<String>,
+    /// What data was lost, when the run succeeded on a damaged or truncated recording.
+    pub data_lost: Option<String>,
+    /// Windows processed (0 on failure).
+    pub windows: u64,
+    /// Wall time of the run, s.
+    pub seconds: f64,
+}
+
+/// What a batch produced.
+#[derive(Debug, Clone)]
+pub struct BatchSummary {
+    /// One status per input, in input order.
+    pub status: Vec<RecordingStatus>,
+    /// The campaign summary.
+    pub campaign: Vec<CampaignRow>,
+    /// Threads used.
+    pub jobs: usize,
+    /// Wall time of the whole batch, s.
+    pub seconds: f64,
+}
+
+/// What can stop a batch as a whole (a failing recording does not).
+#[derive(Debug, thiserror::Error)]
+pub enum BatchError {
+    /// No recordings matched the inputs.
+    #[error("no recordings found in the inputs")]
+    NoInputs,
+    /// A file system operation failed.
+    #[error("{0}: {1}")]
+    Io(PathBuf, #[source] std::io::Error),
+    /// The thread pool could not be built.
+    #[error("thread pool: {0}")]
+    Pool(String),
+    /// Writing a campaign table failed.
+    #[error("export: {0}")]
+    Export(String),
+    /// Writing the report failed.
+    #[error("report: {0}")]
+    Report(String),
+}
+
+fn io(p: &Path) -> impl FnOnce(std::io::Error) -> BatchError + '_ {
+    move |e| BatchError::Io(p.to_path_buf(), e)
+}
+
+/// Removes the partitions of `name` a previous batch into `out` may have left.
+fn clear_partitions(out: &Path, name: &str) -> std::io::Result<()> {
+    let Ok(dirs) = std::fs::read_dir(out) else {
+        return Ok(());
+    };
+    for d in dirs.flatten() {
+        let part = d.path().join(format!("recording={name}"));
+        if part.is_dir() {
+            std::fs::remove_dir_all(&part)?;
+        }
+    }
+    Ok(())
+}
+
+/// Moves every `*.parquet` of `work` to `out/STEM/recording=NAME/part-0.parquet` (a rename
+/// inside `out`, so each partition file appears complete or not at all).
+fn publish(work: &Path, out: &Path, name: &str) -> std::io::Result<()> {
+    let mut files: Vec<PathBuf> = std::fs::read_dir(work)?
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| p.extension().is_some_and(|e| e == "parquet"))
+        .collect();
+    files.sort();
+    for f in files {
+        let Some(stem) = f.file_stem().map(|s| s.to_string_lossy().into_owned()) else {
+            continue;
+        };
+        let dir = out.join(stem).join(format!("recording={name}"));
+        std::fs::create_dir_all(&dir)?;
+        std::fs::rename(&f, dir.join("part-0.parquet"))?;
+        grapple_sink::parquet::table::sync_dir(&dir)?;
+    }
+    Ok(())
+}
+
+fn run_one(
+    path: &Path,
+    name: &str,
+    out: &Path,
+    identify: Runner<'_>,
+) -> (RecordingStatus, Option<Vec<SummaryRow>>) {
+    let start = Instant::now();
+    let work = out.join("runs").join(name);
+    let result = clear_partitions(out, name)
+        .and_then(|()| std::fs::create_dir_all(&work))
+        .map_err(|e| format!("{}: {e}", work.display()))
+        .and_then(|()| {
+            match std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| identify(path, &work))) {
+                Ok(r) => r.map_err(|e| e.to_string()),
+                Err(p) => Err(format!(
+                    "panicked: {}",
+                    p.downcast_ref::<&str>()
+                        .map(|s| s.to_string())
+                        .or_else(|| p.downcast_ref::<String>().cloned())
+                        .unwrap_or_default()
+                )),
+            }
+        })
+        .and_then(|item| {
+            publish(&work, out, name)
+                .map(|()| item)
+                .map_err(|e| format!("publishing tables: {e}"))
+        });
+    let seconds = start.elapsed().as_secs_f64();
+    let recording = name.to_string();
+    match result {
+        Ok(item) => (
+            RecordingStatus {
+                recording,
+                path: path.to_path_buf(),
+                ok: true,
+                error: None,
+                data_lost: item.data_lost,
+                windows: item.windows,
+                seconds,
+            },
+            Some(item.summary),
+        ),
+        Err(e) => (
+            RecordingStatus {
+                recording,
+                path: path.to_path_buf(),
+                ok: false,
+                error: Some(e),
+                data_lost: None,
+                windows: 0,
+                seconds,
+            },
+            None,
+        ),
+    }
+}
+
+fn progress_bar(n: usize, show: bool) -> indicatif::ProgressBar {
+    if !(show && std::io::stderr().is_terminal()) {
+        return indicatif::ProgressBar::hidden();
+    }
+    let pb = indicatif::ProgressBar::new(n as u64);
+    if let Ok(style) = indicatif::ProgressStyle::with_template(
+        "{elapsed_precise} [{bar:40}] {pos}/{len} recordings {msg}",
+    ) {
+        pb.set_style(style.progress_chars("=> "));
+    }
+    pb
+}
+
+/// Identifies every recording of `inputs` (expanded with [`expand_inputs`]) as
+/// `options.identify` says ([`identify_into`]), with `options.jobs` threads, and writes
+/// the dataset and the campaign summary into `out`.
+pub fn run_batch(
+    inputs: &[PathBuf],
+    out: &Path,
+    options: &BatchOptions,
+) -> Result<BatchSummary, BatchError> {
+    let template = &options.identify;
+    run_batch_with(inputs, out, options, &|path: &Path, work: &Path| {
+        identify_into(path, work, template).map_err(RunnerError::from)
+    })
+}
+
+/// As [`run_batch`], with `identify` as the single-recording runner.
+pub fn run_batch_with(
+    inputs: &[PathBuf],
+    out: &Path,
+    options: &BatchOptions,
+    identify: Runner<'_>,
+) -> Result<BatchSummary, BatchError> {
+    let start = Instant::now();
+    let paths = expand_inputs(inputs)
+        .map_err(|e| BatchError::Io(inputs.first().cloned().unwrap_or_default(), e))?;
+    if paths.is_empty() {
+        return Err(BatchError::NoInputs);
+    }
+    std::fs::create_dir_all(out).map_err(io(out))?;
+    let names = recording_names(&paths);
+    let jobs = if options.jobs == 0 {
+        std::thread::available_parallelism().map_or(1, |n| n.get())
+    } else {
+        options.jobs
+    };
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(jobs)
+        .build()
+        .map_err(|e| BatchError::Pool(e.to_string()))?;
+    let pb = progress_bar(paths.len(), options.progress);
+    let results: Vec<(RecordingStatus, Option<Vec<SummaryRow>>)> = pool.install(|| {
+        paths
+            .par_iter()
+            .zip(names.par_iter())
+            .map(|(p, n)| {
+                let r = run_one(p, n, out, identify);
+                pb.set_message(n.clone());
+                pb.inc(1);
+                r
+            })
+            .collect()
+    });
+    pb.finish_and_clear();
+    let per_recording: Vec<(String, Vec<SummaryRow>)> = results
+        .iter()
+        .filter_map(|(s, rows)| rows.clone().map(|r| (s.recording.clone(), r)))
+        .collect();
+    let status: Vec<RecordingStatus> = results.into_iter().map(|(s, _)| s).collect();
+    let campaign = campaign::campaign_rows(&per_recording);
+    campaign::write_tables(out, &campaign, &status)?;
+    let seconds = start.elapsed().as_secs_f64();
+    if options.plots && !per_recording.is_empty() {
+        let fig = campaign::error_figure(&per_recording);
+        grapple_sink::report::write_figure(out, &fig, (2000, 900))
+            .map_err(|e| BatchError::Report(e.to_string()))?;
+    }
+    let md = out.join("summary.md");
+    grapple_sink::parquet::write_atomic(
+        &md,
+        campaign::markdown(&campaign, &status, seconds, jobs).as_bytes(),
+    )
+    .map_err(io(&md))?;
+    Ok(BatchSummary {
+        status,
+        campaign,
+        jobs,
+        seconds,
+    })
+}

@@ -1,0 +1,225 @@
+//! What can stop the identification of one recording. Every error names the recording;
+//! where it is known, the topic and the time too.
+
+use super::Outcome;
+use grapple_io::align::PipelineError;
+use grapple_io::mapping::MappingError;
+use grapple_io::mcap_read::ReadError;
+use grapple_physics::model::ModelError;
+use grapple_sink::parquet::ExportError;
+use grapple_sink::report::ReportError;
+use std::path::{Path, PathBuf};
+
+/// Errors of [`super::identify_recording`]. The message of each is complete (it includes
+/// its cause's), so print it with `{}`.
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    /// The recording cannot be opened or read (before alignment starts).
+    #[error("{error}")]
+    Read {
+        /// The recording.
+        file: PathBuf,
+        /// What the reader said.
+        error: ReadError,
+    },
+    /// The `model.toml` attachment is not UTF-8.
+    #[error("{}: attachment model.toml is not UTF-8", file.display())]
+    AttachmentEncoding {
+        /// The recording.
+        file: PathBuf,
+    },
+    /// The `model.toml` attachment is not a valid model.
+    #[error("{}: attachment model.toml: {error}", file.display())]
+    Attachment {
+        /// The recording.
+        file: PathBuf,
+        /// Which body and field, and why.
+        error: ModelError,
+    },
+    /// The recording has no model attachment and none was given.
+    #[error(
+        "{}: the recording has no model.toml attachment; give one with --model FILE",
+        file.display()
+    )]
+    NoModel {
+        /// The recording.
+        file: PathBuf,
+    },
+    /// The analysis model file given cannot be used.
+    #[error("model {}: {error}", path.display())]
+    Model {
+        /// The recording.
+        file: PathBuf,
+        /// The model file.
+        path: PathBuf,
+        /// Which body and field, and why.
+        error: ModelError,
+    },
+    /// The configuration file cannot be read.
+    #[error("cannot read config {}: {error}", path.display())]
+    ConfigRead {
+        /// The recording.
+        file: PathBuf,
+        /// The configuration file.
+        path: PathBuf,
+        /// The cause.
+        error: std::io::Error,
+    },
+    /// The configuration (file, or with `last` applied) is not valid.
+    #[error("{what}: {reason}")]
+    Config {
+        /// The recording.
+        file: PathBuf,
+        /// What was wrong: `config FILE` or `--last N`.
+        what: String,
+        /// Which key, and why.
+        reason: grapple_physics::key_error::KeyError,
+    },
+    /// `from` or `to` is not a finite number of seconds.
+    #[error("{option}: must be a number of seconds, got {value}")]
+    Time {
+        /// The recording.
+        file: PathBuf,
+        /// `--from` or `--to`.
+        option: &'static str,
+        /// The value given.
+        value: f64,
+    },
+    /// `from` is not before `to`.
+    #[error("--from {from} s must come before --to {to} s")]
+    EmptySpan {
+        /// The recording.
+        file: PathBuf,
+        /// Start, s.
+        from: f64,
+        /// End, s.
+        to: f64,
+    },
+    /// The topic mapping file cannot be used.
+    #[error("mapping {}: {error}", path.display())]
+    Mapping {
+        /// The recording.
+        file: PathBuf,
+        /// The mapping file.
+        path: PathBuf,
+        /// The cause.
+        error: Box<MappingError>,
+    },
+    /// The recording's topics cannot be aligned (roles, schemas) or read.
+    #[error("{error}")]
+    Align {
+        /// The recording.
+        file: PathBuf,
+        /// The cause.
+        error: Box<PipelineError>,
+    },
+    /// Writing the Parquet tables failed.
+    #[error("{error}")]
+    Parquet {
+        /// The recording.
+        file: PathBuf,
+        /// The cause.
+        error: ExportError,
+    },
+    /// Writing the report failed.
+    #[error("{error}")]
+    Report {
+        /// The recording.
+        file: PathBuf,
+        /// The cause.
+        error: ReportError,
+    },
+    /// Reading failed part way; `partial` holds the results of the data before it.
+    #[error("{error} (results above cover the data before this point)")]
+    Interrupted {
+        /// The recording.
+        file: PathBuf,
+        /// Aligned time of the last sample identified, s.
+        time: Option<f64>,
+        /// The cause.
+        error: Box<PipelineError>,
+        /// What the data before the failure gave.
+        partial: Box<Outcome>,
+    },
+    /// Not one window could be formed in the span read.
+    #[error(
+        "{}: no identification window could be formed{}",
+        file.display(),
+        span_text(*from, *to)
+    )]
+    NoWindows {
+        /// The recording.
+        file: PathBuf,
+        /// Start of the span asked for, s.
+        from: Option<f64>,
+        /// End of the span asked for, s.
+        to: Option<f64>,
+        /// The (windowless) results.
+        partial: Box<Outcome>,
+    },
+}
+
+/// ` between A s and B s` for a span given at either end, else nothing.
+fn span_text(from: Option<f64>, to: Option<f64>) -> String {
+    match (from, to) {
+        (None, None) => String::new(),
+        (f, t) => format!(
+            " between {} and {}",
+            f.map_or("the start".into(), |f| format!("{f} s")),
+            t.map_or("the end".into(), |t| format!("{t} s"))
+        ),
+    }
+}
+
+impl RunError {
+    /// The recording the error is about.
+    pub fn file(&self) -> &Path {
+        match self {
+            RunError::Read { file, .. }
+            | RunError::AttachmentEncoding { file }
+            | RunError::Attachment { file, .. }
+            | RunError::NoModel { file }
+            | RunError::Model { file, .. }
+            | RunError::ConfigRead { file, .. }
+            | RunError::Config { file, .. }
+            | RunError::Time { file, .. }
+            | RunError::EmptySpan { file, .. }
+            | RunError::Mapping { file, .. }
+            | RunError::Align { file, .. }
+            | RunError::Parquet { file, .. }
+            | RunError::Report { file, .. }
+            | RunError::Interrupted { file, .. }
+            | RunError::NoWindows { file, .. } => file,
+        }
+    }
+
+    /// The topic the error is about, when it is about one.
+    pub fn topic(&self) -> Option<&str> {
+        match self {
+            RunError::Align { error, .. } | RunError::Interrupted { error, .. } => match &**error {
+                PipelineError::Schema { topic, .. } => Some(topic),
+                _ => None,
+            },
+            _ => None,
+        }
+    }
+
+    /// Aligned time of the last sample identified before the error, s, when known.
+    pub fn time(&self) -> Option<f64> {
+        match self {
+            RunError::Interrupted { time, .. } => *time,
+            _ => None,
+        }
+    }
+
+    /// What the run gave before it stopped: the results of a run interrupted part way, or
+    /// of one that formed no window; `None` for an error before identification started.
+    pub fn partial(&self) -> Option<&Outcome> {
+        match self {
+            RunError::Interrupted { partial, .. } | RunError::NoWindows { partial, .. } => {
+                Some(partial)
+            }
+            _ => None,
+        }
+    }
+}

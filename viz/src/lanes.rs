@@ -1,0 +1,531 @@
+//! Per-lane series (estimates, truth, errors, residuals, physical verdict, switch markers),
+//! identifiability per method, and the `events` text log.
+
+use super::RerunError;
+use super::blueprint;
+use super::columns::{Columns, SeriesId, Style, TIMELINE};
+use super::properties::Property;
+use super::scene::{TRUTH_COLOR, method_color};
+use ::rerun::components::Range1D;
+use ::rerun::external::re_sdk_types::blueprint::archetypes::ScalarAxis;
+use ::rerun::{RecordingStream, TextLog, TextLogLevel};
+use grapple_physics::estimate::{EstimatorKind, SwitchCriterion};
+use grapple_physics::identify::output::PARAMETER_NAMES;
+use grapple_physics::identify::{
+    EstimateRow, EventRow, IdentifiabilityRow, Method, Parameters, Physical,
+};
+use grapple_sink::report::series::Decimated;
+use grapple_sink::verdicts::{Dwell, Output, VERDICT_DWELL};
+
+/// Recording time between two rows of a lane's series (and of the truth and the
+/// identifiability), s: at most 20 rows per second; a row with a solver switch always goes.
+pub const SERIES_PERIOD: f64 = 0.05;
+
+/// `c` mixed towards white by `i / n` (at most 60 %), one shade per estimator.
+pub(super) fn shade(c: [u8; 3], i: usize, n: usize) -> [u8; 3] {
+    let f = 0.6 * i as f64 / n.max(1) as f64;
+    c.map(|x| (x as f64 + (255.0 - x as f64) * f).round() as u8)
+}
+
+struct Lane {
+    method: Method,
+    estimator: EstimatorKind,
+    est: [SeriesId; 10],
+    err: Option<[SeriesId; 10]>,
+    res: [SeriesId; 2],
+    physical: SeriesId,
+    marks: [Option<SeriesId>; 10],
+    color: [u8; 3],
+    pending: Vec<EventRow>,
+    /// The physical verdict's dwell filter (`true`: physical).
+    physical_dwell: Dwell,
+    last_t: Option<f64>,
+}
+
+struct Ident {
+    method: Method,
+    series: SeriesId,
+    ill: Option<bool>,
+    /// The conditioning verdict's dwell filter (`true`: ill-conditioned).
+    ill_dwell: Dwell,
+    last_t: Option<f64>,
+}
+
+/// Truth and scales for the error series ([`Parameters::error_scales`], as in the
+/// summary table).
+#[derive(Clone, Copy)]
+struct Truth {
+    p: Parameters,
+    scales: [f64; 10],
+}
+
+/// The lane table.
+pub(super) struct Lanes {
+    truth: Option<Truth>,
+    truth_ids: Option<[SeriesId; 10]>,
+    /// The zero line of the error plots (`errors/{p}/truth`).
+    zero_ids: Option<[SeriesId; 10]>,
+    estimators: Vec<EstimatorKind>,
+    lanes: Vec<Lane>,
+    idents: Vec<Ident>,
+    last_truth: Option<f64>,
+    /// Per method: the plotted estimates and errors of its lanes, decimated, for the y
+    /// ranges of its plots ([`Lanes::error_ranges`]).
+    plotted: Vec<(Method, Vec<Plotted>)>,
+}
+
+/// The decimated `(t, value)` points of one plot of one method.
+type Plotted = Decimated<(f64, f64)>;
+
+/// Points kept per method and plot for the y ranges.
+const RANGE_POINTS: usize = 4096;
+
+/// A robust y range of `points` `(t, y)`: the 2nd to 98th percentile of the points in the
+/// last 80 % of their time span, with `reference` included, at least `min_span` wide,
+/// padded by 10 % on each side (the report's rule). `None` without finite points.
+pub fn robust_range(points: &[(f64, f64)], reference: f64, min_span: f64) -> Option<(f64, f64)> {
+    let (t0, t1) = points
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| {
+            (a.min(p.0), b.max(p.0))
+        });
+    let from = t0 + 0.2 * (t1 - t0);
+    let mut v: Vec<f64> = points
+        .iter()
+        .filter(|p| p.0 >= from && p.1.is_finite())
+        .map(|p| p.1)
+        .collect();
+    if v.is_empty() {
+        return None;
+    }
+    v.sort_by(f64::total_cmp);
+    let q = |f: f64| v[((v.len() - 1) as f64 * f).round() as usize];
+    let (mut lo, mut hi) = (q(0.02).min(reference), q(0.98).max(reference));
+    if hi - lo < min_span {
+        let c = 0.5 * (lo + hi);
+        (lo, hi) = (c - 0.5 * min_span, c + 0.5 * min_span);
+    }
+    let pad = 0.1 * (hi - lo);
+    Some((lo - pad, hi + pad))
+}
+
+impl Lanes {
+    /// Lanes of a run with this truth and these estimators (for colours).
+    pub(super) fn new(truth: Option<Parameters>, estimators: Vec<EstimatorKind>) -> Self {
+        let truth = truth.map(|p| Truth {
+            p,
+            scales: p.error_scales(),
+        });
+        Self {
+            truth,
+            truth_ids: None,
+            zero_ids: None,
+            estimators,
+            lanes: Vec::new(),
+            idents: Vec::new(),
+            last_truth: None,
+            plotted: Vec::new(),
+        }
+    }
+
+    /// The true parameters, when known.
+    pub(super) fn truth(&self) -> Option<&Parameters> {
+        self.truth.as_ref().map(|t| &t.p)
+    }
+
+    fn lane(
+        &mut self,
+        cols: &mut Columns,
+        rec: &RecordingStream,
+        method: Method,
+        estimator: EstimatorKind,
+    ) -> Result<usize, RerunError> {
+        if let Some(i) = self
+            .lanes
+            .iter()
+            .position(|l| l.method == method && l.estimator == estimator)
+        {
+            return Ok(i);
+        }
+        let k = self
+            .estimators
+            .iter()
+            .position(|e| *e == estimator)
+            .unwrap_or(self.estimators.len());
+        let color = shade(method_color(method), k, self.estimators.len() + 1);
+        let (m, e) = (method.name(), estimator.name());
+        let label = format!("{m} {e}");
+        let line = |name: &str| Style::Lines {
+            names: vec![name.to_string()],
+            colors: vec![color],
+            width: 1.5,
+        };
+        let est =
+            PARAMETER_NAMES.map(|p| cols.add(format!("estimates/{p}/{m}/{e}"), 1, line(&label)));
+        let err = self.truth.map(|_| {
+            PARAMETER_NAMES.map(|p| cols.add(format!("errors/{p}/{m}/{e}"), 1, line(&label)))
+        });
+        let res = [1, 2].map(|s| cols.add(format!("residuals/{m}/step{s}/{e}"), 1, line(&label)));
+        let physical = cols.add(format!("physical/{m}/{e}"), 1, line(&label));
+        if self.truth.is_some() && self.truth_ids.is_none() {
+            let t = Style::Lines {
+                names: vec!["truth".into()],
+                colors: vec![TRUTH_COLOR],
+                width: 2.5,
+            };
+            self.truth_ids = Some(
+                PARAMETER_NAMES.map(|p| cols.add(format!("estimates/{p}/truth"), 1, t.clone())),
+            );
+            let zero = Style::Lines {
+                names: vec!["truth (0 %)".into()],
+                colors: vec![TRUTH_COLOR],
+                width: 2.5,
+            };
+            self.zero_ids = Some(
+                PARAMETER_NAMES.map(|p| cols.add(format!("errors/{p}/truth"), 1, zero.clone())),
+            );
+        }
+        cols.send_styles(rec)?;
+        self.lanes.push(Lane {
+            method,
+            estimator,
+            est,
+            err,
+            res,
+            physical,
+            marks: [None; 10],
+            color,
+            pending: Vec::new(),
+            physical_dwell: Dwell::default(),
+            last_t: None,
+        });
+        Ok(self.lanes.len() - 1)
+    }
+
+    /// One estimate row: estimates, truth, errors, residuals, physical verdict, and the
+    /// markers of the switches reported for this lane since its previous row.
+    pub(super) fn estimate(
+        &mut self,
+        cols: &mut Columns,
+        rec: &RecordingStream,
+        row: &EstimateRow,
+    ) -> Result<(), RerunError> {
+        let i = self.lane(cols, rec, row.method, row.estimator)?;
+        let v = row.parameters.values_nan_mass();
+        let due =
+            |last: Option<f64>| last.is_none_or(|l| row.t >= l + SERIES_PERIOD * (1.0 - 1e-6));
+        let lane_due = !self.lanes[i].pending.is_empty() || due(self.lanes[i].last_t);
+        if lane_due
+            && due(self.last_truth)
+            && let (Some(t), Some(ids)) = (self.truth, self.truth_ids)
+        {
+            self.last_truth = Some(row.t);
+            for (id, x) in ids.iter().zip(t.p.values()) {
+                cols.push(rec, *id, row.t, &[x])?;
+            }
+            for id in self.zero_ids.iter().flatten() {
+                cols.push(rec, *id, row.t, &[0.0])?;
+            }
+        }
+        let truth = self.truth;
+        let lane = &mut self.lanes[i];
+        if lane_due {
+            lane.last_t = Some(row.t);
+            let errors = lane.series(cols, rec, row, &v, truth)?;
+            let j = match self.plotted.iter().position(|(m, _)| *m == row.method) {
+                Some(j) => j,
+                None => {
+                    let d = (0..20).map(|_| Decimated::new(RANGE_POINTS)).collect();
+                    self.plotted.push((row.method, d));
+                    self.plotted.len() - 1
+                }
+            };
+            let plotted = &mut self.plotted[j].1;
+            for k in 0..10 {
+                plotted[k].push((row.t, v[k]));
+                plotted[10 + k].push((row.t, errors[k]));
+            }
+        }
+        lane.physical(rec, row)?;
+        lane.markers(cols, rec, row, &v)
+    }
+}
+
+impl Lane {
+    /// Sends the lane's series of one row; returns its errors in % (NaN without truth).
+    fn series(
+        &self,
+        cols: &mut Columns,
+        rec: &RecordingStream,
+        row: &EstimateRow,
+        v: &[f64; 10],
+        truth: Option<Truth>,
+    ) -> Result<[f64; 10], RerunError> {
+        for (k, id) in self.est.iter().enumerate() {
+            cols.push(rec, *id, row.t, &[v[k]])?;
+        }
+        let mut errors = [f64::NAN; 10];
+        if let (Some(t), Some(err)) = (truth, self.err) {
+            let tv = t.p.values();
+            for (k, id) in err.iter().enumerate() {
+                let scale = t.scales[k];
+                let e = if scale > 0.0 {
+                    100.0 * (v[k] - tv[k]) / scale
+                } else {
+                    f64::NAN
+                };
+                errors[k] = e;
+                cols.push(rec, *id, row.t, &[e])?;
+            }
+        }
+        cols.push(rec, self.res[0], row.t, &[row.residual_step1])?;
+        cols.push(rec, self.res[1], row.t, &[row.residual_step2])?;
+        let ok = row.physical == Physical::Yes;
+        cols.push(rec, self.physical, row.t, &[if ok { 1.0 } else { 0.0 }])?;
+        Ok(errors)
+    }
+
+    /// A text log entry when the physical verdict changes and the new verdict has held
+    /// [`VERDICT_DWELL`] s (stamped when it began; see [`grapple_sink::verdicts`]).
+    fn physical(&mut self, rec: &RecordingStream, row: &EstimateRow) -> Result<(), RerunError> {
+        let lane = format!("{} {}", row.method.name(), row.estimator.name());
+        let why = row.physical_reason.as_deref().unwrap_or_default();
+        for out in self
+            .physical_dwell
+            .push(row.t, row.physical == Physical::Yes)
+        {
+            let (t, text, level) = match out {
+                Output::Initial(t, false) => (
+                    t,
+                    format!("{lane}: estimate not physical ({why})"),
+                    TextLogLevel::WARN,
+                ),
+                Output::Report { t, to: false, raw } => (
+                    t,
+                    format!(
+                        "{lane}: estimate not physical for {VERDICT_DWELL} s from here \
+                         ({raw} raw change(s) since the last entry; now: {why})"
+                    ),
+                    TextLogLevel::WARN,
+                ),
+                Output::Report { t, to: true, raw } => (
+                    t,
+                    format!(
+                        "{lane}: estimate physical again for {VERDICT_DWELL} s from here \
+                         ({raw} raw change(s) since the last entry)"
+                    ),
+                    TextLogLevel::INFO,
+                ),
+                Output::Initial(_, true) | Output::Raw(_) => continue,
+            };
+            rec.set_duration_secs(TIMELINE, t);
+            rec.log("events/physical", &TextLog::new(text).with_level(level))?;
+        }
+        Ok(())
+    }
+
+    /// Markers of the switches reported since the lane's previous row.
+    fn markers(
+        &mut self,
+        cols: &mut Columns,
+        rec: &RecordingStream,
+        row: &EstimateRow,
+        v: &[f64; 10],
+    ) -> Result<(), RerunError> {
+        // Step 1 moves mass and centroid; step 2 the inertia. In the one-step form the
+        // only events are step 1's and the step-2 solver follows them.
+        let pending = std::mem::take(&mut self.pending);
+        let step2_reported = pending.iter().any(|e| e.step == 2);
+        for e in pending {
+            let follows = e.step == 1 && !step2_reported && row.solver_step2 == e.event.to;
+            let params = match (e.step, follows) {
+                (1, true) => 0..10,
+                (1, false) => 0..4,
+                _ => 4..10,
+            };
+            for k in params {
+                let id = match self.marks[k] {
+                    Some(id) => id,
+                    None => {
+                        let (m, est, p) = (
+                            self.method.name(),
+                            self.estimator.name(),
+                            PARAMETER_NAMES[k],
+                        );
+                        let style = Style::Points {
+                            name: format!("{m} {est} switch"),
+                            color: self.color,
+                        };
+                        let id = cols.add(format!("estimates/{p}/switches/{m}/{est}"), 1, style);
+                        cols.send_styles(rec)?;
+                        self.marks[k] = Some(id);
+                        id
+                    }
+                };
+                cols.push(rec, id, e.event.t, &[v[k]])?;
+            }
+        }
+        Ok(())
+    }
+}
+
+impl Lanes {
+    /// A solver switch: a text log entry now, markers with the lane's next estimate.
+    pub(super) fn event(
+        &mut self,
+        cols: &mut Columns,
+        rec: &RecordingStream,
+        row: &EventRow,
+    ) -> Result<(), RerunError> {
+        let i = self.lane(cols, rec, row.method, row.estimator)?;
+        let e = &row.event;
+        let why = match e.criterion {
+            SwitchCriterion::EstimateChange => "estimate change (Eq 76)",
+            SwitchCriterion::ResidualRate => "residual rate (Eq 74)",
+            SwitchCriterion::ResidualJump => "residual jump",
+        };
+        let text = format!(
+            "{} {} step {}: {} -> {}, {why} {:.3e} vs threshold {:.3e} (update {})",
+            row.method.name(),
+            row.estimator.name(),
+            row.step,
+            e.from.name(),
+            e.to.name(),
+            e.value,
+            e.threshold,
+            e.update_index
+        );
+        rec.set_duration_secs(TIMELINE, e.t);
+        rec.log(
+            "events/switches",
+            &TextLog::new(text).with_level(TextLogLevel::INFO),
+        )?;
+        self.lanes[i].pending.push(row.clone());
+        Ok(())
+    }
+
+    /// Identifiability of one method at one window (log10 of the condition number), and a
+    /// text log entry when the data becomes ill-conditioned or recovers.
+    pub(super) fn identifiability(
+        &mut self,
+        cols: &mut Columns,
+        rec: &RecordingStream,
+        row: &IdentifiabilityRow,
+    ) -> Result<(), RerunError> {
+        let i = match self.idents.iter().position(|x| x.method == row.method) {
+            Some(i) => i,
+            None => {
+                let m = row.method.name();
+                let s = Style::Lines {
+                    names: vec![m.to_string()],
+                    colors: vec![method_color(row.method)],
+                    width: 1.5,
+                };
+                let series = cols.add(format!("identifiability/{m}"), 1, s);
+                cols.send_styles(rec)?;
+                self.idents.push(Ident {
+                    method: row.method,
+                    series,
+                    ill: None,
+                    ill_dwell: Dwell::default(),
+                    last_t: None,
+                });
+                self.idents.len() - 1
+            }
+        };
+        let c = if row.condition > 0.0 {
+            row.condition.log10()
+        } else {
+            f64::NAN
+        };
+        let id = &mut self.idents[i];
+        let due = id
+            .last_t
+            .is_none_or(|l| row.t >= l + SERIES_PERIOD * (1.0 - 1e-6));
+        if due || id.ill != Some(row.ill_conditioned) {
+            id.last_t = Some(row.t);
+            cols.push(rec, id.series, row.t, &[c])?;
+        }
+        id.ill = Some(row.ill_conditioned);
+        let m = row.method.name();
+        for out in id.ill_dwell.push(row.t, row.ill_conditioned) {
+            let (t, text, level) = match out {
+                Output::Initial(t, true) => (
+                    t,
+                    format!(
+                        "{m}: data ill-conditioned (condition {:.3e})",
+                        row.condition
+                    ),
+                    TextLogLevel::WARN,
+                ),
+                Output::Report { t, to: true, raw } => (
+                    t,
+                    format!(
+                        "{m}: data ill-conditioned for {VERDICT_DWELL} s from here \
+                         ({raw} raw change(s) since the last entry; now: condition {:.3e})",
+                        row.condition
+                    ),
+                    TextLogLevel::WARN,
+                ),
+                Output::Report { t, to: false, raw } => (
+                    t,
+                    format!(
+                        "{m}: data well-conditioned again for {VERDICT_DWELL} s from here \
+                         ({raw} raw change(s) since the last entry; now: condition {:.3e})",
+                        row.condition
+                    ),
+                    TextLogLevel::INFO,
+                ),
+                Output::Initial(_, false) | Output::Raw(_) => continue,
+            };
+            rec.set_duration_secs(TIMELINE, t);
+            rec.log("events/conditioning", &TextLog::new(text).with_level(level))?;
+        }
+        Ok(())
+    }
+
+    /// The y ranges of every method's estimate and error plots ([`robust_range`], so the
+    /// start-up transient does not flatten the converged lanes): estimates with the truth
+    /// included and at least 0.2 % of it (or 1 mm, 0.01 kg m^2 without one) wide, errors
+    /// with 0 included and at least 0.2 % wide. Keyed by the plots' titles.
+    pub(super) fn error_ranges(&self) -> Vec<(String, Property)> {
+        let mut out = Vec::new();
+        let truth = self.truth.map(|t| t.p.values());
+        for (method, plotted) in &self.plotted {
+            for (k, p) in PARAMETER_NAMES.iter().enumerate() {
+                let tv = truth.map(|t| t[k]);
+                let floor = if k == 0 {
+                    0.01
+                } else if k < 4 {
+                    1e-3
+                } else {
+                    1e-2
+                };
+                let span = tv.map_or(floor, |t| (2e-3 * t.abs()).max(floor));
+                let est = robust_range(&plotted[k].items(), tv.unwrap_or(f64::NAN), span);
+                let err = robust_range(&plotted[10 + k].items(), 0.0, 0.2);
+                for (root, r) in [("estimates", est), ("errors", err)] {
+                    if root == "errors" && truth.is_none() {
+                        continue;
+                    }
+                    if let Some((lo, hi)) = r {
+                        let axis = ScalarAxis::new().with_range(Range1D::new(lo, hi));
+                        out.push((
+                            blueprint::plot_title(root, method.name(), p),
+                            Property::YRange(axis),
+                        ));
+                    }
+                }
+            }
+        }
+        out
+    }
+
+    /// Drops the markers of switches that no estimate followed (they have no value to sit
+    /// on; their text log entries were sent).
+    pub(super) fn finish(&mut self) {
+        for l in &mut self.lanes {
+            l.pending.clear();
+        }
+    }
+}

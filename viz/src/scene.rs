@@ -1,0 +1,564 @@
+//! The 3D scene under `scene/`: spacecraft, links, grasp point, the object's true and
+//! estimated centre of mass and inertia ellipsoids, contact-force and wrist-wrench arrows.
+//! Logged at a reduced rate (at most one frame per [`SCENE_PERIOD`] of recording time).
+//!
+//! Arrow scales are chosen once per run so the largest force (torque) of the first
+//! [`SCALE_SPAN`] s is about half the robot's size, rounded to 1, 2 or 5 times a power of
+//! ten newtons (newton metres) per metre; the scale is in each arrow's label
+//! (`contact force, 1 m = 50 N`), and an arrow longer than the robot's size is shortened
+//! to it. An estimate that is not a physical body has no ellipsoid: a red flag marks its
+//! centre of mass instead (`scene/object/{method}/not_physical`).
+
+use super::RerunError;
+use super::tracks::{Kind, Track};
+use ::rerun::blueprint::components::Eye3DKind;
+use ::rerun::components::FillMode;
+use ::rerun::external::re_sdk_types::blueprint::archetypes::EyeControls3D;
+use ::rerun::{
+    Arrows3D, Boxes3D, Color, Ellipsoids3D, LineStrips3D, Points3D, Quaternion, RecordingStream,
+    ViewCoordinates,
+};
+use grapple_io::align::AlignedSample;
+use grapple_physics::estimate::EstimatorKind;
+use grapple_physics::identify::{Method, Parameters};
+use grapple_physics::kinematics::{ChainKinematics, forward};
+use grapple_physics::model::{RobotModel, inertia_from_vector};
+use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
+
+/// Recording time between two scene frames, s (10 Hz).
+pub const SCENE_PERIOD: f64 = 0.1;
+/// Recording time whose largest force and torque set the arrow scales, s.
+pub const SCALE_SPAN: f64 = 5.0;
+
+/// The arrows: entity path, colour, what they show, and whether a torque (else a force).
+const ARROWS: [(&str, [u8; 3], &str, bool); 3] = [
+    (
+        "scene/forces/contact",
+        [240, 70, 70],
+        "contact force",
+        false,
+    ),
+    (
+        "scene/forces/wrist_force",
+        [240, 150, 200],
+        "wrist force",
+        false,
+    ),
+    (
+        "scene/forces/wrist_torque",
+        [170, 110, 240],
+        "wrist torque",
+        true,
+    ),
+];
+
+/// Colour of the flag on a non-physical estimate.
+const FLAG_COLOR: [u8; 3] = [230, 30, 30];
+
+/// The arrow scale for magnitudes up to `largest` on a robot of size `size` (m): the
+/// magnitude per metre, `largest / (size / 2)` rounded up to 1, 2 or 5 times a power of ten
+/// (1 when `largest` is 0 or not finite).
+pub fn per_metre(largest: f64, size: f64) -> f64 {
+    let raw = largest / (0.5 * size.max(1e-3));
+    if !(raw.is_finite() && raw > 0.0) {
+        return 1.0;
+    }
+    let p = 10f64.powf(raw.log10().floor());
+    [1.0, 2.0, 5.0, 10.0]
+        .into_iter()
+        .map(|k| k * p)
+        .find(|v| *v >= raw * (1.0 - 1e-12))
+        .unwrap_or(10.0 * p)
+}
+
+/// `1 m = 50 N`-style text of a scale (magnitude per metre, its unit).
+fn scale_text(per_m: f64, unit: &str) -> String {
+    let decimals = (-per_m.log10().floor()).max(0.0) as usize;
+    format!("1 m = {per_m:.decimals$} {unit}")
+}
+
+/// Colour of the truth in every view.
+pub(super) const TRUTH_COLOR: [u8; 3] = [90, 200, 110];
+
+/// Colour of a method (shaded per estimator elsewhere).
+pub(super) fn method_color(m: Method) -> [u8; 3] {
+    match m {
+        Method::Contact => [70, 140, 255],
+        Method::Momentum => [255, 140, 40],
+    }
+}
+
+fn rgb(c: [u8; 3]) -> Color {
+    Color::from_rgb(c[0], c[1], c[2])
+}
+
+fn p3(v: &Vector3<f64>) -> [f32; 3] {
+    [v.x as f32, v.y as f32, v.z as f32]
+}
+
+fn quat(r: &Matrix3<f64>) -> Quaternion {
+    let q = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(*r));
+    Quaternion::from_xyzw([q.i as f32, q.j as f32, q.k as f32, q.w as f32])
+}
+
+/// Semi-axes and axes (object frame) of the uniform solid ellipsoid with this mass and
+/// inertia about its centre (a semi-axis is at least 10 % of the largest, so a lamina shows
+/// as a disc that stays visible edge-on); `None` when the inertia is not physical.
+pub fn inertia_ellipsoid(mass: f64, inertia: &Matrix3<f64>) -> Option<([f64; 3], Matrix3<f64>)> {
+    if mass.is_nan() || mass <= 0.0 || !inertia.iter().all(|x| x.is_finite()) {
+        return None;
+    }
+    let e = inertia.symmetric_eigen();
+    let l = e.eigenvalues;
+    let tol = 1e-9 * l.iter().map(|x| x.abs()).sum::<f64>();
+    let mut axes = [0.0; 3];
+    for (i, a) in axes.iter_mut().enumerate() {
+        let s = l[(i + 1) % 3] + l[(i + 2) % 3] - l[i];
+        if s.is_nan() || s < -tol {
+            return None;
+        }
+        *a = (2.5 * s.max(0.0) / mass).sqrt();
+    }
+    // A lamina (one moment the sum of the other two) still shows, as a thin disc.
+    let floor = 0.1 * axes.iter().copied().fold(0.0, f64::max);
+    for a in &mut axes {
+        *a = a.max(floor);
+    }
+    let mut v = e.eigenvectors;
+    if v.determinant() < 0.0 {
+        v.set_column(2, &(-v.column(2)));
+    }
+    Some((axes, v))
+}
+
+/// Half sizes of the uniform box with the spacecraft's mass and inertia (principal, base
+/// frame diagonal), with a floor so a point-like model still shows.
+fn box_half_sizes(model: &RobotModel) -> [f32; 3] {
+    let m = model.base.mass.max(1e-9);
+    let d = model.base.inertia.diagonal();
+    let mut h = [0.25f32; 3];
+    for (i, x) in h.iter_mut().enumerate() {
+        let s = d[(i + 1) % 3] + d[(i + 2) % 3] - d[i];
+        if s > 0.0 {
+            *x = ((1.5 * s / m).sqrt() as f32).max(0.05);
+        }
+    }
+    h
+}
+
+/// Scene state: the rate limiter, the latest estimate per method, the buffered rows.
+#[derive(Debug)]
+pub(super) struct Scene {
+    half: [f32; 3],
+    last: Option<f64>,
+    /// Estimator whose estimate each method shows (none: no estimates shown).
+    pub(super) shown: Option<EstimatorKind>,
+    estimates: Vec<(Method, Parameters)>,
+    chain: [Track; 7],
+    /// Per shown object (truth, then methods): its label, colour and com / inertia / flag
+    /// tracks.
+    objects: Vec<SceneObject>,
+    /// Size of the robot, m: the largest distance from the spacecraft's centre to a joint,
+    /// the grasp point or the object's centre of mass in the first frame (with the
+    /// spacecraft's half diagonal), at least 0.5 m.
+    size: Option<f64>,
+    /// Arrow scales (force in N per m, torque in N m per m), fixed after [`SCALE_SPAN`] s.
+    per_metre: Option<[f64; 2]>,
+    first: Option<f64>,
+    /// The camera from the first frame: eye position and look target, world frame, m.
+    eye: Option<([f32; 3], [f32; 3])>,
+}
+
+/// One object shown in the scene (the truth or one method's estimate).
+#[derive(Debug)]
+struct SceneObject {
+    key: String,
+    com: Track,
+    inertia: Track,
+    /// The flag on a non-physical estimate (none for the truth).
+    flag: Option<Track>,
+}
+
+impl Scene {
+    /// A scene for `model`, showing `shown` estimator's estimates.
+    pub(super) fn new(model: &RobotModel, shown: Option<EstimatorKind>) -> Self {
+        let chain = [
+            Track::new("scene/spacecraft", Kind::Box),
+            Track::new("scene/links", Kind::Strip),
+            Track::new("scene/joints", Kind::Points),
+            Track::new("scene/grasp", Kind::Points),
+            Track::new(ARROWS[0].0, Kind::Arrows),
+            Track::new(ARROWS[1].0, Kind::Arrows),
+            Track::new(ARROWS[2].0, Kind::Arrows),
+        ];
+        Self {
+            half: box_half_sizes(model),
+            last: None,
+            shown,
+            estimates: Vec::new(),
+            chain,
+            objects: Vec::new(),
+            size: None,
+            per_metre: None,
+            first: None,
+            eye: None,
+        }
+    }
+
+    /// Static data: the 3D view's up axis.
+    pub(super) fn send_static(rec: &RecordingStream) -> Result<(), RerunError> {
+        rec.log_static("scene", &ViewCoordinates::RIGHT_HAND_Z_UP())?;
+        Ok(())
+    }
+
+    /// Remembers the latest estimate of `method` (shown estimator only).
+    pub(super) fn estimate(&mut self, method: Method, estimator: EstimatorKind, p: &Parameters) {
+        if Some(estimator) != self.shown {
+            return;
+        }
+        match self.estimates.iter_mut().find(|(m, _)| *m == method) {
+            Some(e) => e.1 = *p,
+            None => self.estimates.push((method, *p)),
+        }
+    }
+
+    /// Buffers a frame for `s` if one is due. Samples whose joint count does not match the
+    /// model are skipped.
+    pub(super) fn sample(
+        &mut self,
+        rec: &RecordingStream,
+        model: &RobotModel,
+        truth: Option<&Parameters>,
+        s: &AlignedSample,
+    ) -> Result<(), RerunError> {
+        if self
+            .last
+            .is_some_and(|l| s.t < l + SCENE_PERIOD * (1.0 - 1e-9))
+        {
+            return Ok(());
+        }
+        let n = model.dof();
+        if s.joint_position.len() != n || s.joint_velocity.len() != n {
+            return Ok(());
+        }
+        if self.last.is_none() {
+            self.statics(rec, model)?;
+        }
+        self.last = Some(s.t);
+        let k = forward(model, &s.base, &s.joint_position, &s.joint_velocity);
+        if self.size.is_none() {
+            self.size = Some(robot_size(&k, self.half));
+            self.first = Some(s.t);
+            self.eye = Some(camera(&k, self.half));
+        }
+        self.chain(s.t, &k);
+        self.wrenches(s.t, &k, s);
+        let shown = truth
+            .map(|t| ("truth".to_string(), TRUTH_COLOR, *t))
+            .into_iter()
+            .chain(
+                self.estimates
+                    .iter()
+                    .map(|(m, p)| (m.name().to_string(), method_color(*m), *p)),
+            );
+        let shown: Vec<_> = shown.collect();
+        for (key, color, p) in shown {
+            let i = match self.objects.iter().position(|o| o.key == key) {
+                Some(i) => i,
+                None => {
+                    let o = self.new_object(rec, key, color)?;
+                    self.objects.push(o);
+                    self.objects.len() - 1
+                }
+            };
+            object(s.t, &mut self.objects[i], &k, &p);
+        }
+        if self.per_metre.is_none() && self.first.is_some_and(|f| s.t >= f + SCALE_SPAN) {
+            self.fix_scales(rec)?;
+        }
+        Ok(())
+    }
+
+    /// The 3D view's camera once the first frame is known: orbiting a point between the
+    /// spacecraft and the object, from the side and above, far enough to see the whole
+    /// spacecraft, arm and object ([`camera`]).
+    pub(super) fn eye(&self) -> Option<EyeControls3D> {
+        let (position, target) = self.eye?;
+        Some(
+            EyeControls3D::new()
+                .with_kind(Eye3DKind::Orbital)
+                .with_position(position)
+                .with_look_target(target)
+                .with_eye_up([0.0, 0.0, 1.0]),
+        )
+    }
+
+    /// The tracks and static styles of a newly shown object.
+    fn new_object(
+        &self,
+        rec: &RecordingStream,
+        key: String,
+        color: [u8; 3],
+    ) -> Result<SceneObject, RerunError> {
+        let truth = key == "truth";
+        let label = if truth {
+            key.clone()
+        } else {
+            format!("{key} {}", self.shown.map_or("", EstimatorKind::name))
+        };
+        let com = Points3D::update_fields()
+            .with_radii([0.04])
+            .with_colors([rgb(color)])
+            .with_labels([label.clone()]);
+        rec.log_static(format!("scene/object/{key}/com"), &com)?;
+        let e = Ellipsoids3D::update_fields()
+            .with_colors([rgb(color)])
+            .with_fill_mode(FillMode::MajorWireframe);
+        rec.log_static(format!("scene/object/{key}/inertia"), &e)?;
+        let flag = if truth {
+            None
+        } else {
+            let path = format!("scene/object/{key}/not_physical");
+            let f = Points3D::update_fields()
+                .with_radii([0.12])
+                .with_colors([rgb(FLAG_COLOR)])
+                .with_labels([format!("{key}: NOT PHYSICAL")]);
+            rec.log_static(path.as_str(), &f)?;
+            Some(Track::new(path, Kind::Points))
+        };
+        Ok(SceneObject {
+            com: Track::new(format!("scene/object/{key}/com"), Kind::Points),
+            inertia: Track::new(format!("scene/object/{key}/inertia"), Kind::Ellipsoid),
+            flag,
+            key,
+        })
+    }
+
+    /// Fixes the arrow scales from the frames buffered so far and labels the arrows.
+    fn fix_scales(&mut self, rec: &RecordingStream) -> Result<(), RerunError> {
+        let size = self.size.unwrap_or(1.0);
+        let mut largest = [0.0f64; 2];
+        for (t, a) in self.chain[4..].iter().zip(ARROWS) {
+            let i = usize::from(a.3);
+            largest[i] = largest[i].max(t.max_b());
+        }
+        let per = largest.map(|l| per_metre(l, size));
+        for (path, c, what, torque) in ARROWS {
+            let text = if torque {
+                scale_text(per[1], "N m")
+            } else {
+                scale_text(per[0], "N")
+            };
+            let arrows = Arrows3D::update_fields()
+                .with_colors([rgb(c)])
+                .with_radii([0.015])
+                .with_labels([format!("{what}, {text}")]);
+            rec.log_static(path, &arrows)?;
+        }
+        self.per_metre = Some(per);
+        Ok(())
+    }
+
+    /// Sends the buffered frames; the arrows only once their scale is fixed (after
+    /// [`SCALE_SPAN`] s, or now when `last`).
+    pub(super) fn flush(&mut self, rec: &RecordingStream, last: bool) -> Result<(), RerunError> {
+        if last && self.per_metre.is_none() && !self.chain[4].is_empty() {
+            self.fix_scales(rec)?;
+        }
+        let cap = self.size.unwrap_or(1.0);
+        for (i, t) in self.chain.iter_mut().enumerate() {
+            if i >= 4 {
+                let Some(per) = self.per_metre else { continue };
+                let torque = ARROWS[i - 4].3;
+                t.scale_b(1.0 / per[usize::from(torque)], cap);
+            }
+            t.flush(rec)?;
+        }
+        for o in &mut self.objects {
+            o.com.flush(rec)?;
+            o.inertia.flush(rec)?;
+            if let Some(f) = &mut o.flag {
+                f.flush(rec)?;
+            }
+        }
+        Ok(())
+    }
+
+    fn chain(&mut self, t: f64, k: &ChainKinematics) {
+        let b0 = &k.bodies[0];
+        self.chain[0].row(t, &[p3(&b0.com)], &[], Some(quat(&b0.rotation)));
+        let mut strip = vec![p3(&b0.com)];
+        for b in &k.bodies[1..] {
+            strip.push(p3(&b.joint));
+            strip.push(p3(&b.com));
+        }
+        strip.push(p3(&k.object.joint));
+        self.chain[1].strip(t, strip);
+        let joints: Vec<[f32; 3]> = k.bodies[1..].iter().map(|b| p3(&b.joint)).collect();
+        self.chain[2].row(t, &joints, &[], None);
+        self.chain[3].row(t, &[p3(&k.object.joint)], &[], None);
+    }
+
+    /// What does not move: sizes, colours, labels (static, logged with the first frame).
+    fn statics(&self, rec: &RecordingStream, model: &RobotModel) -> Result<(), RerunError> {
+        // A wireframe, so the arm and the object in front of or behind it stay visible.
+        let body = Boxes3D::update_fields()
+            .with_half_sizes([self.half])
+            .with_colors([Color::from_rgb(90, 90, 110)])
+            .with_fill_mode(FillMode::MajorWireframe)
+            .with_radii([0.01])
+            .with_labels([model.base.name.as_str()]);
+        rec.log_static("scene/spacecraft", &body)?;
+        let links = LineStrips3D::update_fields()
+            .with_radii([0.04])
+            .with_colors([Color::from_rgb(60, 60, 70)]);
+        rec.log_static("scene/links", &links)?;
+        let names: Vec<&str> = model.links.iter().map(|l| l.joint_name.as_str()).collect();
+        rec.log_static(
+            "scene/joints",
+            &Points3D::update_fields()
+                .with_radii([0.04])
+                .with_labels(names),
+        )?;
+        let grasp = Points3D::update_fields()
+            .with_radii([0.05])
+            .with_colors([Color::from_rgb(255, 230, 80)])
+            .with_labels(["grasp"]);
+        rec.log_static("scene/grasp", &grasp)?;
+        Ok(())
+    }
+
+    fn wrenches(&mut self, t: f64, k: &ChainKinematics, s: &AlignedSample) {
+        let last = &k.bodies[k.bodies.len() - 1];
+        // In N and N m (world frame); scaled to metres when sent.
+        let fc = k.object.rotation * s.contact.force;
+        let fw = last.rotation * s.wrist.force;
+        let tw = last.rotation * s.wrist.torque;
+        self.chain[4].row(t, &[p3(&k.object.joint)], &[p3(&fc)], None);
+        self.chain[5].row(t, &[p3(&last.joint)], &[p3(&fw)], None);
+        self.chain[6].row(t, &[p3(&last.joint)], &[p3(&tw)], None);
+    }
+}
+
+/// Eye position and look target for frame `k` (world frame, z up): the look target is
+/// the centre of the box around the spacecraft (half sizes `half`), the joints and the
+/// object; the eye looks at it from the -y side and above (direction (0.45, -1, 0.6)) at
+/// 2.4 times the box's half diagonal, which keeps the box in a 55 degree field of view.
+pub fn camera(k: &ChainKinematics, half: [f32; 3]) -> ([f32; 3], [f32; 3]) {
+    let c = k.bodies[0].com;
+    let h = Vector3::new(f64::from(half[0]), f64::from(half[1]), f64::from(half[2]));
+    let points = k.bodies.iter().flat_map(|b| [b.joint, b.com]).chain([
+        k.object.joint,
+        k.object.com,
+        c + h,
+        c - h,
+    ]);
+    let (mut lo, mut hi) = (
+        Vector3::repeat(f64::INFINITY),
+        Vector3::repeat(f64::NEG_INFINITY),
+    );
+    for p in points {
+        lo = lo.inf(&p);
+        hi = hi.sup(&p);
+    }
+    let target = 0.5 * (lo + hi);
+    let radius = (0.5 * (hi - lo).norm()).max(0.5);
+    let eye = target + Vector3::new(0.45, -1.0, 0.6).normalize() * (2.4 * radius);
+    (p3(&eye), p3(&target))
+}
+
+/// Size of the robot in frame `k`: the largest distance from the spacecraft's centre to a
+/// joint, the grasp point or the object's centre of mass, plus the spacecraft's half
+/// diagonal `half`; at least 0.5 m.
+fn robot_size(k: &ChainKinematics, half: [f32; 3]) -> f64 {
+    let c = k.bodies[0].com;
+    let reach = k
+        .bodies
+        .iter()
+        .flat_map(|b| [b.joint, b.com])
+        .chain([k.object.joint, k.object.com])
+        .map(|p| (p - c).norm())
+        .fold(0.0, f64::max);
+    let h = half
+        .iter()
+        .map(|x| f64::from(*x).powi(2))
+        .sum::<f64>()
+        .sqrt();
+    (reach + h).max(0.5)
+}
+
+/// Centre of mass (point) and inertia ellipsoid of `p`, placed on the grasped object; when
+/// the inertia is not physical, an empty ellipsoid row and the flag at the centre of mass.
+fn object(t: f64, o: &mut SceneObject, k: &ChainKinematics, p: &Parameters) {
+    let r_u = k.object.rotation;
+    let com = k.object.joint + r_u * Vector3::from(p.com);
+    o.com.row(t, &[p3(&com)], &[], None);
+    let ellipsoid = p
+        .mass
+        .and_then(|m| inertia_ellipsoid(m, &inertia_from_vector(&p.inertia.into())));
+    match ellipsoid {
+        Some((axes, v)) => {
+            let half = [axes[0] as f32, axes[1] as f32, axes[2] as f32];
+            o.inertia
+                .row(t, &[p3(&com)], &[half], Some(quat(&(r_u * v))));
+        }
+        None => o.inertia.row(t, &[], &[], None),
+    }
+    if let Some(f) = &mut o.flag {
+        let pts: &[[f32; 3]] = if ellipsoid.is_some() {
+            &[]
+        } else {
+            &[p3(&com)]
+        };
+        f.row(t, pts, &[], None);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ellipsoid_of_a_sphere_and_of_a_lamina() {
+        // Solid sphere of radius 0.5: I = 2/5 m r^2.
+        let (a, _) =
+            inertia_ellipsoid(10.0, &Matrix3::from_diagonal_element(0.4 * 10.0 * 0.25)).unwrap();
+        assert!(a.iter().all(|x| (x - 0.5).abs() < 1e-12), "{a:?}");
+        // The paper's object: Iyy = Ixx + Izz, a flat disc.
+        let (a, v) = inertia_ellipsoid(
+            100.0,
+            &Matrix3::from_diagonal(&Vector3::new(10.0, 20.0, 10.0)),
+        )
+        .unwrap();
+        assert!((v.determinant() - 1.0).abs() < 1e-12);
+        assert!(
+            a.iter()
+                .filter(|x| (**x - 0.5f64.sqrt()).abs() < 1e-9)
+                .count()
+                == 2,
+            "{a:?}"
+        );
+        assert!(
+            inertia_ellipsoid(1.0, &Matrix3::from_diagonal(&Vector3::new(1.0, 1.0, 5.0))).is_none()
+        );
+        assert!(inertia_ellipsoid(-1.0, &Matrix3::identity()).is_none());
+        // A lamina of zero thickness keeps a tenth of its largest semi-axis.
+        let (a, _) =
+            inertia_ellipsoid(1.0, &Matrix3::from_diagonal(&Vector3::new(1.0, 1.0, 2.0))).unwrap();
+        let max = a.iter().copied().fold(0.0, f64::max);
+        assert!(a.iter().any(|x| (x - 0.1 * max).abs() < 1e-12), "{a:?}");
+    }
+
+    #[test]
+    fn arrow_scales_are_one_two_or_five_times_a_power_of_ten() {
+        // 300 N on a 3 m robot: 200 N/m would make it 1.5 m, 500 N/m makes it 0.6 m.
+        assert_eq!(per_metre(300.0, 3.0), 200.0);
+        assert_eq!(per_metre(301.0, 3.0), 500.0);
+        assert_eq!(per_metre(0.7, 2.0), 1.0);
+        assert!((per_metre(0.03, 2.0) - 0.05).abs() < 1e-15);
+        assert_eq!(per_metre(0.0, 2.0), 1.0);
+        assert_eq!(per_metre(f64::NAN, 2.0), 1.0);
+        assert_eq!(scale_text(50.0, "N"), "1 m = 50 N");
+        assert_eq!(scale_text(0.05, "N m"), "1 m = 0.05 N m");
+    }
+}

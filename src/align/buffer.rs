@@ -185,6 +185,7 @@ impl RoleStream {
         while self.reorder.front().is_some_and(|(t, _)| *t <= upto)
             && let Some((t, v)) = self.reorder.pop_front()
         {
+            let seg_before = self.seg;
             if let Some(prev) = self.released {
                 let dt = t - prev;
                 if self.period_ns.is_none() {
@@ -217,8 +218,9 @@ impl RoleStream {
                     rep.record_with(EventKind::Gap, self.role, prev, detail);
                 }
             }
+            let gap = self.seg != seg_before;
             self.released = Some(t);
-            rep.role_mut(self.role).accepted += 1;
+            rep.role_mut(self.role).accept(t, gap);
             if let Value::Wrench(w) = &v {
                 if self.raw.len() >= self.max_raw {
                     rep.record(EventKind::RawOverflow, self.role, t, "raw buffer full");

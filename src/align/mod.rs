@@ -25,7 +25,7 @@ pub mod sources;
 
 pub use engine::Aligner;
 pub use pipeline::{AlignedFile, FileAlignOptions, PipelineError, align_file};
-pub use report::{AlignReport, DroppedGroup, Event, EventKind, RoleCounts};
+pub use report::{AlignReport, DroppedGroup, Event, EventKind, RoleCounts, TopicClock};
 
 use crate::telemetry::{BaseState, Wrench};
 use nalgebra::DVector;

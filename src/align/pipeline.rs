@@ -2,7 +2,7 @@
 //! See docs/design.md section 17.
 
 use super::sources::{SourceError, SourceTopics, Sources};
-use super::{AlignConfig, AlignReport, AlignedSample, Aligner, EventKind};
+use super::{AlignConfig, AlignReport, AlignedSample, Aligner, EventKind, TopicClock};
 use crate::io::decode::{ChannelDecoder, FrameMessage, Message, Transform};
 use crate::io::mapping::{BaseKind, Mapping, MappingError, RoleMap, TimeSource, resolve};
 use crate::io::mcap_read::{
@@ -85,6 +85,25 @@ enum Feed {
 /// Messages buffered before roles are resolved in a linear scan (channels appear as the
 /// scan goes).
 const RESOLVE_AFTER: usize = 256;
+/// Decoded messages held while no header stamp has shown the file's clock; past this
+/// many the file's clock is its log clock.
+const MAX_WAITING: usize = 4096;
+
+/// The header stamp that can show the file's clock: a header-time topic's own stamp, or
+/// for TF (no header) its first transform's; never `/tf_static`'s.
+fn clock_stamp(state: &ChannelState, d: &Message) -> Option<u64> {
+    if state.timestamps != TimeSource::Header || state.feed == Feed::TfStatic {
+        return None;
+    }
+    match d {
+        Message::Frames {
+            msg: FrameMessage::Transforms(ts),
+            stamp_ns: None,
+            ..
+        } => ts.iter().find_map(|t| t.stamp_ns),
+        _ => d.stamp_ns(),
+    }
+}
 
 /// Recent `header stamp - log time` offsets of one topic (or of all), ns, and their
 /// median, refreshed every few samples (a clock offset drifts slowly; sorting per message
@@ -137,6 +156,8 @@ struct ChannelState {
     decoder: ChannelDecoder,
     /// Wrenches: the link n or object frame the mapping names.
     want_frame: Option<String>,
+    /// Odometry: the `child_frame_id` the mapping names.
+    want_child: Option<String>,
     role: Role,
     timestamps: TimeSource,
     clock_offset_ns: i64,
@@ -160,6 +181,11 @@ pub struct AlignedFile {
     /// `max_stamp_skew_s` in ns.
     skew_limit_ns: u64,
     held: VecDeque<RawMessage>,
+    /// The file's clock: `header stamp - log time`, ns, of the first header stamp seen
+    /// (`None` until one is seen).
+    file_clock: Option<i128>,
+    /// Decoded messages (channel id, log time) waiting for `file_clock`.
+    waiting: VecDeque<(u16, u64, Message)>,
     aligner: Aligner,
     stopped_at: Option<u64>,
     /// Lost chunks already marked as holes in the aligner.
@@ -187,6 +213,8 @@ pub fn align_file(
         skew_all: SkewTracker::default(),
         skew_limit_ns,
         held: VecDeque::new(),
+        file_clock: None,
+        waiting: VecDeque::new(),
         aligner,
         stopped_at: None,
         holes: 0,
@@ -296,6 +324,10 @@ impl AlignedFile {
             }
             self.sources = Some(src);
         }
+        if rm.roles.values().all(|r| r.timestamps == TimeSource::Log) {
+            // Every topic reads log time: the file's clock is the log clock.
+            self.file_clock = Some(0);
+        }
         self.plan = plan;
         let topics = rm
             .roles
@@ -328,10 +360,9 @@ impl AlignedFile {
         Ok(())
     }
 
-    fn feed(&mut self, m: &RawMessage) -> Result<(), PipelineError> {
-        let Some(roles) = &self.roles else {
-            return Ok(());
-        };
+    /// The id of `m`'s channel when a role reads it (its state built on first sight).
+    fn channel_for(&mut self, m: &RawMessage) -> Option<u16> {
+        let roles = self.roles.as_ref()?;
         let plan = &self.plan;
         let state = self.channels.entry(m.channel.id).or_insert_with(|| {
             let (feed, role) = *plan.get(&m.channel.topic)?;
@@ -345,108 +376,267 @@ impl AlignedFile {
                 topic: m.channel.topic.clone(),
                 decoder,
                 want_frame,
+                want_child: (feed == Feed::Role(Role::Base))
+                    .then(|| r.child_frame.clone())
+                    .flatten(),
                 role,
                 timestamps: r.timestamps,
                 clock_offset_ns: r.clock_offset_ns,
                 skew: SkewTracker::default(),
             })
         });
-        let Some(state) = state else { return Ok(()) };
-        let role = state.role;
+        state.as_ref().map(|_| m.channel.id)
+    }
+
+    /// Decodes `m` and feeds it, or holds it while the file's clock is not known yet
+    /// (docs/design.md section 17, "One clock per file").
+    fn feed(&mut self, m: &RawMessage) -> Result<(), PipelineError> {
+        let Some(id) = self.channel_for(m) else {
+            return Ok(());
+        };
+        let Some(state) = self.channels.get(&id).and_then(Option::as_ref) else {
+            return Ok(());
+        };
         let d = match state.decoder.decode(&m.data) {
             Ok(d) => d,
             Err(e) => {
-                self.aligner.report_mut().record(
-                    EventKind::Undecodable,
-                    role,
-                    m.log_time_ns,
-                    format!("topic `{}`: {e}", state.topic),
-                );
+                let (role, what) = (state.role, format!("topic `{}`: {e}", state.topic));
+                self.aligner
+                    .report_mut()
+                    .record(EventKind::Undecodable, role, m.log_time_ns, what);
                 return Ok(());
             }
         };
-        let header = state.timestamps == TimeSource::Header;
-        let stamp = d.stamp_ns();
-        // A missing (or never set) header stamp falls back to log time.
-        let raw = stamp.filter(|_| header).unwrap_or(m.log_time_ns);
-        let t = (raw as i128 - state.clock_offset_ns as i128).clamp(0, u64::MAX as i128) as u64;
-        if header && stamp.is_some() && state.feed != Feed::TfStatic {
-            let offset = (raw as i128 - m.log_time_ns as i128)
-                .clamp(i64::MIN as i128, i64::MAX as i128) as i64;
-            let reference = state.skew.reference().or_else(|| self.skew_all.reference());
-            state.skew.observe(offset);
-            match reference {
-                Some(r) if offset.saturating_sub(r).unsigned_abs() > self.skew_limit_ns => {
-                    self.aligner.report_mut().dropped(
-                        EventKind::StampOutlier,
-                        role,
-                        m.log_time_ns,
-                        || {
-                            format!(
-                                "header stamp {raw} ns is {:+.3} s from log time, the topic's usual offset is {:+.3} s",
-                                offset as f64 * 1e-9,
-                                r as f64 * 1e-9
-                            )
-                        },
-                    );
+        if self.file_clock.is_none() {
+            match clock_stamp(state, &d) {
+                Some(stamp) => {
+                    self.file_clock = Some(stamp as i128 - m.log_time_ns as i128);
+                }
+                None if self.waiting.len() < MAX_WAITING => {
+                    self.waiting.push_back((id, m.log_time_ns, d));
                     return Ok(());
                 }
-                _ => self.skew_all.observe(offset),
+                None => self.file_clock = Some(0),
+            }
+            self.flush_waiting()?;
+        }
+        self.apply(id, m.log_time_ns, d)
+    }
+
+    /// Feeds the messages held for the file's clock (the log clock when none was found).
+    fn flush_waiting(&mut self) -> Result<(), PipelineError> {
+        let clock = *self.file_clock.get_or_insert(0);
+        self.aligner.report_mut().file_clock_s = Some(clock as f64 * 1e-9);
+        while let Some((id, log, d)) = self.waiting.pop_front() {
+            self.apply(id, log, d)?;
+        }
+        Ok(())
+    }
+
+    /// The message's time on the file's clock, ns: its header stamp, or (log time, or no
+    /// stamp) its log time moved onto the file's clock; minus the topic's clock offset.
+    fn time_of(&self, state: &ChannelState, stamp: Option<u64>, log: u64) -> u64 {
+        let header = state.timestamps == TimeSource::Header;
+        let raw = match stamp.filter(|_| header) {
+            Some(s) => s as i128,
+            None => log as i128 + self.file_clock.unwrap_or(0),
+        };
+        (raw - state.clock_offset_ns as i128).clamp(0, u64::MAX as i128) as u64
+    }
+
+    /// Checks a header stamp against its topic's usual offset to log time; false when it
+    /// is an outlier (counted as dropped).
+    fn stamp_in_line(&mut self, id: u16, stamp: u64, log: u64) -> bool {
+        let Some(Some(state)) = self.channels.get_mut(&id) else {
+            return true;
+        };
+        let offset =
+            (stamp as i128 - log as i128).clamp(i64::MIN as i128, i64::MAX as i128) as i64;
+        let reference = state.skew.reference().or_else(|| self.skew_all.reference());
+        state.skew.observe(offset);
+        match reference {
+            Some(r) if offset.saturating_sub(r).unsigned_abs() > self.skew_limit_ns => {
+                let role = state.role;
+                self.aligner
+                    .report_mut()
+                    .dropped(EventKind::StampOutlier, role, log, || {
+                        format!(
+                            "header stamp {stamp} ns is {:+.3} s from log time, the topic's usual offset is {:+.3} s",
+                            offset as f64 * 1e-9,
+                            r as f64 * 1e-9
+                        )
+                    });
+                false
+            }
+            _ => {
+                self.skew_all.observe(offset);
+                true
             }
         }
+    }
+
+    /// Feeds one decoded message of channel `id` logged at `log` (ns).
+    fn apply(&mut self, id: u16, log: u64, d: Message) -> Result<(), PipelineError> {
+        let Some(Some(state)) = self.channels.get(&id) else {
+            return Ok(());
+        };
+        let header = state.timestamps == TimeSource::Header;
+        let stamp = d.stamp_ns();
+        let t = self.time_of(state, stamp, log);
+        let feed = state.feed;
+        if header && feed != Feed::TfStatic {
+            if let Some(s) = stamp {
+                if !self.stamp_in_line(id, s, log) {
+                    return Ok(());
+                }
+            } else if let Some(s) = clock_stamp(state, &d) {
+                // TF: the transforms' stamps, observed for the topic's clock only.
+                let off = (s as i128 - log as i128).clamp(i64::MIN as i128, i64::MAX as i128);
+                if let Some(Some(st)) = self.channels.get_mut(&id) {
+                    st.skew.observe(off as i64);
+                }
+            }
+        }
+        match (feed, d) {
+            (Feed::Role(role), Message::Telemetry(d)) => self.apply_role(id, role, t, log, d),
+            (feed, Message::Frames { msg, frame_id, .. }) => {
+                self.apply_frames(id, feed, t, &frame_id, msg)
+            }
+            _ => Ok(()),
+        }
+    }
+
+    /// A telemetry message (Odometry, JointState, wrench): its frames checked or moved,
+    /// then to the aligner.
+    fn apply_role(
+        &mut self,
+        id: u16,
+        role: Role,
+        t: u64,
+        log: u64,
+        mut d: crate::io::ros2::Decoded,
+    ) -> Result<(), PipelineError> {
+        let Some(Some(state)) = self.channels.get(&id) else {
+            return Ok(());
+        };
+        let fail = |source| PipelineError::Source {
+            file: self.file.clone(),
+            source: Box::new(source),
+        };
+        if let (Some(want), Some(have)) = (&state.want_child, &d.child_frame_id)
+            && want != have
+        {
+            return Err(fail(SourceError::Topic {
+                topic: state.topic.clone(),
+                reason: format!(
+                    "child_frame_id `{have}` (log time {log} ns), but the mapping's child_frame is `{want}`"
+                ),
+            }));
+        }
+        if let (Payload::Wrench(w), Some(src)) = (&d.payload, &self.sources) {
+            let have = d.frame_id.as_deref().unwrap_or("");
+            // The mapping's frame is binding once there are transforms; without it, a
+            // frame with a static parent moves to the top of its chain.
+            let want = match &state.want_frame {
+                Some(f) => Some(f.clone()),
+                None if have.is_empty() => None,
+                None => src.tree().static_top(have),
+            };
+            if let Some(want) = want.filter(|w| !have.is_empty() && w != have) {
+                let moved = src
+                    .wrench_into(&state.topic, w, have, &want)
+                    .map_err(fail)?;
+                d.payload = Payload::Wrench(moved);
+            }
+        }
+        self.aligner.push(role, t, &d.payload);
+        Ok(())
+    }
+
+    /// A frame message (pose, twist, TF, Imu) to the base-state source; its transforms
+    /// put on the file's clock first.
+    fn apply_frames(
+        &mut self,
+        id: u16,
+        feed: Feed,
+        t: u64,
+        frame_id: &str,
+        msg: FrameMessage,
+    ) -> Result<(), PipelineError> {
+        let Some(Some(state)) = self.channels.get(&id) else {
+            return Ok(());
+        };
+        let Some(src) = self.sources.as_mut() else {
+            return Ok(());
+        };
         let file = &self.file;
         let fail = |source| PipelineError::Source {
             file: file.clone(),
             source: Box::new(source),
         };
-        match (state.feed, d) {
-            (Feed::Role(role), Message::Telemetry(mut d)) => {
-                if let (Payload::Wrench(w), Some(src)) = (&d.payload, &self.sources) {
-                    let have = d.frame_id.as_deref().unwrap_or("");
-                    // The mapping's frame is binding once there are transforms; without
-                    // it, a frame with a static parent moves to the top of its chain.
-                    let want = match &state.want_frame {
-                        Some(f) => Some(f.clone()),
-                        None if have.is_empty() => None,
-                        None => src.tree().static_top(have),
-                    };
-                    if let Some(want) = want.filter(|w| !have.is_empty() && w != have) {
-                        let moved = src
-                            .wrench_into(&state.topic, w, have, &want)
-                            .map_err(fail)?;
-                        d.payload = Payload::Wrench(moved);
-                    }
+        let topic = &state.topic;
+        let header = state.timestamps == TimeSource::Header;
+        match (feed, msg) {
+            (Feed::TfStatic, FrameMessage::Transforms(ts)) => src.push_static(&ts),
+            (Feed::Tf, FrameMessage::Transforms(mut ts)) => {
+                for x in &mut ts {
+                    x.stamp_ns = x.stamp_ns.filter(|_| header).map(|s| {
+                        (s as i128 - state.clock_offset_ns as i128).clamp(0, u64::MAX as i128)
+                            as u64
+                    });
                 }
-                self.aligner.push(role, t, &d.payload);
+                src.push_tf(&ts, t).map_err(fail)?
             }
-            (feed, Message::Frames { msg, frame_id, .. }) => {
-                let Some(src) = self.sources.as_mut() else {
-                    return Ok(());
-                };
-                let topic = &state.topic;
-                match (feed, msg) {
-                    (Feed::TfStatic, FrameMessage::Transforms(ts)) => src.push_static(&ts),
-                    (Feed::Tf, FrameMessage::Transforms(ts)) => {
-                        src.push_tf(&ts, t).map_err(fail)?
-                    }
-                    (Feed::Pose, FrameMessage::Pose(p)) => {
-                        src.push_pose(topic, t, &frame_id, &p).map_err(fail)?
-                    }
-                    (Feed::Twist, FrameMessage::Twist(tw)) => {
-                        src.push_twist(topic, t, &frame_id, &tw).map_err(fail)?
-                    }
-                    (Feed::Imu, FrameMessage::Imu(i)) => {
-                        src.push_imu(topic, t, &frame_id, &i).map_err(fail)?
-                    }
-                    _ => {}
-                }
-                while let Some((tb, b)) = src.pop() {
-                    self.aligner.push(Role::Base, tb, &Payload::Base(b));
-                }
+            (Feed::Pose, FrameMessage::Pose(p)) => {
+                src.push_pose(topic, t, frame_id, &p).map_err(fail)?
+            }
+            (Feed::Twist, FrameMessage::Twist(tw)) => {
+                src.push_twist(topic, t, frame_id, &tw).map_err(fail)?
+            }
+            (Feed::Imu, FrameMessage::Imu(i)) => {
+                src.push_imu(topic, t, frame_id, &i).map_err(fail)?
             }
             _ => {}
         }
+        self.drain_sources();
         Ok(())
+    }
+
+    /// Moves the base states the source has made, and its drops, to the aligner.
+    fn drain_sources(&mut self) {
+        let Some(src) = self.sources.as_mut() else {
+            return;
+        };
+        let rep = self.aligner.report_mut();
+        for (kind, t) in src.take_drops() {
+            rep.dropped(kind, Role::Base, t, || {
+                format!("base pose at {t} ns: {}", kind.describe())
+            });
+        }
+        while let Some((tb, b)) = src.pop() {
+            self.aligner.push(Role::Base, tb, &Payload::Base(b));
+        }
+    }
+
+    /// Records each read topic's header clock in the report.
+    fn note_clocks(&mut self) {
+        let clocks = self
+            .channels
+            .values()
+            .flatten()
+            .filter(|s| s.feed != Feed::TfStatic)
+            .map(|s| TopicClock {
+                role: s.role.name(),
+                topic: s.topic.clone(),
+                header_minus_log_s: s
+                    .skew
+                    .reference()
+                    .filter(|_| s.timestamps == TimeSource::Header)
+                    .map(|r| r as f64 * 1e-9),
+                clock_offset_s: s.clock_offset_ns as f64 * 1e-9,
+            })
+            .collect();
+        self.aligner.report_mut().clocks = clocks;
     }
 
     /// Ends the base-state source: emits its last samples (a TF chain that never
@@ -457,15 +647,11 @@ impl AlignedFile {
                 file: self.file.clone(),
                 source: Box::new(source),
             })?;
-            while let Some((tb, b)) = src.pop() {
-                self.aligner.push(Role::Base, tb, &Payload::Base(b));
+            if let Some((f, Some(why))) = src.base_frame() {
+                let note = format!("base frame `{f}` {why} (no base_frame in the mapping)");
+                self.aligner.report_mut().notes.push(note);
             }
-            if src.dropped > 0 {
-                self.aligner.report_mut().notes.push(format!(
-                    "base source: {} poses dropped (no rate sample around them, out of order, or before the TF chain's data)",
-                    src.dropped
-                ));
-            }
+            self.drain_sources();
         }
         Ok(())
     }
@@ -524,10 +710,11 @@ impl Iterator for AlignedFile {
             match self.pull() {
                 Ok(true) => {}
                 Ok(false) => {
-                    if let Err(e) = self.resolve_held() {
+                    if let Err(e) = self.resolve_held().and_then(|_| self.flush_waiting()) {
                         self.done = true;
                         return Some(Err(e));
                     }
+                    self.note_clocks();
                     if let Err(e) = self.finish_sources() {
                         self.done = true;
                         return Some(Err(e));

@@ -30,6 +30,12 @@ pub enum EventKind {
     /// A header stamp far from its topic's usual offset to log time was dropped
     /// (pipeline only).
     StampOutlier,
+    /// A pose with no twist or Imu sample around its time (base source).
+    NoRate,
+    /// A TF stamp before the chain's first data (base source).
+    BeforeTf,
+    /// A pose alone between gaps: too few neighbours to differentiate (base source).
+    Isolated,
 }
 
 impl EventKind {
@@ -52,6 +58,9 @@ impl EventKind {
             Self::RawOverflow => "raw wrench buffer full",
             Self::Undecodable => "message could not be decoded",
             Self::StampOutlier => "header stamp far from its topic's offset to log time",
+            Self::NoRate => "no twist or Imu sample around the pose's time",
+            Self::BeforeTf => "before the TF chain's first data",
+            Self::Isolated => "a pose alone between gaps, nothing to differentiate",
         }
     }
 }
@@ -99,6 +108,43 @@ pub struct RoleCounts {
     pub period_s: Option<f64>,
     /// Decisions by kind.
     pub decisions: BTreeMap<EventKind, u64>,
+    /// Time of the first accepted sample, ns on the file's clock (offset-corrected).
+    pub first_ns: Option<u64>,
+    /// Time of the last accepted sample, ns on the file's clock.
+    pub last_ns: Option<u64>,
+    /// Longest stretch of accepted samples without a gap, s.
+    pub longest_run_s: f64,
+    #[serde(skip)]
+    run_start: Option<u64>,
+}
+
+impl RoleCounts {
+    /// Counts an accepted sample at `t` (ns); `gap`: a gap precedes it (a new stretch).
+    pub(crate) fn accept(&mut self, t: u64, gap: bool) {
+        self.accepted += 1;
+        self.first_ns.get_or_insert(t);
+        self.last_ns = Some(t);
+        if gap || self.run_start.is_none() {
+            self.run_start = Some(t);
+        }
+        let start = self.run_start.unwrap_or(t);
+        self.longest_run_s = self.longest_run_s.max(t.saturating_sub(start) as f64 * 1e-9);
+    }
+}
+
+/// One topic's header clock: its header stamps against the MCAP log times
+/// (docs/design.md section 17, "One clock per file").
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct TopicClock {
+    /// Role name.
+    pub role: &'static str,
+    /// Topic.
+    pub topic: String,
+    /// Median `header stamp - log time` of the topic's recent messages, s (`None`: no
+    /// header stamps, or the topic's times are its log times).
+    pub header_minus_log_s: Option<f64>,
+    /// The topic's `clock_offset_s` from the mapping, s.
+    pub clock_offset_s: f64,
 }
 
 /// Everything the aligner decided.
@@ -114,6 +160,11 @@ pub struct AlignReport {
     pub events: Vec<Event>,
     /// Reader or pipeline notes (truncation, skipped chunks).
     pub notes: Vec<String>,
+    /// The file's clock: `header stamp - log time`, s, applied to messages without a
+    /// stamp (`None`: no header stamp seen, times are log times).
+    pub file_clock_s: Option<f64>,
+    /// Each read topic's header clock (pipeline only).
+    pub clocks: Vec<TopicClock>,
     #[serde(skip)]
     pub(crate) max_events: usize,
     #[serde(skip)]

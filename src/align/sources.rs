@@ -17,9 +17,10 @@
 //!   about 1e-12 for motions well below the sample rate, and passes noise through
 //!   amplified (`1.28 / period` on white position noise inside, more at the ends). Reported in the run's notes.
 
+use super::EventKind;
 use crate::io::decode::{ImuSample, StampedPose, StampedTwist, Transform};
 use crate::io::mapping::{AttitudeSource, BaseKind, BaseSpec};
-use crate::io::tf::{Lookup, TfError, TfTree};
+use crate::io::tf::{Lookup, TfError, TfTree, body_frame};
 use crate::telemetry::{BaseState, Wrench};
 use nalgebra::{Isometry3, Quaternion, UnitQuaternion, Vector3, Vector4};
 use std::collections::VecDeque;
@@ -30,6 +31,9 @@ const HALF: usize = 6;
 /// Extra reorder window the aligner gets when the base is differentiated, s: covers the
 /// stencil's lag (`HALF` samples) down to a 12 Hz base rate.
 pub const LAG_S: f64 = 0.5;
+/// A pose spacing longer than this many times the shortest nearby spacing is a gap the
+/// differentiation stencil does not straddle (the aligner's `max_gap_periods` default).
+const GAP_PERIODS: u64 = 5;
 /// Pending TF stamps held while waiting for a chain to become connected before failing.
 const MAX_PENDING: usize = 200;
 
@@ -86,10 +90,15 @@ pub struct Sources {
     pending: VecDeque<u64>,
     ready: VecDeque<(u64, BaseState)>,
     world: Option<String>,
+    /// The base (body) frame: the mapping's, else taken from the file.
+    base: Option<String>,
+    /// Why `base` was taken from the file (`None`: the mapping named it, or not yet known).
+    base_reason: Option<String>,
     imu_frame: Option<String>,
     finished: bool,
-    /// Poses dropped: no rate sample around them, or a TF stamp before a chain's data.
-    pub dropped: u64,
+    /// Poses dropped since the last [`Sources::take_drops`]: why, and the pose's time
+    /// (ns, file clock).
+    drops: Vec<(EventKind, u64)>,
 }
 
 impl Sources {
@@ -110,6 +119,7 @@ impl Sources {
             tree.sources.push("the model's frames".into());
         }
         let world = spec.world_frame.clone();
+        let base = spec.base_frame.clone();
         Self {
             spec,
             topics,
@@ -120,10 +130,22 @@ impl Sources {
             pending: VecDeque::new(),
             ready: VecDeque::new(),
             world,
+            base,
+            base_reason: None,
             imu_frame: None,
             finished: false,
-            dropped: 0,
+            drops: Vec::new(),
         }
+    }
+
+    /// The base (body) frame, with the reason when it was taken from the file rather than
+    /// the mapping (docs/design.md section 18); `None` while not known.
+    pub fn base_frame(&self) -> Option<(&str, Option<&str>)> {
+        Some((self.base.as_deref()?, self.base_reason.as_deref()))
+    }
+
+    fn base(&self) -> &str {
+        self.base.as_deref().unwrap_or("")
     }
 
     /// The TF tree (for inspect and wrench frames).
@@ -173,9 +195,18 @@ impl Sources {
     /// Dynamic transforms (from `/tf`); `t_msg` is the message's time (used for
     /// transforms without a stamp).
     pub fn push_tf(&mut self, ts: &[Transform], t_msg: u64) -> Result<(), SourceError> {
+        let mut added = Vec::new();
         for t in ts {
             let time = t.stamp_ns.unwrap_or(t_msg);
-            if self.tree.add_dynamic(t, time) && self.is_driver(&t.child) {
+            if self.tree.add_dynamic(t, time) {
+                added.push((t.child.as_str(), time));
+            }
+        }
+        if self.base.is_none() {
+            self.choose_tf_base()?;
+        }
+        for (child, time) in added {
+            if self.is_driver(child) {
                 self.pending.push_back(time);
             }
         }
@@ -184,9 +215,29 @@ impl Sources {
         Ok(())
     }
 
+    /// Takes the base frame from the TF tree when the mapping names none
+    /// ([`body_frame`]); an error when the tree cannot tell.
+    fn choose_tf_base(&mut self) -> Result<(), SourceError> {
+        match body_frame(&self.tree, self.imu_frame.as_deref()) {
+            Ok((f, why)) => {
+                self.base_reason = Some(format!("from {}: {why}", self.topics.tf));
+                self.base = Some(f);
+                Ok(())
+            }
+            Err(c) if c.is_empty() => Ok(()),
+            Err(c) => Err(SourceError::Topic {
+                topic: self.topics.tf.clone(),
+                reason: format!(
+                    "cannot tell the base frame among the frames /tf moves: {}; set base_frame in [base_source]",
+                    c.join(", ")
+                ),
+            }),
+        }
+    }
+
     /// True when `frame` is the lowest frame of the base's chain with a dynamic edge.
     fn is_driver(&self, frame: &str) -> bool {
-        let mut cur = self.spec.base_frame.clone();
+        let mut cur = self.base().to_owned();
         for _ in 0..64 {
             if self.tree.is_dynamic_edge(&cur) {
                 return cur == frame;
@@ -202,13 +253,13 @@ impl Sources {
     fn world_frame(&self) -> String {
         self.world
             .clone()
-            .unwrap_or_else(|| self.tree.root(&self.spec.base_frame))
+            .unwrap_or_else(|| self.tree.root(self.base()))
     }
 
     fn resolve_pending(&mut self) -> Result<(), SourceError> {
         while let Some(&t) = self.pending.front() {
             let world = self.world_frame();
-            match self.tree.lookup(&world, &self.spec.base_frame, t) {
+            match self.tree.lookup(&world, self.base(), t) {
                 Ok(Lookup::Found(iso)) => {
                     self.pending.pop_front();
                     self.poses
@@ -218,14 +269,15 @@ impl Sources {
                 Ok(Lookup::Pending) => break,
                 Ok(Lookup::Before) => {
                     self.pending.pop_front();
-                    self.dropped += 1;
+                    self.drops.push((EventKind::BeforeTf, t));
                 }
                 Err(source) => {
                     if self.finished || self.pending.len() > MAX_PENDING {
                         return Err(SourceError::Tf {
                             what: format!(
                                 "base pose `{world}` -> `{}` from {}",
-                                self.spec.base_frame, self.topics.tf
+                                self.base(),
+                                self.topics.tf
                             ),
                             source: Box::new(source),
                         });
@@ -258,7 +310,7 @@ impl Sources {
             _ => {}
         }
         if self.poses.back().is_some_and(|(tb, _, _)| *tb >= t) {
-            self.dropped += 1;
+            self.drops.push((EventKind::Late, t));
             return Ok(());
         }
         self.poses.push_back((t, p.position, p.orientation));
@@ -274,16 +326,24 @@ impl Sources {
         frame_id: &str,
         tw: &StampedTwist,
     ) -> Result<(), SourceError> {
-        let world = if frame_id.is_empty() || frame_id == self.spec.base_frame {
+        let world = if frame_id.is_empty() || frame_id == self.base() {
             false
         } else if self.world.as_deref() == Some(frame_id) {
             true
+        } else if self.base.is_none() {
+            // The body frame by whatever name the twist gives it (REP 105: twist in the
+            // child frame).
+            self.base = Some(frame_id.to_owned());
+            self.base_reason = Some(format!(
+                "from {topic}: the twist's frame_id, not the pose's frame"
+            ));
+            false
         } else {
             return Err(SourceError::Topic {
                 topic: topic.into(),
                 reason: format!(
                     "twist in frame `{frame_id}` (header.frame_id), neither the base frame `{}` (REP 105: twist in the child frame) nor the world frame `{}`",
-                    self.spec.base_frame,
+                    self.base(),
                     self.world.as_deref().unwrap_or("?")
                 ),
             });
@@ -349,11 +409,12 @@ impl Sources {
         self.resolve_pending()?;
         if let Some(&t) = self.pending.front() {
             let world = self.world_frame();
-            if let Err(source) = self.tree.lookup(&world, &self.spec.base_frame, t) {
+            if let Err(source) = self.tree.lookup(&world, self.base(), t) {
                 return Err(SourceError::Tf {
                     what: format!(
                         "base pose `{world}` -> `{}` from {}",
-                        self.spec.base_frame, self.topics.tf
+                        self.base(),
+                        self.topics.tf
                     ),
                     source: Box::new(source),
                 });
@@ -361,6 +422,11 @@ impl Sources {
         }
         self.emit();
         Ok(())
+    }
+
+    /// The poses dropped since the last call: why, and when (ns, file clock).
+    pub fn take_drops(&mut self) -> Vec<(EventKind, u64)> {
+        std::mem::take(&mut self.drops)
     }
 
     /// The next base state, with its time.
@@ -412,7 +478,7 @@ impl Sources {
                 match self.rate_at(t) {
                     None => return,
                     Some(None) => {
-                        self.dropped += 1;
+                        self.drops.push((EventKind::NoRate, t));
                         self.next += 1;
                         continue;
                     }
@@ -421,6 +487,14 @@ impl Sources {
             } else {
                 None
             };
+            if differ && {
+                let (a, b) = self.gap_free(i);
+                b - a < 3
+            } {
+                self.drops.push((EventKind::Isolated, t));
+                self.next += 1;
+                continue;
+            }
             let (dv, dw) = if differ {
                 self.differentiate(i)
             } else {
@@ -476,8 +550,8 @@ impl Sources {
     /// tree cannot tell).
     fn imu_rotation(&self) -> UnitQuaternion<f64> {
         match &self.imu_frame {
-            Some(f) if *f != self.spec.base_frame => {
-                match self.tree.lookup(&self.spec.base_frame, f, 0) {
+            Some(f) if f != self.base() => {
+                match self.tree.lookup(self.base(), f, 0) {
                     Ok(Lookup::Found(i)) => i.rotation,
                     _ => UnitQuaternion::identity(),
                 }
@@ -486,11 +560,30 @@ impl Sources {
         }
     }
 
-    /// (linear velocity, base frame; body rate) at pose `i` by the stencil.
-    fn differentiate(&self, i: usize) -> (Vector3<f64>, Vector3<f64>) {
+    /// The poses around `i` not separated from it by a gap: `[a, b)`, where a gap is a
+    /// spacing over `GAP_PERIODS` times the shortest spacing near `i` (the aligner's rule,
+    /// docs/design.md section 17), so the stencil never straddles one.
+    fn gap_free(&self, i: usize) -> (usize, usize) {
         let n = self.poses.len();
-        let width = (2 * HALF + 1).min(n);
-        let lo = i.saturating_sub(HALF).min(n - width);
+        let (lo, hi) = (i.saturating_sub(2 * HALF), (i + 2 * HALF + 1).min(n));
+        let step = (lo + 1..hi)
+            .map(|k| self.poses[k].0 - self.poses[k - 1].0)
+            .filter(|d| *d > 0)
+            .min()
+            .unwrap_or(1);
+        let limit = step.saturating_mul(GAP_PERIODS);
+        let gap = |k: usize| self.poses[k].0 - self.poses[k - 1].0 > limit;
+        let a = (lo + 1..=i).rev().find(|&k| gap(k)).unwrap_or(lo);
+        let b = (i + 1..hi).find(|&k| gap(k)).unwrap_or(hi);
+        (a, b)
+    }
+
+    /// (linear velocity, base frame; body rate) at pose `i` by the stencil, over the
+    /// gap-free poses around it.
+    fn differentiate(&self, i: usize) -> (Vector3<f64>, Vector3<f64>) {
+        let (a, b) = self.gap_free(i);
+        let width = (2 * HALF + 1).min(b - a);
+        let lo = i.saturating_sub(HALF).max(a).min(b - width);
         let (t0, p0, q0) = self.poses[i];
         let x: Vec<f64> = (lo..lo + width)
             .map(|k| (self.poses[k].0 as i128 - t0 as i128) as f64 * 1e-9)
@@ -586,6 +679,37 @@ fn fornberg_d1(x: &[f64]) -> Vec<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A pose-only source over two stretches 1 s apart whose motions differ (as across a
+    /// lost chunk): the stencil stays on each side, so both velocities come out exact.
+    #[test]
+    fn stencil_does_not_straddle_a_gap() {
+        let spec = BaseSpec {
+            kind: BaseKind::PoseTwist,
+            pose: Some("/pose".into()),
+            ..Default::default()
+        };
+        let mut s = Sources::new(spec, SourceTopics::default(), &[]);
+        let v = |t: f64| if t < 0.5 { 1.0 } else { -2.0 };
+        let q = UnitQuaternion::identity();
+        for k in 0..60u64 {
+            let t = k as f64 * 0.01 + if k >= 30 { 1.0 } else { 0.0 };
+            let p = StampedPose {
+                position: Vector3::new(v(t) * t, 0.0, 0.0),
+                orientation: q,
+            };
+            s.push_pose("/pose", (t * 1e9).round() as u64, "world", &p)
+                .unwrap();
+        }
+        s.finish().unwrap();
+        let mut n = 0;
+        while let Some((t, b)) = s.pop() {
+            let want = v(t as f64 * 1e-9);
+            assert!((b.linear_velocity.x - want).abs() < 1e-6, "{t}: {b:?}");
+            n += 1;
+        }
+        assert_eq!(n, 60);
+    }
 
     #[test]
     fn stencil_is_exact_on_polynomials() {

@@ -61,7 +61,13 @@ pub fn report(file: &Path, options: &RunOptions, format: Format) -> anyhow::Resu
         eprintln!("warning: {w}");
     }
     match format {
-        Format::Json => println!("{}", serde_json::to_string_pretty(&json(&outcome))?),
+        Format::Json => {
+            let mut doc = json(&outcome);
+            if let Some(why) = error.as_ref().and_then(|e| e.no_windows()) {
+                doc["no_windows"] = serde_json::to_value(why)?;
+            }
+            println!("{}", serde_json::to_string_pretty(&doc)?)
+        }
         Format::Table => print!("{}", table(&outcome)),
     }
     if let Some(at) = outcome.stopped_at {

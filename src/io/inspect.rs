@@ -106,9 +106,24 @@ pub struct InspectReport {
     pub base_source: Option<BaseSpec>,
     /// Frame conventions checked: what each base-source topic's frames say (REP 105).
     pub frame_checks: Vec<String>,
+    /// The base (body) frame the run takes, and why (`None`: nothing in the file names it,
+    /// e.g. a pose alone). See docs/design.md section 18.
+    pub base_frame: Option<BodyFrame>,
     /// Static transforms seen (`parent -> child`).
     #[serde(skip)]
     pub static_tree: TfTree,
+    /// Every transform seen (`/tf` dynamic, `/tf_static` static), for the body frame.
+    #[serde(skip)]
+    pub tf_tree: TfTree,
+}
+
+/// The base (body) frame and where it comes from.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct BodyFrame {
+    /// Frame id.
+    pub frame: String,
+    /// Why this frame (the mapping, the Odometry child, the twist's frame, the TF tree).
+    pub reason: String,
 }
 
 #[derive(Default)]
@@ -201,8 +216,8 @@ pub fn inspect(path: impl AsRef<Path>, opts: &InspectOptions) -> Result<InspectR
         };
         match decoder.decode(&m.data) {
             Ok(d) => {
-                note_frames(r, &d, decoder.kind(), &mut out.static_tree);
-                if let Some(s) = d.stamp_ns() {
+                note_frames(r, &d, decoder.kind(), &mut out);
+                if let Some(s) = stamp_of(&d) {
                     let off = (m.log_time_ns as i128 - s as i128) as f64 * 1e-9;
                     let so = r.stamp_offset.get_or_insert(StampOffset {
                         mean_s: 0.0,
@@ -253,7 +268,12 @@ pub fn inspect(path: impl AsRef<Path>, opts: &InspectOptions) -> Result<InspectR
         out.channels.push(a.report);
     }
     out.channels.sort_by(|a, b| a.topic.cmp(&b.topic));
+    out.base_frame = body_frame(&out);
+    if let (Some(b), Some(f)) = (&mut out.base_source, &out.base_frame) {
+        b.base_frame = Some(f.frame.clone());
+    }
     out.frame_checks = frame_checks(&out);
+    out.warnings.extend(clock_warnings(&out));
     out.attachments = reader.summary_attachments();
     out.metadata = reader.summary_metadata();
     if out.attachments.is_empty() {
@@ -334,6 +354,13 @@ impl InspectReport {
                 serde_json::to_string(b).unwrap_or_default()
             );
         }
+        match &self.base_frame {
+            Some(f) => s += &format!("  base frame: `{}` ({})\n", f.frame, f.reason),
+            None if self.base_source.is_some() => {
+                s += "  base frame: none named in the file (not needed: nothing is given in it)\n"
+            }
+            None => {}
+        }
         for c in &self.frame_checks {
             s += &format!("  frames: {c}\n");
         }
@@ -350,8 +377,95 @@ impl InspectReport {
     }
 }
 
+/// The header stamp of a message: its header's, or for TF its first transform's.
+fn stamp_of(d: &Message) -> Option<u64> {
+    match d {
+        Message::Frames {
+            msg: FrameMessage::Transforms(ts),
+            stamp_ns: None,
+            ..
+        } => ts.iter().find_map(|t| t.stamp_ns),
+        _ => d.stamp_ns(),
+    }
+}
+
+/// The channel of `topic`, if read.
+fn channel<'a>(r: &'a InspectReport, topic: Option<&String>) -> Option<&'a ChannelReport> {
+    topic.and_then(|t| r.channels.iter().find(|c| c.topic == *t))
+}
+
+/// The base (body) frame the run takes (docs/design.md section 18): the mapping's, the
+/// Odometry's child frame, the twist's frame when it is not the pose's, the TF tree's
+/// ([`crate::io::tf::body_frame`]); `None` when nothing in the file names it.
+fn body_frame(r: &InspectReport) -> Option<BodyFrame> {
+    use crate::io::mapping::BaseKind;
+    let b = r.base_source.as_ref()?;
+    let found = |frame: &str, reason: String| {
+        Some(BodyFrame {
+            frame: frame.to_owned(),
+            reason,
+        })
+    };
+    if let Some(f) = &b.base_frame {
+        return found(f, "base_frame in the mapping".into());
+    }
+    match b.kind {
+        BaseKind::Odometry => {
+            let c = r.channels.iter().find(|c| c.role.as_deref() == Some("base"))?;
+            let (_, child) = c.frames.iter().find_map(|f| f.split_once("->"))?;
+            found(child, format!("the child_frame_id of the Odometry on {}", c.topic))
+        }
+        BaseKind::PoseTwist => {
+            let world = channel(r, b.pose.as_ref()).and_then(|c| c.frames.first());
+            let c = channel(r, b.twist.as_ref())?;
+            let f = c.frames.iter().find(|f| Some(*f) != world)?;
+            found(f, format!("the frame_id of the twist on {}, not the pose's frame", c.topic))
+        }
+        BaseKind::Tf => {
+            let imu = channel(r, b.imu.as_ref()).and_then(|c| c.frames.first());
+            let (f, why) = crate::io::tf::body_frame(&r.tf_tree, imu.map(String::as_str)).ok()?;
+            found(&f, format!("from the TF tree: {why}"))
+        }
+    }
+}
+
+/// One warning per role topic whose header clock is more than 1 s from the base's (the
+/// base-source topics included): one clock per file (docs/design.md section 17).
+fn clock_warnings(r: &InspectReport) -> Vec<String> {
+    let b = r.base_source.clone().unwrap_or_default();
+    let sourced = [&b.pose, &b.twist, &b.tf, &b.imu];
+    let timed: Vec<(&ChannelReport, f64)> = r
+        .channels
+        .iter()
+        .filter(|c| c.role.is_some() || sourced.iter().any(|t| t.as_ref() == Some(&c.topic)))
+        .filter_map(|c| Some((c, c.stamp_offset.as_ref()?.mean_s)))
+        .collect();
+    let reference = timed
+        .iter()
+        .find(|(c, _)| c.role.as_deref() == Some("base"))
+        .or_else(|| timed.first());
+    let Some((base, off)) = reference else {
+        return Vec::new();
+    };
+    timed
+        .iter()
+        .filter(|(_, o)| (o - off).abs() > 1.0)
+        .map(|(c, o)| {
+            format!(
+                "{}: header stamps on another clock than {}'s: log - stamp {:+.6} s against {:+.6} s ({:+.6} s apart); grapple uses one clock per file: set clock_offset_s = {:.6} for it in the mapping",
+                c.topic,
+                base.topic,
+                o,
+                off,
+                o - off,
+                off - o
+            )
+        })
+        .collect()
+}
+
 /// Records the frames a decoded message names (and static transforms into `tree`).
-fn note_frames(r: &mut ChannelReport, d: &Message, kind: MsgKind, tree: &mut TfTree) {
+fn note_frames(r: &mut ChannelReport, d: &Message, kind: MsgKind, out: &mut InspectReport) {
     let mut add = |f: String| {
         if !f.is_empty() && r.frames.len() < 16 && !r.frames.contains(&f) {
             r.frames.push(f);
@@ -375,7 +489,10 @@ fn note_frames(r: &mut ChannelReport, d: &Message, kind: MsgKind, tree: &mut TfT
                 for t in ts {
                     add(format!("{}->{}", t.parent, t.child));
                     if r.topic.contains("static") && kind == MsgKind::Tf {
-                        tree.add_static(t);
+                        out.static_tree.add_static(t);
+                        out.tf_tree.add_static(t);
+                    } else if !out.tf_tree.is_dynamic_edge(&t.child) {
+                        out.tf_tree.add_dynamic(t, 0);
                     }
                 }
             }
@@ -419,15 +536,16 @@ fn frame_checks(r: &InspectReport) -> Vec<String> {
             }
             match ch(&b.twist) {
                 Some(c) => {
-                    let ok = c.frames.iter().all(|f| *f == b.base_frame);
+                    let base = b.base_frame.as_deref().unwrap_or("?");
+                    let ok = c.frames.iter().all(|f| *f == base);
                     out.push(format!(
                         "{}: twist in {} ({})",
                         c.topic,
                         c.frames.join(" "),
                         if ok {
-                            format!("the base frame `{}`, REP 105", b.base_frame)
+                            format!("the base frame `{base}`, REP 105")
                         } else {
-                            format!("not the base frame `{}`: rotated if it is the world frame, else refused", b.base_frame)
+                            format!("not the base frame `{base}`: rotated if it is the world frame, else refused")
                         }
                     ));
                 }

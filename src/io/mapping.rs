@@ -38,7 +38,8 @@ pub struct TopicEntry {
     /// the frame the wrench is moved into (`align::sources`); otherwise informational.
     #[serde(default)]
     pub frame: Option<String>,
-    /// Expected `child_frame_id` (odometry only; informational).
+    /// Expected `child_frame_id` (odometry only): a message with another child frame is
+    /// an error naming the topic and both frames.
     #[serde(default)]
     pub child_frame: Option<String>,
     /// This topic's clock minus the common clock, s: corrected time = time - offset.
@@ -131,12 +132,26 @@ pub struct BaseSource {
     /// The world (inertial) frame: root of the TF chain (default: the base frame's root).
     #[serde(default)]
     pub world_frame: Option<String>,
-    /// The base frame (default `base_link`).
+    /// The base (body) frame. Default: what the file says (the twist's `frame_id` when it
+    /// is not the pose's frame, the lowest child of the dynamic TF edges), see
+    /// docs/design.md section 18.
     #[serde(default)]
     pub base_frame: Option<String>,
     /// Attitude source (tf only; default the TF chain).
     #[serde(default)]
     pub attitude: Option<AttitudeSource>,
+    /// The source topics' clock (pose, twist, TF with the stamps inside its transforms,
+    /// Imu) minus the common clock, s: corrected time = time - offset.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub clock_offset_s: f64,
+    /// Time source of the source topics, TF transforms included (default: the file-level
+    /// `timestamps`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub timestamps: Option<TimeSource>,
+}
+
+fn is_zero(x: &f64) -> bool {
+    *x == 0.0
 }
 
 /// Errors of mapping files and role resolution.
@@ -226,6 +241,8 @@ pub struct RoleTopic {
     pub joint_names: Option<Vec<String>>,
     /// Expected frame id, if given.
     pub frame: Option<String>,
+    /// Expected `child_frame_id` (Odometry), if given: checked per message.
+    pub child_frame: Option<String>,
 }
 
 /// The base-state source as resolved: which topics, which frames.
@@ -243,8 +260,8 @@ pub struct BaseSpec {
     pub imu: Option<String>,
     /// World frame (`None`: the root of the base frame's chain).
     pub world_frame: Option<String>,
-    /// Base frame.
-    pub base_frame: String,
+    /// Base (body) frame; `None`: taken from the file (docs/design.md section 18).
+    pub base_frame: Option<String>,
     /// Attitude source.
     pub attitude: AttitudeSource,
 }
@@ -384,7 +401,7 @@ pub fn resolve_base(
     let mut spec = BaseSpec {
         kind,
         world_frame: src.world_frame.clone(),
-        base_frame: src.base_frame.clone().unwrap_or_else(|| "base_link".into()),
+        base_frame: src.base_frame.clone(),
         attitude: src.attitude.unwrap_or_default(),
         ..Default::default()
     };
@@ -500,7 +517,7 @@ pub fn resolve(
             BaseKind::Tf => base.tf.clone(),
         };
         let topic = match entry {
-            _ if source_topic.is_some() => source_topic.unwrap_or_default(),
+            _ if source_topic.is_some() => source_topic.clone().unwrap_or_default(),
             Some(e) => {
                 if !channels.iter().any(|c| c.topic == e.topic) {
                     return Err(MappingError::NoSuchTopic {
@@ -534,17 +551,28 @@ pub fn resolve(
                     .clone()
             }
         };
+        // A sourced base (pose, TF) takes its clock from `[base_source]`.
+        let source = mapping
+            .and_then(|m| m.base_source.as_ref())
+            .filter(|_| source_topic.is_some());
+        let offset_s = match source {
+            Some(b) => b.clock_offset_s,
+            None => entry.map_or(0.0, |e| e.clock_offset_s),
+        };
+        let timestamps = match source {
+            Some(b) => b.timestamps,
+            None => entry.and_then(|e| e.timestamps),
+        };
         roles.insert(
             role,
             RoleTopic {
                 channel: Channel { role, truth },
                 topic,
-                clock_offset_ns: entry
-                    .map(|e| (e.clock_offset_s * 1e9).round() as i64)
-                    .unwrap_or(0),
-                timestamps: entry.and_then(|e| e.timestamps).unwrap_or(default_ts),
+                clock_offset_ns: (offset_s * 1e9).round() as i64,
+                timestamps: timestamps.unwrap_or(default_ts),
                 joint_names: entry.and_then(|e| e.names.clone()),
                 frame: entry.and_then(|e| e.frame.clone()),
+                child_frame: entry.and_then(|e| e.child_frame.clone()),
             },
         );
     }

@@ -1,7 +1,8 @@
 //! `grapple inspect --suggest-mapping`: a mapping file (TOML, [`Mapping`]) for a recording,
 //! written from what inspect found: the topic of each role, the frames the messages name,
-//! the joint order, the base-state source with its topics and frames. Passed back with
-//! `--mapping` it makes the same choices as the automatic resolution.
+//! the joint order, the base-state source with its topics and frames. Every frame it
+//! writes appears in the file (no default names). Passed back with `--mapping` it makes
+//! the same choices as the automatic resolution (docs/design.md section 18).
 
 use crate::io::inspect::InspectReport;
 use crate::io::mapping::{BaseKind, BaseSource, Mapping, TopicEntry};
@@ -33,7 +34,7 @@ pub fn suggest_mapping(report: &InspectReport, joint_order: Option<&[String]>) -
         }
     } else {
         let world = base.world_frame.clone().or_else(|| match base.kind {
-            BaseKind::Tf => Some(tf_root(report, &base.base_frame)),
+            BaseKind::Tf => base.base_frame.as_deref().map(|f| tf_root(report, f)),
             _ => base
                 .pose
                 .as_ref()
@@ -47,8 +48,10 @@ pub fn suggest_mapping(report: &InspectReport, joint_order: Option<&[String]>) -
             tf: base.tf.clone(),
             imu: base.imu.clone(),
             world_frame: world,
-            base_frame: Some(base.base_frame.clone()),
+            // Only a frame the file names (inspect's choice), never a default.
+            base_frame: base.base_frame.clone(),
             attitude: (base.kind == BaseKind::Tf).then_some(base.attitude),
+            ..Default::default()
         });
     }
     if let Some(c) = by_role("joints") {

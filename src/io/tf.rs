@@ -168,6 +168,15 @@ impl TfTree {
         moved.then_some(cur)
     }
 
+    /// The children of the dynamic edges (frames moved by `/tf`), in name order.
+    pub fn dynamic_children(&self) -> Vec<String> {
+        self.edges
+            .iter()
+            .filter(|(_, e)| e.dynamic)
+            .map(|(c, _)| c.clone())
+            .collect()
+    }
+
     /// True when `frame`'s own edge (to its parent) is dynamic.
     pub fn is_dynamic_edge(&self, frame: &str) -> bool {
         self.edges.get(frame).is_some_and(|e| e.dynamic)
@@ -265,6 +274,35 @@ impl TfTree {
     }
 }
 
+/// The body (base) frame a TF tree implies when no mapping names it, and why: among the
+/// children of the dynamic edges, the one an Imu frame hangs on by static edges (the Imu
+/// rides on the body), else `base_link` (REP 105), else the one whose name contains
+/// `base`, else the only one that moves nothing below it. `Err` lists the candidates when
+/// none of these decides (empty: no dynamic edge yet). See docs/design.md section 18.
+pub fn body_frame(tree: &TfTree, imu_frame: Option<&str>) -> Result<(String, String), Vec<String>> {
+    let cands = tree.dynamic_children();
+    let imu_top = imu_frame.map(|f| tree.static_top(f).unwrap_or_else(|| f.to_owned()));
+    if let Some(f) = imu_top.filter(|f| cands.contains(f)) {
+        let why = format!("the Imu's frame `{}` is fixed to it", imu_frame.unwrap_or(""));
+        return Ok((f, why));
+    }
+    if cands.iter().any(|c| c == "base_link") {
+        return Ok(("base_link".into(), "the REP 105 name among the TF children".into()));
+    }
+    let named: Vec<_> = cands.iter().filter(|c| c.contains("base")).collect();
+    if let [one] = named.as_slice() {
+        return Ok(((*one).clone(), "the one TF child named `base...`".into()));
+    }
+    let leaves: Vec<_> = cands
+        .iter()
+        .filter(|c| !cands.iter().any(|d| tree.parent(d).as_deref() == Some(c.as_str())))
+        .collect();
+    match leaves.as_slice() {
+        [one] => Ok(((*one).clone(), "the lowest frame the TF chain moves".into())),
+        _ => Err(cands),
+    }
+}
+
 fn interpolate(s: &VecDeque<(u64, Isometry3<f64>)>, t: u64) -> Lookup {
     let Some(first) = s.front() else {
         return Lookup::Pending;
@@ -322,5 +360,20 @@ mod tests {
         );
         let e = t.lookup("map", "camera", 15).unwrap_err().to_string();
         assert!(e.contains("`camera` never appears"), "{e}");
+    }
+
+    #[test]
+    fn body_frame_by_imu_name_or_lowest_moving_frame() {
+        let mut t = TfTree::default();
+        t.add_static(&tf("map", "odom", 1.0, 0.0));
+        t.add_dynamic(&tf("odom", "body", 2.0, 0.0), 10);
+        t.add_dynamic(&tf("body", "arm", 0.5, 0.0), 10);
+        t.add_static(&tf("body", "imu", 0.1, 0.0));
+        assert_eq!(body_frame(&t, Some("imu")).unwrap().0, "body");
+        // Without the Imu, the lowest moving frame.
+        assert_eq!(body_frame(&t, None).unwrap().0, "arm");
+        t.add_dynamic(&tf("odom", "spacecraft_base", 2.0, 0.0), 10);
+        assert_eq!(body_frame(&t, None).unwrap().0, "spacecraft_base");
+        assert!(body_frame(&TfTree::default(), None).unwrap_err().is_empty());
     }
 }

@@ -2,6 +2,7 @@
 //! where it is known, the topic and the time too.
 
 use super::Outcome;
+use super::diagnose::NoWindowReport;
 use crate::align::PipelineError;
 use crate::io::mapping::MappingError;
 use crate::io::mcap_read::ReadError;
@@ -141,11 +142,13 @@ pub enum RunError {
         /// What the data before the failure gave.
         partial: Box<Outcome>,
     },
-    /// Not one window could be formed in the span read.
+    /// Not one window could be formed in the span read: the causes, each naming a role,
+    /// its topic and the numbers (docs/design.md section 17).
     #[error(
-        "{}: no identification window could be formed{}",
+        "{}: no identification window could be formed{}: {}",
         file.display(),
-        span_text(*from, *to)
+        span_text(*from, *to),
+        why.causes.join("; ")
     )]
     NoWindows {
         /// The recording.
@@ -156,6 +159,8 @@ pub enum RunError {
         to: Option<f64>,
         /// The (windowless) results.
         partial: Box<Outcome>,
+        /// Why: every role's status and the causes.
+        why: Box<NoWindowReport>,
     },
 }
 
@@ -208,6 +213,14 @@ impl RunError {
     pub fn time(&self) -> Option<f64> {
         match self {
             RunError::Interrupted { time, .. } => *time,
+            _ => None,
+        }
+    }
+
+    /// Why no window could be formed, for a run that formed none.
+    pub fn no_windows(&self) -> Option<&NoWindowReport> {
+        match self {
+            RunError::NoWindows { why, .. } => Some(why),
             _ => None,
         }
     }

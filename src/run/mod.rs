@@ -10,11 +10,13 @@
 //! their order and so every result are the same as with `threads` 1, which runs both
 //! inline.
 
+mod diagnose;
 mod error;
 mod facts;
 mod progress;
 mod simulate;
 
+pub use diagnose::{NoWindowReport, RoleStatus};
 pub use error::RunError;
 pub use facts::{RecordingFacts, recording_facts};
 pub use progress::Progress;
@@ -351,11 +353,13 @@ pub fn identify_recording_with(
         });
     }
     if outcome.report.windows == 0 {
+        let why = diagnose::diagnose(&outcome.align, &outcome.topics, outcome.config.window.dt);
         return Err(RunError::NoWindows {
             file,
             from: options.from,
             to: options.to,
             partial: Box::new(outcome),
+            why: Box::new(why),
         });
     }
     Ok(outcome)
@@ -532,12 +536,34 @@ fn open_aligned(
         },
         mapping,
         joint_names: model.joint_names(),
+        fixed_frames: model_frames(model),
         ..Default::default()
     };
     crate::align::align_file(source, align).map_err(|error| RunError::Align {
         file: source.to_path_buf(),
         error: Box::new(error),
     })
+}
+
+/// The model's named frames (URDF fixed-joint links, sensor mounts) as fixed transforms
+/// `body <- frame`, so a wrench reported in one needs no `/tf_static` (docs/design.md
+/// section 18). Translation in m, in the body's frame (origin at its joint).
+fn model_frames(model: &RobotModel) -> Vec<crate::io::decode::Transform> {
+    use crate::model::FrameBody;
+    model
+        .frames
+        .iter()
+        .map(|f| crate::io::decode::Transform {
+            stamp_ns: None,
+            parent: match f.body {
+                FrameBody::Chain(i) => model.body(i).name.clone(),
+                FrameBody::Object => model.object.name.clone(),
+            },
+            child: f.name.clone(),
+            translation: f.placement.translation,
+            rotation: nalgebra::UnitQuaternion::from_rotation_matrix(&f.placement.rotation),
+        })
+        .collect()
 }
 
 /// The topic of each role, as the reader resolved them.

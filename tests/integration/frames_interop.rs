@@ -117,7 +117,7 @@ fn five_ways_align_like_odometry() {
 }
 
 /// Final estimates of `path` under `config`: per lane (method, estimator), the ten values.
-fn estimates(
+pub fn estimates(
     path: &Path,
     config: grapple::identify::IdentifyConfig,
     mapping: Option<PathBuf>,
@@ -156,7 +156,7 @@ fn estimates(
 
 /// The exact configuration of `identify_exact` (paper preset, batch LS, Simpson's rule)
 /// and the default `grapple` preset.
-fn configs() -> [(&'static str, grapple::identify::IdentifyConfig); 2] {
+pub fn configs() -> [(&'static str, grapple::identify::IdentifyConfig); 2] {
     use grapple::estimate::EstimatorKind;
     use grapple::identify::{IdentifyConfig, Preset};
     let mut exact = IdentifyConfig::preset(Preset::Paper);
@@ -170,7 +170,7 @@ fn configs() -> [(&'static str, grapple::identify::IdentifyConfig); 2] {
 
 /// Largest relative difference between two lanes' parameters (each relative to the
 /// largest magnitude of its group: mass, centroid, inertia).
-fn rel10(a: &[f64; 10], b: &[f64; 10]) -> f64 {
+pub fn rel10(a: &[f64; 10], b: &[f64; 10]) -> f64 {
     let groups: [&[usize]; 3] = [&[0], &[1, 2, 3], &[4, 5, 6, 7, 8, 9]];
     groups
         .iter()

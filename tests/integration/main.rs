@@ -10,6 +10,7 @@ mod align_decisions;
 mod align_interop;
 mod align_stamps;
 mod batch;
+mod frames_clocks;
 mod frames_interop;
 mod hostile;
 mod identify_cli;

@@ -9,18 +9,26 @@ Reads SOURCE.mcap (grapple simulate --noise none) with the official reader
 
 * odom.mcap        mcap-ros2-support: nav_msgs/Odometry, JointState, WrenchStamped (as is)
 * pose_twist.mcap  mcap-ros2-support: geometry_msgs/PoseStamped (world) + TwistStamped
-                   (base_link, REP 105)
+                   in the body frame (REP 105), named `base` (not base_link)
+* pose_only.mcap   mcap-ros2-support: geometry_msgs/PoseStamped alone (no child frame
+                   anywhere; both velocities differentiated)
 * tf_imu.mcap      mcap-ros2-support: /tf odom->base_link, /tf_static map->odom,
                    base_link->imu_link, wrist_link->ft_sensor; sensor_msgs/Imu in imu_link
                    (orientation_covariance[0] = -1, REP 145); the wrist wrench in ft_sensor
 * protobuf.mcap    mcap-protobuf-support: foxglove.PoseInFrame, foxglove.JointStates,
                    foxglove.FrameTransforms on /tf_static, user-defined
-                   grapple_user.TwistInFrame and grapple_user.WrenchInFrame (foxglove.Vector3
-                   fields); the wrist wrench in ft_sensor
+                   grapple_user.TwistInFrame (frame `body`) and grapple_user.WrenchInFrame
+                   (foxglove.Vector3 fields); the wrist wrench in ft_sensor
 * ros1.mcap        mcap-ros1-support: the ROS 1 nav_msgs/Odometry, JointState, WrenchStamped
 
-and the error cases: tf_missing.mcap (tf_imu without map->odom), frame_never.mcap (tf_imu
-without wrist_link->ft_sensor), proto_missing.mcap (the wrench schema without `torque`).
+each also as LAYOUT_zero.mcap (header stamps from 0, as simulation time) and
+LAYOUT_boot.mcap (from a device's boot, about 1e4 s), log times unchanged; and the error
+cases: tf_missing.mcap (tf_imu without map->odom), frame_never.mcap (tf_imu without
+wrist_link->ft_sensor), proto_missing.mcap (the wrench schema without `torque`),
+wrist_clock.mcap (odom with the wrist wrench's header clock from 0, the rest on the
+epoch), contact_short.mcap (odom with contact wrenches for the first 0.1 s only); and
+pose_twist_world.mcap (the twist in the pose's world frame), tf_imu_attitude.mcap (the
+Imu reporting its orientation, for attitude = "imu").
 Every file carries the source's attachments and metadata (model, scenario, truth).
 """
 import math
@@ -116,7 +124,27 @@ def stamp_ns(h):
     return h.stamp.sec * 1_000_000_000 + h.stamp.nanosec
 
 
+# Header clock: every header stamp written (messages, TF and /tf_static transforms) is the
+# source's stamp plus SHIFT ns; log times are never shifted. Set per file by `clock()`.
+SHIFT = 0
+
+
+def clock(data, name):
+    """Sets SHIFT for the header clock `name`: `epoch` (the source's stamps, as they are),
+    `zero` (the first stamp of the file is 0, as simulation time), `boot` (a device clock
+    counting from boot, about 1e4 s into its day)."""
+    global SHIFT
+    t0 = min(stamp_ns(m.header) for msgs in data.values() for _, _, m in msgs)
+    SHIFT = {"epoch": 0, "zero": -t0, "boot": -t0 + 10_034_567_891_234}[name]
+
+
+def hs(ns):
+    """A source stamp on the header clock, ns."""
+    return ns + SHIFT
+
+
 def ros2_stamp(ns):
+    ns = hs(ns)
     return {"sec": ns // 1_000_000_000, "nanosec": ns % 1_000_000_000}
 
 
@@ -253,13 +281,20 @@ def wrench_in_ft(w):
     return f_s, n_s
 
 
-def write_ros2(path, data, schemas, att, meta, kind, omit=()):
+def write_ros2(path, data, schemas, att, meta, kind, omit=(), wrist_clock=None, contact_until=None,
+               imu_orientation=False):
+    """`kind`: odom, pose_twist, pose_twist_world (the twist in the pose's frame),
+    pose_only or tf. `imu_orientation`: the Imu reports its orientation (REP 145). `omit`: static child frames left out.
+    `wrist_clock`: the wrist wrench's header clock when it differs from the file's (the
+    mixed-clock error case). `contact_until`: contact wrenches only this many ns from the
+    start (the short-role error case)."""
+    global SHIFT
     with open(path, "wb") as f:
         w = Ros2Writer(f)
         carry(w, att, meta)
         sch = {t: w.register_msgdef(*schemas[t]) for t in (JOINTS, WRIST, CONTACT, ODOM)}
         extra = {}
-        if kind == "pose_twist":
+        if kind in ("pose_twist", "pose_twist_world", "pose_only"):
             extra["pose"] = w.register_msgdef("geometry_msgs/msg/PoseStamped", POSE_STAMPED)
             extra["twist"] = w.register_msgdef("geometry_msgs/msg/TwistStamped", TWIST_STAMPED)
         if kind == "tf":
@@ -281,13 +316,28 @@ def write_ros2(path, data, schemas, att, meta, kind, omit=()):
                 events.append((log, topic, pub, m))
         events.sort(key=lambda e: (e[0], e[1]))
         for log, topic, pub, m in events:
-            if topic == ODOM and kind == "pose_twist":
+            if topic == CONTACT and contact_until is not None and log - events[0][0] > contact_until:
+                continue
+            if topic == ODOM and kind == "pose_twist_world":
+                ns = stamp_ns(m.header)
+                q = xyzw(m.pose.pose.orientation)
+                w.write_message("/spacecraft/pose", extra["pose"], {
+                    "header": ros2_header(ns, "world"),
+                    "pose": {"position": vec(xyz(m.pose.pose.position)), "orientation": quat(q)}}, log, pub)
+                w.write_message("/spacecraft/twist", extra["twist"], {
+                    "header": ros2_header(ns, "world"),
+                    "twist": {"linear": vec(rot(q, xyz(m.twist.twist.linear))),
+                              "angular": vec(rot(q, xyz(m.twist.twist.angular)))}}, log, pub)
+            elif topic == ODOM and kind in ("pose_twist", "pose_only"):
                 ns = stamp_ns(m.header)
                 w.write_message("/spacecraft/pose", extra["pose"], {
                     "header": ros2_header(ns, "world"),
                     "pose": {"position": vec(xyz(m.pose.pose.position)), "orientation": quat(xyzw(m.pose.pose.orientation))}}, log, pub)
+                if kind == "pose_only":
+                    continue
+                # The body frame by another name than base_link (the twist's frame_id).
                 w.write_message("/spacecraft/twist", extra["twist"], {
-                    "header": ros2_header(ns, "base_link"),
+                    "header": ros2_header(ns, "base"),
                     "twist": {"linear": vec(xyz(m.twist.twist.linear)), "angular": vec(xyz(m.twist.twist.angular))}}, log, pub)
             elif topic == ODOM and kind == "tf":
                 ns = stamp_ns(m.header)
@@ -297,10 +347,12 @@ def write_ros2(path, data, schemas, att, meta, kind, omit=()):
                     "header": ros2_header(ns, "odom"), "child_frame_id": "base_link",
                     "transform": {"translation": vec(p), "rotation": quat(q)}}]}, log, pub)
                 w_imu = rot(qconj(BASE_IMU[1]), xyz(m.twist.twist.angular))
+                # The Imu frame's orientation in the world (map): base attitude * base->imu.
+                q_imu = qmul(xyzw(m.pose.pose.orientation), BASE_IMU[1]) if imu_orientation else (0.0, 0.0, 0.0, 1.0)
                 w.write_message("/imu", extra["imu"], {
                     "header": ros2_header(ns, "imu_link"),
-                    "orientation": quat((0.0, 0.0, 0.0, 1.0)),
-                    "orientation_covariance": [-1.0] + [0.0] * 8,
+                    "orientation": quat(q_imu),
+                    "orientation_covariance": [0.0 if imu_orientation else -1.0] + [0.0] * 8,
                     "angular_velocity": vec(w_imu),
                     "angular_velocity_covariance": [0.0] * 9,
                     "linear_acceleration": vec((0.0, 0.0, 0.0)),
@@ -326,8 +378,13 @@ def write_ros2(path, data, schemas, att, meta, kind, omit=()):
                 if topic == WRIST and kind == "tf":
                     f_, n_ = wrench_in_ft(m.wrench)
                     frame = "ft_sensor"
+                keep = SHIFT
+                if topic == WRIST and wrist_clock is not None:
+                    clock(data, wrist_clock)
+                header = ros2_header(stamp_ns(m.header), frame)
+                SHIFT = keep
                 w.write_message(topic, sch[topic], {
-                    "header": ros2_header(stamp_ns(m.header), frame),
+                    "header": header,
                     "wrench": {"force": vec(f_), "torque": vec(n_)}}, log, pub)
         w.finish()
 
@@ -360,6 +417,7 @@ def user_types():
 
 
 def pts(ns):
+    ns = hs(ns)
     return timestamp_pb2.Timestamp(seconds=ns // 1_000_000_000, nanos=ns % 1_000_000_000)
 
 
@@ -390,7 +448,7 @@ def write_protobuf(path, data, att, meta, types, no_torque=False):
                     pose=PPose(position=pv(xyz(m.pose.pose.position)),
                                orientation=PQuaternion(x=o.x, y=o.y, z=o.z, w=o.w))), log, pub)
                 w.write_message("/spacecraft/twist", Twist(
-                    timestamp=pts(ns), frame_id="base_link", linear=pv(xyz(m.twist.twist.linear)),
+                    timestamp=pts(ns), frame_id="body", linear=pv(xyz(m.twist.twist.linear)),
                     angular=pv(xyz(m.twist.twist.angular))), log, pub)
             elif topic == JOINTS:
                 w.write_message(JOINTS, JointStates(timestamp=pts(ns), joints=[
@@ -487,7 +545,7 @@ def write_ros1(path, data, att, meta):
 
             def header(t, frame):
                 H = mods[t]["std_msgs/Header"]
-                return H(seq=seq, stamp=genpy.Time(ns // 1_000_000_000, ns % 1_000_000_000), frame_id=frame)
+                return H(seq=seq, stamp=genpy.Time(hs(ns) // 1_000_000_000, hs(ns) % 1_000_000_000), frame_id=frame)
 
             if topic == ODOM:
                 t = "nav_msgs/Odometry"
@@ -519,19 +577,43 @@ def write_ros1(path, data, att, meta):
         w.finish()
 
 
+LAYOUTS = ("odom", "pose_twist", "pose_only", "tf_imu", "protobuf", "ros1")
+CLOCKS = ("epoch", "zero", "boot")
+
+
+def write_layout(out, layout, data, schemas, att, meta, types):
+    if layout == "tf_imu":
+        write_ros2(out, data, schemas, att, meta, "tf")
+    elif layout == "protobuf":
+        write_protobuf(out, data, att, meta, types)
+    elif layout == "ros1":
+        write_ros1(out, data, att, meta)
+    else:
+        write_ros2(out, data, schemas, att, meta, layout)
+
+
 def main():
     src, out = sys.argv[1], Path(sys.argv[2])
     out.mkdir(parents=True, exist_ok=True)
     data, schemas, att, meta = read(src)
-    write_ros2(out / "odom.mcap", data, schemas, att, meta, "odom")
-    write_ros2(out / "pose_twist.mcap", data, schemas, att, meta, "pose_twist")
-    write_ros2(out / "tf_imu.mcap", data, schemas, att, meta, "tf")
+    types = user_types()
+    # Every layout under every header clock: LAYOUT.mcap (epoch, the source's stamps),
+    # LAYOUT_zero.mcap, LAYOUT_boot.mcap.
+    for c in CLOCKS:
+        clock(data, c)
+        suffix = "" if c == "epoch" else "_" + c
+        for layout in LAYOUTS:
+            write_layout(out / f"{layout}{suffix}.mcap", layout, data, schemas, att, meta, types)
+    clock(data, "epoch")
     write_ros2(out / "tf_missing.mcap", data, schemas, att, meta, "tf", omit=("odom",))
     write_ros2(out / "frame_never.mcap", data, schemas, att, meta, "tf", omit=("ft_sensor",))
-    types = user_types()
-    write_protobuf(out / "protobuf.mcap", data, att, meta, types)
     write_protobuf(out / "proto_missing.mcap", data, att, meta, types, no_torque=True)
-    write_ros1(out / "ros1.mcap", data, att, meta)
+    # A role on another clock (the wrist from zero, the rest on the epoch) and a role that
+    # stops before one window (contact wrenches for the first 0.1 s only).
+    write_ros2(out / "wrist_clock.mcap", data, schemas, att, meta, "odom", wrist_clock="zero")
+    write_ros2(out / "pose_twist_world.mcap", data, schemas, att, meta, "pose_twist_world")
+    write_ros2(out / "tf_imu_attitude.mcap", data, schemas, att, meta, "tf", imu_orientation=True)
+    write_ros2(out / "contact_short.mcap", data, schemas, att, meta, "odom", contact_until=100_000_000)
 
 
 if __name__ == "__main__":

@@ -7,6 +7,7 @@
 mod common;
 
 mod batch;
+mod frames_clocks;
 mod frames_interop;
 mod hostile;
 mod identify_cli;

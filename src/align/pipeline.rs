@@ -450,8 +450,7 @@ impl AlignedFile {
         let Some(Some(state)) = self.channels.get_mut(&id) else {
             return true;
         };
-        let offset =
-            (stamp as i128 - log as i128).clamp(i64::MIN as i128, i64::MAX as i128) as i64;
+        let offset = (stamp as i128 - log as i128).clamp(i64::MIN as i128, i64::MAX as i128) as i64;
         let reference = state.skew.reference().or_else(|| self.skew_all.reference());
         state.skew.observe(offset);
         match reference {

@@ -128,7 +128,9 @@ impl RoleCounts {
             self.run_start = Some(t);
         }
         let start = self.run_start.unwrap_or(t);
-        self.longest_run_s = self.longest_run_s.max(t.saturating_sub(start) as f64 * 1e-9);
+        self.longest_run_s = self
+            .longest_run_s
+            .max(t.saturating_sub(start) as f64 * 1e-9);
     }
 }
 

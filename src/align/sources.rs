@@ -550,12 +550,10 @@ impl Sources {
     /// tree cannot tell).
     fn imu_rotation(&self) -> UnitQuaternion<f64> {
         match &self.imu_frame {
-            Some(f) if f != self.base() => {
-                match self.tree.lookup(self.base(), f, 0) {
-                    Ok(Lookup::Found(i)) => i.rotation,
-                    _ => UnitQuaternion::identity(),
-                }
-            }
+            Some(f) if f != self.base() => match self.tree.lookup(self.base(), f, 0) {
+                Ok(Lookup::Found(i)) => i.rotation,
+                _ => UnitQuaternion::identity(),
+            },
             _ => UnitQuaternion::identity(),
         }
     }

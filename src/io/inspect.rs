@@ -411,15 +411,27 @@ fn body_frame(r: &InspectReport) -> Option<BodyFrame> {
     }
     match b.kind {
         BaseKind::Odometry => {
-            let c = r.channels.iter().find(|c| c.role.as_deref() == Some("base"))?;
+            let c = r
+                .channels
+                .iter()
+                .find(|c| c.role.as_deref() == Some("base"))?;
             let (_, child) = c.frames.iter().find_map(|f| f.split_once("->"))?;
-            found(child, format!("the child_frame_id of the Odometry on {}", c.topic))
+            found(
+                child,
+                format!("the child_frame_id of the Odometry on {}", c.topic),
+            )
         }
         BaseKind::PoseTwist => {
             let world = channel(r, b.pose.as_ref()).and_then(|c| c.frames.first());
             let c = channel(r, b.twist.as_ref())?;
             let f = c.frames.iter().find(|f| Some(*f) != world)?;
-            found(f, format!("the frame_id of the twist on {}, not the pose's frame", c.topic))
+            found(
+                f,
+                format!(
+                    "the frame_id of the twist on {}, not the pose's frame",
+                    c.topic
+                ),
+            )
         }
         BaseKind::Tf => {
             let imu = channel(r, b.imu.as_ref()).and_then(|c| c.frames.first());

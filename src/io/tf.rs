@@ -283,11 +283,17 @@ pub fn body_frame(tree: &TfTree, imu_frame: Option<&str>) -> Result<(String, Str
     let cands = tree.dynamic_children();
     let imu_top = imu_frame.map(|f| tree.static_top(f).unwrap_or_else(|| f.to_owned()));
     if let Some(f) = imu_top.filter(|f| cands.contains(f)) {
-        let why = format!("the Imu's frame `{}` is fixed to it", imu_frame.unwrap_or(""));
+        let why = format!(
+            "the Imu's frame `{}` is fixed to it",
+            imu_frame.unwrap_or("")
+        );
         return Ok((f, why));
     }
     if cands.iter().any(|c| c == "base_link") {
-        return Ok(("base_link".into(), "the REP 105 name among the TF children".into()));
+        return Ok((
+            "base_link".into(),
+            "the REP 105 name among the TF children".into(),
+        ));
     }
     let named: Vec<_> = cands.iter().filter(|c| c.contains("base")).collect();
     if let [one] = named.as_slice() {
@@ -295,7 +301,11 @@ pub fn body_frame(tree: &TfTree, imu_frame: Option<&str>) -> Result<(String, Str
     }
     let leaves: Vec<_> = cands
         .iter()
-        .filter(|c| !cands.iter().any(|d| tree.parent(d).as_deref() == Some(c.as_str())))
+        .filter(|c| {
+            !cands
+                .iter()
+                .any(|d| tree.parent(d).as_deref() == Some(c.as_str()))
+        })
         .collect();
     match leaves.as_slice() {
         [one] => Ok(((*one).clone(), "the lowest frame the TF chain moves".into())),

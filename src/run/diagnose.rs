@@ -113,7 +113,11 @@ fn clock_of(clocks: &[TopicClock], role: Role, topic: Option<&str>) -> Option<f6
 }
 
 fn head(s: &RoleStatus) -> String {
-    format!("role {} ({})", s.role, s.topic.as_deref().unwrap_or("no topic"))
+    format!(
+        "role {} ({})",
+        s.role,
+        s.topic.as_deref().unwrap_or("no topic")
+    )
 }
 
 fn range(s: &RoleStatus) -> String {
@@ -163,12 +167,23 @@ fn clock_causes(roles: &[RoleStatus]) -> (Vec<String>, Vec<&'static str>) {
 /// The first role (base, joints, wrist, contact) whose stretch shared with the others
 /// never reached the window length.
 fn short_cause(roles: &[RoleStatus], window_s: f64) -> Option<String> {
-    let start = roles.iter().filter_map(|s| s.range_s.map(|r| r.0)).fold(f64::MIN, f64::max);
-    let end = roles.iter().filter_map(|s| s.range_s.map(|r| r.1)).fold(f64::MAX, f64::min);
+    let start = roles
+        .iter()
+        .filter_map(|s| s.range_s.map(|r| r.0))
+        .fold(f64::MIN, f64::max);
+    let end = roles
+        .iter()
+        .filter_map(|s| s.range_s.map(|r| r.1))
+        .fold(f64::MAX, f64::min);
     let s = roles
         .iter()
         .find(|s| s.longest_run_s < window_s)
-        .or_else(|| roles.iter().find(|s| s.range_s.is_some_and(|(a, b)| a.max(start) + window_s > b.min(end))))?;
+        .or_else(|| {
+            roles.iter().find(|s| {
+                s.range_s
+                    .is_some_and(|(a, b)| a.max(start) + window_s > b.min(end))
+            })
+        })?;
     Some(format!(
         "{}: never reached the window length {window_s} s: {}, longest stretch without a gap {:.3} s, all roles together cover {:.3} s{}",
         head(s),

@@ -19,6 +19,7 @@
 
 mod attach;
 mod indexed;
+mod integrity;
 mod loss;
 mod scan;
 
@@ -207,7 +208,9 @@ pub struct McapReader {
     options: ReadOptions,
     summary: Option<indexed::SummaryData>,
     /// Why the summary was not used, when it fails its CRC.
-    summary_note: Option<String>,
+    summary_note: Option<indexed::SummaryNote>,
+    /// Damaged records outside chunks, found at open (see [`McapReader::damaged`]).
+    damaged: Vec<LostChunk>,
 }
 
 impl McapReader {
@@ -237,13 +240,69 @@ impl McapReader {
                 .ok()
                 .flatten()
         };
-        Ok(Self {
+        let mut reader = Self {
             path,
             file_len,
             options,
             summary,
             summary_note,
-        })
+            damaged: Vec::new(),
+        };
+        reader.check_outside_chunks(&mut file)?;
+        Ok(reader)
+    }
+
+    /// Finds the damaged records outside chunks (the summary when it fails its CRC, the
+    /// data section's records when it fails its DataEnd CRC) and drops the entries of a
+    /// damaged metadata record. Strict: the first one is an error.
+    fn check_outside_chunks(&mut self, file: &mut File) -> Result<(), ReadError> {
+        if let Some(n) = &self.summary_note {
+            self.damaged.push(LostChunk {
+                file: self.path.clone(),
+                record: "summary section".into(),
+                offset: n.offset,
+                length: n.length,
+                start_ns: 0,
+                end_ns: 0,
+                messages: Some(0),
+                reason: n.text.clone(),
+            });
+        }
+        let chunks: Vec<(u64, u64)> = self.summary.as_ref().map_or_else(Vec::new, |s| {
+            s.chunks
+                .iter()
+                .zip(&s.chunk_lengths)
+                .map(|(c, l)| (c.offset, *l))
+                .collect()
+        });
+        // An I/O error here leaves the check undone; reading reports it where it matters.
+        let found = integrity::damaged_records(file, &self.path, self.file_len, &chunks);
+        self.damaged.extend(found.unwrap_or_default());
+        if let Some(s) = &mut self.summary {
+            for (m, at) in s.metadata.iter_mut().zip(&s.metadata_offsets) {
+                if self.damaged.iter().any(|d| d.offset == *at) {
+                    m.entries.clear();
+                }
+            }
+        }
+        match self.damaged.first() {
+            Some(d) if self.options.strict => Err(ReadError::Corrupt {
+                file: self.path.clone(),
+                offset: d.offset,
+                detail: format!("{}: {}", d.record, d.reason),
+            }),
+            _ => Ok(()),
+        }
+    }
+
+    /// Damaged records outside chunks, each reported like a lost chunk (`messages` 0): a
+    /// summary section that fails its CRC, and, when the data section fails its DataEnd
+    /// CRC with every chunk CRC good, the record that holds the damage (by its own CRC, by
+    /// re-parsing, else the records with no check of their own). A damaged metadata
+    /// record's entries are not used (empty in [`McapReader::summary_metadata`] and
+    /// [`Messages::metadata`]).
+    pub fn damaged(&self) -> &[LostChunk] {
+        &self.damaged
     }
 
     /// The file's path.
@@ -326,8 +385,12 @@ impl McapReader {
                 self.options,
             )),
         };
-        if let (Some(note), Messages::Linear(m)) = (&self.summary_note, &mut messages) {
-            m.warnings.push(format!("{}: {note}", self.path.display()));
+        if let Messages::Linear(m) = &mut messages {
+            m.damaged_offsets = self.damaged.iter().map(|d| d.offset).collect();
+            if let Some(note) = &self.summary_note {
+                m.warnings
+                    .push(format!("{}: {}", self.path.display(), note.text));
+            }
         }
         Ok(messages)
     }

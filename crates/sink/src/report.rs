@@ -196,8 +196,9 @@ pub fn header_markdown(info: &RunInfo) -> String {
     s
 }
 
-/// The `## Data lost` section: one row per damaged chunk skipped (byte offset, log-time
-/// range in ns, messages lost, reason) and the truncation point; empty when nothing was.
+/// The `## Data lost` section: one row per damaged chunk skipped or damaged record outside
+/// chunks (record, byte offset, log-time range in ns, messages lost, reason) and the
+/// truncation point; empty when nothing was.
 pub fn data_lost_markdown(results: &RunResults) -> String {
     if results.lost.is_empty() && results.stopped_at.is_none() {
         return String::new();
@@ -206,13 +207,13 @@ pub fn data_lost_markdown(results: &RunResults) -> String {
         "\n## Data lost\n\nThe results cover the rest of the recording; each lost chunk is a gap on the aligned timeline.\n\n",
     );
     if !results.lost.is_empty() {
-        s += "| byte offset | bytes | first log time (ns) | last log time (ns) | messages lost | reason |\n|---|---|---|---|---|---|\n";
+        s += "| record | byte offset | bytes | first log time (ns) | last log time (ns) | messages lost | reason |\n|---|---|---|---|---|---|---|\n";
         for l in results.lost {
             let n = l.messages.map_or("unknown".to_string(), |n| n.to_string());
             let _ = writeln!(
                 s,
-                "| {} | {} | {} | {} | {n} | {} |",
-                l.offset, l.length, l.start_ns, l.end_ns, l.reason
+                "| {} | {} | {} | {} | {} | {n} | {} |",
+                l.record, l.offset, l.length, l.start_ns, l.end_ns, l.reason
             );
         }
     }

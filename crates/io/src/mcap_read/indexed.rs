@@ -24,9 +24,19 @@ pub(crate) struct SummaryData {
     pub attachments: Vec<AttachmentInfo>,
     pub attachment_records: Vec<(u64, u64)>,
     pub metadata: Vec<MetadataInfo>,
+    /// Byte offset of each metadata record of `metadata`.
+    pub metadata_offsets: Vec<u64>,
     /// The statistics record's `(message_start_time, message_end_time)`, ns, when the
     /// summary has one and it counts messages.
     pub message_span_ns: Option<(u64, u64)>,
+}
+
+/// A summary section that fails its CRC: why, where, and its length in bytes.
+#[derive(Debug, Clone)]
+pub(crate) struct SummaryNote {
+    pub text: String,
+    pub offset: u64,
+    pub length: u64,
 }
 
 /// Reads the footer and summary; `Ok(None)` when the file has no usable summary. A summary
@@ -34,7 +44,7 @@ pub(crate) struct SummaryData {
 pub(crate) fn read_summary(
     file: &mut File,
     file_len: u64,
-    note: &mut Option<String>,
+    note: &mut Option<SummaryNote>,
 ) -> std::io::Result<Option<SummaryData>> {
     if file_len < 8 + 8 + 37 {
         return Ok(None);
@@ -61,10 +71,14 @@ pub(crate) fn read_summary(
         h.update(&tail[..25]);
         let crc = h.finalize();
         if crc != footer.summary_crc {
-            *note = Some(format!(
-                "summary section at byte {} fails its CRC (stored {:08x}, computed {crc:08x}); read by a linear scan instead",
-                footer.summary_start, footer.summary_crc
-            ));
+            *note = Some(SummaryNote {
+                text: format!(
+                    "summary section at byte {} fails its CRC (stored {:08x}, computed {crc:08x}); read by a linear scan instead",
+                    footer.summary_start, footer.summary_crc
+                ),
+                offset: footer.summary_start,
+                length: footer_start - footer.summary_start,
+            });
             return Ok(None);
         }
     }
@@ -126,6 +140,7 @@ pub(crate) fn read_summary(
             }
         }
         out.metadata.push(MetadataInfo { name, entries });
+        out.metadata_offsets.push(offset);
     }
     chunks.sort_by_key(|(c, _, _)| (c.start_ns, c.offset));
     out.chunks = chunks.iter().map(|(c, _, _)| *c).collect();
@@ -237,6 +252,7 @@ impl IndexedMessages {
         let counted = index.map(|b| span(&index_entries(&b).1));
         self.lost.push(LostChunk {
             file: self.path.clone(),
+            record: "chunk".into(),
             offset: loc.offset,
             length: self.lengths[i],
             start_ns: counted.filter(|c| c.0 > 0).map_or(loc.start_ns, |c| c.1),

@@ -8,11 +8,15 @@ use mcap::records::{Record, op};
 use serde::Serialize;
 use std::path::PathBuf;
 
-/// A chunk, or a damaged stretch of the data section, whose messages were skipped.
+/// A chunk, or a damaged stretch of the data section, whose messages were skipped; or a
+/// damaged record outside chunks, whose contents were not used (`messages` is then 0).
 #[derive(Debug, Clone, PartialEq, Eq, Serialize)]
 pub struct LostChunk {
     /// The recording.
     pub file: PathBuf,
+    /// What was damaged: `chunk`, or the record outside chunks (`metadata record
+    /// \`grapple.scenario\``, `summary section`, ...).
+    pub record: String,
     /// Byte offset of the damaged record in the file.
     pub offset: u64,
     /// Bytes skipped: the chunk record, or the stretch up to the next valid record.
@@ -28,15 +32,16 @@ pub struct LostChunk {
 }
 
 impl std::fmt::Display for LostChunk {
-    /// One line: file, byte offset, log-time range, messages lost, reason.
+    /// One line: file, record, byte offset, log-time range, messages lost, reason.
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         let n = self
             .messages
             .map_or("an unknown number of".to_string(), |n| n.to_string());
         write!(
             f,
-            "{}: chunk at byte {} ({} bytes, log time {} .. {} ns) skipped, {n} messages lost: {}",
+            "{}: {} at byte {} ({} bytes, log time {} .. {} ns) skipped, {n} messages lost: {}",
             self.file.display(),
+            self.record,
             self.offset,
             self.length,
             self.start_ns,

@@ -251,6 +251,8 @@ pub struct LinearMessages {
     last_keys: Vec<(u16, u64)>,
     /// The previous record was damaged: the next header must look valid.
     after_damage: bool,
+    /// Byte offsets of the records found damaged at open, whose contents go unused.
+    pub(crate) damaged_offsets: Vec<u64>,
 }
 
 impl LinearMessages {
@@ -275,6 +277,7 @@ impl LinearMessages {
             counting: None,
             last_keys: Vec::new(),
             after_damage: false,
+            damaged_offsets: Vec::new(),
         }
     }
 
@@ -318,6 +321,7 @@ impl LinearMessages {
             }
             self.lost.push(LostChunk {
                 file: self.path.clone(),
+                record: "chunk".into(),
                 offset: start,
                 length: p as u64,
                 start_ns: first,
@@ -518,6 +522,7 @@ impl LinearMessages {
                         self.after_damage = true;
                         self.lost.push(LostChunk {
                             file: self.path.clone(),
+                            record: "chunk".into(),
                             offset: rec_start,
                             length: 9 + len,
                             start_ns: loc.start_ns,
@@ -566,7 +571,11 @@ impl LinearMessages {
                     }
                     Record::Metadata(m) => self.metadata.push(MetadataInfo {
                         name: m.name,
-                        entries: m.metadata,
+                        entries: if self.damaged_offsets.contains(&rec_start) {
+                            BTreeMap::new()
+                        } else {
+                            m.metadata
+                        },
                     }),
                     rec if self.reg.absorb(&rec) => self.sync_channels(),
                     rec => match self.reg.message(rec) {

@@ -7,5 +7,6 @@ mod align_decisions;
 mod align_interop;
 mod align_stamps;
 mod interop_mcap;
+mod reader_damage;
 mod reader_inspect;
 mod reader_truncation;

@@ -2,7 +2,7 @@
 //! the scenario metadata, the true object parameters and the time it spans.
 
 use super::RunError;
-use grapple_io::mcap_read::{McapReader, ReadOptions};
+use grapple_io::mcap_read::{LostChunk, McapReader, ReadOptions};
 use grapple_io::topics::{SCENARIO_METADATA_NAME, default_topic};
 use grapple_physics::model::{RobotModel, from_toml_str};
 use grapple_physics::telemetry::{Channel, InertialParameters, Payload, Role};
@@ -24,6 +24,9 @@ pub struct RecordingFacts {
     /// Log time of the first and last message, ns since the Unix epoch, from the summary;
     /// `None` for a file without one.
     pub span_ns: Option<(u64, u64)>,
+    /// Damaged records outside chunks (the metadata record, the summary, ...), reported
+    /// like lost chunks; their contents are not used ([`McapReader::damaged`]).
+    pub damaged: Vec<LostChunk>,
 }
 
 impl RecordingFacts {
@@ -78,6 +81,7 @@ pub fn recording_facts(path: &Path, strict: bool) -> Result<RecordingFacts, RunE
         scenario,
         truth: truth(&reader).map_err(read)?,
         span_ns: reader.message_span_ns(),
+        damaged: reader.damaged().to_vec(),
     })
 }
 

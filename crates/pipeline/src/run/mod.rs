@@ -198,6 +198,7 @@ pub fn identify_recording_with(
     let (model, model_warnings) = analysis_model(source, options, &facts)?;
     let (config, config_name) = resolve_config(source, options)?;
     let mut samples = open_aligned(source, options, &model)?;
+    let facts_damaged = facts.damaged.clone();
     let info = RunInfo {
         scenario: facts.scenario.clone(),
         truth: facts.truth,
@@ -236,7 +237,7 @@ pub fn identify_recording_with(
         align: samples.report().clone(),
         topics: role_topics(&samples),
         stopped_at: samples.stopped_at(),
-        lost: samples.lost().to_vec(),
+        lost: all_lost(&facts_damaged, samples.lost()),
         warnings: Vec::new(),
     };
     let mut warnings = model_warnings;
@@ -441,6 +442,17 @@ fn open_aligned(
 }
 
 /// The topic of each role, as the reader resolved them.
+/// The damaged records outside chunks found at open, then the chunks the reader skipped
+/// (a record both found is listed once, as the reader's).
+fn all_lost(damaged: &[LostChunk], read: &[LostChunk]) -> Vec<LostChunk> {
+    damaged
+        .iter()
+        .filter(|d| !read.iter().any(|l| l.offset == d.offset))
+        .chain(read)
+        .cloned()
+        .collect()
+}
+
 fn role_topics(samples: &AlignedFile) -> BTreeMap<String, String> {
     samples
         .roles()

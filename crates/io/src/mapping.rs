@@ -193,6 +193,20 @@ pub enum MappingError {
         /// The recording's topics with their types.
         available: String,
     },
+    /// Every topic that could play the role already plays another one.
+    #[error(
+        "role {role}: no topic of type {schema} is left for it ({taken}: taken by other roles); topics: {available}"
+    )]
+    Taken {
+        /// Role name.
+        role: &'static str,
+        /// Schema the role needs.
+        schema: &'static str,
+        /// The candidate topics, all taken by other roles.
+        taken: String,
+        /// The recording's topics with their types.
+        available: String,
+    },
     /// Several topics could play the role.
     #[error("role {role}: ambiguous, candidates: {candidates}; name one in a mapping file")]
     Ambiguous {
@@ -539,9 +553,18 @@ pub fn resolve(
                 }
                 // Topics already taken by mapped roles are not candidates.
                 let free: Vec<_> = cands
-                    .into_iter()
+                    .iter()
+                    .copied()
                     .filter(|c| !roles.values().any(|r: &RoleTopic| r.topic == c.topic))
                     .collect();
+                if free.is_empty() {
+                    return Err(MappingError::Taken {
+                        role: role.name(),
+                        schema: topics::schema_name(role),
+                        taken: listing(&cands),
+                        available: listing(channels),
+                    });
+                }
                 pick(&free, role, truth)
                     .map_err(|c| MappingError::Ambiguous {
                         role: role.name(),
@@ -604,4 +627,42 @@ pub fn guess_roles(
         }
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{MappingError, resolve};
+    use crate::mcap_read::ChannelInfo;
+
+    fn channel(id: u16, topic: &str, schema: &str) -> ChannelInfo {
+        ChannelInfo {
+            id,
+            topic: topic.into(),
+            message_encoding: "cdr".into(),
+            schema_name: schema.into(),
+            schema_encoding: "ros2msg".into(),
+            schema_data: Vec::new().into(),
+            metadata: Default::default(),
+        }
+    }
+
+    /// A recording without the contact topic: its one wrench topic is the wrist's, so the
+    /// contact role is missing (named with the topic taken), not "ambiguous".
+    #[test]
+    fn a_role_whose_only_candidate_is_taken_is_missing_not_ambiguous() {
+        let chans = [
+            channel(1, "/spacecraft/odom", "nav_msgs/msg/Odometry"),
+            channel(2, "/joint_states", "sensor_msgs/msg/JointState"),
+            channel(3, "/wrist/wrench", "geometry_msgs/msg/WrenchStamped"),
+        ];
+        let refs: Vec<&ChannelInfo> = chans.iter().collect();
+        let e = resolve(&refs, None, false).expect_err("the contact role is missing");
+        let text = e.to_string();
+        let MappingError::Taken { role, .. } = e else {
+            panic!("expected a taken role, got: {text}");
+        };
+        assert_eq!(role, "contact");
+        assert!(text.contains("/wrist/wrench"), "{text}");
+        assert!(!text.contains("ambiguous"), "{text}");
+    }
 }

@@ -173,8 +173,7 @@ fn inspect_names_the_body_frame_and_the_clocks() {
 /// `--json` reasons.
 fn no_windows(file: &Path) -> (String, serde_json::Value) {
     let e = identify_recording(file, &RunOptions::default())
-        .err()
-        .expect("identified")
+        .expect_err("identified")
         .to_string();
     assert!(!e.contains('\n'), "not one line: {e}");
     eprintln!("{e}");
@@ -258,8 +257,7 @@ fn an_odometry_child_frame_other_than_the_mapping_s_is_an_error() {
     let Some(dir) = files() else { return };
     let map = "[base]\ntopic = \"/spacecraft/odom\"\nchild_frame = \"body\"\n";
     let e = run(&dir.join("odom.mcap"), Some(mapping(dir, "child", map)))
-        .err()
-        .expect("identified")
+        .expect_err("identified")
         .to_string();
     assert!(!e.contains('\n'), "{e}");
     assert!(

@@ -18,6 +18,7 @@
 //! file order (the aligner re-sorts within a bounded window). See docs/design.md section 6.
 
 mod attach;
+mod chunk;
 mod indexed;
 mod loss;
 mod scan;

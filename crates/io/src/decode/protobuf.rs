@@ -214,113 +214,40 @@ impl ProtoDecoder {
         let r = Reader { schema };
         let stamp = r.stamp(&m)?;
         let frame_id = r.string(&m, "frame_id");
+        let frames = |msg, frame_id| Message::Frames {
+            msg,
+            stamp_ns: stamp,
+            frame_id,
+        };
         Ok(match self.kind {
             MsgKind::Pose => {
                 let pose = r.msg(&m, "pose")?;
-                let p = StampedPose {
-                    position: r.vec3(&pose, "position")?,
-                    orientation: r.quat(&pose, "orientation")?,
-                };
-                Message::Frames {
-                    msg: FrameMessage::Pose(p),
-                    stamp_ns: stamp,
+                frames(
+                    FrameMessage::Pose(StampedPose {
+                        position: r.vec3(&pose, "position")?,
+                        orientation: r.quat(&pose, "orientation")?,
+                    }),
                     frame_id,
-                }
+                )
             }
-            MsgKind::Twist => Message::Frames {
-                msg: FrameMessage::Twist(StampedTwist {
+            MsgKind::Twist => frames(
+                FrameMessage::Twist(StampedTwist {
                     linear: r.vec3(&m, "linear")?,
                     angular: r.vec3(&m, "angular")?,
                 }),
-                stamp_ns: stamp,
                 frame_id,
-            },
-            MsgKind::Tf => {
-                let one = |t: &DynamicMessage| -> Result<Transform, ProtoError> {
-                    Ok(Transform {
-                        stamp_ns: r.stamp(t)?,
-                        parent: r.string(t, "parent_frame_id"),
-                        child: r.string(t, "child_frame_id"),
-                        translation: r.vec3(t, "translation")?,
-                        rotation: r.quat(t, "rotation")?,
-                    })
-                };
-                let list = if self.desc.get_field_by_name("transforms").is_some() {
-                    let v = m.get_field_by_name("transforms");
-                    let items = v.as_deref().and_then(Value::as_list).unwrap_or(&[]);
-                    items
-                        .iter()
-                        .filter_map(Value::as_message)
-                        .map(one)
-                        .collect::<Result<Vec<_>, _>>()?
-                } else {
-                    vec![one(&m)?]
-                };
-                let first = list.first().and_then(|t| t.stamp_ns);
-                Message::Frames {
-                    msg: FrameMessage::Transforms(list),
-                    stamp_ns: first,
-                    frame_id: String::new(),
-                }
-            }
-            MsgKind::Wrench => Message::Telemetry(Decoded {
-                payload: Payload::Wrench(Wrench {
-                    force: r.vec3(&m, "force")?,
-                    torque: r.vec3(&m, "torque")?,
-                }),
-                stamp_ns: stamp,
-                frame_id: Some(frame_id),
-                child_frame_id: None,
-            }),
-            _ if self.desc.get_field_by_name("joints").is_some() => {
-                // foxglove.JointStates: one message per joint.
-                let v = m.get_field_by_name("joints");
-                let items = v.as_deref().and_then(Value::as_list).unwrap_or(&[]);
-                let (mut names, mut position, mut velocity) = (Vec::new(), Vec::new(), Vec::new());
-                for j in items.iter().filter_map(Value::as_message) {
-                    names.push(r.string(j, "name"));
-                    position.push(r.f64(j, "position")?);
-                    velocity.push(r.f64(j, "velocity")?);
-                }
-                Message::Telemetry(Decoded {
-                    payload: Payload::Joints(JointState {
-                        names,
-                        position: DVector::from_vec(position),
-                        velocity: DVector::from_vec(velocity),
+            ),
+            MsgKind::Tf => self.transforms(&r, &m)?,
+            kind => {
+                let payload = match kind {
+                    MsgKind::Wrench => Payload::Wrench(Wrench {
+                        force: r.vec3(&m, "force")?,
+                        torque: r.vec3(&m, "torque")?,
                     }),
-                    stamp_ns: stamp,
-                    frame_id: Some(frame_id),
-                    child_frame_id: None,
-                })
-            }
-            _ => {
-                let names: Vec<String> = m
-                    .get_field_by_name("name")
-                    .as_deref()
-                    .and_then(Value::as_list)
-                    .unwrap_or(&[])
-                    .iter()
-                    .map(|v| v.as_str().unwrap_or_default().to_owned())
-                    .collect();
-                let position = r.f64s(&m, "position")?;
-                let velocity = r.f64s(&m, "velocity")?;
-                if position.len() != names.len() || velocity.len() != names.len() {
-                    return Err(ProtoError::Decode {
-                        schema: schema.into(),
-                        reason: format!(
-                            "field `position`/`velocity` has {}/{} entries for {} names",
-                            position.len(),
-                            velocity.len(),
-                            names.len()
-                        ),
-                    });
-                }
+                    _ => Payload::Joints(self.joint_state(&r, &m)?),
+                };
                 Message::Telemetry(Decoded {
-                    payload: Payload::Joints(JointState {
-                        names,
-                        position: DVector::from_vec(position),
-                        velocity: DVector::from_vec(velocity),
-                    }),
+                    payload,
                     stamp_ns: stamp,
                     frame_id: Some(frame_id),
                     child_frame_id: None,
@@ -328,7 +255,56 @@ impl ProtoDecoder {
             }
         })
     }
+
+    /// The transforms of a `foxglove.FrameTransforms` (its `transforms`) or of one
+    /// `foxglove.FrameTransform`, stamped by the first one's stamp.
+    fn transforms(&self, r: &Reader<'_>, m: &DynamicMessage) -> Result<Message, ProtoError> {
+        let one = |t: &DynamicMessage| -> Result<Transform, ProtoError> {
+            Ok(Transform {
+                stamp_ns: r.stamp(t)?,
+                parent: r.string(t, "parent_frame_id"),
+                child: r.string(t, "child_frame_id"),
+                translation: r.vec3(t, "translation")?,
+                rotation: r.quat(t, "rotation")?,
+            })
+        };
+        let list = if self.desc.get_field_by_name("transforms").is_some() {
+            let v = m.get_field_by_name("transforms");
+            let items = v.as_deref().and_then(Value::as_list).unwrap_or(&[]);
+            items
+                .iter()
+                .filter_map(Value::as_message)
+                .map(one)
+                .collect::<Result<Vec<_>, _>>()?
+        } else {
+            vec![one(m)?]
+        };
+        let first = list.first().and_then(|t| t.stamp_ns);
+        Ok(Message::Frames {
+            msg: FrameMessage::Transforms(list),
+            stamp_ns: first,
+            frame_id: String::new(),
+        })
+    }
+
+    /// The joint state of a `foxglove.JointStates` (one message per joint) or of a message
+    /// with `name`, `position` and `velocity` arrays.
+    fn joint_state(&self, r: &Reader<'_>, m: &DynamicMessage) -> Result<JointState, ProtoError> {
+        let (names, position, velocity) = if self.desc.get_field_by_name("joints").is_some() {
+            r.joints_per_message(m)?
+        } else {
+            r.joints_as_arrays(m)?
+        };
+        Ok(JointState {
+            names,
+            position: DVector::from_vec(position),
+            velocity: DVector::from_vec(velocity),
+        })
+    }
 }
+
+/// Joint names, positions and velocities, in the same order.
+type Joints = (Vec<String>, Vec<f64>, Vec<f64>);
 
 struct Reader<'a> {
     schema: &'a str,
@@ -406,6 +382,45 @@ impl Reader<'_> {
             .and_then(Value::as_str)
             .unwrap_or_default()
             .to_owned()
+    }
+
+    /// `joints[]`, each with `name`, `position` and `velocity` (`foxglove.JointStates`).
+    fn joints_per_message(&self, m: &DynamicMessage) -> Result<Joints, ProtoError> {
+        let v = m.get_field_by_name("joints");
+        let items = v.as_deref().and_then(Value::as_list).unwrap_or(&[]);
+        let (mut names, mut position, mut velocity) = (Vec::new(), Vec::new(), Vec::new());
+        for j in items.iter().filter_map(Value::as_message) {
+            names.push(self.string(j, "name"));
+            position.push(self.f64(j, "position")?);
+            velocity.push(self.f64(j, "velocity")?);
+        }
+        Ok((names, position, velocity))
+    }
+
+    /// The arrays `name`, `position` and `velocity`, which must have one entry per name.
+    fn joints_as_arrays(&self, m: &DynamicMessage) -> Result<Joints, ProtoError> {
+        let names: Vec<String> = m
+            .get_field_by_name("name")
+            .as_deref()
+            .and_then(Value::as_list)
+            .unwrap_or(&[])
+            .iter()
+            .map(|v| v.as_str().unwrap_or_default().to_owned())
+            .collect();
+        let position = self.f64s(m, "position")?;
+        let velocity = self.f64s(m, "velocity")?;
+        if position.len() != names.len() || velocity.len() != names.len() {
+            return Err(ProtoError::Decode {
+                schema: self.schema.into(),
+                reason: format!(
+                    "field `position`/`velocity` has {}/{} entries for {} names",
+                    position.len(),
+                    velocity.len(),
+                    names.len()
+                ),
+            });
+        }
+        Ok((names, position, velocity))
     }
 
     /// `timestamp` (`google.protobuf.Timestamp`), `None` when absent or zero.

@@ -144,172 +144,208 @@ impl Cursor<'_> {
 
 /// Decodes ROS 1 bytes of a message of `kind`.
 pub fn decode(kind: MsgKind, data: &[u8]) -> Result<Message, Ros1Error> {
-    let schema = kind.ros_name();
     let mut c = Cursor {
         data,
         at: 0,
-        schema,
+        schema: kind.ros_name(),
     };
-    let telemetry = |payload, (stamp_ns, frame): (Option<u64>, String), child| {
-        Message::Telemetry(Decoded {
-            payload,
-            stamp_ns,
-            frame_id: Some(frame),
-            child_frame_id: child,
-        })
-    };
-    let frames = |msg, (stamp_ns, frame_id): (Option<u64>, String)| Message::Frames {
+    match kind {
+        MsgKind::Odometry => odometry(&mut c),
+        MsgKind::JointState => joint_state(&mut c),
+        MsgKind::Wrench => wrench(&mut c),
+        MsgKind::Inertia => inertia(&mut c),
+        MsgKind::Pose => pose(&mut c),
+        MsgKind::Twist => twist(&mut c),
+        MsgKind::Tf => transforms(&mut c),
+        MsgKind::Imu => imu(&mut c),
+    }
+}
+
+/// A telemetry message with the header `(stamp, frame)` read before its payload.
+fn telemetry(
+    payload: Payload,
+    (stamp_ns, frame): (Option<u64>, String),
+    child: Option<String>,
+) -> Message {
+    Message::Telemetry(Decoded {
+        payload,
+        stamp_ns,
+        frame_id: Some(frame),
+        child_frame_id: child,
+    })
+}
+
+/// A frame message with the header `(stamp, frame)` read before it.
+fn frames(msg: FrameMessage, (stamp_ns, frame_id): (Option<u64>, String)) -> Message {
+    Message::Frames {
         msg,
         stamp_ns,
         frame_id,
+    }
+}
+
+/// `nav_msgs/Odometry`: pose in the header frame, twist in the child frame (covariances
+/// skipped).
+fn odometry(c: &mut Cursor<'_>) -> Result<Message, Ros1Error> {
+    let h = c.header()?;
+    let child = c.string("child_frame_id")?;
+    let position = c.vec3("pose.pose.position")?;
+    let orientation = c.quat("pose.pose.orientation")?;
+    c.skip_f64s(36, "pose.covariance")?;
+    let linear_velocity = c.vec3("twist.twist.linear")?;
+    let angular_velocity = c.vec3("twist.twist.angular")?;
+    c.skip_f64s(36, "twist.covariance")?;
+    let b = BaseState {
+        position,
+        orientation,
+        linear_velocity,
+        angular_velocity,
     };
-    Ok(match kind {
-        MsgKind::Odometry => {
-            let h = c.header()?;
-            let child = c.string("child_frame_id")?;
-            let position = c.vec3("pose.pose.position")?;
-            let orientation = c.quat("pose.pose.orientation")?;
-            c.skip_f64s(36, "pose.covariance")?;
-            let linear_velocity = c.vec3("twist.twist.linear")?;
-            let angular_velocity = c.vec3("twist.twist.angular")?;
-            c.skip_f64s(36, "twist.covariance")?;
-            let b = BaseState {
-                position,
-                orientation,
-                linear_velocity,
-                angular_velocity,
-            };
-            telemetry(Payload::Base(b), h, Some(child))
+    Ok(telemetry(Payload::Base(b), h, Some(child)))
+}
+
+/// `sensor_msgs/JointState`: names, positions and velocities of as many joints (efforts
+/// are not read).
+fn joint_state(c: &mut Cursor<'_>) -> Result<Message, Ros1Error> {
+    let h = c.header()?;
+    let n = c.u32("name")? as usize;
+    if n > c.data.len() / 4 {
+        return Err(Ros1Error::Short {
+            schema: c.schema,
+            field: "name",
+            at: c.at,
+        });
+    }
+    let names = (0..n)
+        .map(|_| c.string("name"))
+        .collect::<Result<Vec<_>, _>>()?;
+    let position = c.f64_seq("position")?;
+    let velocity = c.f64_seq("velocity")?;
+    for (field, len) in [("position", position.len()), ("velocity", velocity.len())] {
+        if len != names.len() {
+            return Err(Ros1Error::Field {
+                schema: c.schema,
+                field,
+                reason: format!("has {len} entries for {} joint names", names.len()),
+            });
         }
-        MsgKind::JointState => {
-            let h = c.header()?;
-            let n = c.u32("name")? as usize;
-            if n > data.len() / 4 {
-                return Err(Ros1Error::Short {
-                    schema,
-                    field: "name",
-                    at: c.at,
-                });
-            }
-            let names = (0..n)
-                .map(|_| c.string("name"))
-                .collect::<Result<Vec<_>, _>>()?;
-            let position = c.f64_seq("position")?;
-            let velocity = c.f64_seq("velocity")?;
-            for (field, len) in [("position", position.len()), ("velocity", velocity.len())] {
-                if len != names.len() {
-                    return Err(Ros1Error::Field {
-                        schema,
-                        field,
-                        reason: format!("has {len} entries for {} joint names", names.len()),
-                    });
-                }
-            }
-            let j = JointState {
-                names,
-                position: DVector::from_vec(position),
-                velocity: DVector::from_vec(velocity),
-            };
-            telemetry(Payload::Joints(j), h, None)
-        }
-        MsgKind::Wrench => {
-            let h = c.header()?;
-            let w = Wrench {
-                force: c.vec3("wrench.force")?,
-                torque: c.vec3("wrench.torque")?,
-            };
-            telemetry(Payload::Wrench(w), h, None)
-        }
-        MsgKind::Inertia => {
-            let m = c.f64("m")?;
-            let com = c.vec3("com")?;
-            let mut i = [0.0; 6];
-            for v in &mut i {
-                *v = c.f64("ixx..izz")?;
-            }
-            let [ixx, ixy, ixz, iyy, iyz, izz] = i;
-            Message::Telemetry(Decoded {
-                payload: Payload::Inertia(InertialParameters {
-                    mass: m,
-                    com,
-                    inertia: Matrix3::new(ixx, ixy, ixz, ixy, iyy, iyz, ixz, iyz, izz),
-                }),
-                stamp_ns: None,
-                frame_id: None,
-                child_frame_id: None,
-            })
-        }
-        MsgKind::Pose => {
-            let h = c.header()?;
-            let p = StampedPose {
-                position: c.vec3("pose.position")?,
-                orientation: c.quat("pose.orientation")?,
-            };
-            frames(FrameMessage::Pose(p), h)
-        }
-        MsgKind::Twist => {
-            let h = c.header()?;
-            let t = StampedTwist {
-                linear: c.vec3("twist.linear")?,
-                angular: c.vec3("twist.angular")?,
-            };
-            frames(FrameMessage::Twist(t), h)
-        }
-        MsgKind::Tf => {
-            let n = c.u32("transforms")? as usize;
-            if n > data.len() / 16 {
-                return Err(Ros1Error::Short {
-                    schema,
-                    field: "transforms",
-                    at: c.at,
-                });
-            }
-            let mut out = Vec::with_capacity(n);
-            for _ in 0..n {
-                let (stamp_ns, parent) = c.header()?;
-                out.push(Transform {
-                    stamp_ns,
-                    parent,
-                    child: c.string("transforms[].child_frame_id")?,
-                    translation: c.vec3("transforms[].transform.translation")?,
-                    rotation: c.quat("transforms[].transform.rotation")?,
-                });
-            }
-            let first = out.first().and_then(|t| t.stamp_ns);
-            Message::Frames {
-                msg: FrameMessage::Transforms(out),
-                stamp_ns: first,
-                frame_id: String::new(),
-            }
-        }
-        MsgKind::Imu => {
-            let h = c.header()?;
-            let (x, y, z, w) = (
-                c.f64("orientation")?,
-                c.f64("orientation")?,
-                c.f64("orientation")?,
-                c.f64("orientation")?,
-            );
-            let ocov = c.f64("orientation_covariance")?;
-            c.skip_f64s(8, "orientation_covariance")?;
-            let av = c.vec3("angular_velocity")?;
-            let acov = c.f64("angular_velocity_covariance")?;
-            let orientation = if ocov == -1.0 {
-                None
-            } else {
-                Some(unit_quaternion(w, x, y, z).ok_or(Ros1Error::Field {
-                    schema,
-                    field: "orientation",
-                    reason: "is not a rotation".into(),
-                })?)
-            };
-            let s = ImuSample {
-                orientation,
-                angular_velocity: (acov != -1.0).then_some(av),
-            };
-            frames(FrameMessage::Imu(s), h)
-        }
+    }
+    let j = JointState {
+        names,
+        position: DVector::from_vec(position),
+        velocity: DVector::from_vec(velocity),
+    };
+    Ok(telemetry(Payload::Joints(j), h, None))
+}
+
+/// `geometry_msgs/WrenchStamped`.
+fn wrench(c: &mut Cursor<'_>) -> Result<Message, Ros1Error> {
+    let h = c.header()?;
+    let w = Wrench {
+        force: c.vec3("wrench.force")?,
+        torque: c.vec3("wrench.torque")?,
+    };
+    Ok(telemetry(Payload::Wrench(w), h, None))
+}
+
+/// `geometry_msgs/Inertia` (no header): mass, centroid and the six inertia entries.
+fn inertia(c: &mut Cursor<'_>) -> Result<Message, Ros1Error> {
+    let m = c.f64("m")?;
+    let com = c.vec3("com")?;
+    let mut i = [0.0; 6];
+    for v in &mut i {
+        *v = c.f64("ixx..izz")?;
+    }
+    let [ixx, ixy, ixz, iyy, iyz, izz] = i;
+    Ok(Message::Telemetry(Decoded {
+        payload: Payload::Inertia(InertialParameters {
+            mass: m,
+            com,
+            inertia: Matrix3::new(ixx, ixy, ixz, ixy, iyy, iyz, ixz, iyz, izz),
+        }),
+        stamp_ns: None,
+        frame_id: None,
+        child_frame_id: None,
+    }))
+}
+
+/// `geometry_msgs/PoseStamped`.
+fn pose(c: &mut Cursor<'_>) -> Result<Message, Ros1Error> {
+    let h = c.header()?;
+    let p = StampedPose {
+        position: c.vec3("pose.position")?,
+        orientation: c.quat("pose.orientation")?,
+    };
+    Ok(frames(FrameMessage::Pose(p), h))
+}
+
+/// `geometry_msgs/TwistStamped`.
+fn twist(c: &mut Cursor<'_>) -> Result<Message, Ros1Error> {
+    let h = c.header()?;
+    let t = StampedTwist {
+        linear: c.vec3("twist.linear")?,
+        angular: c.vec3("twist.angular")?,
+    };
+    Ok(frames(FrameMessage::Twist(t), h))
+}
+
+/// `tf2_msgs/TFMessage`: the transforms, stamped by the first one's stamp.
+fn transforms(c: &mut Cursor<'_>) -> Result<Message, Ros1Error> {
+    let n = c.u32("transforms")? as usize;
+    if n > c.data.len() / 16 {
+        return Err(Ros1Error::Short {
+            schema: c.schema,
+            field: "transforms",
+            at: c.at,
+        });
+    }
+    let mut out = Vec::with_capacity(n);
+    for _ in 0..n {
+        let (stamp_ns, parent) = c.header()?;
+        out.push(Transform {
+            stamp_ns,
+            parent,
+            child: c.string("transforms[].child_frame_id")?,
+            translation: c.vec3("transforms[].transform.translation")?,
+            rotation: c.quat("transforms[].transform.rotation")?,
+        });
+    }
+    let first = out.first().and_then(|t| t.stamp_ns);
+    Ok(Message::Frames {
+        msg: FrameMessage::Transforms(out),
+        stamp_ns: first,
+        frame_id: String::new(),
     })
+}
+
+/// `sensor_msgs/Imu`: orientation and angular velocity, each absent when its covariance's
+/// first entry is -1 (ROS's "not provided"); the linear acceleration is not read.
+fn imu(c: &mut Cursor<'_>) -> Result<Message, Ros1Error> {
+    let h = c.header()?;
+    let (x, y, z, w) = (
+        c.f64("orientation")?,
+        c.f64("orientation")?,
+        c.f64("orientation")?,
+        c.f64("orientation")?,
+    );
+    let ocov = c.f64("orientation_covariance")?;
+    c.skip_f64s(8, "orientation_covariance")?;
+    let av = c.vec3("angular_velocity")?;
+    let acov = c.f64("angular_velocity_covariance")?;
+    let orientation = if ocov == -1.0 {
+        None
+    } else {
+        Some(unit_quaternion(w, x, y, z).ok_or(Ros1Error::Field {
+            schema: c.schema,
+            field: "orientation",
+            reason: "is not a rotation".into(),
+        })?)
+    };
+    let s = ImuSample {
+        orientation,
+        angular_velocity: (acov != -1.0).then_some(av),
+    };
+    Ok(frames(FrameMessage::Imu(s), h))
 }
 
 #[cfg(test)]

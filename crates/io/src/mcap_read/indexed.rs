@@ -1,7 +1,7 @@
 //! Summary parsing and indexed, log-time-ordered reading chunk by chunk.
 
+use super::chunk::{Registry, chunk_error, decode_chunk, loss_reason};
 use super::loss::{LostChunk, index_entries, span};
-use super::scan::{Registry, chunk_error, decode_chunk, loss_reason};
 use super::{
     AttachmentInfo, ChannelInfo, ChunkLoc, MAGIC, MetadataInfo, RawMessage, ReadError, ReadOptions,
     read_at,

@@ -3,7 +3,7 @@
 //! record whose length (or opcode) is damaged.
 
 use super::MAGIC;
-use super::scan::{Registry, decode_chunk};
+use super::chunk::{Registry, decode_chunk};
 use mcap::records::{Record, op};
 use serde::Serialize;
 use std::path::PathBuf;

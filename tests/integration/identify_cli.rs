@@ -24,8 +24,8 @@ fn identify_json(path: &Path, extra: &[&str]) -> Value {
     serde_json::from_slice(&o.stdout).unwrap()
 }
 
-/// `--json` prints the library's outcome: its summary rows, window count, rejections
-/// (with topic and field) and ill-conditioned stretches.
+/// `--json` prints the library's outcome: its summary rows (each lane named as everywhere
+/// else), window count, rejections (with topic and field) and ill-conditioned stretches.
 #[test]
 fn json_is_the_librarys_outcome() {
     let rec = Path::new(env!("CARGO_MANIFEST_DIR")).join("recordings/paper-3dof.mcap");
@@ -34,6 +34,18 @@ fn json_is_the_librarys_outcome() {
     assert_eq!(v["recording"], rec.display().to_string());
     assert_eq!(v["config"], "grapple");
     assert_eq!(v["summary"], serde_json::to_value(&o.summary).unwrap());
+    // Each lane is spelled in the JSON as the table, the report and the tables spell it.
+    for (j, r) in v["summary"].as_array().unwrap().iter().zip(&o.summary) {
+        assert_eq!(j["estimator"], r.estimator.name());
+        assert_eq!(j["method"], r.method.name());
+    }
+    assert!(
+        v["summary"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .any(|j| j["estimator"] == "ls-physical")
+    );
     assert_eq!(v["windows"], o.report.windows);
     assert_eq!(
         v["ill_conditioned"],

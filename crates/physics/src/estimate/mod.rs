@@ -139,7 +139,7 @@ pub trait Estimator: Send {
     fn counts(&self) -> (u64, u64);
 }
 
-/// Which estimator to build with [`build`].
+/// Which estimator to build with [`build`]. Serialized as its [`EstimatorKind::name`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum EstimatorKind {
@@ -155,7 +155,10 @@ pub enum EstimatorKind {
     Tls,
     /// [`Tls`] in recursive mode.
     Rtls,
-    /// [`ConsistentLs`]: LS constrained to physical bodies (one-step form only).
+    /// [`ConsistentLs`]: LS constrained to physical bodies (one-step form only). Written
+    /// `ls-physical`, its [`EstimatorKind::name`], in every output; configurations written
+    /// with the JSON's former spelling `physical-ls` still read.
+    #[serde(rename = "ls-physical", alias = "physical-ls")]
     PhysicalLs,
 }
 

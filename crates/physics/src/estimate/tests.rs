@@ -275,3 +275,19 @@ fn hybrid_hold_count_and_minimum_updates_delay_the_switch() {
     assert_eq!(ev.len(), 1, "{ev:?}");
     assert!(ev[0].update_index > 12 && ev[0].value < 1e-6, "{ev:?}");
 }
+
+/// One spelling per lane: the JSON (serde) name of every estimator is the name the table,
+/// the report and the Parquet tables print, the built estimator reports it, and it reads
+/// back from configurations and the command line.
+#[test]
+fn every_estimator_has_one_name_in_every_output() {
+    for kind in EstimatorKind::ALL {
+        let name = kind.name();
+        assert_eq!(serde_json::to_value(kind).unwrap(), name, "{kind:?}");
+        assert_eq!(build(kind, 10, PaperStep::Two).name(), name, "{kind:?}");
+        assert_eq!(name.parse::<EstimatorKind>(), Ok(kind));
+        let read: EstimatorKind = serde_json::from_value(serde_json::json!(name)).unwrap();
+        assert_eq!(read, kind);
+    }
+    assert_eq!(EstimatorKind::PhysicalLs.name(), "ls-physical");
+}

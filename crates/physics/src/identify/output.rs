@@ -232,6 +232,20 @@ pub struct SummaryRow {
     pub nearest_physical: Option<f64>,
 }
 
+/// The lanes (method, estimator) of summary rows, in first-seen order.
+pub fn lanes(rows: &[SummaryRow]) -> Vec<(Method, EstimatorKind)> {
+    let mut lanes: Vec<(Method, EstimatorKind)> = Vec::new();
+    for r in rows {
+        if !lanes
+            .iter()
+            .any(|(m, e)| *m == r.method && *e == r.estimator)
+        {
+            lanes.push((r.method, r.estimator));
+        }
+    }
+    lanes
+}
+
 /// Physical consistency of an estimate: positive mass, and an inertia about the centroid
 /// that is positive definite and satisfies the triangle inequality (each principal moment
 /// at most the sum of the other two). Per window ([`EstimateRow::physical`]) the test is

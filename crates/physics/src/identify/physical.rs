@@ -4,8 +4,7 @@
 //! lies against its uncertainty, and a marginal estimate gets the nearest physical body.
 //! See docs/design.md section 14.
 
-use super::output::{PARAMETER_NAMES, Physical, SummaryRow};
-use super::summary::lanes;
+use super::output::{PARAMETER_NAMES, Physical, SummaryRow, lanes};
 use crate::estimate::EstimatorKind;
 use crate::model::{InertiaVector, inertia_from_vector, inertia_to_vector, principal_margins};
 use nalgebra::{Matrix3, Vector3};

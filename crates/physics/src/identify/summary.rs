@@ -3,6 +3,9 @@
 //! See docs/design.md section 14.
 
 use super::lane::LaneUncertainty;
+/// The lanes of summary rows (in `output`, beside [`SummaryRow`], so that `physical` can
+/// use it without depending on this module).
+pub use super::output::lanes;
 use super::output::{
     EstimateRow, Method, PARAMETER_NAMES, PARAMETER_UNITS, Parameters, Physical, SummaryRow,
 };
@@ -133,20 +136,6 @@ pub fn cell_text(r: &SummaryRow, digits: usize, pct_digits: usize) -> String {
         t += &format!(" ({pct:+.pct_digits$}%)");
     }
     t
-}
-
-/// The lanes (method, estimator) of summary rows, in first-seen order.
-pub fn lanes(rows: &[SummaryRow]) -> Vec<(Method, EstimatorKind)> {
-    let mut lanes: Vec<(Method, EstimatorKind)> = Vec::new();
-    for r in rows {
-        if !lanes
-            .iter()
-            .any(|(m, e)| *m == r.method && *e == r.estimator)
-        {
-            lanes.push((r.method, r.estimator));
-        }
-    }
-    lanes
 }
 
 /// Renders summary rows as the paper's Table 6: one line per parameter, one column group

@@ -312,3 +312,30 @@ fn two_threads_give_the_rows_of_one_bit_for_bit() {
     assert_eq!(bits(&one.report), bits(&two.report));
     assert_eq!(one.align, two.align);
 }
+
+/// A run opens its recording once: the facts, the attachment, the first joint state a URDF
+/// model's held joints read and the aligned stream all come from that one reader (each
+/// open would read the footer and summary again), with one thread or two.
+#[test]
+fn a_run_opens_its_recording_once() {
+    let rec = recording("paper-3dof.mcap");
+    let urdf = Path::new(env!("CARGO_MANIFEST_DIR")).join("recordings/models/paper-3dof.urdf");
+    for (threads, model) in [
+        (1, None),
+        (2, None),
+        (1, Some(urdf.clone())),
+        (2, Some(urdf)),
+    ] {
+        let options = RunOptions {
+            to: Some(5.0),
+            threads,
+            model: model.clone(),
+            ..RunOptions::default()
+        };
+        let before = grapple::io::mcap_read::opens_on_this_thread();
+        let o = identify(&rec, &options);
+        let opens = grapple::io::mcap_read::opens_on_this_thread() - before;
+        assert_eq!(opens, 1, "{threads} thread(s), model {model:?}");
+        assert!(o.report.windows > 0);
+    }
+}

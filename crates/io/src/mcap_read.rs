@@ -211,9 +211,22 @@ pub struct McapReader {
     summary_note: Option<String>,
 }
 
+thread_local! {
+    /// [`McapReader::open`] calls on this thread, for [`opens_on_this_thread`].
+    static OPENS: std::cell::Cell<u64> = const { std::cell::Cell::new(0) };
+}
+
+/// How many times [`McapReader::open`] has run on the calling thread. Each open reads the
+/// footer and summary again (over object storage, another round of fetches), so a caller
+/// can check, e.g. in a test, that it opens a recording once and reads everything from it.
+pub fn opens_on_this_thread() -> u64 {
+    OPENS.with(std::cell::Cell::get)
+}
+
 impl McapReader {
     /// Opens `path`, checks the magic and reads the summary if the file has a valid one.
     pub fn open(path: impl AsRef<Path>, options: ReadOptions) -> Result<Self, ReadError> {
+        OPENS.with(|n| n.set(n.get() + 1));
         let path = path.as_ref().to_path_buf();
         let io = |source| ReadError::Io {
             file: path.clone(),

@@ -24,7 +24,7 @@ mod report;
 pub mod sources;
 
 pub use engine::Aligner;
-pub use pipeline::{AlignedFile, FileAlignOptions, PipelineError, align_file};
+pub use pipeline::{AlignedFile, FileAlignOptions, PipelineError, align_file, align_reader};
 pub use report::{AlignReport, DroppedGroup, Event, EventKind, RoleCounts};
 
 /// The sample types the aligner hands to identification live in the physics crate.

@@ -173,11 +173,20 @@ pub fn align_file(
     options: FileAlignOptions,
 ) -> Result<AlignedFile, PipelineError> {
     let reader = McapReader::open(path.as_ref(), options.read)?;
+    align_reader(&reader, options)
+}
+
+/// The iterator of the aligned samples of the recording `reader` already has open (its
+/// summary is not read again); the reader's own options apply, `options.read` is not used.
+pub fn align_reader(
+    reader: &McapReader,
+    options: FileAlignOptions,
+) -> Result<AlignedFile, PipelineError> {
     let messages = reader.messages()?;
     let aligner = Aligner::new(options.align.clone(), options.joint_names.clone());
     let skew_limit_ns = (options.align.max_stamp_skew_s.max(0.0) * 1e9) as u64;
     let mut f = AlignedFile {
-        file: path.as_ref().display().to_string(),
+        file: reader.path().display().to_string(),
         messages,
         options,
         roles: None,

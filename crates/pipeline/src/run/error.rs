@@ -11,7 +11,9 @@ use grapple_sink::report::ReportError;
 use std::path::{Path, PathBuf};
 
 /// Errors of [`super::identify_recording`]. The message of each is complete (it includes
-/// its cause's), so print it with `{}`.
+/// its cause's), so print it with `{}`, on one line, as the CLI does. The cause is also
+/// kept as [`std::error::Error::source`], for callers that inspect it; do not print the
+/// chain as well (anyhow's `{:#}`), or the cause's text appears twice.
 #[derive(Debug, thiserror::Error)]
 pub enum RunError {
     /// The recording cannot be opened or read (before alignment starts).
@@ -20,6 +22,7 @@ pub enum RunError {
         /// The recording.
         file: PathBuf,
         /// What the reader said.
+        #[source]
         error: ReadError,
     },
     /// The `model.toml` attachment is not UTF-8.
@@ -34,6 +37,7 @@ pub enum RunError {
         /// The recording.
         file: PathBuf,
         /// Which body and field, and why.
+        #[source]
         error: ModelError,
     },
     /// The recording has no model attachment and none was given.
@@ -53,6 +57,7 @@ pub enum RunError {
         /// The model file.
         path: PathBuf,
         /// Which body and field, and why.
+        #[source]
         error: ModelError,
     },
     /// The configuration file cannot be read.
@@ -63,6 +68,7 @@ pub enum RunError {
         /// The configuration file.
         path: PathBuf,
         /// The cause.
+        #[source]
         error: std::io::Error,
     },
     /// The configuration (file, or with `last` applied) is not valid.
@@ -73,6 +79,7 @@ pub enum RunError {
         /// What was wrong: `config FILE` or `--last N`.
         what: String,
         /// Which key, and why.
+        #[source]
         reason: grapple_physics::key_error::KeyError,
     },
     /// `from` or `to` is not a finite number of seconds.
@@ -103,6 +110,7 @@ pub enum RunError {
         /// The mapping file.
         path: PathBuf,
         /// The cause.
+        #[source]
         error: Box<MappingError>,
     },
     /// The recording's topics cannot be aligned (roles, schemas) or read.
@@ -111,6 +119,7 @@ pub enum RunError {
         /// The recording.
         file: PathBuf,
         /// The cause.
+        #[source]
         error: Box<PipelineError>,
     },
     /// Writing the Parquet tables failed.
@@ -119,6 +128,7 @@ pub enum RunError {
         /// The recording.
         file: PathBuf,
         /// The cause.
+        #[source]
         error: ExportError,
     },
     /// Writing the report failed.
@@ -127,6 +137,7 @@ pub enum RunError {
         /// The recording.
         file: PathBuf,
         /// The cause.
+        #[source]
         error: ReportError,
     },
     /// Reading failed part way; `partial` holds the results of the data before it.
@@ -137,6 +148,7 @@ pub enum RunError {
         /// Aligned time of the last sample identified, s.
         time: Option<f64>,
         /// The cause.
+        #[source]
         error: Box<PipelineError>,
         /// What the data before the failure gave.
         partial: Box<Outcome>,
@@ -221,5 +233,56 @@ impl RunError {
             }
             _ => None,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::error::Error;
+
+    /// The cause stays reachable through `source()`, and the message is still complete.
+    #[test]
+    fn source_is_the_cause_and_the_message_is_unchanged() {
+        let file = PathBuf::from("rec.mcap");
+        let read = RunError::Read {
+            file: file.clone(),
+            error: ReadError::NotMcap { file: file.clone() },
+        };
+        let cause = read.source().and_then(|s| s.downcast_ref::<ReadError>());
+        assert!(
+            matches!(cause, Some(ReadError::NotMcap { .. })),
+            "{cause:?}"
+        );
+        assert_eq!(
+            read.to_string(),
+            "rec.mcap: not an MCAP file (bad magic at offset 0)"
+        );
+
+        let config = RunError::ConfigRead {
+            file: file.clone(),
+            path: PathBuf::from("id.toml"),
+            error: std::io::Error::new(std::io::ErrorKind::NotFound, "no such file"),
+        };
+        let cause = config
+            .source()
+            .and_then(|s| s.downcast_ref::<std::io::Error>());
+        assert_eq!(cause.map(|e| e.kind()), Some(std::io::ErrorKind::NotFound));
+        assert_eq!(
+            config.to_string(),
+            "cannot read config id.toml: no such file"
+        );
+
+        let key = grapple_physics::key_error::KeyError::new("dt", "must be positive");
+        let invalid = RunError::Config {
+            file,
+            what: "--last 0".into(),
+            reason: key.clone(),
+        };
+        let cause = invalid
+            .source()
+            .and_then(|s| s.downcast_ref::<grapple_physics::key_error::KeyError>());
+        assert_eq!(cause, Some(&key));
+        assert_eq!(invalid.to_string(), format!("--last 0: {key}"));
     }
 }

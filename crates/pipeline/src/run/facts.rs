@@ -2,7 +2,7 @@
 //! the scenario metadata, the true object parameters and the time it spans.
 
 use super::RunError;
-use grapple_io::mcap_read::{McapReader, ReadOptions};
+use grapple_io::mcap_read::{McapReader, ReadError, ReadOptions};
 use grapple_io::topics::{SCENARIO_METADATA_NAME, default_topic};
 use grapple_physics::model::{RobotModel, from_toml_str};
 use grapple_physics::telemetry::{Channel, InertialParameters, Payload, Role};
@@ -36,18 +36,34 @@ impl RecordingFacts {
 /// Reads the model attachment, scenario metadata, truth and time span of a recording
 /// (`strict`: a damaged chunk among the first messages is an error, else it is skipped).
 pub fn recording_facts(path: &Path, strict: bool) -> Result<RecordingFacts, RunError> {
-    let read = |error| RunError::Read {
-        file: path.to_path_buf(),
-        error,
-    };
-    let reader = McapReader::open(
+    facts_of(&open_recording(path, strict)?)
+}
+
+/// Opens the recording at `path` once, for its facts and its messages (`strict` as in
+/// [`recording_facts`]).
+pub(super) fn open_recording(path: &Path, strict: bool) -> Result<McapReader, RunError> {
+    McapReader::open(
         path,
         ReadOptions {
             strict,
             ..Default::default()
         },
     )
-    .map_err(read)?;
+    .map_err(read_error(path))
+}
+
+/// The [`RunError::Read`] of a reader error about `path`.
+fn read_error(path: &Path) -> impl Fn(ReadError) -> RunError + '_ {
+    move |error| RunError::Read {
+        file: path.to_path_buf(),
+        error,
+    }
+}
+
+/// The facts of the open recording `reader` (see [`recording_facts`]).
+pub(super) fn facts_of(reader: &McapReader) -> Result<RecordingFacts, RunError> {
+    let path = reader.path();
+    let read = read_error(path);
     if reader.summary_channels().is_empty() {
         // No summary: make sure the file holds readable messages before anything else, so
         // a cut or corrupt file is reported as such rather than as a missing attachment.
@@ -76,16 +92,14 @@ pub fn recording_facts(path: &Path, strict: bool) -> Result<RecordingFacts, RunE
     Ok(RecordingFacts {
         model,
         scenario,
-        truth: truth(&reader).map_err(read)?,
+        truth: truth(reader).map_err(read)?,
         span_ns: reader.message_span_ns(),
     })
 }
 
 /// The first message of the truth topic, looked for among the first messages when the
 /// summary lists the topic (or there is no summary).
-fn truth(
-    reader: &McapReader,
-) -> Result<Option<InertialParameters>, grapple_io::mcap_read::ReadError> {
+fn truth(reader: &McapReader) -> Result<Option<InertialParameters>, ReadError> {
     let topic = default_topic(Channel {
         role: Role::ObjectInertia,
         truth: true,

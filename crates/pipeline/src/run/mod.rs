@@ -24,7 +24,7 @@ pub use simulate::{ScenarioSource, SimulateError, Simulated, simulate_recording}
 
 use grapple_io::align::{AlignReport, AlignedFile, AlignedSample, FileAlignOptions, PipelineError};
 use grapple_io::mapping::Mapping;
-use grapple_io::mcap_read::{LostChunk, ReadOptions};
+use grapple_io::mcap_read::{LostChunk, McapReader};
 use grapple_physics::identify::condition::Conditioner;
 use grapple_physics::identify::{Fanout, IdentifyConfig, Preset, RunReport, Sink, SummaryRow};
 use grapple_physics::model::{LoadOptions, RobotModel, load_model_with};
@@ -184,8 +184,8 @@ pub fn identify_recording(source: &Path, options: &RunOptions) -> Result<Outcome
 
 /// Identifies the recording at `source` as `options` say, every row also to `extra`.
 ///
-/// Reads the recording's facts, resolves the model (`options.model`, else the attachment)
-/// and the settings, aligns the telemetry, identifies the samples between `options.from`
+/// Opens the recording once and reads its facts, resolves the model (`options.model`, else
+/// the attachment) and the settings, aligns the telemetry, identifies the samples between `options.from`
 /// and `options.to`, and writes the sinks. A run that fails part way, or forms no window,
 /// is an error that still carries its results ([`RunError::partial`]).
 pub fn identify_recording_with(
@@ -194,10 +194,12 @@ pub fn identify_recording_with(
     extra: &mut dyn Sink,
 ) -> Result<Outcome, RunError> {
     let file = source.to_path_buf();
-    let facts = recording_facts(source, options.strict)?;
-    let (model, model_warnings) = analysis_model(source, options, &facts)?;
+    // One open: the facts, the first joint state and the aligned stream all read `reader`.
+    let reader = facts::open_recording(source, options.strict)?;
+    let facts = facts::facts_of(&reader)?;
+    let (model, model_warnings) = analysis_model(&reader, options, &facts)?;
     let (config, config_name) = resolve_config(source, options)?;
-    let mut samples = open_aligned(source, options, &model)?;
+    let mut samples = open_aligned(&reader, options, &model)?;
     let info = RunInfo {
         scenario: facts.scenario.clone(),
         truth: facts.truth,
@@ -293,17 +295,18 @@ fn identify_stream(
 }
 
 /// The analysis model: the file `options.model` (with the reader's warnings), else the
-/// recording's attachment.
+/// attachment of the recording `reader` has open.
 fn analysis_model(
-    source: &Path,
+    reader: &McapReader,
     options: &RunOptions,
     facts: &RecordingFacts,
 ) -> Result<(RobotModel, Vec<String>), RunError> {
+    let source = reader.path();
     match &options.model {
         Some(path) => {
             let options = LoadOptions {
                 object_link: options.object_link.clone(),
-                held_positions: first_joint_positions(source, options.strict),
+                held_positions: first_joint_positions(reader),
             };
             load_model_with(path, &options)
                 .map(|l| (l.model, l.warnings))
@@ -326,17 +329,8 @@ fn analysis_model(
 /// Joint positions of the recording's first `sensor_msgs/JointState` message, by name
 /// (rad or m): where a URDF model's joints off the chain are held. Empty when the
 /// recording has none or it cannot be read (the run itself then reports why).
-fn first_joint_positions(source: &Path, strict: bool) -> std::collections::BTreeMap<String, f64> {
-    let mut out = std::collections::BTreeMap::new();
-    let Ok(reader) = grapple_io::mcap_read::McapReader::open(
-        source,
-        grapple_io::mcap_read::ReadOptions {
-            strict,
-            ..Default::default()
-        },
-    ) else {
-        return out;
-    };
+fn first_joint_positions(reader: &McapReader) -> BTreeMap<String, f64> {
+    let mut out = BTreeMap::new();
     let Ok(messages) = reader.messages() else {
         return out;
     };
@@ -411,12 +405,13 @@ pub fn resolve_config(
     Ok((config, name))
 }
 
-/// The aligned samples of the recording, with the model's joint order.
+/// The aligned samples of the recording `reader` has open, with the model's joint order.
 fn open_aligned(
-    source: &Path,
+    reader: &McapReader,
     options: &RunOptions,
     model: &RobotModel,
 ) -> Result<AlignedFile, RunError> {
+    let source = reader.path();
     let mapping = match &options.mapping {
         Some(path) => Some(Mapping::from_file(path).map_err(|error| RunError::Mapping {
             file: source.to_path_buf(),
@@ -426,15 +421,11 @@ fn open_aligned(
         None => None,
     };
     let align = FileAlignOptions {
-        read: ReadOptions {
-            strict: options.strict,
-            ..Default::default()
-        },
         mapping,
         joint_names: model.joint_names(),
         ..Default::default()
     };
-    grapple_io::align::align_file(source, align).map_err(|error| RunError::Align {
+    grapple_io::align::align_reader(reader, align).map_err(|error| RunError::Align {
         file: source.to_path_buf(),
         error: Box::new(error),
     })

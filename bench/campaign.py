@@ -1,12 +1,12 @@
-"""Campaign check (issue 15): per method x estimator x parameter, the worst and mean
-error over a `grapple batch` output and the 95 % interval coverage with its binomial
-uncertainty (Wilson score interval, 95 %).
+"""Accuracy and interval coverage of a campaign: per method x estimator x parameter, the
+worst and mean error over a `grapple batch` output and the 95 % interval coverage with its
+binomial uncertainty (Wilson score interval, 95 %).
 
 usage: python bench/campaign.py OUT_DIR [--markdown]
 
 Reads OUT_DIR/summary (the Hive-partitioned per-recording summary table). Errors are
-stated as the issue states them: mass and principal inertias in % of their true value,
-the centroid in mm (|error| of each component), products of inertia in % of the largest
+stated per kind of parameter: mass and principal inertias in % of their true value, the
+centroid in mm (|error| of each component), products of inertia in % of the largest
 principal inertia. A lane "covers" a parameter on a recording when |mean - truth| <= ci95.
 """
 import math
@@ -31,7 +31,7 @@ def wilson(k, n, z=1.96):
 
 
 def error(param, mean, truth, largest):
-    """The issue's error measure and its unit."""
+    """The error of one parameter in its kind's measure (see the module docs), and its unit."""
     if param == "m" or param in PRINCIPAL:
         return 100 * abs(mean - truth) / abs(truth), "%"
     if param in PRODUCTS:

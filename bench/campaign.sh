@@ -1,9 +1,9 @@
 #!/usr/bin/env bash
-# Campaign check (issue 15): simulate N seeds per preset with paper noise (seeds from
-# FIRST_SEED on; the tests use seeds below 100, so the default 10001.. is unseen by any
-# test or tuning), run `grapple batch` on each preset's recordings, and print per
-# method x estimator x parameter the worst and mean error and the 95 % interval coverage
-# with its binomial (Wilson) uncertainty.
+# Accuracy and interval-coverage campaign: simulate N seeds per preset with paper noise
+# (seeds from FIRST_SEED on; the tests use seeds below 100, so the default 10001.. is
+# unseen by any test or tuning), run `grapple batch` on each preset's recordings, and
+# print per method x estimator x parameter the worst and mean error and the 95 % interval
+# coverage with its binomial (Wilson) uncertainty.
 #
 # usage: [PRESETS="paper-3dof paper-7dof"] bench/campaign.sh [N=100] [FIRST_SEED=10001] [WORK_DIR=temporary]
 # Needs .venv with pyarrow (`.ci/run` creates it). About 10 MB and ~2 s per recording.

@@ -1,4 +1,6 @@
 //! `grapple batch`: many recordings through the library's identification, in parallel.
+//! Exit status: 0 when every recording was read complete, 3 when some lost data, 1 when
+//! any failed (the others still finish and are in the summary).
 
 use super::{BatchArgs, Exit};
 use grapple::batch::{BatchOptions, run_batch};
@@ -32,9 +34,15 @@ pub fn run(a: BatchArgs) -> anyhow::Result<Exit> {
         summary.seconds,
         a.out.join("summary.md").display()
     );
-    Ok(if lossy > 0 {
-        Exit::Lossy
-    } else {
-        Exit::Complete
-    })
+    Ok(batch_exit(failed, lossy))
+}
+
+/// The exit of a batch: failed (1) when any recording failed, else lossy (3) when any lost
+/// data, else complete (0).
+fn batch_exit(failed: usize, lossy: usize) -> Exit {
+    match (failed, lossy) {
+        (0, 0) => Exit::Complete,
+        (0, _) => Exit::Lossy,
+        _ => Exit::Failed,
+    }
 }

@@ -175,6 +175,9 @@ pub enum Exit {
     /// Done, but data was lost: a damaged chunk skipped or a truncated file (exit status
     /// [`EXIT_LOSSY`]).
     Lossy,
+    /// Done, but some of the work failed (exit status 1): a `batch` recording that could
+    /// not be identified, the others finished.
+    Failed,
 }
 
 /// Exit status of a run that finished on a damaged or truncated recording (1: failed,

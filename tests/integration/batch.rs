@@ -241,3 +241,49 @@ fn a_damaged_recording_is_lossy_in_the_status_table() {
     use parquet::file::reader::FileReader;
     assert_eq!(f.metadata().file_metadata().num_rows(), 1);
 }
+
+/// `grapple batch INPUTS --out OUT` (the built binary): its exit status and stdout.
+fn batch_binary(inputs: &[PathBuf], out: &Path) -> (Option<i32>, String) {
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_grapple"))
+        .arg("batch")
+        .args(inputs)
+        .arg("--out")
+        .arg(out)
+        .args(["--jobs", "2", "--quiet"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!err.contains("panicked"), "{err}");
+    (
+        o.status.code(),
+        String::from_utf8_lossy(&o.stdout).into_owned(),
+    )
+}
+
+/// The binary's exit status: 0 when every recording is complete, 3 when one lost a chunk,
+/// 1 when one failed (even with another lossy).
+#[test]
+fn batch_exits_0_complete_3_lossy_1_failed() {
+    let dir = tempfile::tempdir().unwrap();
+    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("recordings/panda-spacecraft.mcap");
+    let intact = dir.path().join("intact.mcap");
+    std::fs::copy(&src, &intact).unwrap();
+    let mut bytes = std::fs::read(&src).unwrap();
+    let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+    let ci = summary.chunk_indexes[2].clone();
+    bytes[(ci.chunk_start_offset + ci.chunk_length / 2) as usize] ^= 0x10;
+    let damaged = dir.path().join("damaged.mcap");
+    std::fs::write(&damaged, &bytes).unwrap();
+    let garbage = dir.path().join("garbage.mcap");
+    std::fs::write(&garbage, "not an MCAP file").unwrap();
+    let cases = [
+        (vec![intact], 0, "(0 failed, 0 lossy)"),
+        (vec![damaged.clone()], 3, "(0 failed, 1 lossy)"),
+        (vec![garbage, damaged], 1, "(1 failed, 1 lossy)"),
+    ];
+    for (i, (inputs, want, line)) in cases.into_iter().enumerate() {
+        let (code, out) = batch_binary(&inputs, &dir.path().join(format!("out-{i}")));
+        assert_eq!(code, Some(want), "{inputs:?}: {out}");
+        assert!(out.contains(line), "{inputs:?}: {out}");
+    }
+}

@@ -414,3 +414,123 @@ fn a_model_with_negative_mass_or_a_zero_axis_is_one_line_and_exit_1() {
         assert!(l.contains(name), "{name}: {l}");
     }
 }
+
+/// The committed `panda-spacecraft` recording copied into `dir` as `name`, with bit 4 of
+/// the byte `at(bytes)` flipped (no flip for `None`); returns the path and the byte.
+fn panda_copy(
+    dir: &tempfile::TempDir,
+    name: &str,
+    at: impl Fn(&[u8]) -> Option<usize>,
+) -> (PathBuf, Option<usize>) {
+    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("recordings/panda-spacecraft.mcap");
+    let mut bytes = std::fs::read(src).unwrap();
+    let at = at(&bytes);
+    if let Some(i) = at {
+        bytes[i] ^= 0x10;
+    }
+    let p = tmp(dir, name);
+    std::fs::write(&p, &bytes).unwrap();
+    (p, at)
+}
+
+/// Offset and body length of the first top-level record with `opcode`.
+fn top_level(bytes: &[u8], opcode: u8) -> (usize, usize) {
+    let mut i = 8;
+    loop {
+        let len = u64::from_le_bytes(bytes[i + 1..i + 9].try_into().unwrap()) as usize;
+        if bytes[i] == opcode {
+            return (i, len);
+        }
+        i += 9 + len;
+    }
+}
+
+/// The report's `## Data lost` rows (`| record | byte offset | ...`) in `dir/summary.md`.
+fn data_lost_rows(dir: &Path) -> Vec<String> {
+    let md = std::fs::read_to_string(dir.join("summary.md")).unwrap();
+    let section = md.split("## Data lost").nth(1).unwrap_or("");
+    let section = section.split("\n## ").next().unwrap();
+    section
+        .lines()
+        .filter(|l| l.starts_with("| ") && !l.starts_with("| record"))
+        .map(str::to_string)
+        .collect()
+}
+
+#[test]
+fn a_flipped_bit_in_the_metadata_record_is_exit_3_and_named_a_clean_copy_exit_0() {
+    let dir = tempfile::tempdir().unwrap();
+    let (clean, _) = panda_copy(&dir, "clean.mcap", |_| None);
+    let (code, doc, err) = identify(&clean, &[]);
+    assert_eq!(code, Some(0), "{err}");
+    assert_eq!(doc.expect("json")["complete"], true);
+    let (bad, at) = panda_copy(&dir, "meta.mcap", |b| {
+        let (at, len) = top_level(b, 0x0C);
+        Some(at + 9 + len - 20)
+    });
+    let record_at = top_level(&std::fs::read(&bad).unwrap(), 0x0C).0;
+    assert!(at.unwrap() > record_at);
+    let report = dir.path().join("report");
+    let (code, doc, err) = identify(&bad, &["--report", report.to_str().unwrap()]);
+    assert_eq!(code, Some(3), "{err}");
+    let doc = doc.expect("json");
+    assert_eq!(doc["complete"], false);
+    assert_eq!(doc["messages_lost"], 0);
+    let lost = doc["lost_chunks"].as_array().unwrap();
+    let meta = lost
+        .iter()
+        .find(|l| l["offset"] == record_at)
+        .unwrap_or_else(|| panic!("{lost:?}"));
+    assert_eq!(meta["record"], "metadata record `grapple.scenario`");
+    let l = line(
+        &err,
+        &format!("metadata record `grapple.scenario` at byte {record_at}"),
+    );
+    assert!(l.contains("meta.mcap") && l.contains("CRC"), "{l}");
+    let rows = data_lost_rows(&report);
+    assert!(
+        rows.iter().any(|r| r.starts_with(&format!(
+            "| metadata record `grapple.scenario` | {record_at} |"
+        ))),
+        "{rows:?}"
+    );
+    // The damaged metadata's scenario is not in the report.
+    let md = std::fs::read_to_string(report.join("summary.md")).unwrap();
+    assert!(!md.contains("- scenario "), "{md}");
+    let clean_report = dir.path().join("clean-report");
+    identify(&clean, &["--report", clean_report.to_str().unwrap()]);
+    let md = std::fs::read_to_string(clean_report.join("summary.md")).unwrap();
+    assert!(
+        md.contains("- scenario ") && !md.contains("## Data lost"),
+        "{md}"
+    );
+}
+
+#[test]
+fn strict_is_exit_1_on_a_damaged_chunk_and_the_report_lists_it_without() {
+    let dir = tempfile::tempdir().unwrap();
+    let (bad, _) = panda_copy(&dir, "chunk.mcap", |b| {
+        let at = chunk_offsets(b)[1];
+        let len = u64::from_le_bytes(b[at + 1..at + 9].try_into().unwrap()) as usize;
+        Some(at + 9 + len / 2)
+    });
+    let at = chunk_offsets(&std::fs::read(&bad).unwrap())[1];
+    let (code, _, err) = identify(&bad, &["--strict"]);
+    assert_eq!(code, Some(1), "{err}");
+    let l = line(&err, "grapple:");
+    assert!(
+        l.contains("chunk.mcap") && l.contains(&format!("byte {at}")),
+        "{l}"
+    );
+    let report = dir.path().join("report");
+    let (code, doc, err) = identify(&bad, &["--report", report.to_str().unwrap()]);
+    assert_eq!(code, Some(3), "{err}");
+    let n = doc.expect("json")["messages_lost"].as_u64().unwrap();
+    assert!(n > 0);
+    let rows = data_lost_rows(&report);
+    assert_eq!(rows.len(), 1, "{rows:?}");
+    let cells: Vec<&str> = rows[0].split(" | ").collect();
+    assert_eq!(cells[0], "| chunk");
+    assert_eq!(cells[1], at.to_string());
+    assert_eq!(cells[5], n.to_string(), "{rows:?}");
+}

@@ -101,7 +101,7 @@ def one(args):
             kind != "chunk" or any(l["offset"] == start for l in lost)
         )
         r["reported_on_stderr"] = all(
-            f"chunk at byte {l['offset']}" in err for l in lost
+            f"{l['record']} at byte {l['offset']}" in err for l in lost
         )
         return r
     r["class"] = "failed" if rc == 1 and "grapple:" in err else "other"

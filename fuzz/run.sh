@@ -12,11 +12,18 @@ runs=${1:-1000000}
 shift || true
 targets=("$@")
 if [[ ${#targets[@]} -eq 0 ]]; then
-  targets=(mcap_indexed mcap_linear cdr json model_toml urdf mapping config)
+  targets=(mcap_indexed mcap_linear mcap_truncated cdr ros1 protobuf json tf model_toml urdf
+    mapping config)
 fi
 py=${GRAPPLE_PYTHON:-../.venv/bin/python}
+# The grapple binary that writes the seed recordings: GRAPPLE_BIN, else a release build.
+bin=${GRAPPLE_BIN:-}
 if [[ ! -d corpus ]]; then
-  (cd .. && cargo build --release --quiet && "$py" fuzz/seed.py target/release/grapple)
+  if [[ -z $bin ]]; then
+    (cd .. && cargo build --release --quiet --bin grapple)
+    bin=$(cd .. && realpath "${CARGO_TARGET_DIR:-target}/release/grapple")
+  fi
+  (cd .. && "$py" fuzz/seed.py "$bin")
 fi
 cargo +nightly fuzz build -s none -a
 for t in "${targets[@]}"; do
@@ -30,7 +37,9 @@ for t in "${targets[@]}"; do
   rc=$?
   set -e
   secs=$(( $(date +%s) - start ))
-  execs=$(grep -o 'stat::number_of_executed_units: *[0-9]*' "artifacts/$t/log.txt" | grep -o '[0-9]*$' || echo "?")
+  log="artifacts/$t/log.txt"
+  stat() { grep -o "stat::$1: *[0-9]*" "$log" | grep -o '[0-9]*$' || echo "?"; }
+  cov=$(grep -o 'cov: [0-9]*' "$log" | tail -1 | grep -o '[0-9]*' || echo "?")
   crashes=$(find "artifacts/$t" -name 'crash-*' -o -name 'oom-*' -o -name 'timeout-*' | wc -l)
-  echo "$t: $execs executions in $secs s, exit $rc, $crashes crash/oom/timeout files"
+  echo "$t: $(stat number_of_executed_units) executions in $secs s ($(stat average_exec_per_sec) exec/s), cov $cov, exit $rc, $crashes crash/oom/timeout files"
 done

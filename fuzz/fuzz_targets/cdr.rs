@@ -1,13 +1,11 @@
-//! The CDR decoders of the known ROS 2 schemas; the first byte picks the schema.
+//! The ROS 2 CDR decoders of all eight message types grapple reads (`MsgKind::ALL`:
+//! Odometry, JointState, WrenchStamped, Inertia, PoseStamped, TwistStamped, TFMessage,
+//! Imu), through the channel decoder; the first byte picks the type.
 #![no_main]
-use grapple_io::json::decode_any;
-use grapple_io::ros2::KNOWN_SCHEMAS;
+use grapple_io::decode::MsgKind;
 use libfuzzer_sys::fuzz_target;
 
-fuzz_target!(|data: &[u8]| {
-    let Some((&pick, body)) = data.split_first() else {
-        return;
-    };
-    let schema = KNOWN_SCHEMAS[usize::from(pick) % KNOWN_SCHEMAS.len()];
-    let _ = decode_any("cdr", schema, body);
-});
+#[path = "decoder_common.rs"]
+mod decoder_common;
+
+fuzz_target!(|data: &[u8]| decoder_common::decode_kind("cdr", &MsgKind::ALL, data));

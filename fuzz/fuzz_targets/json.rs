@@ -1,13 +1,17 @@
-//! The JSON decoders of the known schemas; the first byte picks the schema.
+//! The JSON decoders of the four types grapple reads as JSON (Odometry, JointState,
+//! WrenchStamped, Inertia), through the channel decoder; the first byte picks the type.
 #![no_main]
-use grapple_io::json::decode_any;
-use grapple_io::ros2::KNOWN_SCHEMAS;
+use grapple_io::decode::MsgKind;
 use libfuzzer_sys::fuzz_target;
 
-fuzz_target!(|data: &[u8]| {
-    let Some((&pick, body)) = data.split_first() else {
-        return;
-    };
-    let schema = KNOWN_SCHEMAS[usize::from(pick) % KNOWN_SCHEMAS.len()];
-    let _ = decode_any("json", schema, body);
-});
+#[path = "decoder_common.rs"]
+mod decoder_common;
+
+const JSON_KINDS: [MsgKind; 4] = [
+    MsgKind::Odometry,
+    MsgKind::JointState,
+    MsgKind::Wrench,
+    MsgKind::Inertia,
+];
+
+fuzz_target!(|data: &[u8]| decoder_common::decode_kind("json", &JSON_KINDS, data));

@@ -9,7 +9,9 @@
 //! through the chunk index; linear: by the record length, or by resynchronising on the
 //! next valid record when the length itself is damaged, see `loss.rs`). With
 //! [`ReadOptions::strict`] the first damaged chunk is an error naming its offset and time
-//! range. A summary whose CRC does not match is not trusted (linear scan instead). A
+//! range. A summary whose CRC does not match is not trusted (linear scan instead), and is
+//! reported in [`McapReader::damaged`]; so is a damaged record outside chunks, found at
+//! open when the data section fails its DataEnd CRC (see `integrity.rs`). A
 //! truncated file yields every complete message before the cut, then one
 //! [`ReadError::Truncated`] naming the byte offset where reading stopped.
 //!

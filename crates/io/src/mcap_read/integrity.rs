@@ -7,8 +7,8 @@
 //! records outside chunks) are the suspects left when every other record checks. See
 //! docs/design.md section 6.
 
+use super::chunk::chunk_header;
 use super::loss::{LostChunk, plausible_chunk};
-use super::scan::chunk_header;
 use super::{MAGIC, read_at};
 use mcap::records::{Record, op};
 use std::fs::File;

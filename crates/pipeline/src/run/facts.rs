@@ -70,11 +70,11 @@ pub(super) fn facts_of(reader: &McapReader) -> Result<RecordingFacts, RunError> 
     if reader.summary_channels().is_empty() {
         // No summary: make sure the file holds readable messages before anything else, so
         // a cut or corrupt file is reported as such rather than as a missing attachment.
-        if let Some(Err(e)) = reader.messages().map_err(read)?.next() {
+        if let Some(Err(e)) = reader.messages().map_err(&read)?.next() {
             return Err(read(e));
         }
     }
-    let model = match reader.attachment("model.toml").map_err(read)? {
+    let model = match reader.attachment("model.toml").map_err(&read)? {
         Some(bytes) => {
             let text = String::from_utf8(bytes).map_err(|_| RunError::AttachmentEncoding {
                 file: path.to_path_buf(),
@@ -95,7 +95,7 @@ pub(super) fn facts_of(reader: &McapReader) -> Result<RecordingFacts, RunError> 
     Ok(RecordingFacts {
         model,
         scenario,
-        truth: truth(reader).map_err(read)?,
+        truth: truth(reader).map_err(&read)?,
         span_ns: reader.message_span_ns(),
         damaged: reader.damaged().to_vec(),
     })

@@ -33,8 +33,7 @@ import time
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from mcap_layout import records, region  # noqa: E402
 
-WINDOW_S = 0.1  # the presets' window length (identify --preset grapple)
-PERIOD_S = 0.005  # the committed recordings' sample period (200 Hz)
+WINDOW_S = 0.2  # the default preset's window length (identify --preset grapple)
 
 
 def identify(binary, path):
@@ -51,14 +50,17 @@ def comparable(doc):
     return doc
 
 
-def span_s(binary, path):
+def timing(binary, path):
+    """The recording's span and its shortest median sample period, s (`inspect --json`)."""
     p = subprocess.run([binary, "inspect", path, "--json"], capture_output=True, text=True)
     chans = json.loads(p.stdout)["channels"]
-    return (max(c["last_ns"] for c in chans) - min(c["first_ns"] for c in chans)) * 1e-9
+    span = (max(c["last_ns"] for c in chans) - min(c["first_ns"] for c in chans)) * 1e-9
+    period = min(c["median_period_s"] for c in chans if c["median_period_s"])
+    return span, period
 
 
 def one(args):
-    binary, rec, data, offset, bit, ref, ref_windows, span, layout, tmpdir, stop = args
+    binary, rec, data, offset, bit, ref, ref_windows, (span, period), layout, tmpdir, stop = args
     if time.time() > stop:
         return None
     kind, start = region(layout, offset)
@@ -91,7 +93,7 @@ def one(args):
         # The hole runs from the sample before the first lost one to the sample after the
         # last: the lost span plus a sample period at each end.
         lost_s = sum(
-            (l["end_ns"] - l["start_ns"]) * 1e-9 + 2 * PERIOD_S + 2 * WINDOW_S for l in lost
+            (l["end_ns"] - l["start_ns"]) * 1e-9 + 2 * period + 2 * WINDOW_S for l in lost
         )
         share = min(1.0, lost_s / span)
         r["share"] = share
@@ -129,7 +131,7 @@ def main():
         rc, out, err = identify(a.bin, rec)
         assert rc == 0, f"{rec}: intact run failed: {err}"
         ref = comparable(json.loads(out))
-        span = span_s(a.bin, rec)
+        span = timing(a.bin, rec)
         layout = records(data)
         # Flips spread over the recordings in proportion to their size.
         n = round(a.flips * sizes[i] / sum(sizes)) if i < len(a.recordings) - 1 else \

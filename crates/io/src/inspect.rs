@@ -4,12 +4,15 @@
 use crate::decode::{ChannelDecoder, FrameMessage, Message, MsgKind};
 use crate::mapping::{BaseSpec, Mapping, guess_roles, resolve, resolve_base};
 use crate::mcap_read::{
-    AttachmentInfo, ChannelInfo, McapReader, MetadataInfo, ReadError, ReadMode, ReadOptions,
+    AttachmentInfo, ChannelInfo, McapReader, MetadataInfo, RawMessage, ReadError, ReadMode,
+    ReadOptions,
 };
 use crate::tf::TfTree;
+use grapple_physics::telemetry::Role;
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::path::Path;
+use std::sync::Arc;
 
 /// Options of [`inspect`].
 #[derive(Debug, Clone, Default)]
@@ -126,6 +129,7 @@ pub struct BodyFrame {
     pub reason: String,
 }
 
+/// What one channel has shown so far: its report, decoder and timing statistics.
 #[derive(Default)]
 struct Acc {
     report: ChannelReport,
@@ -137,58 +141,41 @@ struct Acc {
     off_n: u64,
 }
 
-/// Reads `path` once and reports on it. Fails only if the file cannot be opened or is not
-/// MCAP; damage met while reading is reported in `stopped`.
-pub fn inspect(path: impl AsRef<Path>, opts: &InspectOptions) -> Result<InspectReport, ReadError> {
-    let reader = McapReader::open(path.as_ref(), opts.read)?;
-    let gap_periods = if opts.gap_periods > 0.0 {
-        opts.gap_periods
-    } else {
-        5.0
-    };
-    let mut accs: BTreeMap<u16, Acc> = BTreeMap::new();
-    let mut out = InspectReport {
-        file: path.as_ref().display().to_string(),
-        size_bytes: reader.file_len(),
-        mode: match reader.mode() {
-            ReadMode::Indexed => "indexed".into(),
-            ReadMode::Linear => "linear".into(),
-        },
-        ..Default::default()
-    };
-    let mut messages = reader.messages()?;
-    for m in messages.by_ref() {
-        let m = match m {
-            Ok(m) => m,
-            Err(e) => {
-                out.stopped = Some(e.to_string());
-                break;
-            }
-        };
-        let a = accs.entry(m.channel.id).or_insert_with(|| Acc {
+/// Spacings (log time) collected before a channel's period is taken as their median.
+const PERIOD_SAMPLES: usize = 64;
+
+impl Acc {
+    /// A channel first seen at `first_ns` (log time, ns).
+    fn new(channel: &ChannelInfo, first_ns: u64) -> Self {
+        Acc {
             report: ChannelReport {
-                topic: m.channel.topic.clone(),
-                schema: m.channel.schema_name.clone(),
-                schema_encoding: m.channel.schema_encoding.clone(),
-                message_encoding: m.channel.message_encoding.clone(),
-                first_ns: m.log_time_ns,
+                topic: channel.topic.clone(),
+                schema: channel.schema_name.clone(),
+                schema_encoding: channel.schema_encoding.clone(),
+                message_encoding: channel.message_encoding.clone(),
+                first_ns,
                 ..Default::default()
             },
             ..Default::default()
-        });
-        let r = &mut a.report;
+        }
+    }
+
+    /// Counts a message logged at `log_ns` (ns): span, spacing, period and gaps (a
+    /// spacing over `gap_periods` periods).
+    fn note_time(&mut self, log_ns: u64, gap_periods: f64) {
+        let r = &mut self.report;
         r.count += 1;
-        r.first_ns = r.first_ns.min(m.log_time_ns);
-        r.last_ns = r.last_ns.max(m.log_time_ns);
-        if let Some(p) = a.prev {
-            let dt = m.log_time_ns.abs_diff(p);
+        r.first_ns = r.first_ns.min(log_ns);
+        r.last_ns = r.last_ns.max(log_ns);
+        if let Some(p) = self.prev {
+            let dt = log_ns.abs_diff(p);
             r.max_spacing_s = r.max_spacing_s.max(dt as f64 * 1e-9);
-            match a.period {
+            match self.period {
                 None => {
-                    a.spacings.push(dt);
-                    if a.spacings.len() >= 64 {
-                        a.spacings.sort_unstable();
-                        a.period = Some(a.spacings[32]);
+                    self.spacings.push(dt);
+                    if self.spacings.len() >= PERIOD_SAMPLES {
+                        self.spacings.sort_unstable();
+                        self.period = Some(self.spacings[PERIOD_SAMPLES / 2]);
                     }
                 }
                 Some(per) if dt as f64 > gap_periods * per as f64 => {
@@ -200,61 +187,62 @@ pub fn inspect(path: impl AsRef<Path>, opts: &InspectOptions) -> Result<InspectR
                 Some(_) => {}
             }
         }
-        a.prev = Some(m.log_time_ns);
-        if a.decoder.is_none() {
+        self.prev = Some(log_ns);
+    }
+
+    /// Decodes `m` (its channel's decoder made on first use): its frames go to the report
+    /// and `out`, its header stamp to the stamp-to-log offset; a failure is counted.
+    fn decode(&mut self, m: &RawMessage, out: &mut InspectReport) {
+        if self.decoder.is_none() {
             match ChannelDecoder::new(&m.channel) {
-                Ok(d) => a.decoder = Some(d),
-                Err(e) => {
-                    r.decode_errors += 1;
-                    r.first_decode_error.get_or_insert_with(|| e.to_string());
-                    continue;
-                }
+                Ok(d) => self.decoder = Some(d),
+                Err(e) => return self.decode_failed(e),
             }
         }
-        let Some(decoder) = a.decoder.as_ref() else {
-            continue;
+        let Some(decoder) = self.decoder.as_ref() else {
+            return;
         };
         match decoder.decode(&m.data) {
             Ok(d) => {
-                note_frames(r, &d, decoder.kind(), &mut out);
-                if let Some(s) = stamp_of(&d) {
-                    let off = (m.log_time_ns as i128 - s as i128) as f64 * 1e-9;
-                    let so = r.stamp_offset.get_or_insert(StampOffset {
-                        mean_s: 0.0,
-                        min_s: off,
-                        max_s: off,
-                    });
-                    so.min_s = so.min_s.min(off);
-                    so.max_s = so.max_s.max(off);
-                    a.off_sum += off;
-                    a.off_n += 1;
+                note_frames(&mut self.report, &d, decoder.kind(), out);
+                if let Some(stamp) = stamp_of(&d) {
+                    self.note_stamp_offset((m.log_time_ns as i128 - stamp as i128) as f64 * 1e-9);
                 }
             }
-            Err(e) => {
-                r.decode_errors += 1;
-                r.first_decode_error.get_or_insert_with(|| e.to_string());
-            }
+            Err(e) => self.decode_failed(e),
         }
     }
-    out.stopped_at = messages.stopped_at();
-    out.warnings = messages.warnings().to_vec();
-    let mut channels: Vec<_> = messages.channels();
-    if channels.is_empty() {
-        channels = reader.summary_channels();
+
+    /// Counts a decode failure, keeping the first one's text.
+    fn decode_failed(&mut self, error: impl std::fmt::Display) {
+        self.report.decode_errors += 1;
+        self.report
+            .first_decode_error
+            .get_or_insert_with(|| error.to_string());
     }
-    let refs: Vec<&ChannelInfo> = channels.iter().map(|c| c.as_ref()).collect();
-    let roles = guess_roles(&refs, opts.mapping.as_ref(), opts.truth);
-    out.role_error = resolve(&refs, opts.mapping.as_ref(), opts.truth)
-        .err()
-        .map(|e| e.to_string());
-    out.base_source = resolve_base(&refs, opts.mapping.as_ref(), opts.truth).ok();
-    for (_, mut a) in accs {
-        if a.period.is_none() && !a.spacings.is_empty() {
-            a.spacings.sort_unstable();
-            a.period = Some(a.spacings[a.spacings.len() / 2]);
+
+    /// Adds one log-minus-header-stamp offset (s).
+    fn note_stamp_offset(&mut self, off: f64) {
+        let so = self.report.stamp_offset.get_or_insert(StampOffset {
+            mean_s: 0.0,
+            min_s: off,
+            max_s: off,
+        });
+        so.min_s = so.min_s.min(off);
+        so.max_s = so.max_s.max(off);
+        self.off_sum += off;
+        self.off_n += 1;
+    }
+
+    /// The finished report: period, span, rate, mean stamp offset and the role `roles`
+    /// gives the topic.
+    fn finish(mut self, roles: &BTreeMap<String, Role>) -> ChannelReport {
+        if self.period.is_none() && !self.spacings.is_empty() {
+            self.spacings.sort_unstable();
+            self.period = Some(self.spacings[self.spacings.len() / 2]);
         }
-        let r = &mut a.report;
-        r.median_period_s = a.period.map(|p| p as f64 * 1e-9);
+        let r = &mut self.report;
+        r.median_period_s = self.period.map(|p| p as f64 * 1e-9);
         r.span_s = (r.last_ns - r.first_ns) as f64 * 1e-9;
         r.rate_hz = if r.span_s > 0.0 {
             (r.count - 1) as f64 / r.span_s
@@ -262,18 +250,57 @@ pub fn inspect(path: impl AsRef<Path>, opts: &InspectOptions) -> Result<InspectR
             0.0
         };
         if let Some(so) = &mut r.stamp_offset {
-            so.mean_s = a.off_sum / a.off_n.max(1) as f64;
+            so.mean_s = self.off_sum / self.off_n.max(1) as f64;
         }
         r.role = roles.get(&r.topic).map(|x| x.name().to_owned());
-        out.channels.push(a.report);
+        self.report
     }
+}
+
+/// Reads `path` once and reports on it. Fails only if the file cannot be opened or is not
+/// MCAP; damage met while reading is reported in `stopped`.
+pub fn inspect(path: impl AsRef<Path>, opts: &InspectOptions) -> Result<InspectReport, ReadError> {
+    let reader = McapReader::open(path.as_ref(), opts.read)?;
+    let gap_periods = if opts.gap_periods > 0.0 {
+        opts.gap_periods
+    } else {
+        5.0
+    };
+    let mut out = InspectReport {
+        file: path.as_ref().display().to_string(),
+        size_bytes: reader.file_len(),
+        mode: match reader.mode() {
+            ReadMode::Indexed => "indexed".into(),
+            ReadMode::Linear => "linear".into(),
+        },
+        ..Default::default()
+    };
+    let mut accs: BTreeMap<u16, Acc> = BTreeMap::new();
+    let mut messages = reader.messages()?;
+    for m in messages.by_ref() {
+        let m = match m {
+            Ok(m) => m,
+            Err(e) => {
+                out.stopped = Some(e.to_string());
+                break;
+            }
+        };
+        let acc = accs
+            .entry(m.channel.id)
+            .or_insert_with(|| Acc::new(&m.channel, m.log_time_ns));
+        acc.note_time(m.log_time_ns, gap_periods);
+        acc.decode(&m, &mut out);
+    }
+    out.stopped_at = messages.stopped_at();
+    out.warnings = messages.warnings().to_vec();
+    let mut channels: Vec<_> = messages.channels();
+    if channels.is_empty() {
+        channels = reader.summary_channels();
+    }
+    let roles = resolve_roles(&mut out, &channels, opts);
+    out.channels = accs.into_values().map(|a| a.finish(&roles)).collect();
     out.channels.sort_by(|a, b| a.topic.cmp(&b.topic));
-    out.base_frame = body_frame(&out);
-    if let (Some(b), Some(f)) = (&mut out.base_source, &out.base_frame) {
-        b.base_frame = Some(f.frame.clone());
-    }
-    out.frame_checks = frame_checks(&out);
-    out.warnings.extend(clock_warnings(&out));
+    check_frames(&mut out);
     out.attachments = reader.summary_attachments();
     out.metadata = reader.summary_metadata();
     if out.attachments.is_empty() {
@@ -283,6 +310,33 @@ pub fn inspect(path: impl AsRef<Path>, opts: &InspectOptions) -> Result<InspectR
         out.metadata = messages.metadata().to_vec();
     }
     Ok(out)
+}
+
+/// The role of each topic in `channels` (by `opts`' mapping and truth choice), with the
+/// role error and the base source noted in `out`.
+fn resolve_roles(
+    out: &mut InspectReport,
+    channels: &[Arc<ChannelInfo>],
+    opts: &InspectOptions,
+) -> BTreeMap<String, Role> {
+    let refs: Vec<&ChannelInfo> = channels.iter().map(|c| c.as_ref()).collect();
+    out.role_error = resolve(&refs, opts.mapping.as_ref(), opts.truth)
+        .err()
+        .map(|e| e.to_string());
+    out.base_source = resolve_base(&refs, opts.mapping.as_ref(), opts.truth).ok();
+    guess_roles(&refs, opts.mapping.as_ref(), opts.truth)
+}
+
+/// The body frame, the frame-convention checks and the clock warnings of the finished
+/// channel reports in `out` (docs/design.md section 18).
+fn check_frames(out: &mut InspectReport) {
+    out.base_frame = body_frame(out);
+    if let (Some(b), Some(f)) = (&mut out.base_source, &out.base_frame) {
+        b.base_frame = Some(f.frame.clone());
+    }
+    out.frame_checks = frame_checks(out);
+    let clock = clock_warnings(out);
+    out.warnings.extend(clock);
 }
 
 impl InspectReport {

@@ -149,10 +149,12 @@ impl Ctx<'_> {
                     "is missing or not an unsigned integer (also accepted: nsec)",
                 )
             })?;
-        if sec < 0 || nsec >= 1_000_000_000 {
-            return Err(self.err("header.stamp", "is before the epoch or has nanosec >= 1e9"));
-        }
-        Ok(sec as u64 * 1_000_000_000 + nsec)
+        crate::decode::epoch_ns(sec, nsec).ok_or_else(|| {
+            self.err(
+                "header.stamp",
+                "is before the epoch, after 2554, or has nanosec >= 1e9",
+            )
+        })
     }
 
     fn string(&self, v: &Value, path: &str) -> Option<String> {

@@ -24,6 +24,7 @@ mod chunk;
 mod indexed;
 mod integrity;
 mod loss;
+mod record;
 mod scan;
 
 use std::collections::BTreeMap;

@@ -268,6 +268,19 @@ impl ChannelDecoder {
     }
 }
 
+/// Nanoseconds since the Unix epoch of a header stamp of `sec` s and `nanos` ns, or
+/// `None` when it is not one: before the epoch, `nanos` outside [0, 1e9), or past what
+/// u64 nanoseconds hold (the year 2554). See docs/design.md section 18.
+pub fn epoch_ns(sec: i64, nanos: u64) -> Option<u64> {
+    if nanos >= 1_000_000_000 {
+        return None;
+    }
+    u64::try_from(sec)
+        .ok()?
+        .checked_mul(1_000_000_000)?
+        .checked_add(nanos)
+}
+
 /// A unit quaternion from `(w, x, y, z)` as decoders read it: within 1e-6 of unit norm it
 /// is kept as is (bit-exact with the writer), farther it is normalised; zero or non-finite
 /// is `None`.
@@ -280,5 +293,20 @@ pub fn unit_quaternion(w: f64, x: f64, y: f64, z: f64) -> Option<UnitQuaternion<
         Some(UnitQuaternion::new_unchecked(q))
     } else {
         Some(UnitQuaternion::from_quaternion(q))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::epoch_ns;
+
+    #[test]
+    fn epoch_ns_refuses_what_u64_nanoseconds_cannot_hold() {
+        assert_eq!(epoch_ns(1, 5), Some(1_000_000_005));
+        assert_eq!(epoch_ns(-1, 0), None);
+        assert_eq!(epoch_ns(0, 1_000_000_000), None);
+        assert_eq!(epoch_ns(18_446_744_073, 709_551_615), Some(u64::MAX));
+        assert_eq!(epoch_ns(18_446_744_073, 709_551_616), None);
+        assert_eq!(epoch_ns(i64::MAX, 0), None);
     }
 }

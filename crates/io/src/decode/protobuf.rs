@@ -26,6 +26,8 @@ use super::{
 use crate::ros2::Decoded;
 use grapple_physics::telemetry::{JointState, Payload, Wrench};
 use nalgebra::{DVector, UnitQuaternion, Vector3};
+use prost_reflect::prost::Message as _;
+use prost_reflect::prost_types::FileDescriptorSet;
 use prost_reflect::{DescriptorPool, DynamicMessage, MessageDescriptor, Value};
 
 /// Why a protobuf schema or message cannot be read.
@@ -66,10 +68,26 @@ fn descriptor(schema: &str, data: &[u8]) -> Result<MessageDescriptor, ProtoError
         schema: schema.into(),
         reason,
     };
-    let pool =
-        DescriptorPool::decode(data).map_err(|e| err(format!("not a FileDescriptorSet: {e}")))?;
+    let set = FileDescriptorSet::decode(data)
+        .map_err(|e| err(format!("not a FileDescriptorSet: {e}")))?;
+    // prost-reflect 0.16 indexes a file it has not stored yet when it reports an unknown
+    // `syntax`, and panics: refuse such a file here, as it would.
+    if let Some(file) = set.file.iter().find(|f| !known_syntax(f.syntax.as_deref())) {
+        return Err(err(format!(
+            "file `{}` declares syntax `{}`, not proto2 or proto3",
+            file.name(),
+            file.syntax()
+        )));
+    }
+    let pool = DescriptorPool::from_file_descriptor_set(set)
+        .map_err(|e| err(format!("not a FileDescriptorSet: {e}")))?;
     pool.get_message_by_name(schema)
         .ok_or_else(|| err("the descriptor set does not define this message".into()))
+}
+
+/// The `syntax` values of a file descriptor prost-reflect reads (absent means proto2).
+fn known_syntax(syntax: Option<&str>) -> bool {
+    matches!(syntax, None | Some("proto2") | Some("proto3"))
 }
 
 fn has(d: &MessageDescriptor, f: &str) -> bool {
@@ -439,12 +457,13 @@ impl Reader<'_> {
             .as_deref()
             .and_then(Value::as_i32)
             .unwrap_or(0);
-        if s < 0 || !(0..1_000_000_000).contains(&n) {
-            return Err(self.err(
+        let ns = u64::try_from(n).ok().and_then(|n| super::epoch_ns(s, n));
+        let ns = ns.ok_or_else(|| {
+            self.err(
                 "timestamp",
-                "is before the epoch or has nanos outside [0, 1e9)",
-            ));
-        }
-        Ok(Some(s as u64 * 1_000_000_000 + n as u64).filter(|x| *x != 0))
+                "is before the epoch, after 2554, or has nanos outside [0, 1e9)",
+            )
+        })?;
+        Ok(Some(ns).filter(|x| *x != 0))
     }
 }

@@ -44,27 +44,48 @@ pub(crate) fn find_attachment(
             v
         }
     };
+    // A damaged attachment record may be the one asked for (its name bytes included), so
+    // when no intact record has the name, the damage is the answer, not "none".
+    let mut damaged: Option<(u64, String)> = None;
     for (offset, length) in offsets {
         if length < 9 || offset.saturating_add(length) > file_len {
             continue;
         }
         let buf = super::read_at(&mut file, offset, length).map_err(io)?;
-        if let Ok(Record::Attachment { header, data, crc }) = mcap::parse_record(buf[0], &buf[9..])
-            && header.name == name
-        {
-            // The CRC covers the record body up to (not including) the CRC itself.
-            let computed = crc32fast::hash(&buf[9..buf.len().saturating_sub(4).max(9)]);
-            if crc != 0 && crc != computed {
+        let (header, data, crc) = match super::record::parse_record(buf[0], &buf[9..]) {
+            Ok(Record::Attachment { header, data, crc }) => (header, data, crc),
+            Ok(_) => continue,
+            Err(e) => {
+                damaged.get_or_insert((offset, e.to_string()));
+                continue;
+            }
+        };
+        // The CRC covers the record body up to (not including) the CRC itself.
+        let computed = crc32fast::hash(&buf[9..buf.len().saturating_sub(4).max(9)]);
+        if crc != 0 && crc != computed {
+            let detail = format!("CRC mismatch: stored {crc:08x}, computed {computed:08x}");
+            if header.name == name {
                 return Err(ReadError::Corrupt {
                     file: path.to_path_buf(),
                     offset,
-                    detail: format!(
-                        "attachment `{name}` fails its CRC (stored {crc:08x}, computed {computed:08x})"
-                    ),
+                    detail: format!("attachment `{name}` fails its CRC ({detail})"),
                 });
             }
+            damaged.get_or_insert((offset, detail));
+            continue;
+        }
+        if header.name == name {
             return Ok(Some(data.into_owned()));
         }
     }
-    Ok(None)
+    match damaged {
+        Some((offset, detail)) => Err(ReadError::Corrupt {
+            file: path.to_path_buf(),
+            offset,
+            detail: format!(
+                "no intact attachment `{name}`, and the attachment record here is damaged ({detail}); it may be that one"
+            ),
+        }),
+        None => Ok(None),
+    }
 }

@@ -144,7 +144,7 @@ pub(crate) fn decode_chunk(
                 input = &input[n..];
             }
             Ok(LinearReadEvent::Record { data, opcode }) => {
-                let rec = mcap::parse_record(opcode, data)
+                let rec = super::record::parse_record(opcode, data)
                     .map_err(|e| ChunkFailure::Other(e.to_string()))?;
                 reg.collect(rec, &mut out, warnings);
             }

@@ -53,7 +53,7 @@ pub(crate) fn read_summary(
     if &tail[29..37] != MAGIC || tail[0] != op::FOOTER {
         return Ok(None);
     }
-    let Ok(Record::Footer(footer)) = mcap::parse_record(op::FOOTER, &tail[9..29]) else {
+    let Ok(Record::Footer(footer)) = super::record::parse_record(op::FOOTER, &tail[9..29]) else {
         return Ok(None);
     };
     let footer_start = file_len - 37;
@@ -98,7 +98,7 @@ pub(crate) fn read_summary(
         let Some(body) = buf.get(i + 9..end) else {
             return Ok(None);
         };
-        let Ok(rec) = mcap::parse_record(head[0], body) else {
+        let Ok(rec) = super::record::parse_record(head[0], body) else {
             return Ok(None);
         };
         match &rec {
@@ -135,7 +135,7 @@ pub(crate) fn read_summary(
         let mut entries = BTreeMap::new();
         if length >= 9 && offset.saturating_add(length) <= file_len {
             let rec = read_at(file, offset, length)?;
-            if let Ok(Record::Metadata(m)) = mcap::parse_record(rec[0], &rec[9..]) {
+            if let Ok(Record::Metadata(m)) = super::record::parse_record(rec[0], &rec[9..]) {
                 entries = m.metadata;
             }
         }

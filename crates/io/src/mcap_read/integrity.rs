@@ -195,7 +195,7 @@ fn walk(file: &mut File, end: u64, chunks: &[(u64, u64)]) -> std::io::Result<Wal
 /// Checks one record that is not a chunk; `chunk`: the entries of the chunk it follows.
 fn check_record(w: &mut Walk, pos: u64, opcode: u8, body: &[u8], chunk: Option<&Entries>) {
     let length = 9 + body.len() as u64;
-    let rec = match mcap::parse_record(opcode, body) {
+    let rec = match super::record::parse_record(opcode, body) {
         Ok(rec) => rec,
         Err(mcap::McapError::BadAttachmentCrc { saved, calculated }) => {
             let why = format!("it fails its CRC (stored {saved:08x}, computed {calculated:08x})");

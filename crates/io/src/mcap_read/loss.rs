@@ -57,7 +57,7 @@ pub(crate) fn index_entries(buf: &[u8]) -> (usize, Vec<(u16, u64)>) {
     let mut i = 0usize;
     let mut out = Vec::new();
     while let Some((len, body)) = message_index_at(buf, i) {
-        if let Ok(Record::MessageIndex(mi)) = mcap::parse_record(op::MESSAGE_INDEX, body) {
+        if let Ok(Record::MessageIndex(mi)) = super::record::parse_record(op::MESSAGE_INDEX, body) {
             out.extend(mi.records.iter().map(|e| (mi.channel_id, e.log_time)));
         } else {
             break;
@@ -126,7 +126,8 @@ fn chain_at(buf: &[u8], p: usize, reg: &Registry) -> Option<Vec<(u16, u64)>> {
         match head[0] {
             op::MESSAGE_INDEX => {
                 message_index_at(buf, q)?;
-                let Ok(Record::MessageIndex(mi)) = mcap::parse_record(op::MESSAGE_INDEX, body)
+                let Ok(Record::MessageIndex(mi)) =
+                    super::record::parse_record(op::MESSAGE_INDEX, body)
                 else {
                     return None;
                 };

@@ -58,7 +58,7 @@ fn salvage_records(
         let Some(body) = records.get(i + 9..end) else {
             break;
         };
-        let Ok(rec) = mcap::parse_record(head[0], body) else {
+        let Ok(rec) = super::record::parse_record(head[0], body) else {
             break;
         };
         reg.collect(rec, &mut out, warnings);
@@ -447,7 +447,7 @@ impl LinearMessages {
     /// An attachment, metadata, schema, channel or message record outside a chunk; one
     /// that does not parse resynchronises (or, strict, is an error).
     fn read_record(&mut self, opcode: u8, body: &[u8], rec_start: u64) -> Result<(), ReadError> {
-        let rec = match mcap::parse_record(opcode, body) {
+        let rec = match super::record::parse_record(opcode, body) {
             Ok(rec) => rec,
             Err(e) => {
                 let detail = e.to_string();

@@ -6,6 +6,7 @@
 mod align_decisions;
 mod align_interop;
 mod align_stamps;
+mod fuzz_regressions;
 mod interop_mcap;
 mod reader_damage;
 mod reader_inspect;

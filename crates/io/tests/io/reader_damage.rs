@@ -142,6 +142,37 @@ fn a_flipped_bit_in_the_attachment_names_it_by_its_crc() {
     assert!(d[0].reason.contains("fails its CRC"), "{}", d[0]);
 }
 
+/// A flipped bit in the attachment's name (`model.toml` no longer matches) or its data:
+/// asked for by name, the damaged record is the answer (an error naming its byte), not
+/// "the recording has no model.toml attachment".
+#[test]
+fn a_damaged_attachment_is_an_error_when_asked_for_not_absent() {
+    let dir = tempfile::tempdir().unwrap();
+    let bytes = std::fs::read(recording()).unwrap();
+    let (at, len) = first(&bytes, 0x09);
+    // Body: log time (8), create time (8), name length (4), then the name's first byte.
+    for byte in [at + 9 + 20, at + 9 + len / 2] {
+        let p = flipped(&dir, byte, 3);
+        for force_linear in [false, true] {
+            let error = open(&p, force_linear)
+                .attachment("model.toml")
+                .expect_err("damaged, not absent")
+                .to_string();
+            assert!(error.contains(&format!("byte {at}")), "{error}");
+            assert!(
+                error.contains("damaged") || error.contains("CRC"),
+                "{error}"
+            );
+        }
+    }
+    assert!(
+        open(&recording(), false)
+            .attachment("model.toml")
+            .unwrap()
+            .is_some()
+    );
+}
+
 #[test]
 fn a_flipped_bit_in_the_stored_crcs_names_data_end_or_the_summary() {
     let dir = tempfile::tempdir().unwrap();

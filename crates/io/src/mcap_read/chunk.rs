@@ -5,13 +5,18 @@
 
 use super::{ChannelInfo, ChunkLoc, RawMessage, ReadError, SchemaInfo};
 use mcap::records::Record;
-use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
+use std::borrow::Cow;
 use std::collections::BTreeMap;
+use std::io::Read;
 use std::path::Path;
 use std::sync::Arc;
 
 /// Largest decompressed chunk accepted, bytes.
 pub(crate) const MAX_CHUNK: u64 = 1 << 30;
+
+/// Largest buffer presized from a chunk header's claimed size, bytes (beyond it the
+/// buffer grows with the data actually decompressed).
+const PRESIZE_LIMIT: u64 = 64 << 20;
 
 /// Schemas and channels seen so far.
 #[derive(Debug, Default, Clone)]
@@ -112,50 +117,151 @@ pub(crate) enum ChunkFailure {
 
 /// Decodes one complete chunk record (`opcode | len | body`), CRC checked before any
 /// record is used; returns its messages sorted by log time.
+///
+/// grapple decompresses the records itself, bounded by [`MAX_CHUNK`], rather than through
+/// `mcap::sans_io::LinearReader`: mcap 0.25 subtracts the bytes its decompressor wrote
+/// from the header's `uncompressed_size` unchecked, so a chunk whose data decompresses to
+/// more than its header says overflows there (a panic in the dev profile). The size field
+/// is not covered by the CRC, so a chunk whose records check is read whatever it says;
+/// the integrity walk reports the disagreement (`integrity.rs`).
 pub(crate) fn decode_chunk(
     record: &[u8],
     reg: &mut Registry,
     warnings: &mut Vec<String>,
 ) -> Result<Vec<RawMessage>, ChunkFailure> {
-    // A corrupt header could claim an absurd decompressed size: refuse before allocating.
     let body = record.get(9..).unwrap_or(&[]);
-    let claimed = body
-        .get(16..24)
-        .map_or(0, |b| u64::from_le_bytes(b.try_into().unwrap_or([0; 8])));
+    let plain = chunk_records(body)?;
+    let mut out = Vec::new();
+    for rec in Records::new(&plain) {
+        let (opcode, _, rec_body) = rec.map_err(|e| ChunkFailure::Other(e.to_string()))?;
+        let rec = super::record::parse_record(opcode, rec_body)
+            .map_err(|e| ChunkFailure::Other(e.to_string()))?;
+        reg.collect(rec, &mut out, warnings);
+    }
+    out.sort_by_key(|m| m.log_time_ns);
+    Ok(out)
+}
+
+/// The decompressed records of a chunk body, their CRC checked when the header gives one.
+fn chunk_records(body: &[u8]) -> Result<Cow<'_, [u8]>, ChunkFailure> {
+    let other = |s: &str| ChunkFailure::Other(s.to_string());
+    let (_, _, compression, at) =
+        chunk_header(body).ok_or_else(|| other("chunk header cut short"))?;
+    let field = |i: usize, n: usize| {
+        body.get(i..i + n)
+            .ok_or_else(|| other("chunk header cut short"))
+    };
+    let claimed = u64::from_le_bytes(field(16, 8)?.try_into().unwrap_or([0; 8]));
+    let crc = u32::from_le_bytes(field(24, 4)?.try_into().unwrap_or([0; 4]));
+    let records_len = u64::from_le_bytes(field(at - 8, 8)?.try_into().unwrap_or([0; 8]));
+    // A corrupt header could claim an absurd decompressed size: refuse before reading on.
     if claimed > MAX_CHUNK && claimed / 1000 > body.len() as u64 {
         return Err(ChunkFailure::Other(format!(
             "implausible decompressed size {claimed} bytes"
         )));
     }
-    let opts = LinearReaderOptions::default()
-        .with_skip_start_magic(true)
-        .with_skip_end_magic(true)
-        .with_prevalidate_chunk_crcs(true)
-        .with_record_length_limit(MAX_CHUNK as usize);
-    let mut reader = LinearReader::new_with_options(opts);
-    let mut input = record;
-    let mut out = Vec::new();
-    while let Some(event) = reader.next_event() {
-        match event {
-            Ok(LinearReadEvent::ReadRequest(need)) => {
-                let n = need.min(input.len());
-                reader.insert(n).copy_from_slice(&input[..n]);
-                reader.notify_read(n);
-                input = &input[n..];
-            }
-            Ok(LinearReadEvent::Record { data, opcode }) => {
-                let rec = super::record::parse_record(opcode, data)
-                    .map_err(|e| ChunkFailure::Other(e.to_string()))?;
-                reg.collect(rec, &mut out, warnings);
-            }
-            Err(mcap::McapError::BadChunkCrc { saved, calculated }) => {
-                return Err(ChunkFailure::Crc { saved, calculated });
-            }
-            Err(e) => return Err(ChunkFailure::Other(e.to_string())),
+    let data = usize::try_from(records_len)
+        .ok()
+        .and_then(|n| body.get(at..at.checked_add(n)?))
+        .ok_or_else(|| {
+            ChunkFailure::Other(format!(
+                "records length {records_len} runs past the chunk ({} bytes)",
+                body.len()
+            ))
+        })?;
+    let plain = decompress(&compression, data, claimed)?;
+    if crc != 0 {
+        let calculated = crc32fast::hash(&plain);
+        if calculated != crc {
+            return Err(ChunkFailure::Crc {
+                saved: crc,
+                calculated,
+            });
         }
     }
-    out.sort_by_key(|m| m.log_time_ns);
-    Ok(out)
+    Ok(plain)
+}
+
+/// A chunk's records decompressed (borrowed when uncompressed), at most [`MAX_CHUNK`]
+/// bytes; `size_hint` (the header's `uncompressed_size`) only presizes the buffer.
+pub(crate) fn decompress<'a>(
+    compression: &str,
+    data: &'a [u8],
+    size_hint: u64,
+) -> Result<Cow<'a, [u8]>, ChunkFailure> {
+    let mut out = Vec::with_capacity(size_hint.min(PRESIZE_LIMIT) as usize);
+    let read = match compression {
+        "" => return Ok(Cow::Borrowed(data)),
+        "zstd" => zstd::stream::read::Decoder::new(data)
+            .and_then(|d| d.take(MAX_CHUNK + 1).read_to_end(&mut out)),
+        "lz4" => lz4::Decoder::new(data).and_then(|d| d.take(MAX_CHUNK + 1).read_to_end(&mut out)),
+        other => {
+            return Err(ChunkFailure::Other(format!(
+                "unsupported compression {other:?}"
+            )));
+        }
+    };
+    match read {
+        Err(e) => Err(ChunkFailure::Other(format!("{compression} data: {e}"))),
+        Ok(n) if n as u64 > MAX_CHUNK => Err(ChunkFailure::Other(format!(
+            "decompresses past the {MAX_CHUNK}-byte limit"
+        ))),
+        Ok(_) => Ok(Cow::Owned(out)),
+    }
+}
+
+/// A record whose length runs past the end of the records holding it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+#[error("record at byte {offset} of the chunk's records runs past their end ({available} bytes)")]
+pub(crate) struct RecordOverrun {
+    /// Where the record starts in the records, bytes.
+    pub offset: usize,
+    /// How many bytes the records have.
+    pub available: usize,
+}
+
+/// The records `opcode | len | body` of a record area, in order, as
+/// `(opcode, offset, body)`; one [`RecordOverrun`], then nothing, when a length runs past
+/// the end.
+pub(crate) struct Records<'a> {
+    buf: &'a [u8],
+    at: usize,
+}
+
+impl<'a> Records<'a> {
+    /// The records of `buf`, from its first byte.
+    pub fn new(buf: &'a [u8]) -> Self {
+        Records { buf, at: 0 }
+    }
+}
+
+impl<'a> Iterator for Records<'a> {
+    type Item = Result<(u8, usize, &'a [u8]), RecordOverrun>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        if self.at >= self.buf.len() {
+            return None;
+        }
+        let offset = self.at;
+        let overrun = RecordOverrun {
+            offset,
+            available: self.buf.len(),
+        };
+        self.at = self.buf.len();
+        let Some(head) = self.buf.get(offset..offset + 9) else {
+            return Some(Err(overrun));
+        };
+        let len = u64::from_le_bytes(head[1..9].try_into().unwrap_or([0; 8]));
+        let Some(end) = usize::try_from(len)
+            .ok()
+            .and_then(|l| (offset + 9).checked_add(l))
+            .filter(|&e| e <= self.buf.len())
+        else {
+            return Some(Err(overrun));
+        };
+        self.at = end;
+        Some(Ok((head[0], offset, &self.buf[offset + 9..end])))
+    }
 }
 
 /// Reads the chunk header fields `(start, end, compression, records offset in body)`.
@@ -205,3 +311,6 @@ pub(crate) fn chunk_error(path: &Path, chunk: ChunkLoc, f: ChunkFailure) -> Read
         },
     }
 }
+
+#[cfg(test)]
+mod tests;

@@ -7,7 +7,7 @@
 //! records outside chunks) are the suspects left when every other record checks. See
 //! docs/design.md section 6.
 
-use super::chunk::chunk_header;
+use super::chunk::{Records, chunk_header, decompress};
 use super::loss::{LostChunk, plausible_chunk};
 use super::{MAGIC, read_at};
 use mcap::records::{Record, op};
@@ -17,9 +17,6 @@ use std::path::Path;
 
 /// Bytes of the DataEnd record (opcode, length, `data_section_crc`).
 const DATA_END_LEN: u64 = 13;
-
-/// Largest decompressed chunk the walk decodes, bytes (as the reader's limit).
-const MAX_CHUNK: u64 = 1 << 30;
 
 /// A chunk's messages as its message index records list them: `(channel, log time,
 /// offset in the decompressed records)`, sorted.
@@ -298,7 +295,7 @@ fn chunk_entries(body: &[u8]) -> Result<Entries, Option<String>> {
     let size = u64::from_le_bytes(field(16, 8)?.try_into().map_err(|_| None)?);
     let crc = u32::from_le_bytes(field(24, 4)?.try_into().map_err(|_| None)?);
     let data = body.get(at..).ok_or(None)?;
-    let plain = decompress(&compression, data, size).ok_or(None)?;
+    let plain = decompress(&compression, data, size).map_err(|_| None)?;
     if crc != 0 && crc32fast::hash(&plain) != crc {
         return Err(None);
     }
@@ -314,42 +311,17 @@ fn chunk_entries(body: &[u8]) -> Result<Entries, Option<String>> {
     Ok(entries)
 }
 
-/// A chunk's records, decompressed; `None` when they do not decompress.
-fn decompress(compression: &str, data: &[u8], size: u64) -> Option<Vec<u8>> {
-    let mut out = Vec::new();
-    let limit = size.min(MAX_CHUNK) + 1;
-    match compression {
-        "" => return Some(data.to_vec()),
-        "zstd" => zstd::stream::read::Decoder::new(data)
-            .ok()?
-            .take(limit)
-            .read_to_end(&mut out)
-            .ok()?,
-        "lz4" => lz4::Decoder::new(data)
-            .ok()?
-            .take(limit)
-            .read_to_end(&mut out)
-            .ok()?,
-        _ => return None,
-    };
-    Some(out)
-}
-
 /// `(channel, log time, offset)` of the message records in decompressed chunk records,
 /// sorted; `None` when a record's length runs past the end.
 fn record_entries(plain: &[u8]) -> Option<Entries> {
     let mut out = Vec::new();
-    let mut i = 0usize;
-    while i < plain.len() {
-        let head = plain.get(i..i.checked_add(9)?)?;
-        let len = usize::try_from(u64::from_le_bytes(head[1..9].try_into().ok()?)).ok()?;
-        let body = plain.get(i + 9..(i + 9).checked_add(len)?)?;
-        if head[0] == op::MESSAGE {
+    for rec in Records::new(plain) {
+        let (opcode, offset, body) = rec.ok()?;
+        if opcode == op::MESSAGE {
             let channel = u16::from_le_bytes(body.get(0..2)?.try_into().ok()?);
             let log_time = u64::from_le_bytes(body.get(6..14)?.try_into().ok()?);
-            out.push((channel, log_time, i as u64));
+            out.push((channel, log_time, offset as u64));
         }
-        i += 9 + len;
     }
     out.sort_unstable();
     Some(out)

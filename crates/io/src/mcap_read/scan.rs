@@ -1,7 +1,9 @@
 //! Linear scan of an MCAP file (chunks decoded by `chunk.rs`), and recovery of the complete
 //! records of a truncated file.
 
-use super::chunk::{MAX_CHUNK, Registry, chunk_error, chunk_header, decode_chunk, loss_reason};
+use super::chunk::{
+    MAX_CHUNK, Records, Registry, chunk_error, chunk_header, decode_chunk, loss_reason,
+};
 use super::loss::{LostChunk, index_entries, is_message_index, plausible_chunk, resync, span};
 use super::{
     AttachmentInfo, ChannelInfo, ChunkLoc, MetadataInfo, RawMessage, ReadError, ReadOptions,
@@ -46,23 +48,12 @@ fn salvage_records(
     warnings: &mut Vec<String>,
 ) -> Vec<RawMessage> {
     let mut out = Vec::new();
-    let mut i = 0usize;
-    while let Some(head) = records.get(i..i + 9) {
-        let len = u64::from_le_bytes(head[1..9].try_into().unwrap_or([0; 8]));
-        let Some(end) = usize::try_from(len)
-            .ok()
-            .and_then(|l| (i + 9).checked_add(l))
-        else {
-            break;
-        };
-        let Some(body) = records.get(i + 9..end) else {
-            break;
-        };
-        let Ok(rec) = super::record::parse_record(head[0], body) else {
+    for rec in Records::new(records) {
+        let Ok((opcode, _, body)) = rec else { break };
+        let Ok(rec) = super::record::parse_record(opcode, body) else {
             break;
         };
         reg.collect(rec, &mut out, warnings);
-        i = end;
     }
     out.sort_by_key(|m| m.log_time_ns);
     out

@@ -4,7 +4,7 @@
 
 use grapple_io::align::{FileAlignOptions, align_file};
 use grapple_io::decode::ChannelDecoder;
-use grapple_io::mcap_read::{ChannelInfo, McapReader, ReadOptions};
+use grapple_io::mcap_read::{ChannelInfo, LostChunk, McapReader, ReadOptions};
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 
@@ -46,18 +46,18 @@ fn a_descriptor_set_with_an_unknown_syntax_is_refused_not_a_panic() {
     );
 }
 
-/// `mcap_truncated` target: the first two bytes give the cut (`u16` / 65536 of the rest).
-/// The prefix ends inside an attachment record whose header runs past its CRC; mcap 0.25's
-/// `parse_record` sliced past the body (read.rs:160) and panicked in
-/// `McapReader::attachment`.
-#[test]
-fn an_attachment_cut_inside_its_header_is_not_a_panic() {
-    let input = crash_input("mcap_truncated-4b553a3060853b0c");
+/// Replays an `mcap_truncated` input as its target does: the first two bytes give the cut
+/// (`u16` / 65536 of the rest); the prefix is opened both ways, strict and not, its
+/// attachment asked for and its messages and aligned samples read to the first error.
+/// Returns what the lenient reads lost, in both modes.
+fn replay_cut(name: &str) -> Vec<LostChunk> {
+    let input = crash_input(name);
     let (cut, file) = input.split_at(2);
     let keep = file.len() * usize::from(u16::from_le_bytes([cut[0], cut[1]])) / 65536;
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("cut.mcap");
     std::fs::write(&path, &file[..keep]).unwrap();
+    let mut lost = Vec::new();
     for force_linear in [false, true] {
         for strict in [false, true] {
             let read = ReadOptions {
@@ -72,8 +72,16 @@ fn an_attachment_cut_inside_its_header_is_not_a_panic() {
                 !matches!(reader.attachment("model.toml"), Ok(Some(_))),
                 "linear {force_linear}, strict {strict}"
             );
-            if let Ok(messages) = reader.messages() {
-                messages.take_while(|m| m.is_ok()).for_each(drop);
+            if let Ok(mut messages) = reader.messages() {
+                let bounded = messages.by_ref().take(10_000_000);
+                if strict {
+                    bounded.take_while(|m| m.is_ok()).for_each(drop);
+                } else {
+                    bounded.for_each(drop);
+                }
+                if !strict {
+                    lost.extend(messages.lost().iter().cloned());
+                }
             }
         }
         let options = FileAlignOptions {
@@ -86,6 +94,37 @@ fn an_attachment_cut_inside_its_header_is_not_a_panic() {
         if let Ok(samples) = align_file(&path, options) {
             samples.take_while(|s| s.is_ok()).for_each(drop);
         }
+    }
+    lost
+}
+
+/// The prefix ends inside an attachment record whose header runs past its CRC; mcap 0.25's
+/// `parse_record` sliced past the body (read.rs:160) and panicked in
+/// `McapReader::attachment`.
+#[test]
+fn an_attachment_cut_inside_its_header_is_not_a_panic() {
+    replay_cut("mcap_truncated-4b553a3060853b0c");
+}
+
+/// A chunk whose data decompresses to more than its header's `uncompressed_size`: mcap
+/// 0.25's `decompress_inner` (sans_io/linear_reader.rs:864) subtracted past zero, a panic
+/// where overflow checks are on (the test profile), reached from `decode_chunk` through
+/// the loss bookkeeping while it looked for where to resume past a damaged header record.
+/// That candidate chunk (byte 14043 of the cut) decompresses to 32135 bytes against its
+/// header's 32134 and fails its CRC; grapple now decompresses chunks itself, so the probe
+/// rejects it and the reader reports the damaged record and where it resumed.
+#[test]
+fn a_chunk_larger_than_its_header_says_is_rejected_not_a_panic() {
+    let lost = replay_cut("mcap_truncated-dcbbb859bb4bd596");
+    assert!(!lost.is_empty(), "the damaged header record is reported");
+    for l in &lost {
+        assert_eq!((l.offset, l.length), (8, 11604), "{l}");
+        assert!(
+            l.reason.contains("opcode 0x01")
+                && l.reason
+                    .contains("resumed at the next valid record, byte 11612"),
+            "{l}"
+        );
     }
 }
 

@@ -21,6 +21,7 @@
 
 mod attach;
 mod chunk;
+mod flip;
 mod indexed;
 mod integrity;
 mod loss;

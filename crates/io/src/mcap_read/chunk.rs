@@ -143,7 +143,7 @@ pub(crate) fn decode_chunk(
 }
 
 /// The decompressed records of a chunk body, their CRC checked when the header gives one.
-fn chunk_records(body: &[u8]) -> Result<Cow<'_, [u8]>, ChunkFailure> {
+pub(crate) fn chunk_records(body: &[u8]) -> Result<Cow<'_, [u8]>, ChunkFailure> {
     let other = |s: &str| ChunkFailure::Other(s.to_string());
     let (_, _, compression, at) =
         chunk_header(body).ok_or_else(|| other("chunk header cut short"))?;

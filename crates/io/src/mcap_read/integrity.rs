@@ -7,10 +7,12 @@
 //! records outside chunks) are the suspects left when every other record checks. See
 //! docs/design.md section 6.
 
-use super::chunk::{Records, chunk_header, decompress};
+use super::chunk::{Records, chunk_header, chunk_records};
+use super::flip::{FlippedBit, single_flipped_bit};
 use super::loss::{LostChunk, plausible_chunk};
 use super::{MAGIC, read_at};
 use mcap::records::{Record, op};
+use std::borrow::Cow;
 use std::fs::File;
 use std::io::{Read, Seek, SeekFrom};
 use std::path::Path;
@@ -46,16 +48,64 @@ pub(crate) fn damaged_records(
         let why = format!("{mismatch}, by one bit: the stored CRC itself is damaged");
         return Ok(vec![lost(path, end, DATA_END_LEN, "DataEnd record", why)]);
     }
-    let walk = walk(file, end, chunks)?;
-    let mut out: Vec<LostChunk> = walk
-        .damaged
+    let Walk {
+        damaged,
+        suspects: unchecked,
+        checked_chunks,
+        explained,
+    } = walk(file, end, chunks)?;
+    let out: Vec<LostChunk> = damaged
         .into_iter()
         .map(|(offset, length, record, why)| lost(path, offset, length, &record, why))
         .collect();
-    if out.is_empty() && !walk.explained {
-        out = suspects(path, &mismatch, walk.suspects);
+    if !out.is_empty() || explained {
+        return Ok(out);
     }
-    Ok(out)
+    let placed = match single_flipped_bit(stored, computed, end) {
+        Some(flip) => place(file, path, &unchecked, &checked_chunks, &mismatch, flip)?,
+        None => None,
+    };
+    Ok(placed.unwrap_or_else(|| suspects(path, &mismatch, unchecked)))
+}
+
+/// The record holding the one flipped bit `flip` that explains the data section's CRC
+/// mismatch: a record without a check of its own, or a chunk whose compressed records
+/// decompress to the same records with the bit either way (a bit the decoder never
+/// reads), whose messages are then intact. `None` when the bit lies anywhere else: a
+/// record whose own check passed cannot hold it, so the damage is more than one bit.
+fn place(
+    file: &mut File,
+    path: &Path,
+    unchecked: &[(u64, u64, String)],
+    checked_chunks: &[(u64, u64)],
+    mismatch: &str,
+    flip: FlippedBit,
+) -> std::io::Result<Option<Vec<LostChunk>>> {
+    let FlippedBit { byte, bit } = flip;
+    let holds = |offset: u64, length: u64| offset <= byte && byte - offset < length;
+    let found = format!("{mismatch}: one flipped bit, byte {byte} bit {bit}, explains it");
+    if let Some((offset, length, record)) = unchecked.iter().find(|s| holds(s.0, s.1)) {
+        let why = format!("{found}; it lies in this record, which has no check of its own");
+        return Ok(Some(vec![lost(path, *offset, *length, record, why)]));
+    }
+    let Some(&(offset, length)) = checked_chunks.iter().find(|c| holds(c.0, c.1)) else {
+        return Ok(None);
+    };
+    let mut record = read_at(file, offset, length)?;
+    let records = |r: &[u8]| {
+        chunk_records(r.get(9..).unwrap_or(&[]))
+            .ok()
+            .map(Cow::into_owned)
+    };
+    let as_read = records(&record);
+    record[(byte - offset) as usize] ^= 1 << bit;
+    if as_read.is_none() || as_read != records(&record) {
+        return Ok(None);
+    }
+    let why = format!(
+        "{found}; it lies in this chunk's compressed records, which decompress to the same records with the bit either way and pass their CRC: its messages were read"
+    );
+    Ok(Some(vec![lost(path, offset, length, "chunk", why)]))
 }
 
 /// Offset and stored CRC of the DataEnd record, found through the footer.
@@ -122,6 +172,9 @@ struct Walk {
     damaged: Vec<(u64, u64, String, String)>,
     /// `(offset, record length, record)` of the records with no check of their own.
     suspects: Vec<(u64, u64, String)>,
+    /// `(offset, record length)` of the chunks whose records pass their CRC and agree
+    /// with their header.
+    checked_chunks: Vec<(u64, u64)>,
     /// A chunk failed its CRC, or (linear mode) a record length is damaged: the reader
     /// reports that damage itself.
     explained: bool,
@@ -168,7 +221,10 @@ fn walk(file: &mut File, end: u64, chunks: &[(u64, u64)]) -> std::io::Result<Wal
             chunk = None;
         } else if is_chunk {
             match chunk_entries(&body) {
-                Ok(entries) => chunk = Some(entries),
+                Ok(entries) => {
+                    w.checked_chunks.push((pos, 9 + len));
+                    chunk = Some(entries);
+                }
                 Err(None) => {
                     w.explained = true;
                     chunk = None;
@@ -290,15 +346,10 @@ fn suspects(path: &Path, mismatch: &str, suspects: Vec<(u64, u64, String)>) -> V
 /// decompress (the reader reports it), `Err(Some(why))` when its records check but a
 /// header field the CRC does not cover disagrees with them.
 fn chunk_entries(body: &[u8]) -> Result<Entries, Option<String>> {
-    let (start, end, compression, at) = chunk_header(body).ok_or(None)?;
-    let field = |i: usize, n: usize| body.get(i..i + n).ok_or(None);
-    let size = u64::from_le_bytes(field(16, 8)?.try_into().map_err(|_| None)?);
-    let crc = u32::from_le_bytes(field(24, 4)?.try_into().map_err(|_| None)?);
-    let data = body.get(at..).ok_or(None)?;
-    let plain = decompress(&compression, data, size).map_err(|_| None)?;
-    if crc != 0 && crc32fast::hash(&plain) != crc {
-        return Err(None);
-    }
+    let (start, end, _, _) = chunk_header(body).ok_or(None)?;
+    let size = u64::from_le_bytes(body.get(16..24).ok_or(None)?.try_into().map_err(|_| None)?);
+    // The reader's own decompression and CRC check (`chunk.rs`).
+    let plain = chunk_records(body).map_err(|_| None)?;
     let entries = record_entries(&plain).ok_or(None)?;
     let first = entries.iter().map(|e| e.1).min().unwrap_or(start);
     let last = entries.iter().map(|e| e.1).max().unwrap_or(end);

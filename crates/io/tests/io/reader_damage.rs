@@ -85,7 +85,8 @@ fn a_flipped_bit_in_the_metadata_record_is_reported_and_its_entries_unused() {
     let bytes = std::fs::read(recording()).unwrap();
     let (at, len) = first(&bytes, 0x0C);
     // A byte inside the entries (the last quarter of the body): the record still parses.
-    let p = flipped(&dir, at + 9 + len * 3 / 4, 0);
+    let byte = at + 9 + len * 3 / 4;
+    let p = flipped(&dir, byte, 0);
     for linear in [false, true] {
         let r = open(&p, linear);
         let d = r.damaged();
@@ -94,6 +95,13 @@ fn a_flipped_bit_in_the_metadata_record_is_reported_and_its_entries_unused() {
             .find(|d| d.offset == at as u64)
             .unwrap_or_else(|| panic!("linear {linear}: {d:?}"));
         assert_eq!(meta.record, "metadata record `grapple.scenario`");
+        // The CRC's syndrome places the one flipped bit: this record alone is named.
+        assert_eq!(d.len(), 1, "linear {linear}: {d:?}");
+        assert!(
+            meta.reason
+                .contains(&format!("one flipped bit, byte {byte} bit 0")),
+            "{meta}"
+        );
         assert_eq!(meta.messages, Some(0));
         assert!(meta.reason.contains("data section fails its CRC"), "{meta}");
         assert!(meta.to_string().contains("flip-"), "{meta}");
@@ -200,4 +208,36 @@ fn a_flipped_bit_in_a_chunk_is_left_to_the_chunk_crc() {
     m.by_ref().for_each(drop);
     assert_eq!(m.lost().len(), 1, "{:?}", m.lost());
     assert_eq!(m.lost()[0].offset, at as u64);
+}
+
+/// A bit of `paper-3dof`'s zstd data that the decoder never reads (byte 7833231, bit 5, in
+/// the chunk at byte 7686819; found by the flip campaign): the chunk decompresses to the
+/// same records, so nothing is lost and the data section's CRC is the only sign. The CRC's
+/// syndrome places the bit in that chunk: the chunk is named, with no message lost, and
+/// the header and the metadata (the records without a check, blamed before) are not; the
+/// scenario is used.
+#[test]
+fn a_flip_the_decoder_never_reads_is_placed_in_its_chunk_by_the_crc() {
+    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../recordings/paper-3dof.mcap");
+    let mut bytes = std::fs::read(src).unwrap();
+    bytes[7_833_231] ^= 1 << 5;
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("flip.mcap");
+    std::fs::write(&p, &bytes).unwrap();
+    for linear in [false, true] {
+        let r = open(&p, linear);
+        let d = r.damaged();
+        assert_eq!(d.len(), 1, "linear {linear}: {d:?}");
+        assert_eq!(
+            (d[0].record.as_str(), d[0].offset, d[0].messages),
+            ("chunk", 7_686_819, Some(0)),
+            "{}",
+            d[0]
+        );
+        assert!(d[0].reason.contains("byte 7833231 bit 5"), "{}", d[0]);
+        assert!(
+            scenario_entries(&r) > 0,
+            "linear {linear}: the metadata is used"
+        );
+    }
 }

@@ -129,6 +129,7 @@ pub(crate) fn decode_chunk(
     reg: &mut Registry,
     warnings: &mut Vec<String>,
 ) -> Result<Vec<RawMessage>, ChunkFailure> {
+    check_record_header(record)?;
     let body = record.get(9..).unwrap_or(&[]);
     let plain = chunk_records(body)?;
     let mut out = Vec::new();
@@ -140,6 +141,24 @@ pub(crate) fn decode_chunk(
     }
     out.sort_by_key(|m| m.log_time_ns);
     Ok(out)
+}
+
+/// A chunk record's own `opcode | len` must say what it is: the opcode and length no CRC
+/// covers (an indexed read takes the length from the chunk index, so a damaged length
+/// would otherwise pass unseen; the integrity walk names it, and the chunk is skipped in
+/// either reading mode).
+fn check_record_header(record: &[u8]) -> Result<(), ChunkFailure> {
+    let opcode = record.first().copied().unwrap_or(0);
+    let stated = record
+        .get(1..9)
+        .map_or(0, |b| u64::from_le_bytes(b.try_into().unwrap_or([0; 8])));
+    let actual = record.len().saturating_sub(9) as u64;
+    if opcode == mcap::records::op::CHUNK && stated == actual {
+        return Ok(());
+    }
+    Err(ChunkFailure::Other(format!(
+        "its record header (opcode 0x{opcode:02x}, length {stated} bytes) does not match the chunk ({actual} bytes)"
+    )))
 }
 
 /// The decompressed records of a chunk body, their CRC checked when the header gives one.

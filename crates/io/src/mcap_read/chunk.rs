@@ -163,22 +163,17 @@ fn check_record_header(record: &[u8]) -> Result<(), ChunkFailure> {
 
 /// The decompressed records of a chunk body, their CRC checked when the header gives one.
 pub(crate) fn chunk_records(body: &[u8]) -> Result<Cow<'_, [u8]>, ChunkFailure> {
-    let other = |s: &str| ChunkFailure::Other(s.to_string());
-    let (_, _, compression, at) =
-        chunk_header(body).ok_or_else(|| other("chunk header cut short"))?;
-    let field = |i: usize, n: usize| {
-        body.get(i..i + n)
-            .ok_or_else(|| other("chunk header cut short"))
-    };
-    let claimed = u64::from_le_bytes(field(16, 8)?.try_into().unwrap_or([0; 8]));
-    let crc = u32::from_le_bytes(field(24, 4)?.try_into().unwrap_or([0; 4]));
-    let records_len = u64::from_le_bytes(field(at - 8, 8)?.try_into().unwrap_or([0; 8]));
+    let cut = || ChunkFailure::Other("chunk header cut short".to_string());
+    let header = chunk_header(body).ok_or_else(cut)?;
+    let records_len = header.records_len.ok_or_else(cut)?;
+    let claimed = header.uncompressed_size;
     // A corrupt header could claim an absurd decompressed size: refuse before reading on.
     if claimed > MAX_CHUNK && claimed / 1000 > body.len() as u64 {
         return Err(ChunkFailure::Other(format!(
             "implausible decompressed size {claimed} bytes"
         )));
     }
+    let at = header.records_at;
     let data = usize::try_from(records_len)
         .ok()
         .and_then(|n| body.get(at..at.checked_add(n)?))
@@ -188,7 +183,8 @@ pub(crate) fn chunk_records(body: &[u8]) -> Result<Cow<'_, [u8]>, ChunkFailure> 
                 body.len()
             ))
         })?;
-    let plain = decompress(&compression, data, claimed)?;
+    let plain = decompress(&header.compression, data, claimed)?;
+    let crc = header.uncompressed_crc;
     if crc != 0 {
         let calculated = crc32fast::hash(&plain);
         if calculated != crc {
@@ -201,26 +197,37 @@ pub(crate) fn chunk_records(body: &[u8]) -> Result<Cow<'_, [u8]>, ChunkFailure> 
     Ok(plain)
 }
 
+/// A reader of a chunk's `zstd` or `lz4` records that stops after [`MAX_CHUNK`] + 1
+/// bytes (so that more than the limit is seen, not cut silently); `None` for any other
+/// compression (uncompressed records, "", need no reader).
+pub(crate) fn decoder<'a>(
+    compression: &str,
+    data: &'a [u8],
+) -> Option<std::io::Result<Box<dyn Read + 'a>>> {
+    fn limited<'a>(r: impl Read + 'a) -> Box<dyn Read + 'a> {
+        Box::new(r.take(MAX_CHUNK + 1))
+    }
+    match compression {
+        "zstd" => Some(zstd::stream::read::Decoder::new(data).map(limited)),
+        "lz4" => Some(lz4::Decoder::new(data).map(limited)),
+        _ => None,
+    }
+}
+
 /// A chunk's records decompressed (borrowed when uncompressed), at most [`MAX_CHUNK`]
 /// bytes; `size_hint` (the header's `uncompressed_size`) only presizes the buffer.
-pub(crate) fn decompress<'a>(
+fn decompress<'a>(
     compression: &str,
     data: &'a [u8],
     size_hint: u64,
 ) -> Result<Cow<'a, [u8]>, ChunkFailure> {
+    if compression.is_empty() {
+        return Ok(Cow::Borrowed(data));
+    }
+    let reader = decoder(compression, data)
+        .ok_or_else(|| ChunkFailure::Other(format!("unsupported compression {compression:?}")))?;
     let mut out = Vec::with_capacity(size_hint.min(PRESIZE_LIMIT) as usize);
-    let read = match compression {
-        "" => return Ok(Cow::Borrowed(data)),
-        "zstd" => zstd::stream::read::Decoder::new(data)
-            .and_then(|d| d.take(MAX_CHUNK + 1).read_to_end(&mut out)),
-        "lz4" => lz4::Decoder::new(data).and_then(|d| d.take(MAX_CHUNK + 1).read_to_end(&mut out)),
-        other => {
-            return Err(ChunkFailure::Other(format!(
-                "unsupported compression {other:?}"
-            )));
-        }
-    };
-    match read {
+    match reader.and_then(|mut r| r.read_to_end(&mut out)) {
         Err(e) => Err(ChunkFailure::Other(format!("{compression} data: {e}"))),
         Ok(n) if n as u64 > MAX_CHUNK => Err(ChunkFailure::Other(format!(
             "decompresses past the {MAX_CHUNK}-byte limit"
@@ -283,19 +290,48 @@ impl<'a> Iterator for Records<'a> {
     }
 }
 
-/// Reads the chunk header fields `(start, end, compression, records offset in body)`.
-pub(crate) fn chunk_header(body: &[u8]) -> Option<(u64, u64, String, usize)> {
+/// The fields of a chunk record's header (MCAP spec, Chunk record), as stored.
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct ChunkHeader {
+    /// `message_start_time`, ns.
+    pub start: u64,
+    /// `message_end_time`, ns.
+    pub end: u64,
+    /// `uncompressed_size`, bytes (outside the CRC: a claim, not a fact).
+    pub uncompressed_size: u64,
+    /// `uncompressed_crc` (0: none).
+    pub uncompressed_crc: u32,
+    /// `compression` ("", "zstd" or "lz4" for grapple to read it).
+    pub compression: String,
+    /// Offset of the records in the body.
+    pub records_at: usize,
+    /// `records` length, bytes; `None` when the body is cut before it.
+    pub records_len: Option<u64>,
+}
+
+/// Reads a chunk body's header fields; `None` when the body is cut inside them (the
+/// records' length may still be missing, as in a cut chunk).
+pub(crate) fn chunk_header(body: &[u8]) -> Option<ChunkHeader> {
     let u64_at = |i: usize| {
         body.get(i..i + 8)
             .map(|b| u64::from_le_bytes(b.try_into().unwrap_or([0; 8])))
     };
-    let start = u64_at(0)?;
-    let end = u64_at(8)?;
-    let clen = body
-        .get(28..32)
-        .map(|b| u32::from_le_bytes(b.try_into().unwrap_or([0; 4])))? as usize;
-    let comp = String::from_utf8_lossy(body.get(32..32usize.checked_add(clen)?)?).into_owned();
-    Some((start, end, comp, 32 + clen + 8))
+    let u32_at = |i: usize| {
+        body.get(i..i + 4)
+            .map(|b| u32::from_le_bytes(b.try_into().unwrap_or([0; 4])))
+    };
+    let clen = u32_at(28)? as usize;
+    let compression = body.get(32..32usize.checked_add(clen)?)?;
+    let records_at = 32 + clen + 8;
+    Some(ChunkHeader {
+        start: u64_at(0)?,
+        end: u64_at(8)?,
+        uncompressed_size: u64_at(16)?,
+        uncompressed_crc: u32_at(24)?,
+        compression: String::from_utf8_lossy(compression).into_owned(),
+        records_at,
+        records_len: u64_at(records_at - 8),
+    })
 }
 
 /// The reason of a lost chunk: the error's text without the file and location prefix.

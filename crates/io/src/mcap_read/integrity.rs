@@ -346,8 +346,8 @@ fn suspects(path: &Path, mismatch: &str, suspects: Vec<(u64, u64, String)>) -> V
 /// decompress (the reader reports it), `Err(Some(why))` when its records check but a
 /// header field the CRC does not cover disagrees with them.
 fn chunk_entries(body: &[u8]) -> Result<Entries, Option<String>> {
-    let (start, end, _, _) = chunk_header(body).ok_or(None)?;
-    let size = u64::from_le_bytes(body.get(16..24).ok_or(None)?.try_into().map_err(|_| None)?);
+    let header = chunk_header(body).ok_or(None)?;
+    let (start, end, size) = (header.start, header.end, header.uncompressed_size);
     // The reader's own decompression and CRC check (`chunk.rs`).
     let plain = chunk_records(body).map_err(|_| None)?;
     let entries = record_entries(&plain).ok_or(None)?;

@@ -32,14 +32,17 @@ pub struct LostChunk {
 }
 
 impl std::fmt::Display for LostChunk {
-    /// One line: file, record, byte offset, log-time range, messages lost, reason.
+    /// One line: file, record, byte offset, log-time range, messages lost ("nothing lost"
+    /// for a damaged record whose messages were all read), reason.
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        let n = self
-            .messages
-            .map_or("an unknown number of".to_string(), |n| n.to_string());
+        let outcome = match self.messages {
+            Some(0) => "damaged, nothing lost".to_string(),
+            Some(n) => format!("skipped, {n} messages lost"),
+            None => "skipped, an unknown number of messages lost".to_string(),
+        };
         write!(
             f,
-            "{}: {} at byte {} ({} bytes, log time {} .. {} ns) skipped, {n} messages lost: {}",
+            "{}: {} at byte {} ({} bytes, log time {} .. {} ns) {outcome}: {}",
             self.file.display(),
             self.record,
             self.offset,

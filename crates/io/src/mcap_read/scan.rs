@@ -2,7 +2,7 @@
 //! records of a truncated file.
 
 use super::chunk::{
-    MAX_CHUNK, Records, Registry, chunk_error, chunk_header, decode_chunk, loss_reason,
+    MAX_CHUNK, Records, Registry, chunk_error, chunk_header, decode_chunk, decoder, loss_reason,
 };
 use super::loss::{LostChunk, index_entries, is_message_index, plausible_chunk, resync, span};
 use super::{
@@ -23,22 +23,16 @@ const RESYNC_WINDOW: u64 = 256 << 20;
 /// uncompressed, else every byte the `zstd` or `lz4` frame decoder yields before the data
 /// runs out (whole compressed blocks). `None` for a compression grapple cannot read.
 fn decompress_prefix(compression: &str, data: &[u8]) -> Option<Vec<u8>> {
-    fn drain(r: impl Read) -> Vec<u8> {
-        // Everything decoded before the data ran out (the error) stays in `out`.
-        let mut out = Vec::new();
-        let _ = r.take(MAX_CHUNK).read_to_end(&mut out);
-        out
+    if compression.is_empty() {
+        return Some(data.to_vec());
     }
-    match compression {
-        "" => Some(data.to_vec()),
-        "zstd" => Some(
-            zstd::stream::read::Decoder::new(data)
-                .map(drain)
-                .unwrap_or_default(),
-        ),
-        "lz4" => Some(lz4::Decoder::new(data).map(drain).unwrap_or_default()),
-        _ => None,
+    // Everything decoded before the data ran out (the error) stays in `out`.
+    let mut out = Vec::new();
+    if let Ok(mut reader) = decoder(compression, data)? {
+        let _ = reader.read_to_end(&mut out);
     }
+    out.truncate(MAX_CHUNK as usize);
+    Some(out)
 }
 
 /// Parses the complete records at the start of an uncompressed chunk's record area.
@@ -153,9 +147,9 @@ impl LinearMessages {
             let (n, mut first, mut last) = span(&fresh);
             if fresh.is_empty()
                 && opcode == op::CHUNK
-                && let Some((s, e, _, _)) = chunk_header(&buf[9.min(buf.len())..])
+                && let Some(h) = chunk_header(&buf[9.min(buf.len())..])
             {
-                (first, last) = (s, e);
+                (first, last) = (h.start, h.end);
             }
             self.lost.push(LostChunk {
                 file: self.path.clone(),
@@ -320,8 +314,9 @@ impl LinearMessages {
     /// Queues the complete messages at the start of the cut chunk `partial` and describes
     /// the cut; `None` when its header is cut too.
     fn salvage_cut_chunk(&mut self, partial: &[u8]) -> Option<String> {
-        let (start, end, comp, rec_off) = chunk_header(partial)?;
-        let recs = partial.get(rec_off..).unwrap_or(&[]);
+        let header = chunk_header(partial)?;
+        let (start, end, comp) = (header.start, header.end, header.compression);
+        let recs = partial.get(header.records_at..).unwrap_or(&[]);
         let Some(plain) = decompress_prefix(&comp, recs) else {
             return Some(format!(
                 "inside {comp} chunk at byte {} (log time {start} .. {end} ns); its messages are lost (unknown compression)",
@@ -383,7 +378,7 @@ impl LinearMessages {
         body: Vec<u8>,
         rec_start: u64,
     ) -> Result<(), ReadError> {
-        let (start_ns, end_ns) = chunk_header(&body).map_or((0, 0), |(s, e, _, _)| (s, e));
+        let (start_ns, end_ns) = chunk_header(&body).map_or((0, 0), |h| (h.start, h.end));
         let loc = ChunkLoc {
             offset: rec_start,
             start_ns,

@@ -110,7 +110,7 @@ fn a_records_length_past_the_chunk_is_an_error_naming_it() {
     let file = official_file(None, 5);
     let mut record = file[first_chunk(&file)].to_vec();
     let body = &record[9..];
-    let (_, _, _, at) = chunk_header(body).unwrap();
+    let at = chunk_header(body).unwrap().records_at;
     let too_long = (body.len() as u64).to_le_bytes();
     record[9 + at - 8..9 + at].copy_from_slice(&too_long);
     let Err(ChunkFailure::Other(why)) = decode(&record) else {

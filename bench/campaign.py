@@ -8,6 +8,11 @@ Reads OUT_DIR/summary (the Hive-partitioned per-recording summary table). Errors
 stated per kind of parameter: mass and principal inertias in % of their true value, the
 centroid in mm (|error| of each component), products of inertia in % of the largest
 principal inertia. A lane "covers" a parameter on a recording when |mean - truth| <= ci95.
+
+A second table compares each method's `ls-physical` lane with its `ls` lane (docs/design.md
+section 14): per parameter, on how many recordings the physical lane is further from the
+truth than LS by more than LS's own 95 % half-width, and the worst such excess in
+half-widths.
 """
 import math
 import sys
@@ -82,6 +87,32 @@ def main():
             f"| {key[0]} | {key[1]} | {key[2]} | {a['n']} | {worst[0]:.3g} ({worst[1]}) | "
             f"{sum(errs) / len(errs):.3g} | {a['unit']} | {cov} | {zs} | {a['phys']}/{a['n']} |"
         )
+    physical_against_ls(rows)
+
+
+def physical_against_ls(rows):
+    """The `ls-physical` lane against `ls`, per method and parameter (module docs)."""
+    lanes = {(r["recording"], r["method"], r["estimator"], r["parameter"]): r for r in rows}
+    worse = defaultdict(lambda: {"n": 0, "beyond": 0, "worst": -math.inf, "at": ""})
+    for (rec, method, est, param), p in lanes.items():
+        ls = lanes.get((rec, method, "ls", param))
+        if est != "ls-physical" or ls is None or p["truth"] is None or ls["ci95"] is None:
+            continue
+        excess = (abs(p["mean"] - p["truth"]) - abs(ls["mean"] - ls["truth"])) / ls["ci95"]
+        w = worse[(method, param)]
+        w["n"] += 1
+        w["beyond"] += excess > 1.0
+        if excess > w["worst"]:
+            w["worst"], w["at"] = excess, rec
+    if not worse:
+        return
+    order = ["m", "ax", "ay", "az", "Ixx", "Ixy", "Ixz", "Iyy", "Iyz", "Izz"]
+    print()
+    print("| method | parameter | n | physical further than LS + LS half-width | worst (|phys err| - |LS err|) / LS half-width |")
+    print("|---|---|---|---|---|")
+    for (method, param) in sorted(worse, key=lambda k: (k[0], order.index(k[1]) if k[1] in order else 99)):
+        w = worse[(method, param)]
+        print(f"| {method} | {param} | {w['n']} | {w['beyond']} | {w['worst']:+.3g} ({w['at']}) |")
 
 
 if __name__ == "__main__":

@@ -15,7 +15,7 @@ W=${3:-$(mktemp -d)}
 LAST=$((FIRST + N - 1))
 PY=${GRAPPLE_PYTHON:-.venv/bin/python}
 cargo build --release --bin grapple >&2
-G=target/release/grapple
+G=${CARGO_TARGET_DIR:-target}/release/grapple
 for preset in ${PRESETS:-paper-3dof paper-7dof}; do
     if [[ ! -d "$W/$preset" ]]; then
         "$G" simulate --scenario "$preset" --noise paper --seeds "$FIRST..$LAST" \

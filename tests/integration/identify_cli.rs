@@ -46,6 +46,12 @@ fn json_is_the_librarys_outcome() {
             .iter()
             .any(|j| j["estimator"] == "ls-physical")
     );
+    // Beside every momentum interval, what it covers (docs/design.md section 14).
+    for j in v["summary"].as_array().unwrap() {
+        if j["method"] == "momentum" && j["ci95"].is_number() {
+            assert_eq!(j["ci95_covers"], "random error only", "{j}");
+        }
+    }
     assert_eq!(v["windows"], o.report.windows);
     assert_eq!(
         v["ill_conditioned"],

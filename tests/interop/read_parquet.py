@@ -44,7 +44,7 @@ EXPECTED_TYPES = {
     "events": {"t": pa.float64(), "from_solver": pa.string(), "update_index": pa.int64()},
     "identifiability": {"condition": pa.float64(), "ill_conditioned": pa.bool_()},
     "summary": {"parameter": pa.string(), "mean": pa.float64(), "truth": pa.float64(),
-                "error_percent": pa.float64(), "ci95": pa.float64(),
+                "error_percent": pa.float64(), "ci95": pa.float64(), "ci95_covers": pa.string(),
                 "physical": pa.string(), "physical_reason": pa.string(),
                 "nearest_physical": pa.float64()},
     "rejections": {"channel": pa.string(), "topic": pa.string(), "field": pa.string(),
@@ -94,6 +94,14 @@ def check_table(path, name, rows, recording):
         """).fetchall()
         check(all(l[2] == 1 and l[3] in ("yes", "marginal", "no") and l[4] for l in lanes),
               f"summary.physical per lane {lanes}")
+        # every interval says what it covers, and only an interval does
+        covers = sql(f"""
+            SELECT count(*) FILTER (WHERE ci95 IS NOT NULL),
+                   bool_and((ci95 IS NULL) = (ci95_covers IS NULL)),
+                   bool_and(ci95_covers IS NULL OR ci95_covers = 'random error only')
+            FROM read_parquet('{path}')
+        """).fetchone()
+        check(covers[1] and covers[2], f"summary.ci95_covers {covers}")
     n = sql(f"SELECT count(*) FROM read_parquet('{path}')").fetchone()[0]
     check(n == rows, f"{name}: DuckDB counts {n}, expected {rows}")
     return f.metadata.num_row_groups

@@ -279,6 +279,7 @@ impl ParquetSink {
                     .opt_f64(r.error_percent)
                     .opt_f64(r.error_abs)
                     .opt_f64(r.ci95)
+                    .opt_str(r.ci95_covers)
                     .str(r.physical.name())
                     .opt_str(r.physical_reason.as_deref())
                     .opt_f64(r.nearest_physical);

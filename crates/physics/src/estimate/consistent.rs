@@ -1,22 +1,32 @@
 //! Physically consistent least squares (the `ls-physical` estimator, docs/design.md
 //! section 14): the least-squares estimate of the one-step identification parameters
-//! `theta = [1/m, a, I#]` constrained to the set of physical bodies, which is convex in
-//! `theta`: `1/m > 0` and the second moment of the mass about the centroid
-//! `Sigma = tr(I)/2 * 1 - I` positive semi-definite (equivalent to an inertia that is
-//! positive semi-definite and meets the triangle inequality, Wensing, Kim and Slotine 2017).
+//! `theta = [1/m, a, I#]` with its inertia constrained to the set of physical bodies,
+//! which is convex in `theta`: `1/m > 0` and the second moment of the mass about the
+//! centroid `Sigma = tr(I)/2 * 1 - I` positive semi-definite (equivalent to an inertia
+//! that is positive semi-definite and meets the triangle inequality, Wensing, Kim and
+//! Slotine 2017).
 //!
-//! The constraint is built into the parameters, after Rucker and Wensing (2022):
-//! `1/m = exp(phi_0)`, `a = phi_1..3` and `Sigma = L L^T` with `L` lower triangular
-//! (`phi_4..9`), so every `phi` is a physical body. The diagonal of `L` is left signed
-//! rather than logarithmic, so that a body on the boundary (a thin plate, `Sigma` singular)
-//! is reached instead of approached for ever; a floor of `1e-9 tr(Sigma)` on `Sigma`'s
-//! eigenvalues ([`ETA`]) keeps the inertia strictly positive definite, so a degenerate
-//! optimum (a rod, a point) is never returned as one. The LS cost
-//! `theta^T N theta - 2 r^T theta` over the accumulated normal equations is then minimised
-//! over `phi` by Levenberg-Marquardt. The problem is convex in `theta` and the factorised
-//! form has full rank, so its minimum is the global one; and when the unconstrained LS
-//! estimate is already a physical body it *is* the answer, returned unchanged (exact on
-//! noise-free data).
+//! When the LS mass is positive, the mass and centroid are kept as LS has them and only
+//! the inertia is projected: the minimum of the LS cost over `I#` with `1/m, a` held. A
+//! projection of all ten parameters lets a badly nonphysical inertia drag the mass and
+//! centroid with it through their correlation in `N`: on `paper-3dof`, whose momentum fit
+//! is biased by the spacecraft model's errors, it moved the mass from LS's 107 kg to
+//! 136 kg (truth 100 kg). Held, the lane is never further from the truth than LS in mass
+//! and centroid. When the LS mass is not positive, all ten are projected.
+//!
+//! The LS cost `f(theta) = theta^T N theta - 2 r^T theta` over the accumulated normal
+//! equations is a convex quadratic and the set a spectrahedron, so the problem is a small
+//! semidefinite program. It is solved in `theta` itself by the barrier method (Boyd and
+//! Vandenberghe 2004, section 11.3): for a weight `t` growing by [`T_GROWTH`], the minimum
+//! of `t f + phi`, `phi` the log barrier of the set (`barrier.rs`), is found by damped
+//! Newton steps from the last, until the gap bound `NU / t` is [`REL_GAP`] of the cost's
+//! excess over LS. Every iterate is strictly inside, so the estimate is a body the
+//! verdict accepts (a rod or a point mass is approached, never returned), a plate lands on
+//! its face of the boundary to the gap, and no parameterisation can hold the solve at a
+//! point that is not the minimum. When the unconstrained LS estimate is already a physical
+//! body it *is* the answer, returned unchanged (exact on noise-free data).
+
+mod barrier;
 
 use super::{BatchLs, Estimator, LsConfig, Solver, Update};
 use crate::model::{check_inertia, inertia_from_vector, inertia_to_vector};
@@ -25,13 +35,34 @@ use nalgebra::{DMatrix, DVector, Matrix3, SMatrix, SVector};
 type Vec10 = SVector<f64, 10>;
 type Mat10 = SMatrix<f64, 10, 10>;
 
-/// Batch least squares whose estimate is the nearest physical body in the LS metric
-/// (module docs). Ten parameters `[1/m (1/kg), a (m), I# (kg m^2)]`, object frame.
+/// Growth of the barrier weight `t` from one centring to the next.
+const T_GROWTH: f64 = 16.0;
+
+/// The solve stops when the gap bound `NU / t` is this fraction of the cost's excess over
+/// the LS minimum, `f(theta) - f(theta_LS)`.
+const REL_GAP: f64 = 1e-10;
+
+/// Centrings allowed in one solve (ample: each multiplies `t` by [`T_GROWTH`]).
+const MAX_CENTRINGS: usize = 40;
+
+/// A warm start re-enters the barrier path this factor below the final weight (two
+/// growth steps), where the previous solution is close to the new central point.
+const WARM_BACK_OFF: f64 = T_GROWTH * T_GROWTH;
+
+/// Condition (smallest over largest eigenvalue of the Jacobi-scaled normal matrix over
+/// the parameters solved for) below which the data do not determine them.
+const UNDETERMINED: f64 = 1e-12;
+
+/// Parameters `[1/m, a]` held at the LS estimate when its mass is positive.
+const HELD: usize = 4;
+
+/// Batch least squares whose estimate is the nearest physical body in the LS metric with
+/// LS's mass and centroid (module docs). Ten parameters `[1/m (1/kg), a (m), I# (kg m^2)]`, object frame.
 #[derive(Debug, Clone)]
 pub struct ConsistentLs {
     ls: BatchLs,
-    /// The last constrained solution, in the factorised parameters (warm start).
-    phi: Option<Vec10>,
+    /// The last constrained solution (the warm start).
+    warm: Option<Vec10>,
     theta: DVector<f64>,
 }
 
@@ -40,7 +71,7 @@ impl ConsistentLs {
     pub fn new(cfg: LsConfig) -> Self {
         Self {
             ls: BatchLs::new(10, cfg),
-            phi: None,
+            warm: None,
             theta: DVector::zeros(10),
         }
     }
@@ -58,13 +89,13 @@ impl Estimator for ConsistentLs {
         let unconstrained = Vec10::from_iterator(self.ls.estimate().iter().copied());
         if is_physical(unconstrained.as_slice()) {
             self.theta = DVector::from_column_slice(unconstrained.as_slice());
-            self.phi = None;
+            self.warm = None;
         } else {
             let n = Mat10::from_iterator(self.ls.normal_matrix().iter().copied());
             let r = n * unconstrained;
-            let phi = solve(&n, &r, &unconstrained, self.phi);
-            self.theta = DVector::from_column_slice(theta_of(&phi).as_slice());
-            self.phi = Some(phi);
+            let theta = solve(&n, &r, &unconstrained, self.warm);
+            self.theta = DVector::from_column_slice(theta.as_slice());
+            self.warm = Some(theta);
         }
         // The a-priori residual is the LS one (of the unconstrained solution).
         u
@@ -98,85 +129,22 @@ fn second_moment(i: &Matrix3<f64>) -> Matrix3<f64> {
     Matrix3::identity() * (0.5 * i.trace()) - i
 }
 
-/// `theta = [1/m, a, I#]` of the factorised parameters `phi`.
-fn theta_of(phi: &Vec10) -> Vec10 {
-    let sigma = sigma_of(&lower(phi));
-    let i = Matrix3::identity() * sigma.trace() - sigma;
-    let iv = inertia_to_vector(&i);
-    let mut th = Vec10::zeros();
-    th[0] = phi[0].exp();
-    th.fixed_rows_mut::<3>(1).copy_from(&phi.fixed_rows::<3>(1));
-    th.fixed_rows_mut::<6>(4).copy_from(&iv);
-    th
-}
-
-/// Relative floor of the second moment's eigenvalues: `Sigma = L L^T + ETA tr(L L^T) 1`.
-/// It keeps the inertia strictly positive definite and the triangle inequality strict
-/// (a rod or a point mass, two or three zero eigenvalues of `L L^T`, is not a body the
-/// verdict accepts), while a plate lands on its face of the boundary to 1e-9.
-const ETA: f64 = 1e-9;
-
-/// `Sigma = L L^T + ETA tr(L L^T) 1`.
-fn sigma_of(l: &Matrix3<f64>) -> Matrix3<f64> {
-    let s = l * l.transpose();
-    s + Matrix3::identity() * (ETA * s.trace())
-}
-
-/// The lower-triangular factor `L` held in `phi_4..9` (row by row).
-fn lower(phi: &Vec10) -> Matrix3<f64> {
-    Matrix3::new(
-        phi[4], 0.0, 0.0, //
-        phi[5], phi[6], 0.0, //
-        phi[7], phi[8], phi[9],
-    )
-}
-
-/// Position of each `phi_4..9` entry in `L`.
-const L_ENTRIES: [(usize, usize); 6] = [(0, 0), (1, 0), (1, 1), (2, 0), (2, 1), (2, 2)];
-
-/// `d theta / d phi` at `phi`.
-fn jacobian(phi: &Vec10) -> Mat10 {
-    let mut j = Mat10::zeros();
-    j[(0, 0)] = phi[0].exp();
-    for k in 1..4 {
-        j[(k, k)] = 1.0;
-    }
-    let l = lower(phi);
-    for (c, &(p, q)) in L_ENTRIES.iter().enumerate() {
-        let mut e = Matrix3::zeros();
-        e[(p, q)] = 1.0;
-        let d_s = e * l.transpose() + l * e.transpose();
-        let d_sigma = d_s + Matrix3::identity() * (ETA * d_s.trace());
-        let d_i = Matrix3::identity() * d_sigma.trace() - d_sigma;
-        j.fixed_view_mut::<6, 1>(4, 4 + c)
-            .copy_from(&inertia_to_vector(&d_i));
-    }
-    j
-}
-
-/// A starting point from the unconstrained estimate: `1/m` by its magnitude, `Sigma`
-/// with its negative eigenvalues raised to a small fraction of the largest.
-fn start(theta: &Vec10) -> Vec10 {
-    let mut phi = Vec10::zeros();
-    phi[0] = theta[0].abs().max(1e-12).ln();
-    phi.fixed_rows_mut::<3>(1)
-        .copy_from(&theta.fixed_rows::<3>(1));
+/// A strictly interior starting point from the unconstrained estimate: `1/m` by its
+/// magnitude, `Sigma` with its eigenvalues raised to at least 1e-3 of the largest
+/// magnitude (the inertia `I = tr(Sigma) 1 - Sigma` of that).
+fn interior_start(theta: &Vec10) -> Vec10 {
+    let mut start = *theta;
+    start[0] = theta[0].abs().max(1e-12);
     let i = inertia_from_vector(&theta.fixed_rows::<6>(4).into_owned());
-    // L L^T = Sigma - ETA tr(L L^T) 1, with tr(L L^T) = tr(Sigma) / (1 + 3 ETA).
-    let sigma = second_moment(&i);
-    let shift = ETA * sigma.trace() / (1.0 + 3.0 * ETA);
-    let eig = (sigma - Matrix3::identity() * shift).symmetric_eigen();
-    let floor = 1e-6 * eig.eigenvalues.amax().max(f64::MIN_POSITIVE);
+    let eig = second_moment(&i).symmetric_eigen();
+    let floor = 1e-3 * eig.eigenvalues.amax().max(f64::MIN_POSITIVE);
     let d = eig.eigenvalues.map(|v| v.max(floor));
     let sigma = eig.eigenvectors * Matrix3::from_diagonal(&d) * eig.eigenvectors.transpose();
-    let l = sigma
-        .cholesky()
-        .map(|c| c.l())
-        .unwrap_or_else(|| Matrix3::from_diagonal(&d.map(f64::sqrt)));
-    for (c, &(p, q)) in L_ENTRIES.iter().enumerate() {
-        phi[4 + c] = l[(p, q)];
-    }
-    phi
+    let inertia = Matrix3::identity() * sigma.trace() - sigma;
+    start
+        .fixed_rows_mut::<6>(4)
+        .copy_from(&inertia_to_vector(&inertia));
+    start
 }
 
 /// The change of the LS cost from `a` to `b`, `(b - a)^T (N (a + b) - 2 r)`: exact to
@@ -186,54 +154,106 @@ fn cost_change(n: &Mat10, r: &Vec10, a: &Vec10, b: &Vec10) -> f64 {
 }
 
 /// The LS cost `theta^T N theta - 2 r^T theta` (the constant `b^T b` left out).
+#[cfg(test)]
 fn cost(n: &Mat10, r: &Vec10, theta: &Vec10) -> f64 {
     theta.dot(&(n * theta)) - 2.0 * r.dot(theta)
 }
 
-/// Minimises the LS cost over `phi` by Levenberg-Marquardt (Marquardt's diagonal scaling,
-/// so the parameters' very different units do not matter), from the better of the warm
-/// start and [`start`] of the unconstrained estimate.
+/// The cost's excess over the LS minimum at `theta`, `f(theta) - f(theta_LS)`, floored
+/// at the smallest positive number.
+fn excess(n: &Mat10, r: &Vec10, unconstrained: &Vec10, theta: &Vec10) -> f64 {
+    cost_change(n, r, unconstrained, theta).max(f64::MIN_POSITIVE)
+}
+
+/// How many leading parameters the solve holds at their LS values: [`HELD`] (`1/m` and
+/// `a`) when the LS mass is positive, so that only the inertia is projected; none (the
+/// full ten-parameter projection) when it is not.
+fn held_count(unconstrained: &Vec10) -> usize {
+    if unconstrained[0] > 0.0 && unconstrained[0].is_finite() {
+        HELD
+    } else {
+        0
+    }
+}
+
+/// `theta` with its first `held` parameters replaced by the LS estimate's.
+fn with_held(theta: &Vec10, unconstrained: &Vec10, held: usize) -> Vec10 {
+    let mut out = *theta;
+    out.rows_mut(0, held)
+        .copy_from(&unconstrained.rows(0, held));
+    out
+}
+
+/// Minimises the LS cost over physical bodies whose first `held_count` parameters are
+/// the LS estimate's (module docs). From the previous solution `warm` (its held
+/// parameters updated) the barrier path is taken up from [`WARM_BACK_OFF`] below the
+/// weight the gap rule asks for there; when that path fails to centre, or there is no
+/// previous solution, it is followed from [`interior_start`] of the LS estimate.
 fn solve(n: &Mat10, r: &Vec10, unconstrained: &Vec10, warm: Option<Vec10>) -> Vec10 {
-    let fresh = start(unconstrained);
-    let mut phi = match warm {
-        Some(w) if cost(n, r, &theta_of(&w)) < cost(n, r, &theta_of(&fresh)) => w,
-        _ => fresh,
-    };
-    let mut mu = 1e-3;
-    for _ in 0..200 {
-        let theta = theta_of(&phi);
-        let j = jacobian(&phi);
-        let grad = j.transpose() * (n * theta - r);
-        let h = j.transpose() * n * j;
-        let mut moved = false;
-        let mut converged = false;
-        for _ in 0..30 {
-            let mut damped = h;
-            for k in 0..10 {
-                damped[(k, k)] += mu * h[(k, k)].max(1e-300) + 1e-300;
-            }
-            let Some(step) = damped.cholesky().map(|c| c.solve(&-grad)) else {
-                mu *= 10.0;
-                continue;
-            };
-            let trial = phi + step;
-            let change = cost_change(n, r, &theta, &theta_of(&trial));
-            if change.is_finite() && change <= 0.0 {
-                phi = trial;
-                mu = (mu / 3.0).max(1e-12);
-                moved = true;
-                // Converged on the step, not on the cost: the cost's own rounding would
-                // stop a flat direction at sqrt(eps) of the parameters.
-                converged = step.amax() <= 1e-13 * (1.0 + phi.amax());
-                break;
-            }
-            mu *= 4.0;
-        }
-        if !moved || converged {
-            break;
+    let held = held_count(unconstrained);
+    let start = with_held(&interior_start(unconstrained), unconstrained, held);
+    if !determined(n, held) {
+        return start;
+    }
+    let warm = warm
+        .map(|w| with_held(&w, unconstrained, held))
+        .filter(|w| barrier::value(w).is_some());
+    if let Some(previous) = warm {
+        let t = barrier::NU / (REL_GAP * excess(n, r, unconstrained, &previous));
+        if let Ok(theta) = follow_path(n, r, unconstrained, previous, t / WARM_BACK_OFF, held) {
+            return theta;
         }
     }
-    phi
+    let t = barrier::NU / excess(n, r, unconstrained, &start);
+    match follow_path(n, r, unconstrained, start, t, held) {
+        Ok(theta) => theta,
+        // A path that stopped short: its last point if it costs no more than the start.
+        Err(last) if cost_change(n, r, &start, &last) <= 0.0 => last,
+        Err(_) => start,
+    }
+}
+
+/// Whether the data determine the parameters the solve moves (those after the first
+/// `held`): the Jacobi-scaled block of `N` over them has its smallest eigenvalue above
+/// [`UNDETERMINED`] of its largest. When they do not (joints at rest leave the inertia
+/// unexcited), `t f + phi` is unbounded below along the undetermined directions and the
+/// solve is skipped: the estimate is [`interior_start`] of LS, a body.
+fn determined(n: &Mat10, held: usize) -> bool {
+    let k = 10 - held;
+    let block = n.view((held, held), (k, k));
+    let d = block.diagonal();
+    if !d.iter().all(|x| *x > 0.0 && x.is_finite()) {
+        return false;
+    }
+    let scale = d.map(|x| 1.0 / x.sqrt());
+    let scaled = DMatrix::from_fn(k, k, |i, j| block[(i, j)] * scale[i] * scale[j]);
+    let e = scaled.symmetric_eigenvalues();
+    e.min() > UNDETERMINED * e.max()
+}
+
+/// The barrier path from `theta` at weight `t`: centre, stop once the gap bound `NU / t`
+/// is [`REL_GAP`] of the cost's excess over LS, else raise `t` by [`T_GROWTH`]. `Err`
+/// holds the last (interior) point when a centring fails or [`MAX_CENTRINGS`] run out.
+fn follow_path(
+    n: &Mat10,
+    r: &Vec10,
+    unconstrained: &Vec10,
+    mut theta: Vec10,
+    mut t: f64,
+    held: usize,
+) -> Result<Vec10, Vec10> {
+    for _ in 0..MAX_CENTRINGS {
+        let (next, centred) = barrier::centre(n, r, t, theta, held);
+        theta = next;
+        if !centred {
+            return Err(theta);
+        }
+        if barrier::NU / t <= REL_GAP * excess(n, r, unconstrained, &theta) {
+            return Ok(theta);
+        }
+        t *= T_GROWTH;
+    }
+    Err(theta)
 }
 
 #[cfg(test)]
@@ -256,43 +276,41 @@ mod tests {
 
     /// Rows `a` (6 x 10, columns of very different scales) with `b = a theta + noise`.
     fn feed(est: &mut ConsistentLs, truth: &Vec10, noise: f64, seed: u64) -> Vec10 {
+        feed_towards(est, |_| *truth, noise, seed, |_| {})
+    }
+
+    /// As [`feed`], the rows' answer at update `k` being `target(k)` (a body or not).
+    /// `after(est)` runs after each update.
+    fn feed_towards(
+        est: &mut ConsistentLs,
+        target: impl Fn(usize) -> Vec10,
+        noise: f64,
+        seed: u64,
+        mut after: impl FnMut(&ConsistentLs),
+    ) -> Vec10 {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
         let g = Normal::new(0.0, 1.0).unwrap();
         let mut ls = BatchLs::new(10, LsConfig::default());
         let scales = [100.0, 1.0, 1.0, 1.0, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1];
         for k in 0..200 {
             let a = DMatrix::from_fn(6, 10, |_, c| g.sample(&mut rng) * scales[c]);
-            let th = DVector::from_column_slice(truth.as_slice());
+            let th = DVector::from_column_slice(target(k).as_slice());
             let b = &a * th + DVector::from_fn(6, |_, _| noise * g.sample(&mut rng));
             est.update(k as f64, &a, &b);
             ls.update(k as f64, &a, &b);
+            after(est);
         }
         Vec10::from_iterator(ls.estimate().iter().copied())
     }
 
     #[test]
-    fn the_factorisation_round_trips_and_its_jacobian_is_right() {
+    fn the_interior_start_is_inside_and_keeps_a_physical_estimate() {
         let th = body([10.0, 0.5, -0.3, 12.0, 0.2, 15.0]);
-        let phi = start(&th);
-        assert!(
-            (theta_of(&phi) - th).amax() < 1e-12,
-            "{}",
-            theta_of(&phi) - th
-        );
-        let j = jacobian(&phi);
-        for c in 0..10 {
-            let mut p = phi;
-            let h = 1e-6 * phi[c].abs().max(1e-3);
-            p[c] += h;
-            let mut m = phi;
-            m[c] -= h;
-            let numeric = (theta_of(&p) - theta_of(&m)) / (2.0 * h);
-            assert!(
-                (numeric - j.column(c)).amax() < 1e-6 * (1.0 + numeric.amax()),
-                "column {c}: {numeric} vs {}",
-                j.column(c)
-            );
-        }
+        assert!((interior_start(&th) - th).amax() < 1e-12);
+        let outside = body([0.7, 14.6, -1.6, -30.5, -14.2, -28.6]);
+        let start = interior_start(&outside);
+        assert!(is_physical(start.as_slice()), "{start}");
+        assert!(barrier::value(&start).is_some());
     }
 
     #[test]
@@ -306,8 +324,9 @@ mod tests {
 
     /// A thin plate (`Sigma_zz = 0`, Izz = Ixx + Iyy) with noise: the LS estimate falls
     /// outside the physical set on some seeds; the constrained one is physical on every
-    /// seed, on the boundary (triangle gap ~0) when LS was outside, never worse in the LS
-    /// cost than any physical body tried, and close to the truth.
+    /// seed, on the boundary (triangle gap ~0) when LS was outside, with LS's mass and
+    /// centroid bit for bit, never worse in the LS cost than the true inertia with them,
+    /// and close to the truth.
     #[test]
     fn a_plate_lands_on_the_boundary_not_across_it() {
         let truth = body([10.0, 0.0, 0.0, 20.0, 0.0, 30.0]);
@@ -323,13 +342,47 @@ mod tests {
                 let s = second_moment(&i).symmetric_eigen().eigenvalues.min();
                 assert!(s.abs() < 1e-7 * 30.0, "seed {seed}: Sigma_min {s}");
             }
+            assert_eq!(e.rows(0, HELD), ls.rows(0, HELD), "seed {seed}");
             let n = Mat10::from_iterator(est.ls.normal_matrix().iter().copied());
             let r = n * ls;
-            // Not worse than the truth (a physical body) in the LS cost.
-            assert!(cost(&n, &r, &e) <= cost(&n, &r, &truth) + 1e-9 * cost(&n, &r, &ls).abs());
+            // Not worse than the true inertia (a physical body) with LS's mass and centroid.
+            let rival = with_held(&truth, &ls, HELD);
+            assert!(cost(&n, &r, &e) <= cost(&n, &r, &rival) + 1e-9 * cost(&n, &r, &ls).abs());
             assert!((e[9] - 30.0).abs() < 0.5, "seed {seed}: Izz {}", e[9]);
         }
         assert!(outside >= 3, "only {outside} LS estimates were outside");
+    }
+
+    /// Data whose LS mass is negative: nothing can be held, and the projection of all ten
+    /// parameters gives a body with a positive mass.
+    #[test]
+    fn a_negative_ls_mass_is_projected_in_full() {
+        let mut truth = body([0.7, 14.6, -1.6, -30.5, -14.2, -28.6]);
+        truth[0] = -0.02;
+        let mut est = ConsistentLs::new(LsConfig::default());
+        let ls = feed(&mut est, &truth, 0.05, 4);
+        assert!(ls[0] < 0.0, "{ls}");
+        let e = Vec10::from_iterator(est.estimate().iter().copied());
+        assert!(is_physical(e.as_slice()), "{e}");
+    }
+
+    /// Rows that never excite the inertia (joints at rest): the LS cost is flat in it, the
+    /// barrier problem unbounded, and the estimate is the eigenvalue-floored LS body,
+    /// found without a path to follow (which took seconds per window here before).
+    #[test]
+    fn an_unexcited_inertia_gives_a_body_without_a_solve() {
+        let mut est = ConsistentLs::new(LsConfig::default());
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let g = Normal::new(0.0, 1.0).unwrap();
+        for k in 0..50 {
+            let a = DMatrix::from_fn(6, 10, |_, c| if c < 4 { g.sample(&mut rng) } else { 0.0 });
+            let b = DVector::from_fn(6, |_, _| g.sample(&mut rng));
+            est.update(k as f64, &a, &b);
+            let e = Vec10::from_iterator(est.estimate().iter().copied());
+            assert!(e.iter().all(|x| x.is_finite()), "update {k}: {e}");
+        }
+        let n = Mat10::from_iterator(est.ls.normal_matrix().iter().copied());
+        assert!(!determined(&n, HELD) && !determined(&n, 0));
     }
 
     /// Data of a point mass (no inertia at all, outside the strict physical set): the
@@ -343,6 +396,31 @@ mod tests {
             let e = Vec10::from_iterator(est.estimate().iter().copied());
             assert!(is_physical(e.as_slice()), "seed {seed}: {e}");
             assert!(e.rows(4, 6).amax() < 0.1, "seed {seed}: {e}");
+        }
+    }
+
+    /// Rows whose answer lies far outside the physical set and drifts (as the momentum
+    /// method's does on 3-DOF with a wrong spacecraft model): the estimate is a body at
+    /// every update and its inertia (what the solve decides; the mass and centroid are
+    /// LS's) moves with the data at every update (the Levenberg-Marquardt solve it replaces
+    /// returned its warm start unchanged there for 98 of the 100 seconds of `paper-3dof`).
+    #[test]
+    fn a_lane_far_outside_follows_its_data() {
+        let target = |k: usize| {
+            let drift = 0.01 * k as f64;
+            body([0.7 + drift, 14.6, -1.6 - drift, -30.5, -14.2 + drift, -28.6])
+        };
+        let mut est = ConsistentLs::new(LsConfig::default());
+        let mut seen: Vec<Vec10> = Vec::new();
+        feed_towards(&mut est, target, 0.05, 3, |e| {
+            seen.push(Vec10::from_iterator(e.estimate().iter().copied()));
+        });
+        for (k, e) in seen.iter().enumerate().skip(2) {
+            assert!(is_physical(e.as_slice()), "update {k}: {e}");
+            assert!(
+                e.rows(4, 6) != seen[k - 1].rows(4, 6),
+                "update {k}: the inertia did not move"
+            );
         }
     }
 }

@@ -17,7 +17,8 @@ pub mod windows;
 pub use config::{IdentifyConfig, Preset};
 pub use lane::{Form, Lane, RowWeights};
 pub use output::{
-    EstimateRow, EventRow, IdentifiabilityRow, Method, Parameters, Physical, SummaryRow,
+    EstimateRow, EventRow, IdentifiabilityRow, Method, Parameters, Physical, RANDOM_ERROR_ONLY,
+    SummaryRow,
 };
 
 use crate::estimate::{InformationConfig, InformationTracker};

@@ -30,6 +30,10 @@ impl Method {
     }
 }
 
+/// What a batch-means interval covers (the `ci95_covers` of [`SummaryRow`]): the random
+/// error of the estimate, not a bias every batch shares (docs/design.md section 14).
+pub const RANDOM_ERROR_ONLY: &str = "random error only";
+
 /// Names of the ten parameters in output order.
 pub const PARAMETER_NAMES: [&str; 10] = [
     "m", "ax", "ay", "az", "Ixx", "Ixy", "Ixz", "Iyy", "Iyz", "Izz",
@@ -222,6 +226,10 @@ pub struct SummaryRow {
     /// Half-width of the 95% interval of the lane's estimate (batch means), in the
     /// parameter's unit; for lanes that keep batch means (one-step LS).
     pub ci95: Option<f64>,
+    /// What the interval covers, beside every `ci95`: [`RANDOM_ERROR_ONLY`] (docs/design.md
+    /// section 14). A bias every batch shares, such as the momentum method's
+    /// spacecraft-model error, is not in it. `None` without an interval.
+    pub ci95_covers: Option<&'static str>,
     /// Whether the lane's summary estimate (its ten means together) is a physical body;
     /// the same on every row of a lane ([`Physical`]).
     pub physical: Physical,

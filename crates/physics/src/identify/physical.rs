@@ -204,6 +204,7 @@ mod tests {
                 error_percent: None,
                 error_abs: None,
                 ci95: inertia_ci.filter(|_| matches!(*p, "Ixx" | "Iyy" | "Izz")),
+                ci95_covers: None,
                 physical: Physical::No,
                 physical_reason: Some("stale".into()),
                 nearest_physical: Some(0.0),

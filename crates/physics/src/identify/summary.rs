@@ -7,7 +7,8 @@ use super::lane::LaneUncertainty;
 /// use it without depending on this module).
 pub use super::output::lanes;
 use super::output::{
-    EstimateRow, Method, PARAMETER_NAMES, PARAMETER_UNITS, Parameters, Physical, SummaryRow,
+    EstimateRow, Method, PARAMETER_NAMES, PARAMETER_UNITS, Parameters, Physical, RANDOM_ERROR_ONLY,
+    SummaryRow,
 };
 use super::{RunReport, Sink};
 use crate::estimate::EstimatorKind;
@@ -74,6 +75,7 @@ impl SummaryBuilder {
                     error_percent: err_pct,
                     error_abs: err_abs,
                     ci95: None,
+                    ci95_covers: None,
                     physical: Physical::Yes,
                     physical_reason: None,
                     nearest_physical: None,
@@ -109,6 +111,7 @@ fn attach_uncertainty(rows: &mut [SummaryRow], intervals: &[LaneUncertainty]) {
             .find(|u| u.method == r.method && u.estimator == r.estimator)
             .zip(k)
             .and_then(|(u, k)| u.half_width_95.get(k).copied());
+        r.ci95_covers = r.ci95.map(|_| RANDOM_ERROR_ONLY);
     }
 }
 
@@ -179,5 +182,52 @@ pub fn render_table(rows: &[SummaryRow]) -> String {
             out += &format!("{lane}: {line}\n");
         }
     }
+    if let Some(covers) = rows.iter().find_map(|r| r.ci95_covers) {
+        out += &format!(
+            "±: 95% interval by batch means, {covers}: a bias every batch shares, such as the momentum method's spacecraft-model error, is not in it\n"
+        );
+    }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn rows(ci95: Option<f64>) -> Vec<SummaryRow> {
+        PARAMETER_NAMES
+            .iter()
+            .zip(PARAMETER_UNITS)
+            .map(|(p, unit)| SummaryRow {
+                method: Method::Momentum,
+                estimator: EstimatorKind::Ls,
+                parameter: p,
+                unit,
+                mean: 1.0,
+                truth: None,
+                error_percent: None,
+                error_abs: None,
+                ci95,
+                ci95_covers: ci95.map(|_| RANDOM_ERROR_ONLY),
+                physical: Physical::Yes,
+                physical_reason: None,
+                nearest_physical: None,
+            })
+            .collect()
+    }
+
+    /// The terminal's Table 6 says what its intervals cover, and only when it has any.
+    #[test]
+    fn the_table_says_its_intervals_are_random_error_only() {
+        let with = render_table(&rows(Some(0.2)));
+        assert!(with.contains("±0.200"), "{with}");
+        assert!(
+            with.lines()
+                .last()
+                .is_some_and(|l| l.contains("random error only") && l.contains("spacecraft-model")),
+            "{with}"
+        );
+        let without = render_table(&rows(None));
+        assert!(!without.contains("random error"), "{without}");
+    }
 }

@@ -3,10 +3,12 @@
 //! interval like every default one-step lane.
 
 use grapple_physics::estimate::EstimatorKind;
-use grapple_physics::identify::{IdentifyConfig, Method, Physical, Preset as IdPreset};
+use grapple_physics::identify::{
+    IdentifyConfig, Method, Physical, Preset as IdPreset, RANDOM_ERROR_ONLY,
+};
 use grapple_physics::model::{ScenarioPreset, preset};
 use grapple_physics::sim::noise::NoiseLevel;
-use grapple_physics::sim::scenario::Scenario;
+use grapple_physics::sim::scenario::{Scenario, analysis_model};
 
 /// Noise-free, both presets' robots (the 3-DOF object is a thin plate on the physical
 /// boundary): the physical lane identifies both methods to 1e-6 and is
@@ -110,6 +112,91 @@ fn physical_lane_stays_physical_and_close_to_ls_under_noise() {
             r.mean,
             ls.mean,
             ls.ci95.unwrap()
+        );
+    }
+}
+
+/// The momentum method on 3-DOF with the preset's spacecraft-model errors: its LS estimate
+/// lies far outside the physical set (Iyy and Izz near -30 kg m^2) and moves window by
+/// window.
+/// - The physical lane must move with it: no run of windows with the lane's inertia (what
+///   its solve decides; its mass and centroid are LS's) bit for bit unchanged while LS's
+///   changed. (The Levenberg-Marquardt solve held its warm start from 1.34 s to the end of
+///   `paper-3dof`, 9867 windows.)
+/// - On that biased fit it must not move further from the truth than LS beyond LS's own
+///   95 % half-width, in any parameter: its mass and centroid are LS's (the ten-parameter
+///   projection took the mass from 107 kg to 136 kg, truth 100 kg), and its inertia is no
+///   further than LS's.
+#[test]
+fn no_physical_lane_is_frozen_while_its_ls_moves_nor_further_from_the_truth() {
+    let truth = preset(ScenarioPreset::Paper3Dof);
+    let mut sc = Scenario::preset(ScenarioPreset::Paper3Dof);
+    sc.duration = 12.0;
+    let samples = grapple_testkit::aligned_samples(&sc, &truth, false);
+    // Identified with the recording's analysis model: the spacecraft's mass and centroid
+    // wrong as the preset states, which biases the momentum method.
+    let errors = sc.errors_applied().expect("the preset's model errors");
+    let analysis = analysis_model(&truth, &errors);
+    let mut cfg = IdentifyConfig::preset(IdPreset::Grapple);
+    cfg.estimators = vec![EstimatorKind::PhysicalLs, EstimatorKind::Ls];
+    // Four batches in 12 s, so that the summary has intervals.
+    cfg.batch_s = 3.0;
+    let mut rows = grapple_testkit::Rows::default();
+    let out = grapple_testkit::identify(&analysis, cfg, samples, &mut rows);
+    for m in [Method::Contact, Method::Momentum] {
+        let lane = |e: EstimatorKind| -> Vec<(f64, Vec<u64>)> {
+            rows.estimates
+                .iter()
+                .filter(|r| r.method == m && r.estimator == e && r.t > 2.0)
+                .map(|r| (r.t, r.parameters.inertia.map(f64::to_bits).to_vec()))
+                .collect()
+        };
+        let (physical, ls) = (lane(EstimatorKind::PhysicalLs), lane(EstimatorKind::Ls));
+        assert_eq!(physical.len(), ls.len(), "{m:?}");
+        assert!(physical.len() > 500, "{m:?}: {} windows", physical.len());
+        let mut run = 0;
+        for k in 1..physical.len() {
+            let held = physical[k].1 == physical[k - 1].1 && ls[k].1 != ls[k - 1].1;
+            run = if held { run + 1 } else { 0 };
+            assert!(
+                run < 3,
+                "{m:?}: the physical lane held still to {} s while LS moved",
+                physical[k].0
+            );
+        }
+    }
+    let summary = |e: EstimatorKind| -> Vec<_> {
+        out.summary
+            .iter()
+            .filter(|r| r.method == Method::Momentum && r.estimator == e)
+            .collect()
+    };
+    let (physical, ls) = (
+        summary(EstimatorKind::PhysicalLs),
+        summary(EstimatorKind::Ls),
+    );
+    assert_eq!(physical.len(), 10);
+    let outside = ls.iter().filter(|r| r.physical != Physical::Yes).count();
+    assert!(
+        outside == 10,
+        "the momentum LS of this test must be nonphysical"
+    );
+    for (p, l) in physical.iter().zip(&ls) {
+        assert_eq!(p.parameter, l.parameter);
+        // Said beside every interval: a bias every batch shares is not in it.
+        assert_eq!(l.ci95_covers, Some(RANDOM_ERROR_ONLY), "{}", l.parameter);
+        if ["m", "ax", "ay", "az"].contains(&p.parameter) {
+            assert_eq!(p.mean.to_bits(), l.mean.to_bits(), "{}", p.parameter);
+            continue;
+        }
+        let truth = l.truth.expect("the recording's truth");
+        let half_width = l.ci95.expect("an LS interval");
+        assert!(
+            (p.mean - truth).abs() <= (l.mean - truth).abs() + half_width,
+            "{}: physical {} further from {truth} than LS {} +- {half_width}",
+            p.parameter,
+            p.mean,
+            l.mean
         );
     }
 }

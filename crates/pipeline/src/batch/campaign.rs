@@ -375,6 +375,7 @@ mod tests {
             error_percent: Some(mean - 100.0),
             error_abs: Some(mean - 100.0),
             ci95,
+            ci95_covers: ci95.map(|_| grapple_physics::identify::RANDOM_ERROR_ONLY),
             physical: grapple_physics::identify::Physical::Yes,
             physical_reason: None,
             nearest_physical: None,

@@ -157,6 +157,7 @@ pub fn summary() -> Schema {
         field("error_percent", DataType::Float64, true, "%", ""),
         field("error_abs", DataType::Float64, true, "column unit", ""),
         field("ci95", DataType::Float64, true, "column unit", ""),
+        field("ci95_covers", DataType::Utf8, true, "", ""),
         text("physical"),
         field("physical_reason", DataType::Utf8, true, "", ""),
         field(

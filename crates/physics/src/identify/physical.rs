@@ -49,6 +49,10 @@ fn nearest_text(
 /// The inertia parameters in `[Ixx, Ixy, Ixz, Iyy, Iyz, Izz]` order.
 const INERTIA: [&str; 6] = ["Ixx", "Ixy", "Ixz", "Iyy", "Iyz", "Izz"];
 
+/// A margin up to this fraction of the largest principal moment is rounding, and the lane
+/// physical (the tolerance of `model::check_inertia`).
+const ROUNDING: f64 = 1e-9;
+
 /// The tensor of `[Ixx, Ixy, Ixz, Iyy, Iyz, Izz]` (the paper's Eq 17 order).
 fn tensor(i: &[f64; 6]) -> Matrix3<f64> {
     inertia_from_vector(&InertiaVector::from_column_slice(i))
@@ -138,7 +142,14 @@ pub fn assess_physical(rows: &mut [SummaryRow]) {
                 Physical::No,
                 Some("inertia has a non-finite entry".to_string()),
             ),
-            Some((margin, _)) if margin <= 0.0 => (Physical::Yes, None),
+            // Physical to rounding: within 1e-9 of the largest principal moment, as the
+            // per-window strict check (`model::check_inertia`) allows. A lane of bodies on
+            // the boundary (ls-physical on a biased fit) averages to margins of ~1e-13.
+            Some((margin, e))
+                if margin <= ROUNDING * e.iter().fold(0.0f64, |x, y| x.max(y.abs())) =>
+            {
+                (Physical::Yes, None)
+            }
             Some((margin, e)) => {
                 // the 95% interval of a sum or difference of the three principal moments
                 let (tolerance, basis) = match ci[..] {
@@ -231,6 +242,11 @@ mod tests {
             (Physical::Yes, None)
         );
         assert_eq!(verdict(body(10.0, 20.0, 10.0, 0.0), None).0, Physical::Yes);
+        // outside by rounding only (a boundary body's mean): physical
+        assert_eq!(
+            verdict(body(10.0, 20.0 + 1e-12, 10.0, 0.0), Some(0.1)).0,
+            Physical::Yes
+        );
         // 0.05 kg m^2 outside: the 95% interval of Iyy - Ixx - Izz is sqrt(3) ci
         let outside = body(10.0, 20.05, 10.0, 0.0);
         let (v, why) = verdict(outside, Some(0.1));

@@ -11,7 +11,7 @@
 
 pub use grapple_io::{self as io, align};
 pub use grapple_physics::{estimate, identify, key_error, kinematics, model, sim, telemetry};
-pub use grapple_pipeline::{batch, run};
+pub use grapple_pipeline::{batch, outputs, run};
 
 /// The sinks: Parquet tables and reports (`grapple-sink`) and the Rerun viewer
 /// (`grapple-rerun`, as [`sink::rerun`]).

@@ -4,6 +4,7 @@
 
 use super::{BatchArgs, Exit};
 use grapple::batch::{BatchOptions, run_batch};
+use grapple::outputs::Staged;
 use grapple::run::{ConfigSource, RunOptions};
 use std::io::IsTerminal;
 
@@ -18,7 +19,17 @@ pub fn run(a: BatchArgs) -> anyhow::Result<Exit> {
             ..RunOptions::default()
         },
     };
-    let summary = run_batch(&a.inputs, &a.out, &options)?;
+    let staged = Staged::for_output(&a.out).map_err(|e| anyhow::Error::msg(e.to_string()))?;
+    let out = staged
+        .as_ref()
+        .map_or(a.out.clone(), |s| s.local().to_path_buf());
+    let summary =
+        run_batch(&a.inputs, &out, &options).map_err(|e| anyhow::Error::msg(e.to_string()))?;
+    if let Some(s) = staged {
+        let url = s.url().to_string();
+        let (files, bytes) = s.publish().map_err(|e| anyhow::Error::msg(e.to_string()))?;
+        eprintln!("note: {url}: uploaded {files} files, {bytes} bytes");
+    }
     let failed = summary.status.iter().filter(|s| !s.ok).count();
     let lossy = summary
         .status

@@ -4,6 +4,7 @@ use super::{Exit, IdentifyArgs};
 use grapple::align::DroppedGroup;
 use grapple::identify::summary::render_table;
 use grapple::io::mcap_read::LostChunk;
+use grapple::outputs::stage_sinks;
 use grapple::run::{ConfigSource, Outcome, RunOptions, Sinks, identify_recording};
 use std::path::Path;
 
@@ -50,13 +51,30 @@ pub fn run(a: &IdentifyArgs) -> anyhow::Result<Exit> {
 /// formed no window prints what it has, then fails. Each damaged chunk skipped, and a
 /// truncation, is one warning line on stderr; the run is then [`Exit::Lossy`].
 pub fn report(file: &Path, options: &RunOptions, format: Format) -> anyhow::Result<Exit> {
-    let (outcome, error) = match identify_recording(file, options) {
+    let mut options = options.clone();
+    let staged = stage_sinks(&mut options.sinks).map_err(|e| anyhow::Error::msg(e.to_string()))?;
+    let result = identify_recording(file, &options);
+    for s in staged {
+        let url = s.url().to_string();
+        let (files, bytes) = s.publish().map_err(|e| anyhow::Error::msg(e.to_string()))?;
+        eprintln!("note: {url}: uploaded {files} files, {bytes} bytes");
+    }
+    let (outcome, error) = match result {
         Ok(o) => (o, None),
         Err(e) => match e.partial() {
             Some(o) => (o.clone(), Some(e)),
             None => return Err(anyhow::Error::msg(e.to_string())),
         },
     };
+    if let Some(f) = outcome.fetched {
+        eprintln!(
+            "note: {}: fetched {} of {} bytes ({:.1} %)",
+            outcome.file.display(),
+            f.bytes,
+            f.size,
+            100.0 * f.bytes as f64 / f.size.max(1) as f64
+        );
+    }
     for w in &outcome.warnings {
         eprintln!("warning: {w}");
     }

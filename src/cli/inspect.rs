@@ -11,16 +11,24 @@ pub fn run(a: InspectArgs) -> anyhow::Result<()> {
         ),
         None => None,
     };
-    let report = inspect(
-        &a.file,
+    // A recording in object storage is inspected from a whole local copy (inspect reads
+    // every message); the report names the URL.
+    let copy =
+        grapple::run::remote::local_copy(&a.file).map_err(|e| anyhow::Error::msg(e.to_string()))?;
+    let local = copy.as_ref().map_or(a.file.as_path(), |c| c.path());
+    let mut report = inspect(
+        local,
         &InspectOptions {
             mapping,
             ..Default::default()
         },
     )?;
+    if copy.is_some() {
+        report.file = a.file.display().to_string();
+    }
     if a.suggest_mapping {
         // The recording's model, if it carries one, gives the joints' chain order.
-        let order = grapple::run::recording_facts(&a.file, false)
+        let order = grapple::run::recording_facts(local, false)
             .ok()
             .and_then(|f| f.model)
             .map(|m| m.joint_names());

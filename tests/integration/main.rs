@@ -12,6 +12,7 @@ mod frames_interop;
 mod hostile;
 mod identify_cli;
 mod identify_run;
+mod object_store;
 mod recordings;
 mod rerun_sink;
 mod vendor_identify;

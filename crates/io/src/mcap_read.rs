@@ -27,6 +27,7 @@ mod integrity;
 mod loss;
 mod record;
 mod scan;
+mod sparse;
 
 use std::collections::BTreeMap;
 use std::fs::File;
@@ -37,6 +38,7 @@ use std::sync::Arc;
 pub use indexed::IndexedMessages;
 pub use loss::LostChunk;
 pub use scan::LinearMessages;
+pub use sparse::{ChunkSkip, Fetch, FetchFn};
 
 /// The 8-byte MCAP magic that opens and closes a file.
 pub const MAGIC: &[u8; 8] = b"\x89MCAP0\r\n";
@@ -208,7 +210,14 @@ pub enum ReadMode {
 /// An open MCAP file: its summary (when present) and what a scan found.
 #[derive(Debug)]
 pub struct McapReader {
+    /// The name errors give: the file's path, or the URL of a sparse copy.
     path: PathBuf,
+    /// The file read: `path`, or the sparse copy.
+    local: PathBuf,
+    /// The fetch of a sparse copy ([`McapReader::open_sparse`]).
+    fetch: Option<Fetch>,
+    /// Chunks the message iterators skip ([`McapReader::chunk_skip`]).
+    skip: ChunkSkip,
     file_len: u64,
     options: ReadOptions,
     summary: Option<indexed::SummaryData>,
@@ -233,14 +242,51 @@ pub fn opens_on_this_thread() -> u64 {
 impl McapReader {
     /// Opens `path`, checks the magic and reads the summary if the file has a valid one.
     pub fn open(path: impl AsRef<Path>, options: ReadOptions) -> Result<Self, ReadError> {
-        OPENS.with(|n| n.set(n.get() + 1));
         let path = path.as_ref().to_path_buf();
+        Self::open_with(path.clone(), path, None, options)
+    }
+
+    /// Opens `local`, a sparse copy of the object `name` (a URL) whose bytes `fetch`
+    /// brings as they are needed: the magic, the footer, the summary and DataEnd now, the
+    /// rest as it is read. The data section's CRC is not checked (it covers every byte);
+    /// each chunk's CRC still is. Errors name `name`. See docs/design.md section 19.
+    pub fn open_sparse(
+        local: impl AsRef<Path>,
+        name: impl AsRef<Path>,
+        fetch: Fetch,
+        options: ReadOptions,
+    ) -> Result<Self, ReadError> {
+        let (local, name) = (local.as_ref().to_path_buf(), name.as_ref().to_path_buf());
+        Self::open_with(local, name, Some(fetch), options)
+    }
+
+    /// Opens the whole local file `local` as the recording `name` (a URL whose object was
+    /// copied whole): errors name `name`.
+    pub fn open_named(
+        local: impl AsRef<Path>,
+        name: impl AsRef<Path>,
+        options: ReadOptions,
+    ) -> Result<Self, ReadError> {
+        let (local, name) = (local.as_ref().to_path_buf(), name.as_ref().to_path_buf());
+        Self::open_with(local, name, None, options)
+    }
+
+    fn open_with(
+        local: PathBuf,
+        path: PathBuf,
+        fetch: Option<Fetch>,
+        options: ReadOptions,
+    ) -> Result<Self, ReadError> {
+        OPENS.with(|n| n.set(n.get() + 1));
         let io = |source| ReadError::Io {
             file: path.clone(),
             source,
         };
-        let mut file = File::open(&path).map_err(io)?;
+        let mut file = File::open(&local).map_err(io)?;
         let file_len = file.metadata().map_err(io)?.len();
+        if let Some(f) = &fetch {
+            indexed::fetch_head_and_summary(&mut file, file_len, f).map_err(io)?;
+        }
         let mut magic = [0u8; 8];
         let n = read_up_to(&mut file, &mut magic).map_err(io)?;
         if n < 8 {
@@ -254,12 +300,15 @@ impl McapReader {
         let summary = if options.force_linear {
             None
         } else {
-            indexed::read_summary(&mut file, file_len, &mut summary_note)
+            indexed::read_summary(&mut file, file_len, &mut summary_note, fetch.as_ref())
                 .ok()
                 .flatten()
         };
         let mut reader = Self {
             path,
+            local,
+            fetch,
+            skip: ChunkSkip::default(),
             file_len,
             options,
             summary,
@@ -268,6 +317,12 @@ impl McapReader {
         };
         reader.check_outside_chunks(&mut file)?;
         Ok(reader)
+    }
+
+    /// The mark before which the message iterators skip whole chunks (none until set):
+    /// for a sparse copy, what is skipped is never fetched.
+    pub fn chunk_skip(&self) -> ChunkSkip {
+        self.skip.clone()
     }
 
     /// Finds the damaged records outside chunks (the summary when it fails its CRC, the
@@ -294,8 +349,11 @@ impl McapReader {
                 .collect()
         });
         // An I/O error here leaves the check undone; reading reports it where it matters.
-        let found = integrity::damaged_records(file, &self.path, self.file_len, &chunks);
-        self.damaged.extend(found.unwrap_or_default());
+        // A sparse copy has no data-section CRC to check: it would fetch every byte.
+        if self.fetch.is_none() {
+            let found = integrity::damaged_records(file, &self.path, self.file_len, &chunks);
+            self.damaged.extend(found.unwrap_or_default());
+        }
         if let Some(s) = &mut self.summary {
             for (m, at) in s.metadata.iter_mut().zip(&s.metadata_offsets) {
                 if self.damaged.iter().any(|d| d.offset == *at) {
@@ -379,7 +437,13 @@ impl McapReader {
     /// Reads one attachment's content by name (the first with that name), by a scan of the
     /// summary's attachment index or, without one, of the file.
     pub fn attachment(&self, name: &str) -> Result<Option<Vec<u8>>, ReadError> {
-        attach::find_attachment(&self.path, self.summary.as_ref(), name)
+        attach::find_attachment(
+            &self.local,
+            &self.path,
+            self.summary.as_ref(),
+            name,
+            self.fetch.as_ref(),
+        )
     }
 
     /// Iterates the messages: indexed in log-time order when possible, else linear.
@@ -388,13 +452,14 @@ impl McapReader {
             file: self.path.clone(),
             source,
         };
-        let file = File::open(&self.path).map_err(io)?;
+        let file = File::open(&self.local).map_err(io)?;
         let mut messages = match &self.summary {
             Some(s) if !s.chunks.is_empty() => Messages::Indexed(IndexedMessages::new(
                 file,
                 self.path.clone(),
                 s,
                 self.options,
+                (self.fetch.clone(), self.skip.clone()),
             )),
             _ => Messages::Linear(LinearMessages::new(
                 file,

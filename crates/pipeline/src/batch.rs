@@ -167,6 +167,10 @@ pub enum BatchError {
     /// A file system operation failed.
     #[error("{0}: {1}")]
     Io(PathBuf, #[source] std::io::Error),
+    /// Listing the inputs, or writing the output, in object storage failed (the line
+    /// names the URL).
+    #[error("{0}")]
+    Store(#[from] grapple_store::StoreError),
     /// The thread pool could not be built.
     #[error("thread pool: {0}")]
     Pool(String),
@@ -310,8 +314,7 @@ pub fn run_batch_with(
     identify: Runner<'_>,
 ) -> Result<BatchSummary, BatchError> {
     let start = Instant::now();
-    let paths = expand_inputs(inputs)
-        .map_err(|e| BatchError::Io(inputs.first().cloned().unwrap_or_default(), e))?;
+    let paths = expand_inputs(inputs)?;
     if paths.is_empty() {
         return Err(BatchError::NoInputs);
     }

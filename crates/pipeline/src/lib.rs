@@ -4,4 +4,5 @@
 //! section 7.
 
 pub mod batch;
+pub mod outputs;
 pub mod run;

@@ -1,26 +1,32 @@
 //! Attachment lookup by name: through the summary's index, else a walk over the
 //! top-level records.
 
+use super::sparse::{Fetch, ensure};
 use super::{ReadError, indexed::SummaryData, read_up_to};
 use mcap::records::{Record, op};
 use std::fs::File;
 use std::io::{Seek, SeekFrom};
 use std::path::Path;
 
-/// Finds an attachment by name: through the summary's index, else by a linear scan.
+/// Finds an attachment by name in the file `local` (errors name `path`): through the
+/// summary's index, else by a linear scan. A sparse copy (`fetch`) is looked up only
+/// through the index, each record fetched as it is looked at.
 pub(crate) fn find_attachment(
+    local: &Path,
     path: &Path,
     summary: Option<&SummaryData>,
     name: &str,
+    fetch: Option<&Fetch>,
 ) -> Result<Option<Vec<u8>>, ReadError> {
     let io = |source| ReadError::Io {
         file: path.to_path_buf(),
         source,
     };
-    let mut file = File::open(path).map_err(io)?;
+    let mut file = File::open(local).map_err(io)?;
     let file_len = file.metadata().map_err(io)?.len();
     let offsets: Vec<(u64, u64)> = match summary {
         Some(s) if !s.attachment_records.is_empty() => s.attachment_records.clone(),
+        _ if fetch.is_some() => Vec::new(),
         _ => {
             // Walk the top-level records, skipping bodies.
             let mut v = Vec::new();
@@ -51,6 +57,7 @@ pub(crate) fn find_attachment(
         if length < 9 || offset.saturating_add(length) > file_len {
             continue;
         }
+        ensure(fetch, offset, length).map_err(io)?;
         let buf = super::read_at(&mut file, offset, length).map_err(io)?;
         let (header, data, crc) = match super::record::parse_record(buf[0], &buf[9..]) {
             Ok(Record::Attachment { header, data, crc }) => (header, data, crc),

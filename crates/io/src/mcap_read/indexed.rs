@@ -2,6 +2,7 @@
 
 use super::chunk::{Registry, chunk_error, decode_chunk, loss_reason};
 use super::loss::{LostChunk, index_entries, span};
+use super::sparse::{ChunkSkip, Fetch, ensure};
 use super::{
     AttachmentInfo, ChannelInfo, ChunkLoc, MAGIC, MetadataInfo, RawMessage, ReadError, ReadOptions,
     read_at,
@@ -39,12 +40,42 @@ pub(crate) struct SummaryNote {
     pub length: u64,
 }
 
+/// Bytes of the footer record with the closing magic.
+const FOOTER_LEN: u64 = 37;
+
+/// Bytes of the DataEnd record, which ends the data section just before the summary.
+const DATA_END_LEN: u64 = 13;
+
+/// Fetches what [`super::McapReader::open_sparse`] reads at open: the magic, the footer,
+/// and from DataEnd to the footer (the summary section and its offsets).
+pub(crate) fn fetch_head_and_summary(
+    file: &mut File,
+    file_len: u64,
+    fetch: &Fetch,
+) -> std::io::Result<()> {
+    fetch.ensure(0, file_len.min(8))?;
+    if file_len < 8 + FOOTER_LEN {
+        return Ok(());
+    }
+    let footer_at = file_len - FOOTER_LEN;
+    fetch.ensure(footer_at, FOOTER_LEN)?;
+    let tail = read_at(file, footer_at, FOOTER_LEN)?;
+    let summary_start = u64::from_le_bytes(tail[9..17].try_into().unwrap_or([0; 8]));
+    if summary_start == 0 || summary_start >= footer_at {
+        return Ok(());
+    }
+    let from = summary_start.saturating_sub(DATA_END_LEN).max(8);
+    fetch.ensure(from, footer_at - from)
+}
+
 /// Reads the footer and summary; `Ok(None)` when the file has no usable summary. A summary
-/// whose CRC does not match is not used; `note` then says so.
+/// whose CRC does not match is not used; `note` then says so. `fetch`: a sparse copy's,
+/// for the metadata records.
 pub(crate) fn read_summary(
     file: &mut File,
     file_len: u64,
     note: &mut Option<SummaryNote>,
+    fetch: Option<&Fetch>,
 ) -> std::io::Result<Option<SummaryData>> {
     if file_len < 8 + 8 + 37 {
         return Ok(None);
@@ -134,6 +165,7 @@ pub(crate) fn read_summary(
     for (offset, length, name) in meta_idx {
         let mut entries = BTreeMap::new();
         if length >= 9 && offset.saturating_add(length) <= file_len {
+            ensure(fetch, offset, length)?;
             let rec = read_at(file, offset, length)?;
             if let Ok(Record::Metadata(m)) = super::record::parse_record(rec[0], &rec[9..]) {
                 entries = m.metadata;
@@ -175,10 +207,19 @@ pub struct IndexedMessages {
     pub(crate) warnings: Vec<String>,
     pub(crate) lost: Vec<LostChunk>,
     done: bool,
+    /// A sparse copy's fetch, and the chunks to skip.
+    fetch: Option<Fetch>,
+    skip: ChunkSkip,
 }
 
 impl IndexedMessages {
-    pub(crate) fn new(file: File, path: PathBuf, s: &SummaryData, options: ReadOptions) -> Self {
+    pub(crate) fn new(
+        file: File,
+        path: PathBuf,
+        s: &SummaryData,
+        options: ReadOptions,
+        (fetch, skip): (Option<Fetch>, ChunkSkip),
+    ) -> Self {
         let channels: BTreeMap<u16, Arc<ChannelInfo>> =
             s.channels.iter().map(|(k, v)| (*k, v.clone())).collect();
         let reg = Registry {
@@ -199,6 +240,8 @@ impl IndexedMessages {
             warnings: Vec::new(),
             lost: Vec::new(),
             done: false,
+            fetch,
+            skip,
         }
     }
 
@@ -206,12 +249,15 @@ impl IndexedMessages {
         let i = self.next_chunk;
         self.next_chunk += 1;
         let loc = self.chunks[i];
-        let record = read_at(&mut self.file, loc.offset, self.lengths[i]).map_err(|source| {
-            ReadError::Io {
-                file: self.path.clone(),
-                source,
-            }
-        })?;
+        if self.skip.skips(loc.end_ns) {
+            return Ok(());
+        }
+        let io = |source| ReadError::Io {
+            file: self.path.clone(),
+            source,
+        };
+        ensure(self.fetch.as_ref(), loc.offset, self.lengths[i]).map_err(io)?;
+        let record = read_at(&mut self.file, loc.offset, self.lengths[i]).map_err(io)?;
         if record.first() != Some(&op::CHUNK) {
             let err = ReadError::Corrupt {
                 file: self.path.clone(),
@@ -247,7 +293,9 @@ impl IndexedMessages {
         let index = match self.index_lengths[i] {
             0 => None,
             n if index_at.saturating_add(n) > file_len => None,
-            n => read_at(&mut self.file, index_at, n).ok(),
+            n => ensure(self.fetch.as_ref(), index_at, n)
+                .and_then(|()| read_at(&mut self.file, index_at, n))
+                .ok(),
         };
         let counted = index.map(|b| span(&index_entries(&b).1));
         self.lost.push(LostChunk {

@@ -43,23 +43,29 @@ fn sorted_dir(dir: &Path, keep: impl Fn(&str) -> bool) -> std::io::Result<Vec<Pa
 
 /// Expands each input: a directory gives all `*.mcap` files in it (not recursive), a path
 /// whose file name holds `*` or `?` gives the matching files of its directory, anything else
-/// is taken as it is (a missing file then fails in the status table). Sorted, de-duplicated
-/// per input.
-pub fn expand_inputs(inputs: &[PathBuf]) -> std::io::Result<Vec<PathBuf>> {
+/// is taken as it is (a missing file then fails in the status table). A URL is expanded
+/// the same way in its store ([`remote_inputs`]). Sorted, de-duplicated per input.
+pub fn expand_inputs(inputs: &[PathBuf]) -> Result<Vec<PathBuf>, super::BatchError> {
     let mut out = Vec::new();
     for input in inputs {
+        let text = input.to_string_lossy();
+        if grapple_store::is_url(&text) {
+            out.extend(remote_inputs(&text)?);
+            continue;
+        }
+        let failed = |e| super::BatchError::Io(input.clone(), e);
         let name = input
             .file_name()
             .map(|n| n.to_string_lossy().into_owned())
             .unwrap_or_default();
         if input.is_dir() {
-            out.extend(sorted_dir(input, |n| n.ends_with(".mcap"))?);
+            out.extend(sorted_dir(input, |n| n.ends_with(".mcap")).map_err(failed)?);
         } else if name.contains(['*', '?']) {
             let dir = input
                 .parent()
                 .filter(|p| !p.as_os_str().is_empty())
                 .unwrap_or(Path::new("."));
-            out.extend(sorted_dir(dir, |n| wildcard_match(&name, n))?);
+            out.extend(sorted_dir(dir, |n| wildcard_match(&name, n)).map_err(failed)?);
         } else {
             out.push(input.clone());
         }
@@ -67,6 +73,34 @@ pub fn expand_inputs(inputs: &[PathBuf]) -> std::io::Result<Vec<PathBuf>> {
     let mut seen = BTreeSet::new();
     out.retain(|p| seen.insert(p.clone()));
     Ok(out)
+}
+
+/// The recordings a URL names: an object ending in `.mcap` is itself; a prefix gives the
+/// `*.mcap` objects directly under it; a last segment with `*` or `?` the objects of its
+/// prefix that match. As printable URLs (no credentials, no query).
+pub fn remote_inputs(url: &str) -> Result<Vec<PathBuf>, grapple_store::StoreError> {
+    let (prefix, pattern) = match url.rsplit_once('/') {
+        Some((head, last)) if last.contains(['*', '?']) => (head.to_string(), last.to_string()),
+        _ if url.ends_with(".mcap") => {
+            let remote = grapple_store::Remote::open(url)?;
+            return Ok(vec![PathBuf::from(remote.url())]);
+        }
+        _ => (url.trim_end_matches('/').to_string(), "*.mcap".to_string()),
+    };
+    let base = grapple_store::Remote::open(&format!("{prefix}/"))?;
+    let listed = base.list()?;
+    let under = |url: &str| {
+        url.strip_prefix(base.url().trim_end_matches('/'))
+            .map(|r| r.trim_start_matches('/').to_string())
+    };
+    Ok(listed
+        .iter()
+        .map(|o| o.remote.url())
+        .filter(|url| {
+            under(url).is_some_and(|rel| !rel.contains('/') && wildcard_match(&pattern, &rel))
+        })
+        .map(PathBuf::from)
+        .collect())
 }
 
 /// A Hive partition value for `name`: ASCII letters, digits, `.`, `_` and `-` are kept,

@@ -17,6 +17,16 @@ use std::path::{Path, PathBuf};
 /// chain as well (anyhow's `{:#}`), or the cause's text appears twice.
 #[derive(Debug, thiserror::Error)]
 pub enum RunError {
+    /// The recording's (or an output's) object storage refused or failed: the line names
+    /// the URL, never a credential.
+    #[error("{error}")]
+    Store {
+        /// The recording.
+        file: PathBuf,
+        /// What the store said.
+        #[source]
+        error: grapple_store::StoreError,
+    },
     /// The recording cannot be opened or read (before alignment starts).
     #[error("{error}")]
     Read {
@@ -193,6 +203,7 @@ impl RunError {
     pub fn file(&self) -> &Path {
         match self {
             RunError::Read { file, .. }
+            | RunError::Store { file, .. }
             | RunError::AttachmentEncoding { file }
             | RunError::Attachment { file, .. }
             | RunError::NoModel { file }
@@ -240,6 +251,16 @@ impl RunError {
     /// What the run gave before it stopped: the results of a run interrupted part way, or
     /// of one that formed no window; `None` for an error before identification started.
     pub fn partial(&self) -> Option<&Outcome> {
+        match self {
+            RunError::Interrupted { partial, .. } | RunError::NoWindows { partial, .. } => {
+                Some(partial)
+            }
+            _ => None,
+        }
+    }
+
+    /// [`RunError::partial`], to amend.
+    pub fn partial_mut(&mut self) -> Option<&mut Outcome> {
         match self {
             RunError::Interrupted { partial, .. } | RunError::NoWindows { partial, .. } => {
                 Some(partial)

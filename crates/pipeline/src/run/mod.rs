@@ -14,6 +14,7 @@ mod diagnose;
 mod error;
 mod facts;
 mod progress;
+pub mod remote;
 mod simulate;
 
 pub use diagnose::{NoWindowReport, RoleStatus};
@@ -158,6 +159,17 @@ pub struct Outcome {
     pub lost: Vec<LostChunk>,
     /// Sinks that could not do their part (the run went on without them).
     pub warnings: Vec<String>,
+    /// A recording in object storage: the bytes fetched, and the object's size.
+    pub fetched: Option<Fetched>,
+}
+
+/// What reading a recording in object storage cost (docs/design.md section 19).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Fetched {
+    /// Bytes fetched from the store.
+    pub bytes: u64,
+    /// The object's size, bytes.
+    pub size: u64,
 }
 
 impl Outcome {
@@ -195,13 +207,69 @@ pub fn identify_recording_with(
     options: &RunOptions,
     extra: &mut dyn Sink,
 ) -> Result<Outcome, RunError> {
-    let file = source.to_path_buf();
+    if remote::is_remote(source) {
+        let recording = remote::open_remote(&source.to_string_lossy(), options.strict)?;
+        let first_log_ns = recording.reader.message_span_ns().map(|(start, _)| start);
+        let skip = options.from.zip(first_log_ns).map(|(from, start)| SkipArm {
+            handle: recording.reader.chunk_skip(),
+            before_ns: skip_mark(start, from),
+        });
+        let fetched = |r: &remote::RemoteRecording| Fetched {
+            bytes: r.fetched(),
+            size: r.size,
+        };
+        return match identify_reader(&recording.reader, source, options, extra, skip) {
+            Ok(mut o) => {
+                o.fetched = Some(fetched(&recording));
+                Ok(o)
+            }
+            Err(mut e) => {
+                if let Some(p) = e.partial_mut() {
+                    p.fetched = Some(fetched(&recording));
+                }
+                Err(e)
+            }
+        };
+    }
     // One open: the facts, the first joint state and the aligned stream all read `reader`.
     let reader = facts::open_recording(source, options.strict)?;
-    let facts = facts::facts_of(&reader)?;
-    let (model, model_warnings) = analysis_model(&reader, options, &facts)?;
+    identify_reader(&reader, source, options, extra, None)
+}
+
+/// Log time, ns, before which a remote read skips whole chunks for a stretch starting
+/// `from` s into a recording whose first message is at `first_log_ns`: [`SKIP_MARGIN_S`]
+/// before the earliest the stretch can start (the timeline's origin is at or after the
+/// first message).
+fn skip_mark(first_log_ns: u64, from: f64) -> u64 {
+    let ahead_s = (from - SKIP_MARGIN_S).max(0.0);
+    first_log_ns.saturating_add((ahead_s * 1e9) as u64)
+}
+
+/// Seconds of data a remote read keeps before `--from` (the aligner's look-back and the
+/// spread of log times around header stamps).
+const SKIP_MARGIN_S: f64 = 5.0;
+
+/// The chunk skip of a remote read, set once the first sample is read.
+#[derive(Debug, Clone)]
+struct SkipArm {
+    handle: grapple_io::mcap_read::ChunkSkip,
+    before_ns: u64,
+}
+
+/// [`identify_recording_with`] on the open recording `reader`; `skip`, for a remote
+/// read, marks the chunks before the stretch as not to be read.
+fn identify_reader(
+    reader: &McapReader,
+    source: &Path,
+    options: &RunOptions,
+    extra: &mut dyn Sink,
+    skip: Option<SkipArm>,
+) -> Result<Outcome, RunError> {
+    let file = source.to_path_buf();
+    let facts = facts::facts_of(reader)?;
+    let (model, model_warnings) = analysis_model(reader, options, &facts)?;
     let (config, config_name) = resolve_config(source, options)?;
-    let mut samples = open_aligned(&reader, options, &model)?;
+    let mut samples = open_aligned(reader, options, &model)?;
     let facts_damaged = facts.damaged.clone();
     let info = RunInfo {
         scenario: facts.scenario.clone(),
@@ -212,6 +280,7 @@ pub fn identify_recording_with(
     let span = Span {
         from: options.from,
         to: options.to,
+        skip,
     };
     let mut progress = Progress::new(
         options.progress,
@@ -243,6 +312,7 @@ pub fn identify_recording_with(
         stopped_at: samples.stopped_at(),
         lost: all_lost(&facts_damaged, samples.lost()),
         warnings: Vec::new(),
+        fetched: None,
     };
     let mut warnings = model_warnings;
     sinks.finish(&file, &info, &outcome, &mut warnings)?;
@@ -574,10 +644,12 @@ impl RunSinks {
 }
 
 /// The stretch of the aligned timeline identified.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone)]
 struct Span {
     from: Option<f64>,
     to: Option<f64>,
+    /// A remote read's chunk skip, armed at the first sample.
+    skip: Option<SkipArm>,
 }
 
 impl Span {
@@ -627,7 +699,11 @@ fn read_batches(
 ) -> (Option<PipelineError>, Option<f64>) {
     let mut batch = Vec::with_capacity(BATCH_SAMPLES);
     let (mut failure, mut last_t) = (None, None);
+    let mut skip = span.skip.clone();
     for s in samples.by_ref() {
+        if let Some(arm) = skip.take() {
+            arm.handle.skip_before(arm.before_ns);
+        }
         match s {
             Ok(s) if span.before(s.t) => {}
             Ok(s) if span.past(s.t) => break,

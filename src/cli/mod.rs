@@ -37,13 +37,23 @@ enum Command {
 
 /// `grapple batch`.
 #[derive(Debug, Args)]
+#[command(args_conflicts_with_subcommands = true, subcommand_negates_reqs = true)]
 pub struct BatchArgs {
-    /// Recordings: directories (every `*.mcap` inside) or file patterns with `*` and `?`.
+    #[command(subcommand)]
+    command: Option<BatchCommand>,
+    /// Recordings: directories (every `*.mcap` inside) or file patterns with `*` and `?`;
+    /// or URLs of objects, prefixes or patterns in object storage.
     #[arg(required = true)]
     inputs: Vec<PathBuf>,
-    /// Output folder.
-    #[arg(long)]
-    out: PathBuf,
+    /// Output folder (or object-storage URL).
+    #[arg(long, required = true)]
+    out: Option<PathBuf>,
+    /// Run only shard I of N (0 <= I < N): the recordings whose name hashes to I
+    /// (FNV-1a mod N); writes its partitions and OUT/shards/shard-I-of-N.json, and
+    /// `grapple batch merge OUT` the campaign tables. For Kubernetes Indexed Jobs
+    /// (`$JOB_COMPLETION_INDEX/N`) and Slurm arrays (`$SLURM_ARRAY_TASK_ID/N`).
+    #[arg(long, value_name = "I/N")]
+    shard: Option<grapple::batch::Shard>,
     /// Worker threads (default: all cores).
     #[arg(long, default_value_t = 0)]
     jobs: usize,
@@ -53,6 +63,17 @@ pub struct BatchArgs {
     /// No progress bar.
     #[arg(long)]
     quiet: bool,
+}
+
+/// `grapple batch merge`.
+#[derive(Debug, Subcommand)]
+enum BatchCommand {
+    /// Check the shard manifests under OUT/shards/ and write the campaign summary, status
+    /// table and plots over all of them.
+    Merge {
+        /// The shards' output folder (or object-storage URL).
+        out: PathBuf,
+    },
 }
 
 /// `grapple simulate`.

@@ -302,48 +302,135 @@ fn store_faults_are_one_line_naming_the_url() {
     }
 }
 
-/// `batch` straight from a bucket prefix into the bucket gives the local batch's dataset:
-/// the same Table 6 rows and campaign summary, the corrupt recording in the status
-/// table, read back by pyarrow as one Hive-partitioned table.
+/// What a batch's output holds, as pyarrow reads it (from the bucket when `prefix` is
+/// `s3://grapple/...`, else from the folder): every Table 6 row of the Hive-partitioned
+/// `summary` dataset, the campaign summary, and the status table's recording, ok and
+/// windows columns.
+fn dataset(moto: &Moto, out: &str) -> Value {
+    let (table, parquet) = match out.strip_prefix("s3://grapple/") {
+        Some(prefix) => (
+            moto.s3(&["table", "grapple", &format!("{prefix}/summary")]),
+            (
+                moto.s3(&[
+                    "parquet",
+                    "grapple",
+                    &format!("{prefix}/campaign_summary.parquet"),
+                ]),
+                moto.s3(&["parquet", "grapple", &format!("{prefix}/status.parquet")]),
+            ),
+        ),
+        None => (
+            moto.s3(&["local-table", &format!("{out}/summary")]),
+            (
+                moto.s3(&["local", &format!("{out}/campaign_summary.parquet")]),
+                moto.s3(&["local", &format!("{out}/status.parquet")]),
+            ),
+        ),
+    };
+    let (campaign, status) = parquet;
+    let status = ["recording", "ok", "windows"].map(|c| status["data"][c].clone());
+    serde_json::json!({
+        "summary_rows": table["rows"],
+        "summary": table["data"],
+        "campaign": campaign["data"],
+        "status": status,
+    })
+}
+
+/// Runs `grapple ARGS` against `moto` without waiting.
+fn spawn(moto: &Moto, args: &[&str]) -> Child {
+    let mut cmd = grapple_cmd(args);
+    moto.env(&mut cmd);
+    cmd.stdout(Stdio::piped()).stderr(Stdio::piped());
+    cmd.spawn().unwrap()
+}
+
+/// `batch` of the campaign's prefix into `out`, as shard `shard` (`I/N`), one job.
+fn shard_args<'a>(out: &'a str, shard: &'a str) -> [&'a str; 9] {
+    let input = "s3://grapple/campaign/";
+    [
+        "batch", input, "--out", out, "--quiet", "--jobs", "1", "--shard", shard,
+    ]
+}
+
+/// A shard ran: it printed its summary line.
+fn assert_ran(o: &Output) {
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        stdout.starts_with("batch: "),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+}
+
+/// `batch merge OUT`, which exits 1 as the single-process batch (the corrupt recording
+/// failed).
+fn merge(moto: &Moto, out: &str) {
+    let o = moto.grapple(&["batch", "merge", out]);
+    assert_eq!(
+        o.status.code(),
+        Some(1),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+}
+
+/// A campaign in a bucket (20 recordings and a corrupt one) gives the local
+/// single-process batch's dataset (every Table 6 row, the campaign summary, the status
+/// table with the corrupt recording failed) three ways: one `batch` process straight from
+/// the bucket into it; 4 shards as separate processes plus `merge`, also after one shard
+/// was killed with SIGKILL part way and run again; and the Ray driver. pyarrow's S3
+/// filesystem reads each merged dataset as one Hive-partitioned table.
 #[test]
-fn batch_from_a_bucket_is_the_local_batch() {
+fn a_campaign_in_a_bucket_by_shards_and_ray_is_the_local_batch() {
     let Some(moto) = Moto::start(false) else {
+        return;
+    };
+    let Some(_) = common::python_with(&["ray"]) else {
         return;
     };
     let dir = tempfile::tempdir().unwrap();
     let inputs = dir.path().join("in");
     std::fs::create_dir_all(&inputs).unwrap();
-    for seed in [1, 2, 3] {
-        common::simulate(
-            &inputs,
-            &format!("seed{seed}.mcap"),
-            &[
-                "--scenario",
-                "paper-3dof",
-                "--duration",
-                "12",
-                "--seed",
-                &seed.to_string(),
-            ],
-        );
+    let mut files = Vec::new();
+    for seed in 1..=20 {
+        let name = format!("seed{seed:02}.mcap");
+        let args = [
+            "--scenario",
+            "paper-3dof",
+            "--duration",
+            "8",
+            "--seed",
+            &seed.to_string(),
+        ];
+        files.push(common::simulate(&inputs, &name, &args));
     }
-    let mut bytes = std::fs::read(inputs.join("seed1.mcap")).unwrap();
+    let mut bytes = std::fs::read(&files[0]).unwrap();
     bytes.truncate(bytes.len() / 3);
     bytes[40..60].fill(0xA5);
-    std::fs::write(inputs.join("corrupt.mcap"), bytes).unwrap();
-    let files: Vec<String> = ["corrupt", "seed1", "seed2", "seed3"]
-        .iter()
-        .map(|n| {
-            inputs
-                .join(format!("{n}.mcap"))
-                .to_string_lossy()
-                .into_owned()
-        })
-        .collect();
+    files.push(inputs.join("corrupt.mcap"));
+    std::fs::write(files.last().unwrap(), bytes).unwrap();
     let mut put = vec!["put", "grapple", "campaign"];
-    put.extend(files.iter().map(String::as_str));
+    put.extend(files.iter().map(|f| f.to_str().unwrap()));
     moto.s3(&put);
     let local_out = dir.path().join("local");
+    let local_out = local_out.to_str().unwrap();
+    let batch = |out: &str, extra: &[&str]| {
+        let args = [
+            &[
+                "batch",
+                "s3://grapple/campaign/",
+                "--out",
+                out,
+                "--quiet",
+                "--jobs",
+                "2",
+            ][..],
+            extra,
+        ]
+        .concat();
+        moto.grapple(&args)
+    };
     let o = grapple_cmd(&[
         "batch",
         inputs.to_str().unwrap(),
@@ -351,8 +438,8 @@ fn batch_from_a_bucket_is_the_local_batch() {
         "--jobs",
         "2",
         "--out",
+        local_out,
     ])
-    .arg(&local_out)
     .output()
     .unwrap();
     assert_eq!(
@@ -361,45 +448,97 @@ fn batch_from_a_bucket_is_the_local_batch() {
         "{}",
         String::from_utf8_lossy(&o.stderr)
     );
-    let o = moto.grapple(&[
-        "batch",
-        "s3://grapple/campaign/",
-        "--out",
-        "s3://grapple/results",
-        "--quiet",
-        "--jobs",
-        "2",
-    ]);
+    let expected = dataset(&moto, local_out);
+    assert_eq!(
+        expected["status"][0].as_array().unwrap().len(),
+        21,
+        "{}",
+        expected["status"]
+    );
+    let corrupt = expected["status"][0]
+        .as_array()
+        .unwrap()
+        .iter()
+        .position(|n| n == "corrupt")
+        .unwrap();
+    assert_eq!(expected["status"][1][corrupt], Value::Bool(false));
+    assert_eq!(
+        expected["status"][1]
+            .as_array()
+            .unwrap()
+            .iter()
+            .filter(|v| **v == Value::Bool(true))
+            .count(),
+        20
+    );
+    assert!(expected["summary_rows"].as_u64().unwrap() > 20 * 10);
+
+    // One process, straight from the bucket into it.
+    let o = batch("s3://grapple/single", &[]);
     assert_eq!(
         o.status.code(),
         Some(1),
         "{}",
         String::from_utf8_lossy(&o.stderr)
     );
-    let local = |rel: &str| local_out.join(rel).to_string_lossy().into_owned();
-    for (remote, mine) in [
-        (
-            moto.s3(&["table", "grapple", "results/summary"]),
-            moto.s3(&["local-table", &local("summary")]),
-        ),
-        (
-            moto.s3(&["parquet", "grapple", "results/campaign_summary.parquet"]),
-            moto.s3(&["local", &local("campaign_summary.parquet")]),
-        ),
-    ] {
-        assert!(mine["rows"].as_u64().unwrap() > 0);
-        assert_eq!(remote["rows"], mine["rows"]);
-        assert_eq!(remote["data"], mine["data"]);
-    }
-    let status = moto.s3(&["parquet", "grapple", "results/status.parquet"]);
-    let names = status["data"]["recording"].as_array().unwrap();
-    let oks = status["data"]["ok"].as_array().unwrap();
-    assert_eq!(names.len(), 4, "{status}");
-    let corrupt = names.iter().position(|n| n == "corrupt").unwrap();
-    assert_eq!(oks[corrupt], Value::Bool(false), "{status}");
     assert_eq!(
-        oks.iter().filter(|v| **v == Value::Bool(true)).count(),
-        3,
-        "{status}"
+        dataset(&moto, "s3://grapple/single"),
+        expected,
+        "one process from the bucket"
+    );
+
+    // Four shards at once, then the merge; a merge with no shard manifests is refused.
+    let sharded = "s3://grapple/sharded";
+    let children: Vec<Child> = (0..4)
+        .map(|i| spawn(&moto, &shard_args(sharded, &format!("{i}/4"))))
+        .collect();
+    for c in children {
+        assert_ran(&c.wait_with_output().unwrap());
+    }
+    merge(&moto, sharded);
+    assert_eq!(dataset(&moto, sharded), expected, "4 shards and merge");
+    let o = moto.grapple(&["batch", "merge", "s3://grapple/single"]);
+    assert!(!o.status.success(), "a merge without shard manifests");
+
+    // Shard 2 killed part way and run again: the same dataset.
+    let mut killed = spawn(&moto, &shard_args(sharded, "2/4"));
+    std::thread::sleep(Duration::from_millis(1500));
+    killed.kill().unwrap();
+    killed.wait().unwrap();
+    assert_ran(&moto.grapple(&shard_args(sharded, "2/4")));
+    merge(&moto, sharded);
+    assert_eq!(
+        dataset(&moto, sharded),
+        expected,
+        "after a killed shard was run again"
+    );
+
+    // The Ray driver, on a local Ray instance of 2 CPUs.
+    let driver = Path::new(env!("CARGO_MANIFEST_DIR")).join("python/grapple_ray.py");
+    let mut cmd = Command::new(&moto.py);
+    cmd.arg(driver)
+        .args([
+            "s3://grapple/campaign/",
+            "--out",
+            "s3://grapple/ray",
+            "--shards",
+            "4",
+            "--num-cpus",
+            "2",
+        ])
+        .args(["--grapple", env!("CARGO_BIN_EXE_grapple")]);
+    moto.env(&mut cmd);
+    let o = cmd.output().unwrap();
+    // The driver exits as the merge: 1, the corrupt recording failed.
+    assert_eq!(
+        o.status.code(),
+        Some(1),
+        "ray driver: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert_eq!(
+        dataset(&moto, "s3://grapple/ray"),
+        expected,
+        "the Ray driver"
     );
 }

@@ -57,6 +57,10 @@ def filesystem():
 
 
 def describe(table):
+    if "recording" in table.column_names:
+        # A Hive dataset's files come in listing order: put its rows in recording order
+        # (a stable sort keeps each file's own order).
+        table = table.sort_by([("recording", "ascending")])
     return {
         "rows": table.num_rows,
         "columns": table.column_names,

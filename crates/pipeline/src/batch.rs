@@ -16,9 +16,11 @@
 
 pub mod campaign;
 pub mod inputs;
+pub mod shard;
 
 pub use campaign::CampaignRow;
 pub use inputs::{expand_inputs, partition_value, recording_names, wildcard_match};
+pub use shard::{Shard, ShardManifest};
 
 use crate::run::{RunError, RunOptions, Sinks, identify_recording};
 use grapple_physics::identify::SummaryRow;
@@ -56,6 +58,9 @@ pub struct BatchOptions {
     /// How [`run_batch`] identifies each recording (its sinks and progress bar are set
     /// per recording).
     pub identify: RunOptions,
+    /// Run only this share of the inputs and write its manifest instead of the campaign
+    /// tables ([`shard`]; [`merge_shards`] writes those).
+    pub shard: Option<Shard>,
 }
 
 impl Default for BatchOptions {
@@ -70,6 +75,7 @@ impl Default for BatchOptions {
                 threads: 1,
                 ..RunOptions::default()
             },
+            shard: None,
         }
     }
 }
@@ -127,7 +133,7 @@ pub fn data_lost(o: &crate::run::Outcome) -> Option<String> {
 }
 
 /// One line of the status table.
-#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct RecordingStatus {
     /// Recording name (partition value).
     pub recording: String,
@@ -167,6 +173,9 @@ pub enum BatchError {
     /// A file system operation failed.
     #[error("{0}: {1}")]
     Io(PathBuf, #[source] std::io::Error),
+    /// The shard manifests under `OUT/shards/` do not add up to one batch.
+    #[error("{0}: {1}")]
+    Shards(PathBuf, String),
     /// Listing the inputs, or writing the output, in object storage failed (the line
     /// names the URL).
     #[error("{0}")]
@@ -320,6 +329,14 @@ pub fn run_batch_with(
     }
     std::fs::create_dir_all(out).map_err(io(out))?;
     let names = recording_names(&paths);
+    let listed = paths.len();
+    let mine: Vec<(usize, &PathBuf, &String)> = paths
+        .iter()
+        .zip(&names)
+        .enumerate()
+        .map(|(i, (p, n))| (i, p, n))
+        .filter(|(_, _, n)| options.shard.is_none_or(|s| s.takes(n)))
+        .collect();
     let jobs = if options.jobs == 0 {
         std::thread::available_parallelism().map_or(1, |n| n.get())
     } else {
@@ -329,29 +346,46 @@ pub fn run_batch_with(
         .num_threads(jobs)
         .build()
         .map_err(|e| BatchError::Pool(e.to_string()))?;
-    let pb = progress_bar(paths.len(), options.progress);
+    let pb = progress_bar(mine.len(), options.progress);
     let results: Vec<(RecordingStatus, Option<Vec<SummaryRow>>)> = pool.install(|| {
-        paths
-            .par_iter()
-            .zip(names.par_iter())
-            .map(|(p, n)| {
+        mine.par_iter()
+            .map(|(_, p, n)| {
                 let r = run_one(p, n, out, identify);
-                pb.set_message(n.clone());
+                pb.set_message((*n).clone());
                 pb.inc(1);
                 r
             })
             .collect()
     });
     pb.finish_and_clear();
-    let per_recording: Vec<(String, Vec<SummaryRow>)> = results
+    if let Some(shard) = options.shard {
+        let indices: Vec<usize> = mine.iter().map(|(i, _, _)| *i).collect();
+        return write_shard(out, shard, listed, &indices, results, jobs, start);
+    }
+    let status: Vec<RecordingStatus> = results.iter().map(|(s, _)| s.clone()).collect();
+    let rows: Vec<Option<Vec<SummaryRow>>> = results.into_iter().map(|(_, r)| r).collect();
+    write_campaign(out, status, rows, jobs, start, options.plots)
+}
+
+/// The campaign tables, plot and `summary.md` over every recording's `status` and Table 6
+/// `rows` (in listing order), into `out`.
+fn write_campaign(
+    out: &Path,
+    status: Vec<RecordingStatus>,
+    rows: Vec<Option<Vec<SummaryRow>>>,
+    jobs: usize,
+    start: Instant,
+    plots: bool,
+) -> Result<BatchSummary, BatchError> {
+    let per_recording: Vec<(String, Vec<SummaryRow>)> = status
         .iter()
-        .filter_map(|(s, rows)| rows.clone().map(|r| (s.recording.clone(), r)))
+        .zip(rows)
+        .filter_map(|(s, rows)| rows.map(|r| (s.recording.clone(), r)))
         .collect();
-    let status: Vec<RecordingStatus> = results.into_iter().map(|(s, _)| s).collect();
     let campaign = campaign::campaign_rows(&per_recording);
     campaign::write_tables(out, &campaign, &status)?;
     let seconds = start.elapsed().as_secs_f64();
-    if options.plots && !per_recording.is_empty() {
+    if plots && !per_recording.is_empty() {
         let fig = campaign::error_figure(&per_recording);
         grapple_sink::report::write_figure(out, &fig, (2000, 900))
             .map_err(|e| BatchError::Report(e.to_string()))?;
@@ -368,4 +402,99 @@ pub fn run_batch_with(
         jobs,
         seconds,
     })
+}
+
+/// Writes `shard`'s manifest (after its partitions, which `run_one` has published) and
+/// returns its part of the batch; the campaign tables are [`merge_shards`]'.
+fn write_shard(
+    out: &Path,
+    shard: Shard,
+    listed: usize,
+    indices: &[usize],
+    results: Vec<(RecordingStatus, Option<Vec<SummaryRow>>)>,
+    jobs: usize,
+    start: Instant,
+) -> Result<BatchSummary, BatchError> {
+    let recordings = indices
+        .iter()
+        .zip(&results)
+        .map(|(index, (status, rows))| shard::ShardRecording {
+            index: *index,
+            files: shard::partition_files(out, &status.recording),
+            status: status.clone(),
+            rows: rows
+                .as_ref()
+                .map(|r| r.iter().map(shard::RowRecord::from).collect()),
+        })
+        .collect();
+    let manifest = ShardManifest {
+        shard: shard.index,
+        of: shard.count,
+        rule: shard::RULE.to_string(),
+        inputs: listed,
+        recordings,
+    };
+    let path = out.join(shard.manifest_key());
+    std::fs::create_dir_all(shard::shards_dir(out)).map_err(io(out))?;
+    let text =
+        serde_json::to_string_pretty(&manifest).map_err(|e| BatchError::Export(e.to_string()))?;
+    grapple_sink::parquet::write_atomic(&path, text.as_bytes()).map_err(io(&path))?;
+    Ok(BatchSummary {
+        status: results.into_iter().map(|(s, _)| s).collect(),
+        campaign: Vec::new(),
+        jobs,
+        seconds: start.elapsed().as_secs_f64(),
+    })
+}
+
+/// `grapple batch merge OUT`: reads every shard manifest under `out/shards/`, checks that
+/// they are one batch (the same `N` and listing, every shard there once, every recording
+/// in one shard, every partition file there at its size: `exists` gives a key's size),
+/// and writes the campaign tables, plot and `summary.md` over all of them, as a
+/// single-process [`run_batch`] of the same inputs would.
+pub fn merge_shards(
+    out: &Path,
+    exists: &dyn Fn(&str) -> Option<u64>,
+    plots: bool,
+) -> Result<BatchSummary, BatchError> {
+    let start = Instant::now();
+    let dir = shard::shards_dir(out);
+    let mut manifests = Vec::new();
+    let mut files: Vec<PathBuf> = match std::fs::read_dir(&dir) {
+        Ok(d) => d.flatten().map(|e| e.path()).collect(),
+        Err(e) => return Err(BatchError::Io(dir, e)),
+    };
+    files.sort();
+    for f in files
+        .iter()
+        .filter(|f| f.extension().is_some_and(|e| e == "json"))
+    {
+        let text = std::fs::read_to_string(f).map_err(io(f))?;
+        let m: ShardManifest = serde_json::from_str(&text)
+            .map_err(|e| BatchError::Shards(f.clone(), format!("not a shard manifest: {e}")))?;
+        manifests.push(m);
+    }
+    shard::check_manifests(&manifests, exists)
+        .map_err(|why| BatchError::Shards(dir.clone(), why))?;
+    let mut recordings: Vec<shard::ShardRecording> =
+        manifests.into_iter().flat_map(|m| m.recordings).collect();
+    recordings.sort_by_key(|r| r.index);
+    let mut status = Vec::new();
+    let mut rows = Vec::new();
+    for r in recordings {
+        let table = match r.rows {
+            Some(v) => Some(
+                v.iter()
+                    .map(shard::RowRecord::to_row)
+                    .collect::<Result<Vec<_>, _>>()
+                    .map_err(|why| {
+                        BatchError::Shards(dir.clone(), format!("{}: {why}", r.status.recording))
+                    })?,
+            ),
+            None => None,
+        };
+        status.push(r.status);
+        rows.push(table);
+    }
+    write_campaign(out, status, rows, 1, start, plots)
 }

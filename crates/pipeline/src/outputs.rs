@@ -5,6 +5,7 @@
 //! file it lists.
 
 use grapple_store::{Remote, StoreError, upload_tree};
+use std::collections::BTreeMap;
 use std::path::Path;
 
 /// The manifest of an upload: every file's key and size. Its leading `_` keeps Hive-style
@@ -58,6 +59,52 @@ impl Staged {
         std::fs::write(self.stage.path().join(MANIFEST), text)
             .map_err(|e| StoreError::new(self.dest.url(), format!("manifest: {e}")))?;
         upload_tree(self.stage.path(), &self.dest, &[MANIFEST])
+    }
+
+    /// Uploads the folder with the files `last` (keys, such as a shard's manifest, which
+    /// lists the others) after every other file, and no [`MANIFEST`].
+    pub fn upload_last(self, last: &[&str]) -> Result<(usize, u64), StoreError> {
+        upload_tree(self.stage.path(), &self.dest, last)
+    }
+
+    /// For `batch merge` of a batch in object storage: downloads the shard manifests
+    /// (`shards/*.json`) into the staging folder and returns the size of every object
+    /// under the URL, by key, to check the manifests against.
+    pub fn fetch_shards(&self) -> Result<BTreeMap<String, u64>, StoreError> {
+        let listed = self.dest.list()?;
+        let base = format!("{}/", self.dest.url().trim_end_matches('/'));
+        let mut sizes = BTreeMap::new();
+        for o in listed {
+            let Some(key) = o.remote.url().strip_prefix(&base) else {
+                continue;
+            };
+            if key.starts_with("shards/") && key.ends_with(".json") {
+                let local = self.stage.path().join(key);
+                if let Some(dir) = local.parent() {
+                    std::fs::create_dir_all(dir).map_err(|e| {
+                        StoreError::new(o.remote.url(), format!("staging folder: {e}"))
+                    })?;
+                }
+                o.remote.download_to(&local)?;
+            }
+            sizes.insert(key.to_string(), o.size);
+        }
+        if !sizes.keys().any(|k| k.starts_with("shards/")) {
+            return Err(StoreError::new(
+                self.dest.url(),
+                "no shard manifests under shards/ (run the shards first)",
+            ));
+        }
+        Ok(sizes)
+    }
+
+    /// After a merge: uploads what it wrote (the campaign tables, plots and
+    /// `summary.md`), not the shard manifests it read, then [`MANIFEST`].
+    pub fn publish_merged(self) -> Result<(usize, u64), StoreError> {
+        let shards = self.stage.path().join("shards");
+        std::fs::remove_dir_all(&shards)
+            .map_err(|e| StoreError::new(self.dest.url(), format!("staging folder: {e}")))?;
+        self.publish()
     }
 }
 

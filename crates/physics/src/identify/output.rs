@@ -259,7 +259,7 @@ pub fn lanes(rows: &[SummaryRow]) -> Vec<(Method, EstimatorKind)> {
 /// at most the sum of the other two). Per window ([`EstimateRow::physical`]) the test is
 /// strict, yes or no; the summary ([`SummaryRow::physical`]) weighs the margin against the
 /// lane's uncertainty and can say marginal.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Physical {
     /// A physical body.

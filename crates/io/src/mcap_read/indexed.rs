@@ -191,6 +191,22 @@ pub(crate) fn read_summary(
     Ok(Some(out))
 }
 
+/// The most bytes a sparse copy fetches at once ahead of the reader
+/// ([`IndexedMessages::read_ahead`]).
+const READ_AHEAD: u64 = 8 << 20;
+
+/// A sparse copy's read-ahead window, as an OS grows one for a file read in order: the
+/// first fetch is the one chunk asked for; each fetch that follows on from the last one
+/// doubles the window, up to [`READ_AHEAD`]; a jump (a skip) starts again at one chunk.
+/// So a short stretch costs about twice its own bytes, and a long read few requests.
+#[derive(Debug, Default, Clone, Copy)]
+struct ReadAhead {
+    /// The bytes from the last fetch's start to the next chunk's; 0 before the first.
+    window: u64,
+    /// One past the last chunk the last fetch covered.
+    covered_to: usize,
+}
+
 /// Indexed message iterator: chunks loaded in start-time order, merged by log time.
 #[derive(Debug)]
 pub struct IndexedMessages {
@@ -210,6 +226,7 @@ pub struct IndexedMessages {
     /// A sparse copy's fetch, and the chunks to skip.
     fetch: Option<Fetch>,
     skip: ChunkSkip,
+    ahead: ReadAhead,
 }
 
 impl IndexedMessages {
@@ -242,6 +259,7 @@ impl IndexedMessages {
             done: false,
             fetch,
             skip,
+            ahead: ReadAhead::default(),
         }
     }
 
@@ -252,11 +270,18 @@ impl IndexedMessages {
         if self.skip.skips(loc.end_ns) {
             return Ok(());
         }
+        let ahead = match self.fetch {
+            Some(_) => self.read_ahead(i),
+            None => 0,
+        };
         let io = |source| ReadError::Io {
             file: self.path.clone(),
             source,
         };
-        ensure(self.fetch.as_ref(), loc.offset, self.lengths[i]).map_err(io)?;
+        if let Some(f) = &self.fetch {
+            f.ensure_ahead(loc.offset, self.lengths[i], ahead)
+                .map_err(io)?;
+        }
         let record = read_at(&mut self.file, loc.offset, self.lengths[i]).map_err(io)?;
         if record.first() != Some(&op::CHUNK) {
             let err = ReadError::Corrupt {
@@ -278,6 +303,42 @@ impl IndexedMessages {
                 self.fail_or_skip(i, err)
             }
         }
+    }
+
+    /// The bytes past chunk `i` to fetch with it when a sparse copy does not hold it yet:
+    /// the chunks that follow it in the file and in reading order (with the message index
+    /// records between them), up to the [`ReadAhead`] window. Within the last fetch's
+    /// chunks, none.
+    fn read_ahead(&mut self, i: usize) -> u64 {
+        let last = self.ahead;
+        if i < last.covered_to && last.window > 0 {
+            return 0;
+        }
+        let limit = if i == last.covered_to && last.window > 0 {
+            last.window.saturating_mul(2).min(READ_AHEAD)
+        } else {
+            0
+        };
+        let from = self.chunks[i].offset;
+        let mut end = from.saturating_add(self.lengths[i]);
+        let mut k = i + 1;
+        while k < self.chunks.len() {
+            let (at, len) = (self.chunks[k].offset, self.lengths[k]);
+            let next_end = at.saturating_add(len);
+            if at < end || next_end - from > limit {
+                break;
+            }
+            end = next_end;
+            k += 1;
+        }
+        // The window counts to the next chunk's start, so that the index records after
+        // each chunk do not keep a doubled window to one chunk.
+        let reach = self.chunks.get(k).map_or(end, |c| c.offset.max(end));
+        self.ahead = ReadAhead {
+            window: reach - from,
+            covered_to: k,
+        };
+        end - from - self.lengths[i]
     }
 
     /// Strict: `err` ends the reading. Else chunk `i` is recorded as lost, its messages

@@ -8,9 +8,11 @@ use std::fmt;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
 
-/// The caller's fetch: makes bytes `[offset, offset + len)` of the local copy hold the
-/// object's bytes (a no-op where they already do).
-pub type FetchFn = dyn Fn(u64, u64) -> std::io::Result<()> + Send + Sync;
+/// The caller's fetch `(offset, len, ahead)`: makes bytes `[offset, offset + len)` of the
+/// local copy hold the object's bytes: a no-op where they already do; else it fetches
+/// what is missing of `[offset, offset + len + ahead)`, the `ahead` bytes being those the
+/// reader will ask for next.
+pub type FetchFn = dyn Fn(u64, u64, u64) -> std::io::Result<()> + Send + Sync;
 
 /// A shared [`FetchFn`].
 #[derive(Clone)]
@@ -24,16 +26,22 @@ impl fmt::Debug for Fetch {
 
 impl Fetch {
     /// Wraps the caller's fetch.
-    pub fn new(f: impl Fn(u64, u64) -> std::io::Result<()> + Send + Sync + 'static) -> Self {
+    pub fn new(f: impl Fn(u64, u64, u64) -> std::io::Result<()> + Send + Sync + 'static) -> Self {
         Self(Arc::new(f))
     }
 
     /// Fetches `[offset, offset + len)`.
     pub(crate) fn ensure(&self, offset: u64, len: u64) -> std::io::Result<()> {
+        self.ensure_ahead(offset, len, 0)
+    }
+
+    /// Fetches `[offset, offset + len)`, with the `ahead` bytes after it if a fetch is
+    /// needed at all.
+    pub(crate) fn ensure_ahead(&self, offset: u64, len: u64, ahead: u64) -> std::io::Result<()> {
         if len == 0 {
             return Ok(());
         }
-        (self.0)(offset, len)
+        (self.0)(offset, len, ahead)
     }
 }
 

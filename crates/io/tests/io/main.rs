@@ -10,4 +10,5 @@ mod fuzz_regressions;
 mod interop_mcap;
 mod reader_damage;
 mod reader_inspect;
+mod reader_sparse;
 mod reader_truncation;

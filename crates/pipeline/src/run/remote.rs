@@ -120,20 +120,21 @@ impl LocalCopy {
     }
 }
 
-/// The fetch of a sparse copy `file` (the object's `size` bytes long) of `remote`: each
-/// asked range, less what is already there, is read from the store and written in place.
+/// The fetch of a sparse copy `file` (the object's `size` bytes long) of `remote`: an
+/// asked range not all there is read from the store, with the bytes ahead of it the
+/// reader hints at, less what is already there, and written in place.
 fn sparse_fetch(remote: Remote, file: File, size: u64) -> Fetch {
     let present: Arc<Mutex<Vec<Range<u64>>>> = Arc::new(Mutex::new(Vec::new()));
-    Fetch::new(move |offset, len| {
+    Fetch::new(move |offset, len, ahead| {
         let end = offset.saturating_add(len).min(size);
         if offset >= end {
             return Ok(());
         }
         let mut have = present.lock().unwrap_or_else(|p| p.into_inner());
-        let missing = missing(&have, offset..end);
-        if missing.is_empty() {
+        if missing(&have, offset..end).is_empty() {
             return Ok(());
         }
+        let missing = missing(&have, offset..end.saturating_add(ahead).min(size));
         let parts = remote
             .get_ranges(&missing)
             .map_err(|e| std::io::Error::other(e.reason))?;

@@ -5,7 +5,7 @@
 # print per method x estimator x parameter the worst and mean error and the 95 % interval
 # coverage with its binomial (Wilson) uncertainty.
 #
-# usage: [PRESETS="paper-3dof paper-7dof"] bench/campaign.sh [N=100] [FIRST_SEED=10001] [WORK_DIR=temporary]
+# usage: [PRESETS="paper-3dof paper-7dof"] [CONFIG=identify.toml] bench/campaign.sh [N=100] [FIRST_SEED=10001] [WORK_DIR=temporary]
 # Needs .venv with pyarrow (`.ci/run` creates it). About 10 MB and ~2 s per recording.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -23,8 +23,8 @@ for preset in ${PRESETS:-paper-3dof paper-7dof}; do
         mv "$W/$preset.tmp" "$W/$preset"
     fi
     rm -rf "$W/$preset-out"
-    "$G" batch "$W/$preset" --out "$W/$preset-out" --quiet >&2
-    echo "## $preset: $N seeds ($FIRST..$LAST), paper noise, grapple preset"
+    "$G" batch "$W/$preset" --out "$W/$preset-out" --quiet ${CONFIG:+--config "$CONFIG"} >&2
+    echo "## $preset: $N seeds ($FIRST..$LAST), paper noise, ${CONFIG:-grapple preset}"
     "$PY" bench/campaign.py "$W/$preset-out"
     echo
 done

@@ -4,6 +4,7 @@
 
 use super::{BatchArgs, BatchCommand, Exit};
 use grapple::batch::{BatchOptions, BatchSummary, merge_shards, run_batch};
+use grapple::identify::IdentifyConfig;
 use grapple::outputs::Staged;
 use grapple::run::{ConfigSource, RunOptions};
 use std::io::IsTerminal;
@@ -19,7 +20,7 @@ pub fn run(a: BatchArgs) -> anyhow::Result<Exit> {
         progress: !a.quiet && std::io::stderr().is_terminal(),
         plots: true,
         identify: RunOptions {
-            config: ConfigSource::Preset(a.preset),
+            config: config_source(&a)?,
             threads: 1,
             ..RunOptions::default()
         },
@@ -44,6 +45,24 @@ pub fn run(a: BatchArgs) -> anyhow::Result<Exit> {
         None => out.join("summary.md"),
     };
     Ok(print_summary(&summary, &written.display().to_string()))
+}
+
+/// The settings every recording runs with: the preset, or the `--config` file read and
+/// checked once here, so that a bad file is one error line before any recording is
+/// opened (not one failure per recording), and every recording sees the same settings
+/// even if the file changes during the campaign.
+fn config_source(a: &BatchArgs) -> anyhow::Result<ConfigSource> {
+    let Some(path) = &a.config else {
+        return Ok(ConfigSource::Preset(a.preset));
+    };
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| anyhow::anyhow!("config {}: {e}", path.display()))?;
+    let config = IdentifyConfig::from_toml_str(&text)
+        .map_err(|reason| anyhow::anyhow!("config {}: {reason}", path.display()))?;
+    Ok(ConfigSource::Given {
+        config: Box::new(config),
+        name: path.display().to_string(),
+    })
 }
 
 /// `grapple batch merge OUT`, local or in object storage.

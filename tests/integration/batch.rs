@@ -287,3 +287,55 @@ fn batch_exits_0_complete_3_lossy_1_failed() {
         assert!(out.contains(line), "{inputs:?}: {out}");
     }
 }
+
+/// `grapple batch --config FILE` runs every recording with the file's settings (here one
+/// lane, contact LS: 10 summary rows, not the preset's 60), and a file it cannot use is
+/// one error line naming the file and the key before any recording is opened.
+#[test]
+fn batch_config_applies_to_every_recording_and_a_bad_one_stops_first() {
+    let dir = tempfile::tempdir().unwrap();
+    let rec = dir.path().join("in");
+    std::fs::create_dir_all(&rec).unwrap();
+    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("recordings/panda-spacecraft.mcap");
+    for name in ["a", "b"] {
+        std::fs::copy(&src, rec.join(format!("{name}.mcap"))).unwrap();
+    }
+    let run = |config: &str, out: &Path| {
+        let path = dir.path().join("config.toml");
+        std::fs::write(&path, config).unwrap();
+        let o = std::process::Command::new(env!("CARGO_BIN_EXE_grapple"))
+            .arg("batch")
+            .arg(&rec)
+            .arg("--out")
+            .arg(out)
+            .arg("--config")
+            .arg(&path)
+            .args(["--jobs", "2", "--quiet"])
+            .output()
+            .unwrap();
+        (
+            o.status.code(),
+            String::from_utf8_lossy(&o.stderr).into_owned(),
+            path,
+        )
+    };
+    let out = dir.path().join("out");
+    let (code, err, _) = run("methods = [\"contact\"]\nestimators = [\"ls\"]\n", &out);
+    assert_eq!(code, Some(0), "{err}");
+    use parquet::file::reader::FileReader;
+    for name in ["a", "b"] {
+        let table = out.join(format!("summary/recording={name}/part-0.parquet"));
+        let f =
+            parquet::file::reader::SerializedFileReader::new(std::fs::File::open(&table).unwrap())
+                .unwrap();
+        assert_eq!(f.metadata().file_metadata().num_rows(), 10, "{name}");
+    }
+    let bad = dir.path().join("bad");
+    let (code, err, path) = run("dt = -1\n", &bad);
+    assert_ne!(code, Some(0), "{err}");
+    assert!(!err.contains("panicked"), "{err}");
+    let line = err.lines().find(|l| l.contains("dt")).unwrap_or_default();
+    assert!(line.contains(&path.display().to_string()), "{err}");
+    assert!(line.contains("must be in (0, 60]"), "{err}");
+    assert!(!bad.join("summary").exists(), "a recording ran: {err}");
+}

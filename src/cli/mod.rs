@@ -9,7 +9,7 @@ mod values;
 use clap::{Args, Parser, Subcommand};
 use grapple::identify::Preset;
 use grapple::run::ScenarioSource;
-use grapple::sim::noise::NoiseLevel;
+use grapple::sim::noise::{NoiseChannel, NoiseLevel};
 use grapple::sink::rerun::RerunTarget;
 use std::path::PathBuf;
 
@@ -60,6 +60,10 @@ pub struct BatchArgs {
     /// Named configuration.
     #[arg(long, value_parser = values::preset(), default_value = "grapple")]
     preset: Preset,
+    /// Configuration file (TOML, `schemas/identify.schema.json`) for every recording;
+    /// overrides the preset. Read and checked once, before any recording is opened.
+    #[arg(long)]
+    config: Option<PathBuf>,
     /// No progress bar.
     #[arg(long)]
     quiet: bool,
@@ -85,6 +89,11 @@ pub struct SimulateArgs {
     /// Noise (overrides the scenario's).
     #[arg(long, value_parser = values::noise(), ignore_case = true)]
     noise: Option<NoiseLevel>,
+    /// Put the noise on these channels only, comma-separated (overrides the scenario's
+    /// `noise_channels`); the others read the truth. For finding which channel an effect
+    /// comes from (docs/design.md sections 14 and 16).
+    #[arg(long, value_delimiter = ',', value_parser = values::noise_channel())]
+    noise_channels: Option<Vec<NoiseChannel>>,
     /// Random seed (overrides the scenario's).
     #[arg(long)]
     seed: Option<u64>,

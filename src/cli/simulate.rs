@@ -36,6 +36,9 @@ pub fn run(a: SimulateArgs) -> anyhow::Result<()> {
     if let Some(n) = a.noise {
         s.noise = n;
     }
+    if let Some(channels) = a.noise_channels {
+        s.noise_channels = Some(channels);
+    }
     if let Some(seed) = a.seed {
         s.seed = seed;
     }

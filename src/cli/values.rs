@@ -4,7 +4,7 @@
 
 use clap::builder::{PossibleValuesParser, TypedValueParser};
 use grapple::identify::Preset;
-use grapple::sim::noise::NoiseLevel;
+use grapple::sim::noise::{NoiseChannel, NoiseLevel};
 
 /// `--preset`: `grapple` or `paper` (docs/design.md section 13).
 pub fn preset() -> impl TypedValueParser<Value = Preset> {
@@ -16,4 +16,10 @@ pub fn preset() -> impl TypedValueParser<Value = Preset> {
 pub fn noise() -> impl TypedValueParser<Value = NoiseLevel> {
     PossibleValuesParser::new(NoiseLevel::ALL.map(NoiseLevel::name))
         .map(|name| NoiseLevel::from_name(&name).unwrap_or(NoiseLevel::None))
+}
+
+/// `--noise-channels`: one of the simulator's noisy channels by its name.
+pub fn noise_channel() -> impl TypedValueParser<Value = NoiseChannel> {
+    PossibleValuesParser::new(NoiseChannel::ALL.map(NoiseChannel::name))
+        .map(|name| NoiseChannel::from_name(&name).unwrap_or(NoiseChannel::BaseAttitude))
 }

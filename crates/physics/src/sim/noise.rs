@@ -79,6 +79,74 @@ impl NoiseLevel {
     }
 }
 
+/// A noisy measurement channel (docs/design.md section 16), named as the spike filter's
+/// rejections name them.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum NoiseChannel {
+    /// The base attitude (rotation-vector noise).
+    #[serde(rename = "base.attitude")]
+    BaseAttitude,
+    /// The base linear velocity, base frame, m/s.
+    #[serde(rename = "base.linear_velocity")]
+    BaseLinearVelocity,
+    /// The base angular velocity, base frame, rad/s.
+    #[serde(rename = "base.angular_velocity")]
+    BaseAngularVelocity,
+    /// The contact force, object frame, N.
+    #[serde(rename = "contact.force")]
+    ContactForce,
+    /// The contact torque, object frame, N m.
+    #[serde(rename = "contact.torque")]
+    ContactTorque,
+    /// The wrist force, link n frame, N.
+    #[serde(rename = "wrist.force")]
+    WristForce,
+    /// The wrist torque, link n frame, N m.
+    #[serde(rename = "wrist.torque")]
+    WristTorque,
+}
+
+impl NoiseChannel {
+    /// Every channel, in the order of the simulator's random streams (1 to 7).
+    pub const ALL: [Self; 7] = [
+        Self::BaseAttitude,
+        Self::BaseLinearVelocity,
+        Self::BaseAngularVelocity,
+        Self::ContactForce,
+        Self::ContactTorque,
+        Self::WristForce,
+        Self::WristTorque,
+    ];
+
+    /// The name: `base.attitude`, `base.linear_velocity`, `base.angular_velocity`,
+    /// `contact.force`, `contact.torque`, `wrist.force`, `wrist.torque`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::BaseAttitude => "base.attitude",
+            Self::BaseLinearVelocity => "base.linear_velocity",
+            Self::BaseAngularVelocity => "base.angular_velocity",
+            Self::ContactForce => "contact.force",
+            Self::ContactTorque => "contact.torque",
+            Self::WristForce => "wrist.force",
+            Self::WristTorque => "wrist.torque",
+        }
+    }
+
+    /// The channel's random stream (1 to 7, docs/design.md section 16): its place in
+    /// [`NoiseChannel::ALL`], plus one.
+    pub fn stream(self) -> u64 {
+        Self::ALL
+            .iter()
+            .position(|&c| c == self)
+            .map_or(0, |i| i as u64 + 1)
+    }
+
+    /// The channel of a name [`NoiseChannel::name`] gives.
+    pub fn from_name(s: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|c| c.name() == s)
+    }
+}
+
 /// Relative noise levels of one channel, as fractions of the signal magnitude.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct NoiseSpec {

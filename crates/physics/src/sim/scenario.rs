@@ -3,7 +3,7 @@
 //! (`schemas/scenario.schema.json`) or built from a preset name.
 //! See docs/design.md sections 5 and 16.
 
-use super::noise::NoiseLevel;
+use super::noise::{NoiseChannel, NoiseLevel};
 use super::trajectory::CosineAcceleration;
 use crate::model::{LoadOptions, LoadedModel, ModelError, RobotModel, ScenarioPreset, preset};
 use nalgebra::Vector3;
@@ -103,6 +103,10 @@ pub struct Scenario {
     /// Apply `model_errors` even to a noise-free run.
     #[serde(default)]
     pub model_errors_without_noise: bool,
+    /// The channels the noise goes on (docs/design.md section 16); `None`, every noisy
+    /// channel. For finding which channel an effect comes from: the others read the truth.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub noise_channels: Option<Vec<NoiseChannel>>,
     /// Joint trajectory.
     #[serde(default)]
     pub trajectory: CosineAcceleration,
@@ -148,6 +152,7 @@ impl Scenario {
             noise: default_noise(),
             model_errors: default_errors(),
             model_errors_without_noise: false,
+            noise_channels: None,
             trajectory: CosineAcceleration::default(),
             sensors: Sensors::default(),
             start_time_ns: default_start(),
@@ -303,6 +308,23 @@ mod tests {
             .unwrap();
         assert_eq!(s.noise, NoiseLevel::B);
         assert_eq!(s.duration, 100.0);
+        assert_eq!(s.noise_channels, None);
+        let s = Scenario::from_toml_str(
+            "name = \"x\"\nmodel = \"m\"\nnoise_channels = [\"base.angular_velocity\", \"wrist.torque\"]\n",
+        )
+        .unwrap();
+        assert_eq!(
+            s.noise_channels,
+            Some(vec![
+                NoiseChannel::BaseAngularVelocity,
+                NoiseChannel::WristTorque
+            ])
+        );
+        let e = Scenario::from_toml_str(
+            "name = \"x\"\nmodel = \"m\"\nnoise_channels = [\"base.rate\"]\n",
+        )
+        .unwrap_err();
+        assert!(e.to_string().contains("base.rate"), "{e}");
         let e =
             Scenario::from_toml_str("name = \"x\"\nmodel = \"m\"\nnoize = \"B\"\n").unwrap_err();
         assert!(e.to_string().contains("noize"), "{e}");

@@ -3,7 +3,7 @@
 //! [`Sample`]s in time order. See docs/design.md sections 5 and 16.
 
 use super::free_floating::{FreeFloating, TrueState};
-use super::noise::{NoiseSpec, VectorNoise};
+use super::noise::{NoiseChannel, NoiseSpec, VectorNoise};
 use super::scenario::{Scenario, SensorTiming};
 use crate::model::RobotModel;
 use crate::telemetry::{
@@ -190,23 +190,36 @@ impl Noises {
     /// The generators of a scenario, scaled by the signal magnitudes, one random stream
     /// per channel.
     fn new(scenario: &Scenario, mags: &SignalMagnitudes) -> Self {
-        let (base_spec, force_spec) = (scenario.noise.base_spec(), scenario.noise.force_spec());
-        let seed = scenario.seed;
-        let period = |role: Role| 1.0 / scenario.rate(&timing(scenario, role));
-        let noise_for = |spec: NoiseSpec, mag: [f64; 3], role: Role, stream: u64| {
-            VectorNoise::new(spec, mag, period(role), seed, stream)
+        let make = |channel: NoiseChannel, mag: [f64; 3]| {
+            let (spec, role) = match channel {
+                NoiseChannel::BaseAttitude
+                | NoiseChannel::BaseLinearVelocity
+                | NoiseChannel::BaseAngularVelocity => (scenario.noise.base_spec(), Role::Base),
+                NoiseChannel::ContactForce | NoiseChannel::ContactTorque => {
+                    (scenario.noise.force_spec(), Role::Contact)
+                }
+                NoiseChannel::WristForce | NoiseChannel::WristTorque => {
+                    (scenario.noise.force_spec(), Role::Wrist)
+                }
+            };
+            let spec = match &scenario.noise_channels {
+                Some(list) if !list.contains(&channel) => NoiseSpec::NONE,
+                _ => spec,
+            };
+            let period = 1.0 / scenario.rate(&timing(scenario, role));
+            VectorNoise::new(spec, mag, period, scenario.seed, channel.stream())
         };
         Self {
-            attitude: noise_for(base_spec, [mags.attitude; 3], Role::Base, 1),
-            base_linear: noise_for(base_spec, mags.base_linear, Role::Base, 2),
-            base_angular: noise_for(base_spec, mags.base_angular, Role::Base, 3),
+            attitude: make(NoiseChannel::BaseAttitude, [mags.attitude; 3]),
+            base_linear: make(NoiseChannel::BaseLinearVelocity, mags.base_linear),
+            base_angular: make(NoiseChannel::BaseAngularVelocity, mags.base_angular),
             contact: [
-                noise_for(force_spec, mags.contact_force, Role::Contact, 4),
-                noise_for(force_spec, mags.contact_torque, Role::Contact, 5),
+                make(NoiseChannel::ContactForce, mags.contact_force),
+                make(NoiseChannel::ContactTorque, mags.contact_torque),
             ],
             wrist: [
-                noise_for(force_spec, mags.wrist_force, Role::Wrist, 6),
-                noise_for(force_spec, mags.wrist_torque, Role::Wrist, 7),
+                make(NoiseChannel::WristForce, mags.wrist_force),
+                make(NoiseChannel::WristTorque, mags.wrist_torque),
             ],
         }
     }
@@ -319,4 +332,63 @@ fn pass<E>(
     }
     progress(scenario.duration);
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::{ScenarioPreset, preset};
+    use crate::sim::noise::NoiseLevel;
+    use crate::telemetry::{Payload, Role};
+
+    /// Paper noise on the base angular velocity and the contact force only: those two
+    /// differ from the truth on every sample, every other channel reads it exactly.
+    #[test]
+    fn noise_channels_put_the_noise_on_the_named_channels_only() {
+        let truth = preset(ScenarioPreset::Paper3Dof);
+        let mut sc = Scenario::preset(ScenarioPreset::Paper3Dof);
+        sc.noise = NoiseLevel::Paper;
+        sc.duration = 1.0;
+        sc.noise_channels = Some(vec![
+            NoiseChannel::BaseAngularVelocity,
+            NoiseChannel::ContactForce,
+        ]);
+        let mut pending: Option<Sample> = None;
+        let mut counts = [0usize; 3];
+        run(
+            &sc,
+            &truth,
+            |s: Sample| -> Result<(), ()> {
+                if !s.channel.truth {
+                    pending = Some(s);
+                    return Ok(());
+                }
+                let Some(m) = pending.take() else {
+                    return Ok(());
+                };
+                match (m.payload, s.payload) {
+                    (Payload::Base(m), Payload::Base(t)) => {
+                        assert_ne!(m.angular_velocity, t.angular_velocity);
+                        assert_eq!(m.linear_velocity, t.linear_velocity);
+                        assert_eq!(m.orientation, t.orientation);
+                        counts[0] += 1;
+                    }
+                    (Payload::Wrench(m), Payload::Wrench(t)) if s.channel.role == Role::Contact => {
+                        assert_ne!(m.force, t.force);
+                        assert_eq!(m.torque, t.torque);
+                        counts[1] += 1;
+                    }
+                    (Payload::Wrench(m), Payload::Wrench(t)) => {
+                        assert_eq!((m.force, m.torque), (t.force, t.torque));
+                        counts[2] += 1;
+                    }
+                    (m, t) => assert_eq!(m, t),
+                }
+                Ok(())
+            },
+            |_| {},
+        )
+        .unwrap();
+        assert!(counts.iter().all(|&n| n >= 200), "{counts:?}");
+    }
 }

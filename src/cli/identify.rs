@@ -145,7 +145,7 @@ fn seconds_into(o: &Outcome, l: &LostChunk) -> String {
 fn json(o: &Outcome) -> serde_json::Value {
     let results = o.results();
     let report = &o.report;
-    serde_json::json!({
+    let mut doc = serde_json::json!({
         "recording": o.file.display().to_string(),
         "config": o.config_name,
         "summary": o.summary,
@@ -168,7 +168,13 @@ fn json(o: &Outcome) -> serde_json::Value {
         "messages_lost": o.lost.iter().filter_map(|l| l.messages).sum::<u64>(),
         "truncated_at": o.stopped_at,
         "dropped": o.align.dropped_groups(),
-    })
+    });
+    // Only with a stated spacecraft-model uncertainty, so that a run without one prints
+    // what it always did.
+    if !report.spacecraft_model.is_empty() {
+        doc["spacecraft_model"] = serde_json::json!(report.spacecraft_model);
+    }
+    doc
 }
 
 /// The text of `grapple identify`: a head line, Table 6, one line per topic field with

@@ -144,3 +144,118 @@ fn a_stretch_without_windows_is_an_error() {
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("--from 60 s must come before --to 20 s"));
 }
+
+/// `[spacecraft_uncertainty]` (docs/design.md section 14): the committed `paper-3dof`
+/// recording's model carries the paper's +5 % spacecraft mass, which moves the momentum
+/// mass to about 107 kg (truth 100) with a random-error interval of a fraction of a kg.
+/// Stated as 5 % (and the centroid's 5 cm rms), the momentum intervals cover it, the
+/// estimates stay bit for bit, and the JSON, the table, `summary.parquet` (read by pyarrow)
+/// and the report each say what the intervals cover.
+#[test]
+fn a_stated_spacecraft_uncertainty_covers_the_model_error_in_every_output() {
+    let rec = Path::new(env!("CARGO_MANIFEST_DIR")).join("recordings/paper-3dof.mcap");
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = dir.path().join("stated.toml");
+    std::fs::write(
+        &cfg,
+        "[spacecraft_uncertainty]\nmass = 0.05\ncentroid = 0.0289\n",
+    )
+    .unwrap();
+    let (parquet, report) = (dir.path().join("tables"), dir.path().join("report"));
+    let plain = identify_json(&rec, &["--from", "60"]);
+    let stated = identify_json(
+        &rec,
+        &[
+            "--from",
+            "60",
+            "--config",
+            cfg.to_str().unwrap(),
+            "--parquet",
+            parquet.to_str().unwrap(),
+            "--report",
+            report.to_str().unwrap(),
+        ],
+    );
+    assert!(plain.get("spacecraft_model").is_none());
+    let moves: Vec<&str> = stated["spacecraft_model"][0]["shifts"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| s[0].as_str().unwrap())
+        .collect();
+    assert_eq!(moves, ["mass", "centroid.x", "centroid.y", "centroid.z"]);
+    let rows = |v: &Value| v["summary"].as_array().unwrap().clone();
+    let momentum_mass = |v: &Value| {
+        rows(v)
+            .into_iter()
+            .find(|r| r["method"] == "momentum" && r["estimator"] == "ls" && r["parameter"] == "m")
+            .unwrap()
+    };
+    let (p, s) = (momentum_mass(&plain), momentum_mass(&stated));
+    let error = (p["mean"].as_f64().unwrap() - 100.0).abs();
+    assert!(error > 5.0, "the recording's model error: {p}");
+    assert!(error > p["ci95"].as_f64().unwrap(), "{p}");
+    assert!(error <= s["ci95"].as_f64().unwrap(), "{s}");
+    for (a, b) in rows(&plain).iter().zip(&rows(&stated)) {
+        assert_eq!(a["mean"], b["mean"]);
+        if b["ci95"].is_number() {
+            assert_eq!(
+                b["ci95_covers"],
+                "random error and the stated spacecraft-model uncertainty"
+            );
+            assert!(b["ci95"].as_f64() >= a["ci95"].as_f64(), "{b}");
+            if b["method"] == "momentum" {
+                assert!(b["ci95"].as_f64() > a["ci95"].as_f64(), "{b}");
+            }
+        }
+    }
+    let o = grapple(
+        &[
+            "identify",
+            rec.to_str().unwrap(),
+            "--from",
+            "60",
+            "--config",
+        ]
+        .into_iter()
+        .chain([cfg.to_str().unwrap()])
+        .collect::<Vec<_>>(),
+    );
+    assert!(o.status.success());
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        text.contains("±: 95% interval, random error and the stated spacecraft-model uncertainty"),
+        "{text}"
+    );
+    assert!(!text.contains("random error only"), "{text}");
+    let md = std::fs::read_to_string(report.join("summary.md")).unwrap();
+    assert!(
+        md.contains("It covers random error and the stated spacecraft-model uncertainty"),
+        "{md}"
+    );
+    let Some(py) = common::python_with(&["pyarrow"]) else {
+        return;
+    };
+    let out = std::process::Command::new(py)
+        .args([
+            "-c",
+            "import sys, pyarrow.parquet as pq\n\
+             t = pq.read_table(sys.argv[1]).to_pylist()\n\
+             with_ci = [r for r in t if r['ci95'] is not None]\n\
+             assert with_ci, 'no intervals'\n\
+             kinds = {r['ci95_covers'] for r in with_ci}\n\
+             print(len(with_ci), sorted(kinds))",
+        ])
+        .arg(parquet.join("summary.parquet"))
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_eq!(
+        String::from_utf8_lossy(&out.stdout).trim_end(),
+        "60 ['random error and the stated spacecraft-model uncertainty']"
+    );
+}

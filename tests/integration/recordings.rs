@@ -356,3 +356,97 @@ fn python_reads_every_committed_recording() {
         assert!(seen.values().all(|&c| c == 50 || c == 1), "{seen:?}");
     }
 }
+
+/// `simulate --noise-channels contact.force` (docs/design.md section 16), as the official
+/// Python reader sees it: against the same seed without noise, only the measured contact
+/// force differs (most of its messages), its torque and every other topic are bit for bit
+/// the noise-free ones, and the scenario metadata says where the noise is.
+#[test]
+fn noise_on_one_channel_changes_that_channel_only_for_the_official_reader() {
+    let Some(py) = common::python_with(&["mcap_ros2.decoder"]) else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let simulate = |name: &str, extra: &[&str]| {
+        let path = dir.path().join(name);
+        let o = Command::new(env!("CARGO_BIN_EXE_grapple"))
+            .args([
+                "simulate",
+                "--scenario",
+                "paper-3dof",
+                "--seed",
+                "3",
+                "--duration",
+                "1",
+            ])
+            .args(extra)
+            .arg("-o")
+            .arg(&path)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        path
+    };
+    let noisy = simulate(
+        "force.mcap",
+        &["--noise", "paper", "--noise-channels", "contact.force"],
+    );
+    let clean = simulate("clean.mcap", &["--noise", "none"]);
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/interop/read_mcap.py");
+    let out = Command::new(&py)
+        .arg(&script)
+        .arg("--float-bits")
+        .args([&noisy, &clean])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: Value = serde_json::from_slice(&out.stdout).unwrap();
+    let (a, b) = (&v["files"][0], &v["files"][1]);
+    let scenario = a["metadata"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|m| m["name"] == "grapple.scenario")
+        .expect("scenario metadata");
+    assert_eq!(scenario["metadata"]["noise"], "paper on contact.force");
+    let by_topic = |f: &Value| {
+        let mut m: BTreeMap<String, Vec<Value>> = BTreeMap::new();
+        for msg in f["messages"].as_array().unwrap() {
+            m.entry(msg["topic"].as_str().unwrap().to_string())
+                .or_default()
+                .push(msg["data"].clone());
+        }
+        m
+    };
+    let (a, b) = (by_topic(a), by_topic(b));
+    assert_eq!(
+        a.keys().collect::<Vec<_>>(),
+        b.keys().collect::<Vec<_>>(),
+        "the same topics"
+    );
+    for (topic, msgs) in &a {
+        let other = &b[topic];
+        assert_eq!(msgs.len(), other.len(), "{topic}");
+        if topic != "/object/contact_wrench" {
+            assert!(msgs == other, "{topic}: differs without noise on it");
+            continue;
+        }
+        let differ = msgs
+            .iter()
+            .zip(other)
+            .filter(|(x, y)| x["wrench"]["force"] != y["wrench"]["force"])
+            .count();
+        assert!(
+            differ * 10 >= msgs.len() * 9,
+            "{differ} of {} forces noisy",
+            msgs.len()
+        );
+        for (x, y) in msgs.iter().zip(other) {
+            assert_eq!(x["wrench"]["torque"], y["wrench"]["torque"], "{topic}");
+        }
+    }
+}

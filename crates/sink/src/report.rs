@@ -237,7 +237,16 @@ pub fn summary_markdown(info: &RunInfo, results: &RunResults) -> String {
     let _ = writeln!(s, "- rejected samples (spike filter): {total}");
     s += &data_lost_markdown(results);
     s += "\n## Table 6: mean over the last span and error against truth\n\n";
-    s += "Errors: relative to the true value for mass and principal inertias, to |a_U| for the centroid, to the largest principal inertia for products of inertia. ± is the 95% interval of the lane's estimate by batch means (one-step LS lanes: the spread of the estimates of consecutive recording segments). It covers random error only; a bias every segment shares, such as the momentum method's spacecraft-model error, is not in it.\n\n";
+    s += "Errors: relative to the true value for mass and principal inertias, to |a_U| for the centroid, to the largest principal inertia for products of inertia. ± is the 95% interval of the lane's estimate by batch means (one-step LS lanes: the spread of the estimates of consecutive recording segments). ";
+    s += if results
+        .summary
+        .iter()
+        .any(|r| r.ci95_covers == Some(grapple_physics::identify::WITH_SPACECRAFT_MODEL))
+    {
+        "It covers random error and the stated spacecraft-model uncertainty: each interval is widened by the change of the estimate when the spacecraft's mass, centroid and inertia are moved by their stated standard deviations (config `[spacecraft_uncertainty]`).\n\n"
+    } else {
+        "It covers random error only; a bias every segment shares, such as the momentum method's spacecraft-model error, is not in it.\n\n"
+    };
     if results.summary.is_empty() {
         s += "(no estimates)\n";
     } else {

@@ -201,10 +201,7 @@ pub fn paper_noise_error(
     sc: &grapple_physics::sim::scenario::Scenario,
 ) -> [f64; 3] {
     use grapple_physics::identify::{IdentifyConfig, Method, NullSink, Parameters, Preset};
-    let model = match sc.errors_applied() {
-        Some(e) => grapple_physics::sim::scenario::analysis_model(truth, &e),
-        None => truth.clone(),
-    };
+    let model = sc.analysis_model(truth);
     let samples = aligned_samples(sc, truth, false);
     let mut cfg = IdentifyConfig::preset(Preset::Grapple);
     cfg.methods = vec![Method::Contact];

@@ -6,6 +6,7 @@ use super::integrate::Rule;
 use super::lane::{Form, RowWeights};
 use super::output::Method;
 use super::regressor::{ContactFrame, Window};
+use super::sensitivity::SpacecraftUncertainty;
 use super::smooth::{Extent, SmoothConfig};
 use super::windows::{Stride, WindowConfig};
 use crate::estimate::{EstimatorKind, StepSettings, Tuning};
@@ -88,6 +89,9 @@ pub struct ConfigFile {
     pub weight_windows: Option<usize>,
     /// Batch length of the batch-means 95% intervals (one-step LS lanes), s; 0 = none.
     pub batch_s: Option<f64>,
+    /// The spacecraft model's stated uncertainty, propagated into the intervals
+    /// (docs/design.md section 14); absent: the intervals are random error only.
+    pub spacecraft_uncertainty: Option<SpacecraftUncertainty>,
     /// Estimator settings over Table 5: `[tuning.<estimator>]` for both steps,
     /// `[tuning.step1.<estimator>]` / `[tuning.step2.<estimator>]` for one.
     pub tuning: Option<toml::Table>,
@@ -184,6 +188,10 @@ pub struct IdentifyConfig {
     pub tuning: Tuning,
     /// Batch length for the batch-means 95% intervals of one-step LS lanes, s; 0 = none.
     pub batch_s: f64,
+    /// The spacecraft model's stated uncertainty (one standard deviation of each error),
+    /// propagated into every interval by re-solving (docs/design.md section 14); `None` in
+    /// both presets: the intervals are then random error only.
+    pub spacecraft_uncertainty: Option<SpacecraftUncertainty>,
 }
 
 impl IdentifyConfig {
@@ -207,6 +215,7 @@ impl IdentifyConfig {
                 condition_threshold: 1e8,
                 tuning: Tuning::default(),
                 batch_s: 10.0,
+                spacecraft_uncertainty: None,
             },
             Preset::Grapple => Self {
                 window: WindowConfig {
@@ -229,6 +238,7 @@ impl IdentifyConfig {
                 condition_threshold: 1e8,
                 tuning: Tuning::default(),
                 batch_s: 10.0,
+                spacecraft_uncertainty: None,
             },
         }
     }
@@ -286,6 +296,7 @@ impl IdentifyConfig {
             condition_threshold: Some(self.condition_threshold),
             weight_windows: Some(self.weight_windows),
             batch_s: Some(self.batch_s),
+            spacecraft_uncertainty: self.spacecraft_uncertainty,
             tuning,
         };
         toml::to_string(&file).unwrap_or_default()
@@ -327,6 +338,7 @@ impl IdentifyConfig {
         c.summary_span = f.summary_span.unwrap_or(c.summary_span);
         c.condition_threshold = f.condition_threshold.unwrap_or(c.condition_threshold);
         c.batch_s = f.batch_s.unwrap_or(c.batch_s);
+        c.spacecraft_uncertainty = f.spacecraft_uncertainty.or(c.spacecraft_uncertainty);
         c.weight_windows = f.weight_windows.unwrap_or(c.weight_windows);
         match f.hampel {
             Some(HampelFile::Enabled(false)) => c.hampel = None,
@@ -393,6 +405,20 @@ impl IdentifyConfig {
                 "batch_s",
                 format!("must be >= 0, got {}", c.batch_s),
             ));
+        }
+        if let Some(u) = &c.spacecraft_uncertainty {
+            for (key, v, most) in [
+                ("spacecraft_uncertainty.mass", u.mass, 0.5),
+                ("spacecraft_uncertainty.centroid", u.centroid, 10.0),
+                ("spacecraft_uncertainty.inertia", u.inertia, 0.5),
+            ] {
+                if !(v.is_finite() && (0.0..=most).contains(&v)) {
+                    return Err(KeyError::new(
+                        key,
+                        format!("must be in [0, {most}], got {v}"),
+                    ));
+                }
+            }
         }
         if !(1..=100_000).contains(&c.weight_windows) {
             return Err(KeyError::new(

@@ -156,3 +156,25 @@ fn a_width_in_both_units_is_an_error_naming_both_keys() {
     assert!(error("smooth_s = 100.0\n").starts_with("smooth_half_width / smooth_s:"));
     assert!(error("rule = \"cubic\"\n").contains("rule"));
 }
+
+/// `[spacecraft_uncertainty]`: read, partial tables default to 0, round-tripped by
+/// `to_toml`, unknown keys and out-of-range values named.
+#[test]
+fn spacecraft_uncertainty_reads_round_trips_and_names_bad_values() {
+    assert_eq!(parse("").spacecraft_uncertainty, None);
+    let c = parse("[spacecraft_uncertainty]\nmass = 0.05\ncentroid = 0.02\n");
+    assert_eq!(
+        c.spacecraft_uncertainty,
+        Some(SpacecraftUncertainty {
+            mass: 0.05,
+            centroid: 0.02,
+            inertia: 0.0
+        })
+    );
+    assert_eq!(parse(&c.to_toml()), c);
+    assert!(
+        error("[spacecraft_uncertainty]\nmass = -0.1\n")
+            .starts_with("spacecraft_uncertainty.mass: must be in [0, 0.5], got -0.1")
+    );
+    assert!(error("[spacecraft_uncertainty]\nmas = 0.1\n").contains("mas"));
+}

@@ -9,6 +9,7 @@ pub mod lane;
 pub mod output;
 pub mod physical;
 pub mod regressor;
+pub mod sensitivity;
 pub mod session;
 pub mod smooth;
 pub mod summary;
@@ -18,8 +19,9 @@ pub use config::{IdentifyConfig, Preset};
 pub use lane::{Form, Lane, RowWeights};
 pub use output::{
     EstimateRow, EventRow, IdentifiabilityRow, Method, Parameters, Physical, RANDOM_ERROR_ONLY,
-    SummaryRow,
+    SummaryRow, WITH_SPACECRAFT_MODEL,
 };
+pub use sensitivity::{ModelSensitivity, SpacecraftUncertainty};
 
 use crate::estimate::{InformationConfig, InformationTracker};
 use crate::model::RobotModel;
@@ -92,6 +94,10 @@ pub struct RunReport {
     pub final_estimates: Vec<EstimateRow>,
     /// 95% intervals by batch means, for the lanes that keep them (one-step LS).
     pub uncertainty: Vec<lane::LaneUncertainty>,
+    /// Per method, the parameters' standard deviations from the stated spacecraft-model
+    /// uncertainty (config `[spacecraft_uncertainty]`); empty when none is stated.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub spacecraft_model: Vec<ModelSensitivity>,
 }
 
 /// Windows before the identifiability check reports anything.
@@ -118,6 +124,8 @@ pub struct Identifier {
     weights: Option<[RowWeights; 2]>,
     report: RunReport,
     last: Vec<Option<EstimateRow>>,
+    /// The re-solves against the moved spacecraft models, when an uncertainty is stated.
+    sensitivity: Option<sensitivity::Sensitivity>,
 }
 
 impl Identifier {
@@ -151,6 +159,16 @@ impl Identifier {
             })
             .collect();
         let n = lanes.len();
+        let sensitivity = config.spacecraft_uncertainty.and_then(|u| {
+            sensitivity::Sensitivity::new(
+                &model,
+                u,
+                &config.methods,
+                config.window,
+                &config.tuning,
+                config.summary_span,
+            )
+        });
         Self {
             conditioner: config.hampel.map(Conditioner::new),
             upstream: None,
@@ -162,6 +180,7 @@ impl Identifier {
             weights: None,
             report: RunReport::default(),
             last: vec![None; n],
+            sensitivity,
             config,
         }
     }
@@ -189,6 +208,9 @@ impl Identifier {
 
     fn consume(&mut self, s: &AlignedSample, sink: &mut dyn Sink) {
         sink.aligned(s);
+        if let Some(m) = &mut self.sensitivity {
+            m.push(s);
+        }
         if let Some(w) = self.windows.push(s) {
             self.window(w, sink);
         }
@@ -259,6 +281,9 @@ impl Identifier {
             }
             sink.estimate(&row);
             self.last[i] = Some(row);
+        }
+        if let Some(m) = &mut self.sensitivity {
+            m.feed(index, w, &weights);
         }
     }
 
@@ -333,6 +358,11 @@ impl Identifier {
             .iter_mut()
             .filter_map(Lane::uncertainty)
             .collect();
+        self.report.spacecraft_model = self
+            .sensitivity
+            .as_ref()
+            .map(sensitivity::Sensitivity::finish)
+            .unwrap_or_default();
         self.report
     }
 }

@@ -34,6 +34,18 @@ impl Method {
 /// error of the estimate, not a bias every batch shares (docs/design.md section 14).
 pub const RANDOM_ERROR_ONLY: &str = "random error only";
 
+/// What an interval covers when the configuration states the spacecraft model's
+/// uncertainty (`[spacecraft_uncertainty]`): the random error and that model's share,
+/// propagated by re-solving (docs/design.md section 14).
+pub const WITH_SPACECRAFT_MODEL: &str = "random error and the stated spacecraft-model uncertainty";
+
+/// The `ci95_covers` constant a stored text names, for rows read back from a table.
+pub fn ci95_covers_of(text: &str) -> Option<&'static str> {
+    [RANDOM_ERROR_ONLY, WITH_SPACECRAFT_MODEL]
+        .into_iter()
+        .find(|c| *c == text)
+}
+
 /// Names of the ten parameters in output order.
 pub const PARAMETER_NAMES: [&str; 10] = [
     "m", "ax", "ay", "az", "Ixx", "Ixy", "Ixz", "Iyy", "Iyz", "Izz",
@@ -226,9 +238,10 @@ pub struct SummaryRow {
     /// Half-width of the 95% interval of the lane's estimate (batch means), in the
     /// parameter's unit; for lanes that keep batch means (one-step LS).
     pub ci95: Option<f64>,
-    /// What the interval covers, beside every `ci95`: [`RANDOM_ERROR_ONLY`] (docs/design.md
-    /// section 14). A bias every batch shares, such as the momentum method's
-    /// spacecraft-model error, is not in it. `None` without an interval.
+    /// What the interval covers, beside every `ci95`: [`RANDOM_ERROR_ONLY`], where a bias
+    /// every batch shares, such as the momentum method's spacecraft-model error, is not in
+    /// it; or [`WITH_SPACECRAFT_MODEL`] when the configuration states the spacecraft
+    /// model's uncertainty (docs/design.md section 14). `None` without an interval.
     pub ci95_covers: Option<&'static str>,
     /// Whether the lane's summary estimate (its ten means together) is a physical body;
     /// the same on every row of a lane ([`Physical`]).

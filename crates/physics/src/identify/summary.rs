@@ -8,8 +8,9 @@ use super::lane::LaneUncertainty;
 pub use super::output::lanes;
 use super::output::{
     EstimateRow, Method, PARAMETER_NAMES, PARAMETER_UNITS, Parameters, Physical, RANDOM_ERROR_ONLY,
-    SummaryRow,
+    SummaryRow, WITH_SPACECRAFT_MODEL,
 };
+use super::sensitivity::ModelSensitivity;
 use super::{RunReport, Sink};
 use crate::estimate::EstimatorKind;
 use crate::telemetry::InertialParameters;
@@ -45,13 +46,7 @@ impl SummaryBuilder {
         let truth = truth.map(Parameters::from_truth);
         let mut rows = Vec::new();
         for (&(method, _), &(estimator, ref recent)) in &self.recent {
-            let n = recent.len().max(1) as f64;
-            let mut mean = [0.0; 10];
-            for (_, v) in recent {
-                for k in 0..10 {
-                    mean[k] += v[k] / n;
-                }
-            }
+            let mean = trail_mean(recent);
             for k in 0..10 {
                 let (t, err_pct, err_abs) = match &truth {
                     Some(tp) => {
@@ -83,9 +78,30 @@ impl SummaryBuilder {
             }
         }
         attach_uncertainty(&mut rows, &report.uncertainty);
+        attach_spacecraft_model(&mut rows, &report.spacecraft_model);
         super::physical::assess_physical(&mut rows);
         rows
     }
+
+    /// The summary estimate of one lane (the mean of its last `span` seconds), if it has
+    /// estimates.
+    pub fn mean(&self, method: Method, estimator: &'static str) -> Option<[f64; 10]> {
+        self.recent
+            .get(&(method, estimator))
+            .map(|(_, recent)| trail_mean(recent))
+    }
+}
+
+/// The mean of a lane's trailing estimates (zeros when it has none).
+fn trail_mean(recent: &Trail) -> [f64; 10] {
+    let n = recent.len().max(1) as f64;
+    let mut mean = [0.0; 10];
+    for (_, v) in recent {
+        for k in 0..10 {
+            mean[k] += v[k] / n;
+        }
+    }
+    mean
 }
 
 impl Sink for SummaryBuilder {
@@ -114,6 +130,27 @@ fn attach_uncertainty(rows: &mut [SummaryRow], intervals: &[LaneUncertainty]) {
         r.ci95_covers = r.ci95.map(|_| RANDOM_ERROR_ONLY);
     }
 }
+
+/// Widens each interval of a method with a spacecraft-model sensitivity by the model's
+/// share, `ci95 = sqrt(ci95_random^2 + (1.96 sigma_model)^2)`, and says so in
+/// `ci95_covers` (docs/design.md section 14).
+fn attach_spacecraft_model(rows: &mut [SummaryRow], sensitivities: &[ModelSensitivity]) {
+    for r in rows.iter_mut() {
+        let k = PARAMETER_NAMES.iter().position(|p| *p == r.parameter);
+        let sigma = sensitivities
+            .iter()
+            .find(|s| s.method == r.method)
+            .zip(k)
+            .map(|(s, k)| s.sigma[k]);
+        if let (Some(ci), Some(sigma)) = (r.ci95, sigma) {
+            r.ci95 = Some(ci.hypot(Z95 * sigma));
+            r.ci95_covers = Some(WITH_SPACECRAFT_MODEL);
+        }
+    }
+}
+
+/// The two-sided 95 % point of the normal distribution.
+const Z95: f64 = 1.959963984540054;
 
 /// An interval half-width with three significant digits (`0.227`, `3.02e-4`).
 pub fn format_ci(ci: f64) -> String {
@@ -182,7 +219,25 @@ pub fn render_table(rows: &[SummaryRow]) -> String {
             out += &format!("{lane}: {line}\n");
         }
     }
-    if let Some(covers) = rows.iter().find_map(|r| r.ci95_covers) {
+    out += &interval_notes(rows);
+    out
+}
+
+/// The lines under Table 6 that say what its intervals cover, one per kind present.
+pub fn interval_notes(rows: &[SummaryRow]) -> String {
+    let mut out = String::new();
+    if rows
+        .iter()
+        .any(|r| r.ci95_covers == Some(WITH_SPACECRAFT_MODEL))
+    {
+        out += &format!(
+            "±: 95% interval, {WITH_SPACECRAFT_MODEL}: batch means, widened by re-solving with the spacecraft's mass, centroid and inertia each moved by its stated standard deviation\n"
+        );
+    }
+    if let Some(covers) = rows
+        .iter()
+        .find_map(|r| r.ci95_covers.filter(|c| *c == RANDOM_ERROR_ONLY))
+    {
         out += &format!(
             "±: 95% interval by batch means, {covers}: a bias every batch shares, such as the momentum method's spacecraft-model error, is not in it\n"
         );

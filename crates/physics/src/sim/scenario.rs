@@ -7,6 +7,9 @@ use super::noise::{NoiseChannel, NoiseLevel};
 use super::trajectory::CosineAcceleration;
 use crate::model::{LoadOptions, LoadedModel, ModelError, RobotModel, ScenarioPreset, preset};
 use nalgebra::Vector3;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, StandardNormal};
 use serde::{Deserialize, Serialize};
 
 /// Timing of one sensor.
@@ -48,15 +51,26 @@ pub struct Sensors {
     pub contact: SensorTiming,
 }
 
-/// Errors of the analysis model attached to the recording (the paper's 5%).
+/// Errors of the analysis model attached to the recording (the paper's 5%; docs/design.md
+/// sections 5 and 14). Fixed by default: the same errors on every seed. `drawn` makes them
+/// a spacecraft model known to the stated uncertainty: each seed draws its own errors, with
+/// the fields as one standard deviation.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ModelErrors {
-    /// Relative error of the spacecraft mass (0.05 = 5% high).
+    /// Relative error of the spacecraft mass (0.05 = 5% high); drawn: its standard
+    /// deviation.
     pub base_mass: f64,
     /// Shift of `^0a_0` as a fraction of `|^0a_0 + ^0b_0|`, along (1,1,1)/sqrt(3); joint 1's
-    /// mount point stays exact.
+    /// mount point stays exact. Drawn: the shift's root-mean-square length, each axis
+    /// `N(0, (base_centroid |^0a_0 + ^0b_0|)^2 / 3)` in the spacecraft frame, m.
     pub base_centroid: f64,
+    /// Relative error of the spacecraft's inertia tensor, all of it scaled (0.05 = 5%
+    /// high); drawn: its standard deviation. Default 0.
+    pub base_inertia: f64,
+    /// Draw the errors per seed (`seed`'s own random stream) instead of applying them as
+    /// given.
+    pub drawn: bool,
 }
 
 impl Default for ModelErrors {
@@ -64,6 +78,45 @@ impl Default for ModelErrors {
         Self {
             base_mass: 0.05,
             base_centroid: 0.05,
+            base_inertia: 0.0,
+            drawn: false,
+        }
+    }
+}
+
+/// The random stream of the drawn model errors (the noise channels use 1 to 7).
+const MODEL_ERROR_STREAM: u64 = 100;
+
+/// The spacecraft-model errors of one analysis model, as applied (docs/design.md section 5).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct AppliedErrors {
+    /// Relative mass error (0.05 = 5% high).
+    pub mass: f64,
+    /// Shift of the spacecraft centroid `^0a_0` in the spacecraft frame, m.
+    pub centroid: Vector3<f64>,
+    /// Relative error of the inertia tensor.
+    pub inertia: f64,
+}
+
+impl ModelErrors {
+    /// The errors applied to `truth` on `seed`: as given, or drawn from `seed`'s own stream.
+    pub fn applied(&self, truth: &RobotModel, seed: u64) -> AppliedErrors {
+        let mount = (truth.base.a + truth.base.b).norm();
+        if !self.drawn {
+            return AppliedErrors {
+                mass: self.base_mass,
+                centroid: Vector3::new(1.0, 1.0, 1.0).normalize() * (self.base_centroid * mount),
+                inertia: self.base_inertia,
+            };
+        }
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        rng.set_stream(MODEL_ERROR_STREAM);
+        let mut draw = || -> f64 { StandardNormal.sample(&mut rng) };
+        let axis = self.base_centroid * mount / 3f64.sqrt();
+        AppliedErrors {
+            mass: self.base_mass * draw(),
+            centroid: Vector3::new(draw(), draw(), draw()) * axis,
+            inertia: self.base_inertia * draw(),
         }
     }
 }
@@ -221,6 +274,16 @@ impl Scenario {
         s.rate.unwrap_or(1.0 / self.sample_period)
     }
 
+    /// The model a recording of this scenario attaches for analysis: `truth` with the
+    /// spacecraft-model errors of [`Scenario::errors_applied`] (drawn on this seed when
+    /// they are `drawn`), else `truth` itself.
+    pub fn analysis_model(&self, truth: &RobotModel) -> RobotModel {
+        match self.errors_applied() {
+            Some(e) => with_errors(truth, &e.applied(truth, self.seed)),
+            None => truth.clone(),
+        }
+    }
+
     /// Whether the attached model carries the errors.
     pub fn errors_applied(&self) -> Option<ModelErrors> {
         if self.noise != NoiseLevel::None || self.model_errors_without_noise {
@@ -231,13 +294,21 @@ impl Scenario {
     }
 }
 
-/// The analysis model: the true model with the spacecraft's mass and centroid errors
-/// (docs/design.md section 5). Joint 1's mount point `^0a_0 + ^0b_0` is kept exact.
+/// The analysis model: the true model with the spacecraft's mass and centroid errors as
+/// given, on any seed (docs/design.md section 5). Joint 1's mount point `^0a_0 + ^0b_0` is
+/// kept exact. [`Scenario::analysis_model`] also draws them.
 pub fn analysis_model(truth: &RobotModel, errors: &ModelErrors) -> RobotModel {
+    with_errors(truth, &errors.applied(truth, 0))
+}
+
+/// `truth` with the spacecraft errors `e` applied; joint 1's mount point `^0a_0 + ^0b_0`
+/// is kept exact (docs/design.md section 5).
+pub fn with_errors(truth: &RobotModel, e: &AppliedErrors) -> RobotModel {
     let mut m = truth.clone();
     let mount = truth.base.a + truth.base.b;
-    m.base.mass *= 1.0 + errors.base_mass;
-    m.base.a += Vector3::new(1.0, 1.0, 1.0).normalize() * (errors.base_centroid * mount.norm());
+    m.base.mass *= 1.0 + e.mass;
+    m.base.inertia *= 1.0 + e.inertia;
+    m.base.a += e.centroid;
     m.base.b = mount - m.base.a;
     m
 }
@@ -300,6 +371,46 @@ mod tests {
         let shift = m.base.a - truth.base.a;
         assert!((shift.norm() - 0.05).abs() < 1e-15);
         assert!((shift.x - shift.z).abs() < 1e-15);
+    }
+
+    /// Drawn errors: the same on one seed, others on another, of the stated size over
+    /// many seeds; the mount point exact and the model physical on each.
+    #[test]
+    fn drawn_model_errors_are_per_seed_and_of_the_stated_size() {
+        let truth = preset(ScenarioPreset::Paper7Dof);
+        let mut s = Scenario::preset(ScenarioPreset::Paper7Dof);
+        s.model_errors = Some(ModelErrors {
+            base_inertia: 0.05,
+            drawn: true,
+            ..ModelErrors::default()
+        });
+        let mount = (truth.base.a + truth.base.b).norm();
+        let (mut mass, mut centroid, mut inertia) = (0.0, 0.0, 0.0);
+        let n = 2000;
+        for seed in 0..n {
+            s.seed = seed;
+            let m = s.analysis_model(&truth);
+            assert_eq!(m, s.analysis_model(&truth), "seed {seed}");
+            assert!(((m.base.a + m.base.b) - (truth.base.a + truth.base.b)).norm() < 1e-14);
+            mass += (m.base.mass / truth.base.mass - 1.0).powi(2);
+            centroid += (m.base.a - truth.base.a).norm_squared() / (mount * mount);
+            inertia += (m.base.inertia[(1, 1)] / truth.base.inertia[(1, 1)] - 1.0).powi(2);
+        }
+        s.seed = 1;
+        let one = s.analysis_model(&truth);
+        s.seed = 2;
+        assert_ne!(one.base.mass, s.analysis_model(&truth).base.mass);
+        // Root mean squares within 5 % of the stated 0.05 (2000 draws: about 1.6 % each).
+        for (what, ms) in [("mass", mass), ("centroid", centroid), ("inertia", inertia)] {
+            let rms = (ms / n as f64).sqrt();
+            assert!((rms / 0.05 - 1.0).abs() < 0.05, "{what}: rms {rms}");
+        }
+        // Not drawn: the fixed errors whatever the seed.
+        s.model_errors = Some(ModelErrors::default());
+        assert_eq!(
+            s.analysis_model(&truth),
+            analysis_model(&truth, &ModelErrors::default())
+        );
     }
 
     #[test]

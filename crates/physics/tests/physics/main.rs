@@ -8,3 +8,4 @@ mod identify_physical;
 mod identify_tuning;
 mod model_files;
 mod rates;
+mod spacecraft_model;

@@ -7,7 +7,7 @@
 
 use super::RecordingStatus;
 use grapple_physics::estimate::EstimatorKind;
-use grapple_physics::identify::output::{PARAMETER_NAMES, PARAMETER_UNITS, RANDOM_ERROR_ONLY};
+use grapple_physics::identify::output::{PARAMETER_NAMES, PARAMETER_UNITS, ci95_covers_of};
 use grapple_physics::identify::{Method, Physical, SummaryRow};
 use std::path::PathBuf;
 
@@ -144,7 +144,7 @@ impl RowRecord {
             error_percent: self.error_percent,
             error_abs: self.error_abs,
             ci95: self.ci95,
-            ci95_covers: self.ci95_covers.as_ref().map(|_| RANDOM_ERROR_ONLY),
+            ci95_covers: self.ci95_covers.as_deref().and_then(ci95_covers_of),
             physical: self.physical,
             physical_reason: self.physical_reason.clone(),
             nearest_physical: self.nearest_physical,

@@ -5,7 +5,7 @@
 use grapple_io::mcap_write::{RecordingMeta, RecordingWriter, WriteError, WriteSummary};
 use grapple_physics::model::{ModelError, ScenarioPreset, to_toml_string};
 use grapple_physics::sim::noise::NoiseLevel;
-use grapple_physics::sim::scenario::{Scenario, ScenarioError, analysis_model, resolve_model};
+use grapple_physics::sim::scenario::{Scenario, ScenarioError, resolve_model};
 use grapple_physics::sim::sensors;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::collections::BTreeMap;
@@ -128,10 +128,7 @@ pub fn simulate_recording(
             scenario: s.name.clone(),
             error,
         })?;
-    let attached = match s.errors_applied() {
-        Some(e) => analysis_model(&truth, &e),
-        None => truth.clone(),
-    };
+    let attached = s.analysis_model(&truth);
     let frames = grapple_io::topics::Frames {
         wrist: truth
             .links
@@ -186,8 +183,11 @@ fn scenario_metadata(
     })?;
     let model_errors = s.errors_applied().map_or("none".into(), |e| {
         format!(
-            "base_mass {} base_centroid {}",
-            e.base_mass, e.base_centroid
+            "base_mass {} base_centroid {} base_inertia {}{}",
+            e.base_mass,
+            e.base_centroid,
+            e.base_inertia,
+            if e.drawn { " (drawn per seed)" } else { "" }
         )
     });
     Ok(BTreeMap::from([
@@ -195,7 +195,7 @@ fn scenario_metadata(
         ("true_model_toml".to_string(), true_model_toml.to_string()),
         ("name".to_string(), s.name.clone()),
         ("seed".to_string(), s.seed.to_string()),
-        ("noise".to_string(), s.noise.name().to_string()),
+        ("noise".to_string(), noise_line(s)),
         ("duration".to_string(), s.duration.to_string()),
         ("model_errors".to_string(), model_errors),
         (
@@ -203,6 +203,23 @@ fn scenario_metadata(
             format!("grapple {}", env!("CARGO_PKG_VERSION")),
         ),
     ]))
+}
+
+/// The noise level, and the channels it is on when the scenario names them
+/// (`paper on base.angular_velocity, contact.force`), for `inspect` and people.
+fn noise_line(s: &Scenario) -> String {
+    match &s.noise_channels {
+        None => s.noise.name().to_string(),
+        Some(channels) => format!(
+            "{} on {}",
+            s.noise.name(),
+            channels
+                .iter()
+                .map(|c| c.name())
+                .collect::<Vec<_>>()
+                .join(", ")
+        ),
+    }
 }
 
 /// Simulated time in tenths of a second over every pass; hidden when `quiet` or stderr

@@ -181,7 +181,7 @@ fn a_stated_spacecraft_uncertainty_covers_the_model_error_in_every_output() {
         .as_array()
         .unwrap()
         .iter()
-        .map(|s| s[0].as_str().unwrap())
+        .map(|s| s["name"].as_str().unwrap())
         .collect();
     assert_eq!(moves, ["mass", "centroid.x", "centroid.y", "centroid.z"]);
     let rows = |v: &Value| v["summary"].as_array().unwrap().clone();

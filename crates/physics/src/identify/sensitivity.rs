@@ -1,11 +1,20 @@
 //! The spacecraft model's share of the error (docs/design.md section 14, "The spacecraft
 //! model's uncertainty"): with a stated uncertainty of the spacecraft's mass, centroid and
-//! inertia, each is moved by one standard deviation in a copy of the analysis model, the
-//! same samples are identified again with one-step LS against each copy, and the changes of
-//! the LS summary estimate, taken as independent, give each parameter's standard deviation
-//! from the model. A first-order (forward-difference) propagation, `sigma_p^2 = sum_k
-//! (theta_p(model + sigma_k e_k) - theta_p(model))^2`, first order (the estimate is not
-//! linear in the model: within 2 % on a 5 % move, section 14).
+//! inertia, each is moved by `+-h` standard deviations (`h = sqrt 3`) in copies of the
+//! analysis model, the same samples are identified again with one-step LS against each
+//! copy, and the second-order divided-difference rule (Norgaard, Poulsen and Ravn 2000,
+//! "New developments in state estimation for nonlinear systems", Automatica 36) turns the
+//! changes of the LS summary estimate into each parameter's mean square error from the
+//! model, the errors taken as independent and normal:
+//!
+//! ```text
+//! d+_k = theta(p + h sigma_k e_k) - theta(p),   d-_k = theta(p - h sigma_k e_k) - theta(p)
+//! var  = sum_k (d+_k - d-_k)^2 / (4 h^2) + (h^2 - 1) (d+_k + d-_k)^2 / (4 h^4)
+//! bias = sum_k (d+_k + d-_k) / (2 h^2)
+//! sigma_model^2 = var + bias^2
+//! ```
+//!
+//! exact for an estimate quadratic in the model.
 
 use super::Sink;
 use super::config::one_step_rows;
@@ -87,6 +96,13 @@ impl ModelMove {
             ..Self::mass(0.0)
         }
     }
+    fn scaled(&self, by: f64) -> Self {
+        Self {
+            mass: self.mass * by,
+            centroid: self.centroid * by,
+            inertia: self.inertia * by,
+        }
+    }
     fn is_zero(&self) -> bool {
         self.mass == 0.0 && self.centroid == Vector3::zeros() && self.inertia == 0.0
     }
@@ -103,19 +119,46 @@ impl ModelMove {
     }
 }
 
-/// One method's standard deviations from the spacecraft model.
+/// The sigma points' distance from the model, in standard deviations (`h^2 = 3`, the
+/// kurtosis of the normal distribution: Norgaard et al. 2000).
+pub const SIGMA_POINT: f64 = 1.732_050_807_568_877_2;
+
+/// The change of the one-step LS summary estimate when one spacecraft parameter is moved
+/// by `+-h` of its standard deviations ([`SIGMA_POINT`]), ten parameters in their units.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct MoveShift {
+    /// The parameter moved ([`SpacecraftUncertainty::moves`]).
+    pub name: &'static str,
+    /// At `+h sigma`.
+    pub plus: [f64; 10],
+    /// At `-h sigma`.
+    pub minus: [f64; 10],
+}
+
+/// One method's error from the spacecraft model.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct ModelSensitivity {
     /// Method.
     pub method: Method,
     /// The stated uncertainty.
     pub uncertainty: SpacecraftUncertainty,
-    /// Per model move ([`SpacecraftUncertainty::moves`]): its name and the change of the
-    /// one-step LS summary estimate, ten parameters in their units.
-    pub shifts: Vec<(&'static str, [f64; 10])>,
-    /// Standard deviation of each parameter from the spacecraft model, in its unit
-    /// (the root sum of squares of `shifts`).
+    /// Per stated spacecraft parameter, the estimate's change at its two sigma points.
+    pub shifts: Vec<MoveShift>,
+    /// Root mean square error of each parameter from the spacecraft model, in its unit
+    /// (the module's `sqrt(var + bias^2)`).
     pub sigma: [f64; 10],
+}
+
+/// The second-order divided-difference mean square error of one parameter from the
+/// changes `(d+, d-)` at the sigma points of each independent input (module docs).
+pub fn mean_square_error(shifts: impl Iterator<Item = (f64, f64)> + Clone) -> f64 {
+    let h2 = SIGMA_POINT * SIGMA_POINT;
+    let var: f64 = shifts
+        .clone()
+        .map(|(p, m)| (p - m).powi(2) / (4.0 * h2) + (h2 - 1.0) * (p + m).powi(2) / (4.0 * h2 * h2))
+        .sum();
+    let bias: f64 = shifts.map(|(p, m)| (p + m) / (2.0 * h2)).sum();
+    var + bias * bias
 }
 
 /// The LS lanes (one per method) of one analysis model, with their summary.
@@ -157,6 +200,7 @@ impl Replay {
 /// its LS lanes.
 struct Moved {
     name: &'static str,
+    sign: f64,
     windows: WindowBuilder,
     queue: VecDeque<Window>,
     replay: Replay,
@@ -189,9 +233,11 @@ impl Sensitivity {
         }
         let moved = moves
             .into_iter()
-            .map(|(name, mv)| Moved {
+            .flat_map(|(name, mv)| [(name, mv, 1.0), (name, mv, -1.0)])
+            .map(|(name, mv, sign)| Moved {
                 name,
-                windows: WindowBuilder::new(mv.apply(model), window),
+                sign,
+                windows: WindowBuilder::new(mv.scaled(sign * SIGMA_POINT).apply(model), window),
                 queue: VecDeque::new(),
                 replay: Replay::new(methods, tuning, summary_s),
             })
@@ -233,26 +279,54 @@ impl Sensitivity {
     pub fn finish(&self) -> Vec<ModelSensitivity> {
         self.methods
             .iter()
-            .filter_map(|&method| {
-                let nominal = self.nominal.mean(method)?;
-                let shifts = self
-                    .moved
-                    .iter()
-                    .map(|m| {
-                        let v = m.replay.mean(method)?;
-                        Some((m.name, std::array::from_fn(|k| v[k] - nominal[k])))
-                    })
-                    .collect::<Option<Vec<(&'static str, [f64; 10])>>>()?;
-                let sigma = std::array::from_fn(|k| {
-                    shifts.iter().map(|(_, d)| d[k] * d[k]).sum::<f64>().sqrt()
-                });
-                Some(ModelSensitivity {
-                    method,
-                    uncertainty: self.uncertainty,
-                    shifts,
-                    sigma,
-                })
-            })
+            .filter_map(|&method| self.of_method(method))
             .collect()
+    }
+
+    fn of_method(&self, method: Method) -> Option<ModelSensitivity> {
+        let nominal = self.nominal.mean(method)?;
+        let change = |m: &Moved| -> Option<[f64; 10]> {
+            let v = m.replay.mean(method)?;
+            Some(std::array::from_fn(|k| v[k] - nominal[k]))
+        };
+        let mut shifts = Vec::new();
+        for pair in self.moved.chunks(2) {
+            let [plus, minus] = pair else { return None };
+            debug_assert!(plus.sign > 0.0 && minus.sign < 0.0);
+            shifts.push(MoveShift {
+                name: plus.name,
+                plus: change(plus)?,
+                minus: change(minus)?,
+            });
+        }
+        let sigma = std::array::from_fn(|k| {
+            mean_square_error(shifts.iter().map(|s| (s.plus[k], s.minus[k]))).sqrt()
+        });
+        Some(ModelSensitivity {
+            method,
+            uncertainty: self.uncertainty,
+            shifts,
+            sigma,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The rule is exact for a quadratic response `f = a x + c x^2`, `x ~ N(0, s^2)`:
+    /// mean square `a^2 s^2 + 3 c^2 s^4` (variance `a^2 s^2 + 2 c^2 s^4`, mean `c s^2`).
+    #[test]
+    fn the_mean_square_error_is_exact_for_a_quadratic_response() {
+        let (a, c, s) = (2.0, 0.7, 0.3);
+        let f = |x: f64| a * x + c * x * x;
+        let h = SIGMA_POINT;
+        let got = mean_square_error([(f(h * s), f(-h * s))].into_iter());
+        let want = a * a * s * s + 3.0 * c * c * s.powi(4);
+        assert!((got - want).abs() < 1e-14, "{got} {want}");
+        // Linear: the forward difference's square.
+        let lin = mean_square_error([(a * h * s, -a * h * s)].into_iter());
+        assert!((lin - (a * s).powi(2)).abs() < 1e-14);
     }
 }

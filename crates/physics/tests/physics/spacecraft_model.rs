@@ -3,7 +3,7 @@
 //! the estimate that a wrong spacecraft model causes, and widen the intervals by it.
 
 use grapple_physics::estimate::EstimatorKind;
-use grapple_physics::identify::sensitivity::{ModelMove, SpacecraftUncertainty};
+use grapple_physics::identify::sensitivity::{ModelMove, SIGMA_POINT, SpacecraftUncertainty};
 use grapple_physics::identify::{
     IdentifyConfig, Method, Preset as IdPreset, RANDOM_ERROR_ONLY, WITH_SPACECRAFT_MODEL,
 };
@@ -14,8 +14,8 @@ use nalgebra::Vector3;
 
 /// Noise-free 3-DOF data identified against a spacecraft 5 % too heavy (or with a 5 %
 /// too large inertia): the estimate is exact at the true model, so to first order the
-/// momentum LS error is the stated move's shift divided by 1.05 (the move is 5 % of the
-/// wrong model). A re-solve that goes wrong (a model not moved, windows paired wrongly,
+/// momentum LS error is the change per stated standard deviation (the central difference
+/// of the two sigma points) divided by 1.05 (the deviation is 5 % of the wrong model). A re-solve that goes wrong (a model not moved, windows paired wrongly,
 /// other row weights) breaks the agreement.
 #[test]
 fn a_stated_move_predicts_the_error_of_a_model_that_wrong() {
@@ -67,17 +67,25 @@ fn a_stated_move_predicts_the_error_of_a_model_that_wrong() {
         let s = &out.report.spacecraft_model;
         assert_eq!(s.len(), 1, "{name}: one method");
         assert_eq!(s[0].shifts.len(), 1, "{name}: one move stated");
-        assert_eq!(s[0].shifts[0].0, name);
-        let shift = s[0].shifts[0].1;
+        assert_eq!(s[0].shifts[0].name, name);
+        // The central difference per standard deviation.
+        let (plus, minus) = (s[0].shifts[0].plus, s[0].shifts[0].minus);
+        let shift: [f64; 10] = std::array::from_fn(|k| (plus[k] - minus[k]) / (2.0 * SIGMA_POINT));
         let rows: Vec<_> = out.summary.iter().collect();
         assert_eq!(rows.len(), 10);
         let centroid_largest = (1..4).map(|k| shift[k].abs()).fold(0.0, f64::max);
         let mut moved = 0;
         for (k, r) in rows.iter().enumerate() {
             let (error, predicted) = (r.error_abs.expect("truth"), shift[k] / 1.05);
+            eprintln!(
+                "DEBUG {name} {} ratio {} rel-to-centroid-largest {}",
+                r.parameter,
+                error / predicted,
+                (error - predicted).abs() / centroid_largest
+            );
             // First order: the centroid is a ratio of estimated moments and the inertia
             // is taken about it, so the estimate is not linear in the model. Measured:
-            // within 1.8 % on m and the inertia, within 9 % of the largest centroid shift.
+            // within 1 % on m and the inertia, within 5 % of the largest centroid shift.
             let tolerance = if (1..4).contains(&k) {
                 0.15 * centroid_largest
             } else {

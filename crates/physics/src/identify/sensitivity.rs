@@ -109,13 +109,7 @@ impl ModelMove {
 
     /// `model` with its spacecraft moved; joint 1's mount point `^0a_0 + ^0b_0` is held.
     pub fn apply(&self, model: &RobotModel) -> RobotModel {
-        let mut m = model.clone();
-        let mount = model.base.a + model.base.b;
-        m.base.mass *= 1.0 + self.mass;
-        m.base.inertia *= 1.0 + self.inertia;
-        m.base.a += self.centroid;
-        m.base.b = mount - m.base.a;
-        m
+        model.with_spacecraft_moved(self.mass, self.centroid, self.inertia)
     }
 }
 

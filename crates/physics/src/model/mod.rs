@@ -141,6 +141,20 @@ impl ModelError {
 }
 
 impl RobotModel {
+    /// This model with the spacecraft's mass scaled by `1 + mass`, its inertia tensor by
+    /// `1 + inertia`, and its centroid `^0a_0` moved by `centroid` (spacecraft frame, m),
+    /// joint 1's mount point `^0a_0 + ^0b_0` held: the simulator's model errors and the
+    /// sensitivity's moves (docs/design.md sections 5 and 14).
+    pub fn with_spacecraft_moved(&self, mass: f64, centroid: Vector3<f64>, inertia: f64) -> Self {
+        let mut m = self.clone();
+        let mount = self.base.a + self.base.b;
+        m.base.mass *= 1.0 + mass;
+        m.base.inertia *= 1.0 + inertia;
+        m.base.a += centroid;
+        m.base.b = mount - m.base.a;
+        m
+    }
+
     /// Number of joints n.
     pub fn dof(&self) -> usize {
         self.links.len()

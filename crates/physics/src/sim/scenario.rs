@@ -66,10 +66,13 @@ pub struct ModelErrors {
     /// `N(0, (base_centroid |^0a_0 + ^0b_0|)^2 / 3)` in the spacecraft frame, m.
     pub base_centroid: f64,
     /// Relative error of the spacecraft's inertia tensor, all of it scaled (0.05 = 5%
-    /// high); drawn: its standard deviation. Default 0.
+    /// high); drawn: its standard deviation. Default 0 (and then not written, so that a
+    /// scenario without it serialises as before).
+    #[serde(skip_serializing_if = "is_zero")]
     pub base_inertia: f64,
     /// Draw the errors per seed (`seed`'s own random stream) instead of applying them as
-    /// given.
+    /// given. Written only when set.
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
     pub drawn: bool,
 }
 
@@ -82,6 +85,10 @@ impl Default for ModelErrors {
             drawn: false,
         }
     }
+}
+
+fn is_zero(x: &f64) -> bool {
+    *x == 0.0
 }
 
 /// The random stream of the drawn model errors (the noise channels use 1 to 7).
@@ -304,13 +311,7 @@ pub fn analysis_model(truth: &RobotModel, errors: &ModelErrors) -> RobotModel {
 /// `truth` with the spacecraft errors `e` applied; joint 1's mount point `^0a_0 + ^0b_0`
 /// is kept exact (docs/design.md section 5).
 pub fn with_errors(truth: &RobotModel, e: &AppliedErrors) -> RobotModel {
-    let mut m = truth.clone();
-    let mount = truth.base.a + truth.base.b;
-    m.base.mass *= 1.0 + e.mass;
-    m.base.inertia *= 1.0 + e.inertia;
-    m.base.a += e.centroid;
-    m.base.b = mount - m.base.a;
-    m
+    truth.with_spacecraft_moved(e.mass, e.centroid, e.inertia)
 }
 
 /// The true model a scenario names: a preset, else a model file (its URDF object link

@@ -182,13 +182,17 @@ fn scenario_metadata(
         error,
     })?;
     let model_errors = s.errors_applied().map_or("none".into(), |e| {
-        format!(
-            "base_mass {} base_centroid {} base_inertia {}{}",
-            e.base_mass,
-            e.base_centroid,
-            e.base_inertia,
-            if e.drawn { " (drawn per seed)" } else { "" }
-        )
+        let mut line = format!(
+            "base_mass {} base_centroid {}",
+            e.base_mass, e.base_centroid
+        );
+        if e.base_inertia != 0.0 {
+            line += &format!(" base_inertia {}", e.base_inertia);
+        }
+        if e.drawn {
+            line += " (drawn per seed)";
+        }
+        line
     });
     Ok(BTreeMap::from([
         ("json".to_string(), json),

@@ -210,9 +210,9 @@ pub struct Sensitivity {
 }
 
 impl Sensitivity {
-    /// Re-solves against `model` moved by each of `uncertainty`'s standard deviations,
-    /// with the identifier's windows (`window`), tuning and summary span; `None` when
-    /// nothing is stated or no method is one-step.
+    /// Re-solves against `model` moved by `+-h` of each of `uncertainty`'s standard
+    /// deviations, with the identifier's windows (`window`), tuning and summary span;
+    /// `None` when nothing is stated or there is no method.
     pub fn new(
         model: &RobotModel,
         uncertainty: SpacecraftUncertainty,

@@ -4,9 +4,8 @@
 
 use super::{BatchArgs, BatchCommand, Exit};
 use grapple::batch::{BatchOptions, BatchSummary, merge_shards, run_batch};
-use grapple::identify::IdentifyConfig;
 use grapple::outputs::Staged;
-use grapple::run::{ConfigSource, RunOptions};
+use grapple::run::{ConfigSource, RunOptions, read_config};
 use std::io::IsTerminal;
 use std::path::Path;
 
@@ -55,10 +54,8 @@ fn config_source(a: &BatchArgs) -> anyhow::Result<ConfigSource> {
     let Some(path) = &a.config else {
         return Ok(ConfigSource::Preset(a.preset));
     };
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| anyhow::anyhow!("config {}: {e}", path.display()))?;
-    let config = IdentifyConfig::from_toml_str(&text)
-        .map_err(|reason| anyhow::anyhow!("config {}: {reason}", path.display()))?;
+    // No recording yet: the error names the configuration file alone.
+    let config = read_config(path, path).map_err(|e| anyhow::anyhow!("{e}"))?;
     Ok(ConfigSource::Given {
         config: Box::new(config),
         name: path.display().to_string(),

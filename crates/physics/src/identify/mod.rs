@@ -283,7 +283,7 @@ impl Identifier {
             self.last[i] = Some(row);
         }
         if let Some(m) = &mut self.sensitivity {
-            m.feed(index, w, &weights);
+            m.feed(index, w, &weights, &rows);
         }
     }
 

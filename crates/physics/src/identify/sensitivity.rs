@@ -24,9 +24,9 @@ use super::regressor::Window;
 use super::summary::SummaryBuilder;
 use super::windows::{WindowBuilder, WindowConfig};
 use crate::estimate::{EstimatorKind, Tuning};
-use crate::model::RobotModel;
+use crate::model::{RobotModel, SpacecraftMove};
 use crate::telemetry::AlignedSample;
-use nalgebra::Vector3;
+use nalgebra::{DMatrix, Vector3};
 use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
 
@@ -49,14 +49,38 @@ pub struct SpacecraftUncertainty {
 impl SpacecraftUncertainty {
     /// The one-standard-deviation moves of the model, with their names: `mass`,
     /// `centroid.x`, `centroid.y`, `centroid.z`, `inertia`; those stated as 0 left out.
-    pub fn moves(&self) -> Vec<(&'static str, ModelMove)> {
+    pub fn moves(&self) -> Vec<(&'static str, SpacecraftMove)> {
         let c = self.centroid;
         [
-            ("mass", ModelMove::mass(self.mass)),
-            ("centroid.x", ModelMove::centroid(Vector3::x() * c)),
-            ("centroid.y", ModelMove::centroid(Vector3::y() * c)),
-            ("centroid.z", ModelMove::centroid(Vector3::z() * c)),
-            ("inertia", ModelMove::inertia(self.inertia)),
+            ("mass", mass_move(self.mass)),
+            (
+                "centroid.x",
+                SpacecraftMove {
+                    centroid: Vector3::x() * c,
+                    ..mass_move(0.0)
+                },
+            ),
+            (
+                "centroid.y",
+                SpacecraftMove {
+                    centroid: Vector3::y() * c,
+                    ..mass_move(0.0)
+                },
+            ),
+            (
+                "centroid.z",
+                SpacecraftMove {
+                    centroid: Vector3::z() * c,
+                    ..mass_move(0.0)
+                },
+            ),
+            (
+                "inertia",
+                SpacecraftMove {
+                    inertia: self.inertia,
+                    ..mass_move(0.0)
+                },
+            ),
         ]
         .into_iter()
         .filter(|(_, m)| !m.is_zero())
@@ -64,52 +88,12 @@ impl SpacecraftUncertainty {
     }
 }
 
-/// A change of the spacecraft model: relative mass, centroid shift (spacecraft frame, m),
-/// relative inertia.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct ModelMove {
-    /// Relative change of `m_0`.
-    pub mass: f64,
-    /// Shift of `^0a_0`, m.
-    pub centroid: Vector3<f64>,
-    /// Relative change of `^0I_0`.
-    pub inertia: f64,
-}
-
-impl ModelMove {
-    fn mass(mass: f64) -> Self {
-        Self {
-            mass,
-            centroid: Vector3::zeros(),
-            inertia: 0.0,
-        }
-    }
-    fn centroid(centroid: Vector3<f64>) -> Self {
-        Self {
-            centroid,
-            ..Self::mass(0.0)
-        }
-    }
-    fn inertia(inertia: f64) -> Self {
-        Self {
-            inertia,
-            ..Self::mass(0.0)
-        }
-    }
-    fn scaled(&self, by: f64) -> Self {
-        Self {
-            mass: self.mass * by,
-            centroid: self.centroid * by,
-            inertia: self.inertia * by,
-        }
-    }
-    fn is_zero(&self) -> bool {
-        self.mass == 0.0 && self.centroid == Vector3::zeros() && self.inertia == 0.0
-    }
-
-    /// `model` with its spacecraft moved; joint 1's mount point `^0a_0 + ^0b_0` is held.
-    pub fn apply(&self, model: &RobotModel) -> RobotModel {
-        model.with_spacecraft_moved(self.mass, self.centroid, self.inertia)
+/// A move of the mass alone.
+fn mass_move(mass: f64) -> SpacecraftMove {
+    SpacecraftMove {
+        mass,
+        centroid: Vector3::zeros(),
+        inertia: 0.0,
     }
 }
 
@@ -176,11 +160,26 @@ impl Replay {
         }
     }
 
-    fn feed(&mut self, index: u64, w: &Window, weights: &[RowWeights; 2]) {
+    /// Feeds window `w`, with its weighted one-step rows per method when the caller has
+    /// them (index `Method as usize`), else built here.
+    fn feed(
+        &mut self,
+        index: u64,
+        w: &Window,
+        weights: &[RowWeights; 2],
+        rows: Option<&[DMatrix<f64>; 2]>,
+    ) {
         for lane in &mut self.lanes {
             let m = lane.method as usize;
-            let rows = one_step_rows(w, lane.method, weights[m]);
-            let (row, _) = lane.update(index, w, weights[m], &rows);
+            let built;
+            let one_step = match rows {
+                Some(r) => &r[m],
+                None => {
+                    built = one_step_rows(w, lane.method, weights[m]);
+                    &built
+                }
+            };
+            let (row, _) = lane.update(index, w, weights[m], one_step);
             self.summary.estimate(&row);
         }
     }
@@ -194,7 +193,6 @@ impl Replay {
 /// its LS lanes.
 struct Moved {
     name: &'static str,
-    sign: f64,
     windows: WindowBuilder,
     queue: VecDeque<Window>,
     replay: Replay,
@@ -230,7 +228,6 @@ impl Sensitivity {
             .flat_map(|(name, mv)| [(name, mv, 1.0), (name, mv, -1.0)])
             .map(|(name, mv, sign)| Moved {
                 name,
-                sign,
                 windows: WindowBuilder::new(mv.scaled(sign * SIGMA_POINT).apply(model), window),
                 queue: VecDeque::new(),
                 replay: Replay::new(methods, tuning, summary_s),
@@ -253,10 +250,17 @@ impl Sensitivity {
         }
     }
 
-    /// Feeds the identifier's window `w` (number `index`, with its row weights) to the
-    /// nominal lanes, and each moved model's window of the same span to its lanes.
-    pub fn feed(&mut self, index: u64, w: &Window, weights: &[RowWeights; 2]) {
-        self.nominal.feed(index, w, weights);
+    /// Feeds the identifier's window `w` (number `index`, with its row weights and the
+    /// weighted one-step rows it built per method) to the nominal lanes, and each moved
+    /// model's window of the same span to its lanes.
+    pub fn feed(
+        &mut self,
+        index: u64,
+        w: &Window,
+        weights: &[RowWeights; 2],
+        rows: &[DMatrix<f64>; 2],
+    ) {
+        self.nominal.feed(index, w, weights, Some(rows));
         for m in &mut self.moved {
             // The builders see the same samples, so their windows come in step; one ahead
             // or behind (it cannot happen) is dropped rather than paired wrongly.
@@ -264,7 +268,7 @@ impl Sensitivity {
                 m.queue.pop_front();
             }
             if let Some(mw) = m.queue.pop_front().filter(|q| q.t1 == w.t1) {
-                m.replay.feed(index, &mw, weights);
+                m.replay.feed(index, &mw, weights, None);
             }
         }
     }
@@ -284,9 +288,9 @@ impl Sensitivity {
             Some(std::array::from_fn(|k| v[k] - nominal[k]))
         };
         let mut shifts = Vec::new();
+        // `moved` holds each parameter's `+h` copy, then its `-h` copy (`new`).
         for pair in self.moved.chunks(2) {
             let [plus, minus] = pair else { return None };
-            debug_assert!(plus.sign > 0.0 && minus.sign < 0.0);
             shifts.push(MoveShift {
                 name: plus.name,
                 plus: change(plus)?,

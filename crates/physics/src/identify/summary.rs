@@ -224,7 +224,7 @@ pub fn render_table(rows: &[SummaryRow]) -> String {
 }
 
 /// The lines under Table 6 that say what its intervals cover, one per kind present.
-pub fn interval_notes(rows: &[SummaryRow]) -> String {
+fn interval_notes(rows: &[SummaryRow]) -> String {
     let mut out = String::new();
     if rows
         .iter()

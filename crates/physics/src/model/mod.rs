@@ -140,21 +140,46 @@ impl ModelError {
     }
 }
 
-impl RobotModel {
-    /// This model with the spacecraft's mass scaled by `1 + mass`, its inertia tensor by
-    /// `1 + inertia`, and its centroid `^0a_0` moved by `centroid` (spacecraft frame, m),
-    /// joint 1's mount point `^0a_0 + ^0b_0` held: the simulator's model errors and the
-    /// sensitivity's moves (docs/design.md sections 5 and 14).
-    pub fn with_spacecraft_moved(&self, mass: f64, centroid: Vector3<f64>, inertia: f64) -> Self {
-        let mut m = self.clone();
-        let mount = self.base.a + self.base.b;
-        m.base.mass *= 1.0 + mass;
-        m.base.inertia *= 1.0 + inertia;
-        m.base.a += centroid;
+/// A change of the spacecraft's model: the simulator's model errors and the sensitivity's
+/// moves (docs/design.md sections 5 and 14).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct SpacecraftMove {
+    /// Relative change of the mass `m_0` (0.05 = 5% more).
+    pub mass: f64,
+    /// Shift of the centroid `^0a_0`, spacecraft frame, m.
+    pub centroid: Vector3<f64>,
+    /// Relative change of the inertia tensor `^0I_0`, scaled as a whole.
+    pub inertia: f64,
+}
+
+impl SpacecraftMove {
+    /// This move `by` times over.
+    pub fn scaled(&self, by: f64) -> Self {
+        Self {
+            mass: self.mass * by,
+            centroid: self.centroid * by,
+            inertia: self.inertia * by,
+        }
+    }
+
+    /// Whether it moves nothing.
+    pub fn is_zero(&self) -> bool {
+        self.mass == 0.0 && self.centroid == Vector3::zeros() && self.inertia == 0.0
+    }
+
+    /// `model` with its spacecraft moved; joint 1's mount point `^0a_0 + ^0b_0` is held.
+    pub fn apply(&self, model: &RobotModel) -> RobotModel {
+        let mut m = model.clone();
+        let mount = model.base.a + model.base.b;
+        m.base.mass *= 1.0 + self.mass;
+        m.base.inertia *= 1.0 + self.inertia;
+        m.base.a += self.centroid;
         m.base.b = mount - m.base.a;
         m
     }
+}
 
+impl RobotModel {
     /// Number of joints n.
     pub fn dof(&self) -> usize {
         self.links.len()

@@ -5,7 +5,9 @@
 
 use super::noise::{NoiseChannel, NoiseLevel};
 use super::trajectory::CosineAcceleration;
-use crate::model::{LoadOptions, LoadedModel, ModelError, RobotModel, ScenarioPreset, preset};
+use crate::model::{
+    LoadOptions, LoadedModel, ModelError, RobotModel, ScenarioPreset, SpacecraftMove, preset,
+};
 use nalgebra::Vector3;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -94,23 +96,12 @@ fn is_zero(x: &f64) -> bool {
 /// The random stream of the drawn model errors (the noise channels use 1 to 7).
 const MODEL_ERROR_STREAM: u64 = 100;
 
-/// The spacecraft-model errors of one analysis model, as applied (docs/design.md section 5).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-pub struct AppliedErrors {
-    /// Relative mass error (0.05 = 5% high).
-    pub mass: f64,
-    /// Shift of the spacecraft centroid `^0a_0` in the spacecraft frame, m.
-    pub centroid: Vector3<f64>,
-    /// Relative error of the inertia tensor.
-    pub inertia: f64,
-}
-
 impl ModelErrors {
     /// The errors applied to `truth` on `seed`: as given, or drawn from `seed`'s own stream.
-    pub fn applied(&self, truth: &RobotModel, seed: u64) -> AppliedErrors {
+    pub fn applied(&self, truth: &RobotModel, seed: u64) -> SpacecraftMove {
         let mount = (truth.base.a + truth.base.b).norm();
         if !self.drawn {
-            return AppliedErrors {
+            return SpacecraftMove {
                 mass: self.base_mass,
                 centroid: Vector3::new(1.0, 1.0, 1.0).normalize() * (self.base_centroid * mount),
                 inertia: self.base_inertia,
@@ -120,7 +111,7 @@ impl ModelErrors {
         rng.set_stream(MODEL_ERROR_STREAM);
         let mut draw = || -> f64 { StandardNormal.sample(&mut rng) };
         let axis = self.base_centroid * mount / 3f64.sqrt();
-        AppliedErrors {
+        SpacecraftMove {
             mass: self.base_mass * draw(),
             centroid: Vector3::new(draw(), draw(), draw()) * axis,
             inertia: self.base_inertia * draw(),
@@ -286,7 +277,7 @@ impl Scenario {
     /// they are `drawn`), else `truth` itself.
     pub fn analysis_model(&self, truth: &RobotModel) -> RobotModel {
         match self.errors_applied() {
-            Some(e) => with_errors(truth, &e.applied(truth, self.seed)),
+            Some(e) => e.applied(truth, self.seed).apply(truth),
             None => truth.clone(),
         }
     }
@@ -305,13 +296,7 @@ impl Scenario {
 /// given, on any seed (docs/design.md section 5). Joint 1's mount point `^0a_0 + ^0b_0` is
 /// kept exact. [`Scenario::analysis_model`] also draws them.
 pub fn analysis_model(truth: &RobotModel, errors: &ModelErrors) -> RobotModel {
-    with_errors(truth, &errors.applied(truth, 0))
-}
-
-/// `truth` with the spacecraft errors `e` applied; joint 1's mount point `^0a_0 + ^0b_0`
-/// is kept exact (docs/design.md section 5).
-pub fn with_errors(truth: &RobotModel, e: &AppliedErrors) -> RobotModel {
-    truth.with_spacecraft_moved(e.mass, e.centroid, e.inertia)
+    errors.applied(truth, 0).apply(truth)
 }
 
 /// The true model a scenario names: a preset, else a model file (its URDF object link

@@ -3,11 +3,11 @@
 //! the estimate that a wrong spacecraft model causes, and widen the intervals by it.
 
 use grapple_physics::estimate::EstimatorKind;
-use grapple_physics::identify::sensitivity::{ModelMove, SIGMA_POINT, SpacecraftUncertainty};
+use grapple_physics::identify::sensitivity::{SIGMA_POINT, SpacecraftUncertainty};
 use grapple_physics::identify::{
     IdentifyConfig, Method, Preset as IdPreset, RANDOM_ERROR_ONLY, WITH_SPACECRAFT_MODEL,
 };
-use grapple_physics::model::{ScenarioPreset, preset};
+use grapple_physics::model::{ScenarioPreset, SpacecraftMove, preset};
 use grapple_physics::sim::noise::NoiseLevel;
 use grapple_physics::sim::scenario::Scenario;
 use nalgebra::Vector3;
@@ -27,7 +27,7 @@ fn a_stated_move_predicts_the_error_of_a_model_that_wrong() {
     for (name, wrong, stated) in [
         (
             "mass",
-            ModelMove {
+            SpacecraftMove {
                 mass: 0.05,
                 centroid: Vector3::zeros(),
                 inertia: 0.0,
@@ -39,7 +39,7 @@ fn a_stated_move_predicts_the_error_of_a_model_that_wrong() {
         ),
         (
             "inertia",
-            ModelMove {
+            SpacecraftMove {
                 mass: 0.0,
                 centroid: Vector3::zeros(),
                 inertia: 0.05,

@@ -426,6 +426,21 @@ fn first_joint_positions(reader: &McapReader) -> BTreeMap<String, f64> {
     out
 }
 
+/// Reads and checks the configuration file `path` (TOML, `schemas/identify.schema.json`)
+/// for the recording `file`; the error names the file and, for a bad value, its key.
+pub fn read_config(path: &Path, file: &Path) -> Result<IdentifyConfig, RunError> {
+    let text = std::fs::read_to_string(path).map_err(|error| RunError::ConfigRead {
+        file: file.to_path_buf(),
+        path: path.to_path_buf(),
+        error,
+    })?;
+    IdentifyConfig::from_toml_str(&text).map_err(|reason| RunError::Config {
+        file: file.to_path_buf(),
+        what: format!("config {}", path.display()),
+        reason,
+    })
+}
+
 /// The settings `options` ask for, with their name, and the span checked.
 pub fn resolve_config(
     source: &Path,
@@ -433,19 +448,7 @@ pub fn resolve_config(
 ) -> Result<(IdentifyConfig, String), RunError> {
     let file = || source.to_path_buf();
     let (mut config, name) = match &options.config {
-        ConfigSource::File(path) => {
-            let text = std::fs::read_to_string(path).map_err(|error| RunError::ConfigRead {
-                file: file(),
-                path: path.clone(),
-                error,
-            })?;
-            let c = IdentifyConfig::from_toml_str(&text).map_err(|reason| RunError::Config {
-                file: file(),
-                what: format!("config {}", path.display()),
-                reason,
-            })?;
-            (c, path.display().to_string())
-        }
+        ConfigSource::File(path) => (read_config(path, source)?, path.display().to_string()),
         ConfigSource::Preset(p) => (IdentifyConfig::preset(*p), p.name().to_string()),
         ConfigSource::Given { config, name } => (config.as_ref().clone(), name.clone()),
     };

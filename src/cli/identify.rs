@@ -174,6 +174,9 @@ fn json(o: &Outcome) -> serde_json::Value {
     if !report.spacecraft_model.is_empty() {
         doc["spacecraft_model"] = serde_json::json!(report.spacecraft_model);
     }
+    if !report.bias_compensation.is_empty() {
+        doc["bias_compensation"] = serde_json::json!(report.bias_compensation);
+    }
     doc
 }
 
@@ -189,6 +192,9 @@ fn table(o: &Outcome) -> String {
         o.config.summary_span
     );
     out += &render_table(&o.summary);
+    for c in &report.bias_compensation {
+        out += &format!("{}\n", c.describe());
+    }
     for g in o.results().rejection_groups() {
         out += &format!(
             "spike filter: {} sample(s) of {} {} replaced by the robust local trend, {:.3} s to {:.3} s\n",

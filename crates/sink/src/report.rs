@@ -247,6 +247,9 @@ pub fn summary_markdown(info: &RunInfo, results: &RunResults) -> String {
     } else {
         "It covers random error only; a bias every segment shares, such as the momentum method's spacecraft-model error, is not in it.\n\n"
     };
+    for c in &r.bias_compensation {
+        s += &format!("The {}; docs/design.md section 14.\n\n", c.describe());
+    }
     if results.summary.is_empty() {
         s += "(no estimates)\n";
     } else {

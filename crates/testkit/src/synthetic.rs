@@ -222,6 +222,7 @@ pub fn report(windows: u64) -> RunReport {
         final_estimates: Vec::new(),
         uncertainty: Vec::new(),
         spacecraft_model: Vec::new(),
+        bias_compensation: Vec::new(),
     }
 }
 

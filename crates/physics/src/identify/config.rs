@@ -7,6 +7,7 @@ use super::lane::{Form, RowWeights};
 use super::output::Method;
 use super::regressor::{ContactFrame, Window};
 use super::sensitivity::SpacecraftUncertainty;
+use super::simex::BiasCompensation;
 use super::smooth::{Extent, SmoothConfig};
 use super::windows::{Stride, WindowConfig};
 use crate::estimate::{EstimatorKind, StepSettings, Tuning};
@@ -92,6 +93,9 @@ pub struct ConfigFile {
     /// The spacecraft model's stated uncertainty, propagated into the intervals
     /// (docs/design.md section 14); absent: the intervals are random error only.
     pub spacecraft_uncertainty: Option<SpacecraftUncertainty>,
+    /// Bias compensation of the base-rate noise (docs/design.md section 14): `false` to
+    /// disable, `true` for the defaults, or a table ([`BiasCompensation`]).
+    pub bias_compensation: Option<toml::Value>,
     /// Estimator settings over Table 5: `[tuning.<estimator>]` for both steps,
     /// `[tuning.step1.<estimator>]` / `[tuning.step2.<estimator>]` for one.
     pub tuning: Option<toml::Table>,
@@ -163,6 +167,21 @@ pub enum HampelFile {
     },
 }
 
+/// Reads `bias_compensation`: `false` (off), `true` (the defaults) or a table; the error
+/// names the key and the field.
+fn bias_compensation(v: &toml::Value) -> Result<Option<BiasCompensation>, KeyError> {
+    match v {
+        toml::Value::Boolean(on) => Ok(on.then(BiasCompensation::default)),
+        v => v
+            .clone()
+            .try_into()
+            .map(Some)
+            .map_err(|e: toml::de::Error| {
+                KeyError::new("bias_compensation", e.to_string().trim_end())
+            }),
+    }
+}
+
 /// Complete identification settings.
 #[derive(Debug, Clone, PartialEq)]
 pub struct IdentifyConfig {
@@ -192,6 +211,10 @@ pub struct IdentifyConfig {
     /// propagated into every interval by re-solving (docs/design.md section 14); `None` in
     /// both presets: the intervals are then random error only.
     pub spacecraft_uncertainty: Option<SpacecraftUncertainty>,
+    /// Bias compensation of the base-rate noise by simulation-extrapolation
+    /// (docs/design.md section 14); on for the contact method in the grapple preset, `None`
+    /// (off) in the paper preset.
+    pub bias_compensation: Option<BiasCompensation>,
 }
 
 impl IdentifyConfig {
@@ -216,6 +239,7 @@ impl IdentifyConfig {
                 tuning: Tuning::default(),
                 batch_s: 10.0,
                 spacecraft_uncertainty: None,
+                bias_compensation: None,
             },
             Preset::Grapple => Self {
                 window: WindowConfig {
@@ -239,6 +263,7 @@ impl IdentifyConfig {
                 tuning: Tuning::default(),
                 batch_s: 10.0,
                 spacecraft_uncertainty: None,
+                bias_compensation: Some(BiasCompensation::default()),
             },
         }
     }
@@ -297,6 +322,12 @@ impl IdentifyConfig {
             weight_windows: Some(self.weight_windows),
             batch_s: Some(self.batch_s),
             spacecraft_uncertainty: self.spacecraft_uncertainty,
+            bias_compensation: Some(
+                self.bias_compensation
+                    .as_ref()
+                    .and_then(|b| toml::Value::try_from(b).ok())
+                    .unwrap_or(toml::Value::Boolean(false)),
+            ),
             tuning,
         };
         toml::to_string(&file).unwrap_or_default()
@@ -340,6 +371,9 @@ impl IdentifyConfig {
         c.batch_s = f.batch_s.unwrap_or(c.batch_s);
         c.spacecraft_uncertainty = f.spacecraft_uncertainty.or(c.spacecraft_uncertainty);
         c.weight_windows = f.weight_windows.unwrap_or(c.weight_windows);
+        if let Some(v) = &f.bias_compensation {
+            c.bias_compensation = bias_compensation(v)?;
+        }
         match f.hampel {
             Some(HampelFile::Enabled(false)) => c.hampel = None,
             Some(HampelFile::Enabled(true)) => c.hampel = Some(HampelConfig::default()),
@@ -405,6 +439,20 @@ impl IdentifyConfig {
                 "batch_s",
                 format!("must be >= 0, got {}", c.batch_s),
             ));
+        }
+        if let Some(b) = &c.bias_compensation {
+            if b.replicates > 64 {
+                return Err(KeyError::new(
+                    "bias_compensation.replicates",
+                    format!("at most 64, got {}", b.replicates),
+                ));
+            }
+            if !(b.estimate_s.is_finite() && (0.0..=600.0).contains(&b.estimate_s)) {
+                return Err(KeyError::new(
+                    "bias_compensation.estimate_s",
+                    format!("must be in [0, 600] s, got {}", b.estimate_s),
+                ));
+            }
         }
         if let Some(u) = &c.spacecraft_uncertainty {
             for (key, v, most) in [

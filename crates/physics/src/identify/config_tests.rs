@@ -178,3 +178,43 @@ fn spacecraft_uncertainty_reads_round_trips_and_names_bad_values() {
     );
     assert!(error("[spacecraft_uncertainty]\nmas = 0.1\n").contains("mas"));
 }
+
+/// `bias_compensation`: on for the contact method in the grapple preset, off in the paper
+/// preset; `false` disables, a partial table keeps the other defaults, it round-trips
+/// through `to_toml`, and a bad value names its key.
+#[test]
+fn bias_compensation_reads_round_trips_and_names_bad_values() {
+    let on = parse("")
+        .bias_compensation
+        .expect("on in the grapple preset");
+    assert_eq!(
+        (on.replicates, on.methods.clone()),
+        (4, vec![Method::Contact])
+    );
+    assert_eq!(parse("preset = \"paper\"\n").bias_compensation, None);
+    assert_eq!(parse("bias_compensation = false\n").bias_compensation, None);
+    assert_eq!(
+        parse("preset = \"paper\"\nbias_compensation = true\n").bias_compensation,
+        Some(on)
+    );
+    let c = parse("[bias_compensation]\nreplicates = 8\nmethods = [\"contact\", \"momentum\"]\n");
+    let b = c.bias_compensation.clone().expect("a table");
+    assert_eq!((b.replicates, b.estimate_s, b.seed), (8, 2.0, 1));
+    assert_eq!(b.methods, vec![Method::Contact, Method::Momentum]);
+    assert_eq!(parse(&c.to_toml()), c);
+    assert_eq!(
+        parse(&parse("bias_compensation = false").to_toml()).bias_compensation,
+        None
+    );
+    assert!(
+        error("[bias_compensation]\nreplicates = 100\n")
+            .starts_with("bias_compensation.replicates: at most 64, got 100"),
+        "{}",
+        error("[bias_compensation]\nreplicates = 100\n")
+    );
+    assert!(
+        error("[bias_compensation]\nestimate_s = -1.0\n")
+            .starts_with("bias_compensation.estimate_s")
+    );
+    assert!(error("[bias_compensation]\ncopies = 3\n").contains("copies"));
+}

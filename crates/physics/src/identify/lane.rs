@@ -253,6 +253,31 @@ impl Lane {
         })
     }
 
+    /// Closes the batches and returns each batch's estimate in time order (ten parameter
+    /// values, docs/design.md section 14), `None` for a batch that does not count; `None`
+    /// for a lane without batch means.
+    pub fn batch_estimates(&mut self) -> Option<Vec<Option<Vec<f64>>>> {
+        let seg = self.segments.as_mut()?;
+        seg.close();
+        Some(seg.closed.iter().map(|(_, e)| e.clone()).collect())
+    }
+
+    /// Adds `shift[j]` to batch `j`'s estimate (ten parameter values, in their units), for
+    /// the batches that count and have a shift: the bias compensation of each batch
+    /// (docs/design.md section 14, "Bias compensation of the base-rate noise"), so that the
+    /// interval measures the compensated estimate's spread. Closes the batches.
+    pub fn shift_batches(&mut self, shift: &[Option<[f64; 10]>]) {
+        let Some(seg) = self.segments.as_mut() else {
+            return;
+        };
+        seg.close();
+        for ((_, e), d) in seg.closed.iter_mut().zip(shift) {
+            if let (Some(e), Some(d)) = (e.as_mut(), d) {
+                e.iter_mut().zip(d).for_each(|(x, dx)| *x += dx);
+            }
+        }
+    }
+
     /// Feeds a window; returns the estimate after it and any switching events.
     /// `one_step` is the window's weighted one-step regressor for this lane's method
     /// ([`super::config::one_step_rows`]), used by the one-step form.

@@ -11,6 +11,7 @@ pub mod physical;
 pub mod regressor;
 pub mod sensitivity;
 pub mod session;
+pub mod simex;
 pub mod smooth;
 pub mod summary;
 pub mod windows;
@@ -22,6 +23,7 @@ pub use output::{
     SummaryRow, WITH_SPACECRAFT_MODEL,
 };
 pub use sensitivity::{ModelSensitivity, SpacecraftUncertainty};
+pub use simex::{BiasCompensation, RateNoiseCompensation};
 
 use crate::estimate::{InformationConfig, InformationTracker};
 use crate::model::RobotModel;
@@ -98,6 +100,10 @@ pub struct RunReport {
     /// uncertainty (config `[spacecraft_uncertainty]`); empty when none is stated.
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub spacecraft_model: Vec<ModelSensitivity>,
+    /// Per compensated method, the base-rate noise's bias removed from every lane's summary
+    /// (config `[bias_compensation]`, docs/design.md section 14); empty when off.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub bias_compensation: Vec<RateNoiseCompensation>,
 }
 
 /// Windows before the identifiability check reports anything.
@@ -126,6 +132,8 @@ pub struct Identifier {
     last: Vec<Option<EstimateRow>>,
     /// The re-solves against the moved spacecraft models, when an uncertainty is stated.
     sensitivity: Option<sensitivity::Sensitivity>,
+    /// The copies with more base-rate noise, when the bias compensation is on.
+    simex: Option<simex::Simex>,
 }
 
 impl Identifier {
@@ -169,6 +177,19 @@ impl Identifier {
                 config.summary_span,
             )
         });
+        let simex = config.bias_compensation.clone().and_then(|b| {
+            simex::Simex::new(
+                b,
+                simex::SimexSetup {
+                    model: &model,
+                    window: config.window,
+                    smooth: config.smooth,
+                    tuning: &config.tuning,
+                    summary_s: config.summary_span,
+                    batch_s: config.batch_s,
+                },
+            )
+        });
         Self {
             conditioner: config.hampel.map(Conditioner::new),
             upstream: None,
@@ -181,6 +202,7 @@ impl Identifier {
             report: RunReport::default(),
             last: vec![None; n],
             sensitivity,
+            simex,
             config,
         }
     }
@@ -197,6 +219,9 @@ impl Identifier {
     }
 
     fn smooth_then_consume(&mut self, s: AlignedSample, sink: &mut dyn Sink) {
+        if let Some(x) = &mut self.simex {
+            x.push(&s, self.weights.as_ref());
+        }
         let ready = match &mut self.smoother {
             Some(m) => m.push(s),
             None => vec![s],
@@ -285,6 +310,9 @@ impl Identifier {
         if let Some(m) = &mut self.sensitivity {
             m.feed(index, w, &weights, &rows);
         }
+        if let Some(x) = &mut self.simex {
+            x.feed(index, w, &weights, &rows);
+        }
     }
 
     /// Splits the spike filter in two (docs/design.md section 12): returns the half that
@@ -307,6 +335,30 @@ impl Identifier {
     /// its rejections.
     pub fn absorb_force_conditioner(&mut self, upstream: Conditioner) {
         self.upstream = Some(upstream);
+    }
+
+    /// Finishes the bias compensation: its shift goes into the report (for the summary)
+    /// and into the batches of every lane of the method (for the intervals).
+    fn compensate_bias(&mut self) {
+        let Some(x) = &mut self.simex else {
+            return;
+        };
+        let weights = self.weights.unwrap_or(
+            [RowWeights {
+                linear: 1.0,
+                angular: 1.0,
+            }; 2],
+        );
+        for shift in x.finish(&weights) {
+            for lane in self
+                .lanes
+                .iter_mut()
+                .filter(|l| l.method == shift.report.method)
+            {
+                lane.shift_batches(&shift.batches);
+            }
+            self.report.bias_compensation.push(shift.report);
+        }
     }
 
     /// Flushes the conditioner and returns the run report.
@@ -352,6 +404,7 @@ impl Identifier {
             .rejected
             .sort_by_key(|r| (r.time_ns, condition::channel_index(r.channel)));
         self.report.windows_skipped = self.windows.skipped();
+        self.compensate_bias();
         self.report.final_estimates = self.last.into_iter().flatten().collect();
         self.report.uncertainty = self
             .lanes

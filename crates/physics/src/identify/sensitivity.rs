@@ -139,18 +139,16 @@ pub fn mean_square_error(shifts: impl Iterator<Item = (f64, f64)> + Clone) -> f6
     var + bias * bias
 }
 
-/// The LS lanes (one per method) of one analysis model, with their summary.
-struct Replay {
+/// The one-step LS lanes (one per method) of one analysis model or one copy of the data,
+/// with their summary; batch means over `batch_s` seconds unless it is 0.
+pub(super) struct Replay {
     lanes: Vec<Lane>,
     summary: SummaryBuilder,
 }
 
 impl Replay {
-    fn new(methods: &[Method], tuning: &Tuning, summary_s: f64) -> Self {
-        let spans = Spans {
-            batch_s: 0.0,
-            summary_s,
-        };
+    pub(super) fn new(methods: &[Method], tuning: &Tuning, summary_s: f64, batch_s: f64) -> Self {
+        let spans = Spans { batch_s, summary_s };
         Self {
             lanes: methods
                 .iter()
@@ -162,7 +160,7 @@ impl Replay {
 
     /// Feeds window `w`, with its weighted one-step rows per method when the caller has
     /// them (index `Method as usize`), else built here.
-    fn feed(
+    pub(super) fn feed(
         &mut self,
         index: u64,
         w: &Window,
@@ -184,8 +182,17 @@ impl Replay {
         }
     }
 
-    fn mean(&self, method: Method) -> Option<[f64; 10]> {
+    /// The LS summary estimate of `method`.
+    pub(super) fn mean(&self, method: Method) -> Option<[f64; 10]> {
         self.summary.mean(method, EstimatorKind::Ls.name())
+    }
+
+    /// The batch estimates of `method`'s lane ([`Lane::batch_estimates`]).
+    pub(super) fn batches(&mut self, method: Method) -> Option<Vec<Option<Vec<f64>>>> {
+        self.lanes
+            .iter_mut()
+            .find(|l| l.method == method)?
+            .batch_estimates()
     }
 }
 
@@ -230,13 +237,13 @@ impl Sensitivity {
                 name,
                 windows: WindowBuilder::new(mv.scaled(sign * SIGMA_POINT).apply(model), window),
                 queue: VecDeque::new(),
-                replay: Replay::new(methods, tuning, summary_s),
+                replay: Replay::new(methods, tuning, summary_s, 0.0),
             })
             .collect();
         Some(Self {
             uncertainty,
             methods: methods.to_vec(),
-            nominal: Replay::new(methods, tuning, summary_s),
+            nominal: Replay::new(methods, tuning, summary_s, 0.0),
             moved,
         })
     }

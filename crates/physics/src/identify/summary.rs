@@ -35,9 +35,10 @@ impl SummaryBuilder {
         }
     }
 
-    /// The summary rows: errors when `truth` is given, the 95% intervals of the lanes
-    /// that kept batch means (`report.uncertainty`), and each lane's physical verdict
-    /// (which weighs those intervals).
+    /// The summary rows: each lane's mean with its method's bias compensation
+    /// (`report.bias_compensation`) added, errors when `truth` is given, the 95% intervals
+    /// of the lanes that kept batch means (`report.uncertainty`), and each lane's physical
+    /// verdict (which weighs those intervals).
     pub fn finish(
         &self,
         truth: Option<&InertialParameters>,
@@ -46,7 +47,10 @@ impl SummaryBuilder {
         let truth = truth.map(Parameters::from_truth);
         let mut rows = Vec::new();
         for (&(method, _), &(estimator, ref recent)) in &self.recent {
-            let mean = trail_mean(recent);
+            let mut mean = trail_mean(recent);
+            if let Some(c) = report.bias_compensation.iter().find(|c| c.method == method) {
+                mean.iter_mut().zip(c.shift).for_each(|(x, d)| *x += d);
+            }
             for k in 0..10 {
                 let (t, err_pct, err_abs) = match &truth {
                     Some(tp) => {

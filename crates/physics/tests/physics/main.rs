@@ -3,6 +3,7 @@
 //! build and link no MCAP, Arrow, Parquet or Rerun crate (`cargo test -p grapple-physics`).
 //! Run one area with `cargo test -p grapple-physics --test physics rates::`.
 
+mod bias_compensation;
 mod identify_exact;
 mod identify_physical;
 mod identify_tuning;

@@ -307,11 +307,17 @@ impl Identifier {
             sink.estimate(&row);
             self.last[i] = Some(row);
         }
+        let fed = sensitivity::FedWindow {
+            index,
+            window: w,
+            weights: &weights,
+            rows: &rows,
+        };
         if let Some(m) = &mut self.sensitivity {
-            m.feed(index, w, &weights, &rows);
+            m.feed(&fed);
         }
         if let Some(x) = &mut self.simex {
-            x.feed(index, w, &weights, &rows);
+            x.feed(&fed);
         }
     }
 

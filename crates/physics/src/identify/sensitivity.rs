@@ -139,6 +139,20 @@ pub fn mean_square_error(shifts: impl Iterator<Item = (f64, f64)> + Clone) -> f6
     var + bias * bias
 }
 
+/// One window as the identifier fed it to its lanes: its number, the window, the row
+/// weights per method and the weighted one-step rows it built per method (index
+/// `Method as usize`); what the re-solves and the bias compensation's nominal lanes take.
+pub struct FedWindow<'a> {
+    /// The window's number in the run.
+    pub index: u64,
+    /// The window.
+    pub window: &'a Window,
+    /// Row weights per method.
+    pub weights: &'a [RowWeights; 2],
+    /// Weighted one-step rows per method.
+    pub rows: &'a [DMatrix<f64>; 2],
+}
+
 /// The one-step LS lanes (one per method) of one analysis model or one copy of the data,
 /// with their summary; batch means over `batch_s` seconds unless it is 0.
 pub(super) struct Replay {
@@ -257,17 +271,11 @@ impl Sensitivity {
         }
     }
 
-    /// Feeds the identifier's window `w` (number `index`, with its row weights and the
-    /// weighted one-step rows it built per method) to the nominal lanes, and each moved
-    /// model's window of the same span to its lanes.
-    pub fn feed(
-        &mut self,
-        index: u64,
-        w: &Window,
-        weights: &[RowWeights; 2],
-        rows: &[DMatrix<f64>; 2],
-    ) {
-        self.nominal.feed(index, w, weights, Some(rows));
+    /// Feeds the identifier's window to the nominal lanes, and each moved model's window
+    /// of the same span to its lanes.
+    pub fn feed(&mut self, fed: &FedWindow<'_>) {
+        let (index, w, weights) = (fed.index, fed.window, fed.weights);
+        self.nominal.feed(index, w, weights, Some(fed.rows));
         for m in &mut self.moved {
             // The builders see the same samples, so their windows come in step; one ahead
             // or behind (it cannot happen) is dropped rather than paired wrongly.

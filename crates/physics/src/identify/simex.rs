@@ -26,13 +26,13 @@
 use super::lane::RowWeights;
 use super::output::Method;
 use super::regressor::Window;
-use super::sensitivity::Replay;
+use super::sensitivity::{FedWindow, Replay};
 use super::smooth::{SmoothConfig, Smoother};
 use super::windows::{WindowBuilder, WindowConfig};
 use crate::estimate::Tuning;
 use crate::model::RobotModel;
 use crate::telemetry::AlignedSample;
-use nalgebra::{DMatrix, Vector3};
+use nalgebra::Vector3;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
@@ -346,16 +346,10 @@ impl Simex {
         }
     }
 
-    /// Feeds the identifier's window `w` (with its row weights and weighted one-step rows
-    /// per method) to the nominal lanes.
-    pub fn feed(
-        &mut self,
-        index: u64,
-        w: &Window,
-        weights: &[RowWeights; 2],
-        rows: &[DMatrix<f64>; 2],
-    ) {
-        self.nominal.feed(index, w, weights, Some(rows));
+    /// Feeds the identifier's window to the nominal lanes.
+    pub fn feed(&mut self, fed: &FedWindow<'_>) {
+        self.nominal
+            .feed(fed.index, fed.window, fed.weights, Some(fed.rows));
     }
 
     /// Flushes the copies and returns each compensated method's shift.

@@ -52,6 +52,22 @@ fn json_is_the_librarys_outcome() {
             assert_eq!(j["ci95_covers"], "random error only", "{j}");
         }
     }
+    // The contact lanes' bias compensation, as the library reports it, and the mass it
+    // moved (docs/design.md section 14): the committed recording carries the paper's noise.
+    assert_eq!(
+        v["bias_compensation"],
+        serde_json::to_value(&o.report.bias_compensation).unwrap()
+    );
+    let comp = &v["bias_compensation"][0];
+    assert_eq!(comp["method"], "contact");
+    assert!(
+        comp["noise_sd"][5].as_f64().is_some_and(|s| s > 1e-4),
+        "{comp}"
+    );
+    assert!(
+        comp["shift"][0].as_f64().is_some_and(|m| m != 0.0),
+        "{comp}"
+    );
     assert_eq!(v["windows"], o.report.windows);
     assert_eq!(
         v["ill_conditioned"],

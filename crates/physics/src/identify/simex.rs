@@ -92,7 +92,7 @@ impl RateNoiseCompensation {
         let rms =
             |k: usize| (self.noise_sd[k..k + 3].iter().map(|x| x * x).sum::<f64>() / 3.0).sqrt();
         format!(
-            "{} lanes' means compensated for the base-twist noise's bias (SIMEX, {} copies; measured noise {:.3e} m/s linear, {:.3e} rad/s angular, rms per axis; mass moved by {:+.4} kg)",
+            "{} lanes' means are compensated for the base-twist noise's bias (SIMEX, {} copies; measured noise {:.3e} m/s linear, {:.3e} rad/s angular, rms per axis; mass moved by {:+.4} kg)",
             self.method.name(),
             self.replicates,
             rms(0),

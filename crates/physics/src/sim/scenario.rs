@@ -378,6 +378,9 @@ mod tests {
             let m = s.analysis_model(&truth);
             assert_eq!(m, s.analysis_model(&truth), "seed {seed}");
             assert!(((m.base.a + m.base.b) - (truth.base.a + truth.base.b)).norm() < 1e-14);
+            assert!(m.base.mass > 0.0, "seed {seed}: mass {}", m.base.mass);
+            crate::model::check_inertia("spacecraft", &m.base.inertia)
+                .unwrap_or_else(|e| panic!("seed {seed}: {e}"));
             mass += (m.base.mass / truth.base.mass - 1.0).powi(2);
             centroid += (m.base.a - truth.base.a).norm_squared() / (mount * mount);
             inertia += (m.base.inertia[(1, 1)] / truth.base.inertia[(1, 1)] - 1.0).powi(2);

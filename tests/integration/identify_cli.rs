@@ -252,26 +252,23 @@ fn a_stated_spacecraft_uncertainty_covers_the_model_error_in_every_output() {
     let Some(py) = common::python_with(&["pyarrow"]) else {
         return;
     };
-    let out = std::process::Command::new(py)
-        .args([
-            "-c",
-            "import sys, pyarrow.parquet as pq\n\
+    let script = "import sys, pyarrow.parquet as pq\n\
              t = pq.read_table(sys.argv[1]).to_pylist()\n\
              with_ci = [r for r in t if r['ci95'] is not None]\n\
              assert with_ci, 'no intervals'\n\
              kinds = {r['ci95_covers'] for r in with_ci}\n\
-             print(len(with_ci), sorted(kinds))",
-        ])
-        .arg(parquet.join("summary.parquet"))
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
+             print(len(with_ci), sorted(kinds))";
+    let table = parquet.join("summary.parquet");
+    let out = common::run_python(
+        &py,
+        [
+            std::ffi::OsStr::new("-c"),
+            script.as_ref(),
+            table.as_os_str(),
+        ],
     );
     assert_eq!(
-        String::from_utf8_lossy(&out.stdout).trim_end(),
+        String::from_utf8_lossy(&out).trim_end(),
         "60 ['random error and the stated spacecraft-model uncertainty']"
     );
 }

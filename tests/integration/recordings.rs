@@ -284,18 +284,16 @@ fn python_reads_every_committed_recording() {
         ),
         ("panda-spacecraft.mcap", panda_scenario()),
     ] {
-        let out = Command::new(&py)
-            .arg(&script)
-            .args(["--max-per-topic", "50"])
-            .arg(recording(file))
-            .output()
-            .unwrap();
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
+        let path = recording(file);
+        let v = common::python_json(
+            &py,
+            [
+                script.as_os_str(),
+                "--max-per-topic".as_ref(),
+                "50".as_ref(),
+                path.as_os_str(),
+            ],
         );
-        let v: Value = serde_json::from_slice(&out.stdout).unwrap();
         let file_v = &v["files"][0];
         let mut expect: BTreeMap<String, Vec<Payload>> = BTreeMap::new();
         let mut counts: BTreeMap<String, u64> = BTreeMap::new();
@@ -393,18 +391,15 @@ fn noise_on_one_channel_changes_that_channel_only_for_the_official_reader() {
     );
     let clean = simulate("clean.mcap", &["--noise", "none"]);
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/interop/read_mcap.py");
-    let out = Command::new(&py)
-        .arg(&script)
-        .arg("--float-bits")
-        .args([&noisy, &clean])
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
+    let v = common::python_json(
+        &py,
+        [
+            script.as_os_str(),
+            "--float-bits".as_ref(),
+            noisy.as_os_str(),
+            clean.as_os_str(),
+        ],
     );
-    let v: Value = serde_json::from_slice(&out.stdout).unwrap();
     let (a, b) = (&v["files"][0], &v["files"][1]);
     let scenario = a["metadata"]
         .as_array()

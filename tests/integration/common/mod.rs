@@ -19,6 +19,28 @@ pub fn simulate(dir: &std::path::Path, name: &str, args: &[&str]) -> std::path::
     out
 }
 
+/// Runs the interpreter `python` with `args` and returns its stdout; fails the test with
+/// its stderr if it exits non-zero.
+pub fn run_python<S: AsRef<std::ffi::OsStr>>(
+    python: &std::path::Path,
+    args: impl IntoIterator<Item = S>,
+) -> Vec<u8> {
+    let o = std::process::Command::new(python)
+        .args(args)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    o.stdout
+}
+
+/// [`run_python`], its stdout read as one JSON document.
+pub fn python_json<S: AsRef<std::ffi::OsStr>>(
+    python: &std::path::Path,
+    args: impl IntoIterator<Item = S>,
+) -> serde_json::Value {
+    serde_json::from_slice(&run_python(python, args)).unwrap()
+}
+
 /// Simulates the still scenario (paper-3dof for 10 s, noise-free, the joints at rest, so
 /// neither method's data identifies anything) into `dir/still.mcap`; returns its path.
 pub fn simulate_still(dir: &std::path::Path) -> std::path::PathBuf {

@@ -4,6 +4,9 @@
 //! are the ones `viz/src/lib.rs` logs.
 
 use ::rerun::blueprint::components::{PanelState, PlayState};
+use ::rerun::external::re_sdk_types::blueprint::archetypes::TextLogColumns;
+use ::rerun::external::re_sdk_types::blueprint::components::{TextLogColumn, TimelineColumn};
+use ::rerun::external::re_sdk_types::blueprint::datatypes as bp;
 use ::rerun::blueprint::{
     Blueprint, BlueprintPanel, ContainerLike, Grid, Horizontal, SelectionPanel, Spatial3DView,
     Tabs, TextDocumentView, TextLogView, TimePanel, TimeSeriesView, Vertical,
@@ -26,6 +29,31 @@ fn plot(root: &str, p: &str, method: &str, title: &str) -> ContainerLike {
         .with_contents(contents)
         .into()
 }
+
+/// The event log's columns ([`EVENT_COLUMNS`]): level and text, each row's text starting
+/// with its time (`lanes::log_event`); the `time` and entity path columns hidden, since
+/// the viewer sizes them on its first frame, before any row, and then cuts them off.
+pub fn event_columns() -> TextLogColumns {
+    let kind = |kind, visible: bool| {
+        TextLogColumn(bp::TextLogColumn {
+            kind,
+            visible: visible.into(),
+        })
+    };
+    TextLogColumns::new()
+        .with_timeline_columns([TimelineColumn(bp::TimelineColumn {
+            visible: false.into(),
+            timeline: crate::columns::TIMELINE.into(),
+        })])
+        .with_text_log_columns([
+            kind(bp::TextLogColumnKind::LogLevel, true),
+            kind(bp::TextLogColumnKind::Body, true),
+            kind(bp::TextLogColumnKind::EntityPath, false),
+        ])
+}
+
+/// Title of the event log view (its columns: [`event_columns`]).
+pub const EVENT_COLUMNS: &str = "Events";
 
 /// Unit of parameter `p` in plot titles.
 fn unit(p: &str) -> &'static str {
@@ -74,7 +102,7 @@ fn group(name: &str, methods: &[&str], params: &[&str], roots: &[&str]) -> Conta
 pub fn blueprint(methods: &[grapple_physics::identify::Method], with_truth: bool) -> Blueprint {
     let left = Vertical::new([
         Spatial3DView::new("Scene").with_origin("/scene").into(),
-        TextLogView::new("Events").with_origin("/events").into(),
+        TextLogView::new(EVENT_COLUMNS).with_origin("/events").into(),
     ])
     .with_row_shares([3.0, 1.0]);
     let residuals: Vec<ContainerLike> = methods

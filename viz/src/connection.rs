@@ -2,6 +2,7 @@
 //! blocks identification: it holds messages while the connection is being made, drops
 //! them once the viewer is gone, and the user is told once.
 
+use super::held::HeldFile;
 use super::{RerunError, RerunTarget};
 use ::rerun::log::LogMsg;
 use ::rerun::sink::{GrpcSink, GrpcSinkConnectionState, LogSink, SinkFlushError};
@@ -112,6 +113,8 @@ pub(super) struct Opened {
     pub(super) rec: Option<RecordingStream>,
     /// Shared with the guarded sink.
     pub(super) health: Arc<Health>,
+    /// The saved file (`RerunTarget::Save`), written when the run ends ([`HeldFile`]).
+    pub(super) held: Option<Arc<HeldFile>>,
 }
 
 /// Opens the stream for `target`. Spawn and connect failures are warnings (returns
@@ -124,12 +127,13 @@ pub(super) fn open(
     let health = Arc::new(Health::default());
     let url = match target {
         RerunTarget::Save(path) => {
-            let rec = builder
-                .save(path)
-                .map_err(|e| RerunError::Open(format!("cannot write {}: {e}", path.display())))?;
+            let held = HeldFile::create(path)?;
+            let rec = builder.buffered()?;
+            rec.set_sink(held.sink());
             return Ok(Opened {
                 rec: Some(rec),
                 health,
+                held: Some(held),
             });
         }
         RerunTarget::Connect(url) => url
@@ -146,7 +150,11 @@ pub(super) fn open(
                     let why = e.to_string();
                     let why = why.lines().next().unwrap_or("").trim_end_matches('.');
                     health.fail(&format!("could not start a viewer ({why}); `pip install rerun-sdk==0.36.3` puts one on PATH"));
-                    return Ok(Opened { rec: None, health });
+                    return Ok(Opened {
+                        rec: None,
+                        health,
+                        held: None,
+                    });
                 }
             }
         }
@@ -181,12 +189,17 @@ pub(super) fn open(
                 // connect timeout: let that happen off the identification's path.
                 drop(inner);
                 std::thread::spawn(move || drop(rec));
-                return Ok(Opened { rec: None, health });
+                return Ok(Opened {
+                        rec: None,
+                        health,
+                        held: None,
+                    });
             }
         }
     }
     Ok(Opened {
         rec: Some(rec),
         health,
+        held: None,
     })
 }

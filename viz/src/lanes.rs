@@ -4,10 +4,8 @@
 use super::RerunError;
 use super::blueprint;
 use super::columns::{Columns, SeriesId, Style, TIMELINE};
-use super::properties::Property;
-use super::scene::{TRUTH_COLOR, method_color};
-use ::rerun::components::Range1D;
-use ::rerun::external::re_sdk_types::blueprint::archetypes::ScalarAxis;
+use super::ranges::{expected_error, robust_range, settled};
+use super::scene::{TRUTH_COLOR, lane_color, lane_width};
 use ::rerun::{RecordingStream, TextLog, TextLogLevel};
 use grapple_physics::estimate::{EstimatorKind, SwitchCriterion};
 use grapple_physics::identify::output::PARAMETER_NAMES;
@@ -20,6 +18,23 @@ use grapple_sink::verdicts::{Dwell, Output, VERDICT_DWELL};
 /// Recording time between two rows of a lane's series (and of the truth and the
 /// identifiability), s: at most 20 rows per second; a row with a solver switch always goes.
 pub const SERIES_PERIOD: f64 = 0.05;
+
+/// Logs `text` at `path` at recording time `t` with `level`, the time written first
+/// (`  12.345 s  text`): the event log shows level and text only
+/// ([`crate::blueprint::EVENT_COLUMNS`]), since the viewer sizes its time and path columns
+/// on the first frame it draws, before any row has arrived, and then cuts them ("+0...").
+pub(super) fn log_event(
+    rec: &RecordingStream,
+    path: &str,
+    t: f64,
+    text: &str,
+    level: impl Into<::rerun::components::TextLogLevel>,
+) -> Result<(), RerunError> {
+    rec.set_duration_secs(TIMELINE, t);
+    let text = format!("{t:8.3} s  {text}");
+    rec.log(path, &TextLog::new(text).with_level(level))?;
+    Ok(())
+}
 
 /// `c` mixed towards white by `i / n` (at most 60 %), one shade per estimator.
 pub(super) fn shade(c: [u8; 3], i: usize, n: usize) -> [u8; 3] {
@@ -70,7 +85,7 @@ pub(super) struct Lanes {
     idents: Vec<Ident>,
     last_truth: Option<f64>,
     /// Per method: the plotted estimates and errors of its lanes, decimated, for the y
-    /// ranges of its plots ([`Lanes::error_ranges`]).
+    /// ranges of its plots ([`Lanes::data_ranges`]).
     plotted: Vec<(Method, Vec<Plotted>)>,
 }
 
@@ -79,35 +94,6 @@ type Plotted = Decimated<(f64, f64)>;
 
 /// Points kept per method and plot for the y ranges.
 const RANGE_POINTS: usize = 4096;
-
-/// A robust y range of `points` `(t, y)`: the 2nd to 98th percentile of the points in the
-/// last 80 % of their time span, with `reference` included, at least `min_span` wide,
-/// padded by 10 % on each side (the report's rule). `None` without finite points.
-pub fn robust_range(points: &[(f64, f64)], reference: f64, min_span: f64) -> Option<(f64, f64)> {
-    let (t0, t1) = points
-        .iter()
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| {
-            (a.min(p.0), b.max(p.0))
-        });
-    let from = t0 + 0.2 * (t1 - t0);
-    let mut v: Vec<f64> = points
-        .iter()
-        .filter(|p| p.0 >= from && p.1.is_finite())
-        .map(|p| p.1)
-        .collect();
-    if v.is_empty() {
-        return None;
-    }
-    v.sort_by(f64::total_cmp);
-    let q = |f: f64| v[((v.len() - 1) as f64 * f).round() as usize];
-    let (mut lo, mut hi) = (q(0.02).min(reference), q(0.98).max(reference));
-    if hi - lo < min_span {
-        let c = 0.5 * (lo + hi);
-        (lo, hi) = (c - 0.5 * min_span, c + 0.5 * min_span);
-    }
-    let pad = 0.1 * (hi - lo);
-    Some((lo - pad, hi + pad))
-}
 
 impl Lanes {
     /// Lanes of a run with this truth and these estimators (for colours).
@@ -152,13 +138,13 @@ impl Lanes {
             .iter()
             .position(|e| *e == estimator)
             .unwrap_or(self.estimators.len());
-        let color = shade(method_color(method), k, self.estimators.len() + 1);
+        let color = lane_color(method, k);
         let (m, e) = (method.name(), estimator.name());
         let label = format!("{m} {e}");
         let line = |name: &str| Style::Lines {
             names: vec![name.to_string()],
             colors: vec![color],
-            width: 1.5,
+            width: lane_width(k),
         };
         let est =
             PARAMETER_NAMES.map(|p| cols.add(format!("estimates/{p}/{m}/{e}"), 1, line(&label)));
@@ -318,8 +304,7 @@ impl Lane {
                 ),
                 Output::Initial(_, true) | Output::Raw(_) => continue,
             };
-            rec.set_duration_secs(TIMELINE, t);
-            rec.log("events/physical", &TextLog::new(text).with_level(level))?;
+            log_event(rec, "events/physical", t, &text, level)?;
         }
         Ok(())
     }
@@ -395,11 +380,7 @@ impl Lanes {
             e.threshold,
             e.update_index
         );
-        rec.set_duration_secs(TIMELINE, e.t);
-        rec.log(
-            "events/switches",
-            &TextLog::new(text).with_level(TextLogLevel::INFO),
-        )?;
+        log_event(rec, "events/switches", e.t, &text, TextLogLevel::INFO)?;
         self.lanes[i].pending.push(row.clone());
         Ok(())
     }
@@ -418,7 +399,7 @@ impl Lanes {
                 let m = row.method.name();
                 let s = Style::Lines {
                     names: vec![m.to_string()],
-                    colors: vec![method_color(row.method)],
+                    colors: vec![lane_color(row.method, 0)],
                     width: 1.5,
                 };
                 let series = cols.add(format!("identifiability/{m}"), 1, s);
@@ -478,42 +459,55 @@ impl Lanes {
                 ),
                 Output::Initial(_, false) | Output::Raw(_) => continue,
             };
-            rec.set_duration_secs(TIMELINE, t);
-            rec.log("events/conditioning", &TextLog::new(text).with_level(level))?;
+            log_event(rec, "events/conditioning", t, &text, level)?;
         }
         Ok(())
     }
 
-    /// The y ranges of every method's estimate and error plots ([`robust_range`], so the
-    /// start-up transient does not flatten the converged lanes): estimates with the truth
-    /// included and at least 0.2 % of it (or 1 mm, 0.01 kg m^2 without one) wide, errors
-    /// with 0 included and at least 0.2 % wide. Keyed by the plots' titles.
-    pub(super) fn error_ranges(&self) -> Vec<(String, Property)> {
+    /// The y ranges before any data (`ranges` module docs): per method in `methods`, its
+    /// error panels +-[`expected_error`] around 0 %, and with a truth its estimate panels
+    /// the same band around the truth. Keyed by the plots' titles.
+    pub(super) fn a_priori_ranges(&self, methods: &[Method]) -> Vec<(String, (f64, f64))> {
+        let Some(t) = self.truth else {
+            return Vec::new();
+        };
+        let tv = t.p.values();
+        let mut out = Vec::new();
+        for m in methods {
+            for (k, p) in PARAMETER_NAMES.iter().enumerate() {
+                let e = expected_error(*m, k);
+                let half = 0.01 * e * t.scales[k];
+                let est = (tv[k] - half, tv[k] + half);
+                out.push((blueprint::plot_title("estimates", m.name(), p), est));
+                out.push((blueprint::plot_title("errors", m.name(), p), (-e, e)));
+            }
+        }
+        out
+    }
+
+    /// The y ranges of every method's estimate and error plots from the data so far
+    /// ([`robust_range`] of the points after the start-up transient, [`settled`]): estimates
+    /// with the truth included and at least 0.2 % of it (or 1 mm, 0.01 kg m^2 without one)
+    /// wide, errors with 0 included and at least 0.2 % wide. Plots with no point after the
+    /// transient are left out. Keyed by the plots' titles.
+    pub(super) fn data_ranges(&self) -> Vec<(String, (f64, f64))> {
         let mut out = Vec::new();
         let truth = self.truth.map(|t| t.p.values());
         for (method, plotted) in &self.plotted {
             for (k, p) in PARAMETER_NAMES.iter().enumerate() {
                 let tv = truth.map(|t| t[k]);
-                let floor = if k == 0 {
-                    0.01
-                } else if k < 4 {
-                    1e-3
-                } else {
-                    1e-2
+                let floor = match k {
+                    0 => 0.01,
+                    1..4 => 1e-3,
+                    _ => 1e-2,
                 };
                 let span = tv.map_or(floor, |t| (2e-3 * t.abs()).max(floor));
-                let est = robust_range(&plotted[k].items(), tv.unwrap_or(f64::NAN), span);
-                let err = robust_range(&plotted[10 + k].items(), 0.0, 0.2);
+                let est = robust_range(&settled(&plotted[k].items()), tv.unwrap_or(f64::NAN), span);
+                let err = robust_range(&settled(&plotted[10 + k].items()), 0.0, 0.2);
+                let err = err.filter(|_| truth.is_some());
                 for (root, r) in [("estimates", est), ("errors", err)] {
-                    if root == "errors" && truth.is_none() {
-                        continue;
-                    }
-                    if let Some((lo, hi)) = r {
-                        let axis = ScalarAxis::new().with_range(Range1D::new(lo, hi));
-                        out.push((
-                            blueprint::plot_title(root, method.name(), p),
-                            Property::YRange(axis),
-                        ));
+                    if let Some(r) = r {
+                        out.push((blueprint::plot_title(root, method.name(), p), r));
                     }
                 }
             }

@@ -30,8 +30,10 @@
 pub mod blueprint;
 pub mod columns;
 mod connection;
+mod held;
 pub mod lanes;
 mod properties;
+pub mod ranges;
 pub mod scene;
 mod summary;
 pub mod target;
@@ -105,6 +107,10 @@ pub struct RerunSink {
     last_flush: Option<f64>,
     /// The blueprint as sent (for the scene's camera and the error plots' y ranges).
     blueprint: Option<properties::SentBlueprint>,
+    /// The plots' y ranges as sent.
+    yranges: ranges::YRanges,
+    /// The saved file, while its messages are held (`RerunTarget::Save`).
+    held: Option<Arc<held::HeldFile>>,
     eye_sent: bool,
 }
 
@@ -120,17 +126,24 @@ impl RerunSink {
             .into_iter()
             .find(|e| info.estimators.contains(e))
             .or_else(|| info.estimators.first().copied());
+        let shown_index = info
+            .estimators
+            .iter()
+            .position(|e| Some(*e) == shown)
+            .unwrap_or(0);
         let mut sink = Self {
             rec: opened.rec,
             health: opened.health,
             save: matches!(target, RerunTarget::Save(_)),
             info: info.clone(),
             columns: Columns::default(),
-            scene: Scene::new(&info.model, shown),
+            scene: Scene::new(&info.model, shown, shown_index),
             lanes: Lanes::new(truth, info.estimators.clone()),
             telemetry: None,
             last_flush: None,
             blueprint: None,
+            yranges: ranges::YRanges::default(),
+            held: opened.held,
             eye_sent: false,
         };
         let setup = |rec: &RecordingStream| -> Result<properties::SentBlueprint, RerunError> {
@@ -154,7 +167,39 @@ impl RerunSink {
                 Err(e) => sink.fail(e),
             }
         }
+        sink.with(|s, rec| s.send_view_properties(rec));
         Ok(sink)
+    }
+
+    /// The view properties known before any data: every plot over the whole run
+    /// ([`properties::whole_run`]), the event log's columns, and the y ranges from the
+    /// methods' expected errors ([`ranges`]).
+    fn send_view_properties(&mut self, rec: &RecordingStream) -> Result<(), RerunError> {
+        let Some(bp) = &mut self.blueprint else {
+            return Ok(());
+        };
+        let mut props: Vec<(String, properties::Property)> = bp
+            .time_series()
+            .into_iter()
+            .map(|v| (v, properties::Property::XRange(properties::whole_run())))
+            .collect();
+        props.push((
+            blueprint::EVENT_COLUMNS.to_string(),
+            properties::Property::LogColumns(blueprint::event_columns()),
+        ));
+        let wanted = self.lanes.a_priori_ranges(&self.info.methods);
+        props.extend(self.yranges.changed(wanted, true));
+        bp.set(rec, &props)?;
+        Ok(())
+    }
+
+    /// Sends the y ranges of the data so far that moved (all of them when `all`).
+    fn send_ranges(&mut self, rec: &RecordingStream, all: bool) -> Result<(), RerunError> {
+        let props = self.yranges.changed(self.lanes.data_ranges(), all);
+        if let (Some(bp), false) = (&mut self.blueprint, props.is_empty()) {
+            bp.set(rec, &props)?;
+        }
+        Ok(())
     }
 
     /// Warnings printed so far (0, or 1 once the viewer was found missing or gone).
@@ -232,9 +277,7 @@ impl RerunSink {
             s.lanes.finish();
             s.columns.flush(rec)?;
             s.scene.flush(rec, true)?;
-            if let Some(bp) = &mut s.blueprint {
-                bp.set(rec, &s.lanes.error_ranges())?;
-            }
+            s.send_ranges(rec, true)?;
             summary::send_rejections(rec, results)?;
             rec.log_static(
                 "summary",
@@ -249,6 +292,11 @@ impl RerunSink {
             return Ok(());
         };
         if self.health.is_dead() {
+            if let Some(held) = self.held.take() {
+                drop(rec);
+                let _ = held.close();
+                return Ok(());
+            }
             std::thread::spawn(move || drop(rec));
             return Ok(());
         }
@@ -265,6 +313,11 @@ impl RerunSink {
             Ok(()) => {}
         }
         drop(rec);
+        if let Some(held) = self.held.take() {
+            held.close().map_err(|e| {
+                RerunError::Open(format!("could not write the recording: {e}"))
+            })?;
+        }
         Ok(())
     }
 }
@@ -305,6 +358,7 @@ impl Sink for RerunSink {
                 me.last_flush = Some(s.t);
                 me.columns.flush(rec)?;
                 me.scene.flush(rec, false)?;
+                me.send_ranges(rec, false)?;
             }
             Ok(())
         });

@@ -3,28 +3,63 @@
 //! API has): the blueprint is built with that API, captured through an in-memory stream,
 //! and sent with extra property chunks (`view/{id}/EyeControls3D`, `view/{id}/ScalarAxis`,
 //! the paths the viewer and the Python API use) in the same blueprint store. Views are
-//! found by their display name.
+//! found by their display name. Every time series view also gets a [`TimeAxis`] showing the
+//! whole recording ([`whole_run`]; see `viz/README.md`, "Layout").
 
 use super::RerunError;
 use ::rerun::blueprint::{Blueprint, BlueprintActivation};
 use ::rerun::external::re_sdk_types::blueprint::archetypes::{
-    EyeControls3D, ScalarAxis, ViewBlueprint,
+    EyeControls3D, ScalarAxis, TextLogColumns, TimeAxis, ViewBlueprint,
 };
+use ::rerun::external::re_sdk_types::blueprint::components::TimeRange as TimeRangeComponent;
+use ::rerun::external::re_sdk_types::datatypes::TimeRange;
 use ::rerun::log::{Chunk, LogMsg, RowId};
 use ::rerun::{AsComponents, RecordingStream, RecordingStreamBuilder, StoreKind};
 use ::rerun::{TimePoint, Timeline};
 
-/// The blueprint as sent: its store and its views' entity paths by display name.
+/// The blueprint as sent: its store and its views (display name, entity path, class).
 #[derive(Debug, Clone)]
 pub(super) struct SentBlueprint {
     store: ::rerun::StoreId,
-    views: Vec<(String, String)>,
+    views: Vec<View>,
     /// Blueprint time of the next property chunks (later ones win).
     next_time: i64,
 }
 
+/// A view of the sent blueprint.
+#[derive(Debug, Clone)]
+struct View {
+    name: String,
+    path: String,
+    class: String,
+}
+
+/// Class identifier of Rerun's time series views.
+const TIME_SERIES: &str = "TimeSeries";
+
+/// The x axis of a plot over the whole recording (both ends unbounded), instead of the
+/// viewer's default for runs over a minute (the last +-30 s around the time cursor).
+pub(super) fn whole_run() -> TimeAxis {
+    TimeAxis::new().with_view_range(TimeRangeComponent(TimeRange::EVERYTHING))
+}
+
 fn err(e: impl std::fmt::Display) -> RerunError {
     RerunError::Blueprint(e.to_string())
+}
+
+/// The view a blueprint chunk describes, if it names one.
+fn view_of(chunk: &Chunk) -> Option<View> {
+    let first = |c: ::rerun::ComponentIdentifier| {
+        chunk
+            .iter_slices::<String>(c)
+            .find_map(|s| s.first().map(|n| n.as_str().to_string()))
+    };
+    let name = first(ViewBlueprint::descriptor_display_name().component)?;
+    Some(View {
+        name,
+        path: chunk.entity_path().to_string(),
+        class: first(ViewBlueprint::descriptor_class_identifier().component).unwrap_or_default(),
+    })
 }
 
 /// Sends `bp` to `rec` (activated as the default and active blueprint) and returns what is
@@ -43,16 +78,9 @@ pub(super) fn send(rec: &RecordingStream, bp: &Blueprint) -> Result<SentBlueprin
         .map(|m| m.store_id().clone())
         .ok_or_else(|| err("the blueprint produced no messages"))?;
     let mut views = Vec::new();
-    let name = ViewBlueprint::descriptor_display_name().component;
     for m in &msgs {
         if let LogMsg::ArrowMsg(_, a) = m {
-            let chunk = Chunk::from_arrow_msg(a).map_err(err)?;
-            let path = chunk.entity_path().to_string();
-            for names in chunk.iter_slices::<String>(name) {
-                if let Some(n) = names.first() {
-                    views.push((n.as_str().to_string(), path.clone()));
-                }
-            }
+            views.extend(view_of(&Chunk::from_arrow_msg(a).map_err(err)?));
         }
     }
     for m in msgs {
@@ -70,8 +98,17 @@ impl SentBlueprint {
     pub(super) fn view(&self, name: &str) -> Option<&str> {
         self.views
             .iter()
-            .find(|(n, _)| n == name)
-            .map(|(_, p)| p.as_str())
+            .find(|v| v.name == name)
+            .map(|v| v.path.as_str())
+    }
+
+    /// The names of the time series views.
+    pub(super) fn time_series(&self) -> Vec<String> {
+        self.views
+            .iter()
+            .filter(|v| v.class == TIME_SERIES)
+            .map(|v| v.name.clone())
+            .collect()
     }
 
     /// Sends the `properties` (view name, property archetype) into the blueprint store;
@@ -91,6 +128,8 @@ impl SentBlueprint {
             let (leaf, arch): (&str, &dyn AsComponents) = match p {
                 Property::Eye(e) => ("EyeControls3D", e.as_ref()),
                 Property::YRange(a) => ("ScalarAxis", a),
+                Property::XRange(a) => ("TimeAxis", a),
+                Property::LogColumns(a) => ("TextLogColumns", a),
             };
             let path = format!("{}/{leaf}", path.trim_start_matches('/'));
             let chunk = Chunk::builder(path)
@@ -112,4 +151,8 @@ pub(super) enum Property {
     Eye(Box<EyeControls3D>),
     /// A time series view's y range.
     YRange(ScalarAxis),
+    /// A time series view's time range ([`whole_run`]).
+    XRange(TimeAxis),
+    /// A text log view's columns.
+    LogColumns(TextLogColumns),
 }

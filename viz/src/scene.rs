@@ -80,12 +80,29 @@ fn scale_text(per_m: f64, unit: &str) -> String {
 /// Colour of the truth in every view.
 pub(super) const TRUTH_COLOR: [u8; 3] = [90, 200, 110];
 
-/// Colour of a method (shaded per estimator elsewhere).
-pub(super) fn method_color(m: Method) -> [u8; 3] {
-    match m {
-        Method::Contact => [70, 140, 255],
-        Method::Momentum => [255, 140, 40],
-    }
+/// Hues of each method's lanes, one per estimator in configuration order (then again):
+/// contact cold (blue, violet, cyan, ...), momentum warm (orange, red, gold, ...), none of
+/// them the truth's green or the flag's red, so that the lanes of one method are told apart
+/// at a glance (viz/README.md, "Layout").
+const LANE_COLORS: [[[u8; 3]; 4]; 2] = [
+    [[70, 140, 255], [190, 110, 255], [0, 215, 230], [120, 120, 255]],
+    [[255, 140, 40], [255, 80, 150], [235, 215, 40], [200, 110, 60]],
+];
+
+/// Colour of the lane of the `k`-th estimator of method `m`; `k = 0` is the method's colour
+/// (the scene's ellipsoid and the identifiability line).
+pub fn lane_color(m: Method, k: usize) -> [u8; 3] {
+    let row = match m {
+        Method::Contact => 0,
+        Method::Momentum => 1,
+    };
+    LANE_COLORS[row][k % 4]
+}
+
+/// Line width of the lane of the `k`-th estimator, px: the first widest (3, then 2, then
+/// 1.5), so two lanes on the same values still show both colours.
+pub(super) fn lane_width(k: usize) -> f32 {
+    [3.0, 2.0, 1.5][k.min(2)]
 }
 
 fn rgb(c: [u8; 3]) -> Color {
@@ -153,6 +170,8 @@ pub(super) struct Scene {
     last: Option<f64>,
     /// Estimator whose estimate each method shows (none: no estimates shown).
     pub(super) shown: Option<EstimatorKind>,
+    /// Its position among the run's estimators (for its lane colour).
+    shown_index: usize,
     estimates: Vec<(Method, Parameters)>,
     chain: [Track; 7],
     /// Per shown object (truth, then methods): its label, colour and com / inertia / flag
@@ -173,15 +192,39 @@ pub(super) struct Scene {
 #[derive(Debug)]
 struct SceneObject {
     key: String,
+    /// Its line in the stack of labels above the grasp point ([`label_at`]).
+    slot: usize,
     com: Track,
     inertia: Track,
     /// The flag on a non-physical estimate (none for the truth).
     flag: Option<Track>,
+    /// Its name, in its line of the label stack.
+    label: Track,
+    /// `{key}: NOT PHYSICAL`, in line `slot + LABEL_SLOTS` while the flag is up.
+    flag_label: Option<Track>,
+}
+
+/// Lines of the label stack taken by the objects' names (truth and two methods); the
+/// not-physical notes take the next ones.
+const LABEL_SLOTS: usize = 3;
+
+/// Where line `slot` of the label stack is in frame `k` on a robot of size `size` (m):
+/// above the grasp point by a quarter of the size, one line per 8 % of it (more than a
+/// label's height at the starting camera distance), so no two labels overlap however close
+/// the centres of mass they name are.
+fn label_at(k: &ChainKinematics, size: f64, slot: usize) -> [f32; 3] {
+    let up = Vector3::z() * (size * (0.25 + 0.08 * slot as f64));
+    p3(&(k.object.joint + up))
 }
 
 impl Scene {
-    /// A scene for `model`, showing `shown` estimator's estimates.
-    pub(super) fn new(model: &RobotModel, shown: Option<EstimatorKind>) -> Self {
+    /// A scene for `model`, showing `shown` estimator's estimates (the `shown_index`-th of
+    /// the run's estimators).
+    pub(super) fn new(
+        model: &RobotModel,
+        shown: Option<EstimatorKind>,
+        shown_index: usize,
+    ) -> Self {
         let chain = [
             Track::new("scene/spacecraft", Kind::Box),
             Track::new("scene/links", Kind::Strip),
@@ -195,6 +238,7 @@ impl Scene {
             half: box_half_sizes(model),
             last: None,
             shown,
+            shown_index,
             estimates: Vec::new(),
             chain,
             objects: Vec::new(),
@@ -259,19 +303,21 @@ impl Scene {
             .chain(
                 self.estimates
                     .iter()
-                    .map(|(m, p)| (m.name().to_string(), method_color(*m), *p)),
+                    .map(|(m, p)| (m.name().to_string(), lane_color(*m, self.shown_index), *p)),
             );
         let shown: Vec<_> = shown.collect();
         for (key, color, p) in shown {
             let i = match self.objects.iter().position(|o| o.key == key) {
                 Some(i) => i,
                 None => {
-                    let o = self.new_object(rec, key, color)?;
+                    let slot = self.objects.len();
+                    let o = self.new_object(rec, key, color, slot)?;
                     self.objects.push(o);
                     self.objects.len() - 1
                 }
             };
-            object(s.t, &mut self.objects[i], &k, &p);
+            let size = self.size.unwrap_or(1.0);
+            object(s.t, &mut self.objects[i], &k, &p, size);
         }
         if self.per_metre.is_none() && self.first.is_some_and(|f| s.t >= f + SCALE_SPAN) {
             self.fix_scales(rec)?;
@@ -293,43 +339,54 @@ impl Scene {
         )
     }
 
-    /// The tracks and static styles of a newly shown object.
+    /// The tracks and static styles of a newly shown object, named in line `slot` of the
+    /// label stack (its centre of mass and flag carry no label of their own).
     fn new_object(
         &self,
         rec: &RecordingStream,
         key: String,
         color: [u8; 3],
+        slot: usize,
     ) -> Result<SceneObject, RerunError> {
         let truth = key == "truth";
-        let label = if truth {
+        let name = if truth {
             key.clone()
         } else {
             format!("{key} {}", self.shown.map_or("", EstimatorKind::name))
         };
-        let com = Points3D::update_fields()
-            .with_radii([0.04])
-            .with_colors([rgb(color)])
-            .with_labels([label.clone()]);
-        rec.log_static(format!("scene/object/{key}/com"), &com)?;
+        let dot = |c: [u8; 3], r: f32| {
+            Points3D::update_fields()
+                .with_radii([r])
+                .with_colors([rgb(c)])
+        };
+        let path = |leaf: &str| format!("scene/object/{key}/{leaf}");
+        rec.log_static(path("com"), &dot(color, 0.04))?;
         let e = Ellipsoids3D::update_fields()
             .with_colors([rgb(color)])
             .with_fill_mode(FillMode::MajorWireframe);
-        rec.log_static(format!("scene/object/{key}/inertia"), &e)?;
-        let flag = if truth {
-            None
+        rec.log_static(path("inertia"), &e)?;
+        rec.log_static(path("label"), &dot(color, 0.015).with_labels([name]))?;
+        let (flag, flag_label) = if truth {
+            (None, None)
         } else {
-            let path = format!("scene/object/{key}/not_physical");
-            let f = Points3D::update_fields()
-                .with_radii([0.12])
-                .with_colors([rgb(FLAG_COLOR)])
-                .with_labels([format!("{key}: NOT PHYSICAL")]);
-            rec.log_static(path.as_str(), &f)?;
-            Some(Track::new(path, Kind::Points))
+            rec.log_static(path("not_physical"), &dot(FLAG_COLOR, 0.12))?;
+            let text = format!("{key}: NOT PHYSICAL");
+            rec.log_static(
+                path("not_physical_label"),
+                &dot(FLAG_COLOR, 0.015).with_labels([text]),
+            )?;
+            (
+                Some(Track::new(path("not_physical"), Kind::Points)),
+                Some(Track::new(path("not_physical_label"), Kind::Points)),
+            )
         };
         Ok(SceneObject {
-            com: Track::new(format!("scene/object/{key}/com"), Kind::Points),
-            inertia: Track::new(format!("scene/object/{key}/inertia"), Kind::Ellipsoid),
+            com: Track::new(path("com"), Kind::Points),
+            inertia: Track::new(path("inertia"), Kind::Ellipsoid),
+            label: Track::new(path("label"), Kind::Points),
             flag,
+            flag_label,
+            slot,
             key,
         })
     }
@@ -377,7 +434,8 @@ impl Scene {
         for o in &mut self.objects {
             o.com.flush(rec)?;
             o.inertia.flush(rec)?;
-            if let Some(f) = &mut o.flag {
+            o.label.flush(rec)?;
+            for f in [&mut o.flag, &mut o.flag_label].into_iter().flatten() {
                 f.flush(rec)?;
             }
         }
@@ -487,12 +545,14 @@ fn robot_size(k: &ChainKinematics, half: [f32; 3]) -> f64 {
     (reach + h).max(0.5)
 }
 
-/// Centre of mass (point) and inertia ellipsoid of `p`, placed on the grasped object; when
-/// the inertia is not physical, an empty ellipsoid row and the flag at the centre of mass.
-fn object(t: f64, o: &mut SceneObject, k: &ChainKinematics, p: &Parameters) {
+/// Centre of mass (point) and inertia ellipsoid of `p`, placed on the grasped object, and
+/// its name in the label stack; when the inertia is not physical, an empty ellipsoid row,
+/// the flag at the centre of mass and the note in the stack (robot of size `size`, m).
+fn object(t: f64, o: &mut SceneObject, k: &ChainKinematics, p: &Parameters, size: f64) {
     let r_u = k.object.rotation;
     let com = k.object.joint + r_u * Vector3::from(p.com);
     o.com.row(t, &[p3(&com)], &[], None);
+    o.label.row(t, &[label_at(k, size, o.slot)], &[], None);
     let ellipsoid = p
         .mass
         .and_then(|m| inertia_ellipsoid(m, &inertia_from_vector(&p.inertia.into())));
@@ -504,13 +564,14 @@ fn object(t: f64, o: &mut SceneObject, k: &ChainKinematics, p: &Parameters) {
         }
         None => o.inertia.row(t, &[], &[], None),
     }
+    let flagged = ellipsoid.is_none();
     if let Some(f) = &mut o.flag {
-        let pts: &[[f32; 3]] = if ellipsoid.is_some() {
-            &[]
-        } else {
-            &[p3(&com)]
-        };
+        let pts: &[[f32; 3]] = if flagged { &[p3(&com)] } else { &[] };
         f.row(t, pts, &[], None);
+    }
+    if let Some(f) = &mut o.flag_label {
+        let at = [label_at(k, size, o.slot + LABEL_SLOTS)];
+        f.row(t, if flagged { &at } else { &[] }, &[], None);
     }
 }
 

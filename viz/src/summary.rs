@@ -2,8 +2,8 @@
 //! [`grapple_sink::report::summary_markdown`]): the spike filter's rejections.
 
 use super::RerunError;
-use super::columns::TIMELINE;
-use ::rerun::{RecordingStream, TextLog, TextLogLevel};
+use super::lanes::log_event;
+use ::rerun::{RecordingStream, TextLogLevel};
 use grapple_sink::RunResults;
 
 /// Most spike-filter rejections logged one by one (the Parquet table has them all).
@@ -14,15 +14,11 @@ const MAX_REJECTIONS: usize = 1000;
 pub(super) fn send_rejections(rec: &RecordingStream, r: &RunResults) -> Result<(), RerunError> {
     for x in r.report.rejected.iter().take(MAX_REJECTIONS) {
         let src = r.source_of(x.channel);
-        rec.set_duration_secs(TIMELINE, x.t);
-        rec.log(
-            "events/spikes",
-            &TextLog::new(format!(
-                "spike filter replaced {} {} ({:.1} MADs off, stamp {} ns)",
-                src.topic, src.field, x.score, x.time_ns
-            ))
-            .with_level(TextLogLevel::WARN),
-        )?;
+        let text = format!(
+            "spike filter replaced {} {} ({:.1} MADs off, stamp {} ns)",
+            src.topic, src.field, x.score, x.time_ns
+        );
+        log_event(rec, "events/spikes", x.t, &text, TextLogLevel::WARN)?;
     }
     Ok(())
 }

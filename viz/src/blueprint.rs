@@ -4,13 +4,13 @@
 //! are the ones `viz/src/lib.rs` logs.
 
 use ::rerun::blueprint::components::{PanelState, PlayState};
-use ::rerun::external::re_sdk_types::blueprint::archetypes::TextLogColumns;
-use ::rerun::external::re_sdk_types::blueprint::components::{TextLogColumn, TimelineColumn};
-use ::rerun::external::re_sdk_types::blueprint::datatypes as bp;
 use ::rerun::blueprint::{
     Blueprint, BlueprintPanel, ContainerLike, Grid, Horizontal, SelectionPanel, Spatial3DView,
     Tabs, TextDocumentView, TextLogView, TimePanel, TimeSeriesView, Vertical,
 };
+use ::rerun::external::re_sdk_types::blueprint::archetypes::TextLogColumns;
+use ::rerun::external::re_sdk_types::blueprint::components::{TextLogColumn, TimelineColumn};
+use ::rerun::external::re_sdk_types::blueprint::datatypes as bp;
 
 /// Plot panel of parameter `p` for one method: its estimates (`estimates/{p}/{method}`)
 /// with the truth as the reference line and its solver-switch markers, or its errors
@@ -30,7 +30,7 @@ fn plot(root: &str, p: &str, method: &str, title: &str) -> ContainerLike {
         .into()
 }
 
-/// The event log's columns ([`EVENT_COLUMNS`]): level and text, each row's text starting
+/// The columns of the event log (view [`EVENTS`]): level and text, each row's text starting
 /// with its time (`lanes::log_event`); the `time` and entity path columns hidden, since
 /// the viewer sizes them on its first frame, before any row, and then cuts them off.
 pub fn event_columns() -> TextLogColumns {
@@ -53,7 +53,7 @@ pub fn event_columns() -> TextLogColumns {
 }
 
 /// Title of the event log view (its columns: [`event_columns`]).
-pub const EVENT_COLUMNS: &str = "Events";
+pub const EVENTS: &str = "Events";
 
 /// Unit of parameter `p` in plot titles.
 fn unit(p: &str) -> &'static str {
@@ -102,7 +102,7 @@ fn group(name: &str, methods: &[&str], params: &[&str], roots: &[&str]) -> Conta
 pub fn blueprint(methods: &[grapple_physics::identify::Method], with_truth: bool) -> Blueprint {
     let left = Vertical::new([
         Spatial3DView::new("Scene").with_origin("/scene").into(),
-        TextLogView::new(EVENT_COLUMNS).with_origin("/events").into(),
+        TextLogView::new(EVENTS).with_origin("/events").into(),
     ])
     .with_row_shares([3.0, 1.0]);
     let residuals: Vec<ContainerLike> = methods

@@ -190,10 +190,10 @@ pub(super) fn open(
                 drop(inner);
                 std::thread::spawn(move || drop(rec));
                 return Ok(Opened {
-                        rec: None,
-                        health,
-                        held: None,
-                    });
+                    rec: None,
+                    health,
+                    held: None,
+                });
             }
         }
     }

@@ -10,10 +10,10 @@
 //! "Layout", and docs/design.md section 7, "What the viewer shows".
 
 use super::RerunError;
-use ::rerun::external::re_log_encoding::{CrateVersion, EncodingOptions, Encoder};
+use ::rerun::StoreKind;
+use ::rerun::external::re_log_encoding::{CrateVersion, Encoder, EncodingOptions};
 use ::rerun::log::LogMsg;
 use ::rerun::sink::{LogSink, SinkFlushError};
-use ::rerun::StoreKind;
 use std::fs::File;
 use std::io::{BufWriter, Write as _};
 use std::path::Path;
@@ -39,18 +39,27 @@ pub(super) struct HeldFile {
     state: Mutex<State>,
 }
 
-/// `msgs` with the blueprint store's messages moved up, behind the leading store infos.
+/// `msgs` with the blueprint store's messages moved up, behind the leading store infos,
+/// its activation command last (so that the viewer activates the blueprint with every
+/// property in it, as for the initial ones: `properties::send`).
 pub(super) fn blueprint_first(msgs: Vec<LogMsg>) -> Vec<LogMsg> {
     let (bp, data): (Vec<_>, Vec<_>) = msgs
         .into_iter()
         .partition(|m| m.store_id().kind() == StoreKind::Blueprint);
+    let (activation, bp): (Vec<_>, Vec<_>) = bp
+        .into_iter()
+        .partition(|m| matches!(m, LogMsg::BlueprintActivationCommand(_)));
     let n = data
         .iter()
         .take_while(|m| matches!(m, LogMsg::SetStoreInfo(_)))
         .count();
     let mut data = data.into_iter();
     let head: Vec<LogMsg> = data.by_ref().take(n).collect();
-    head.into_iter().chain(bp).chain(data).collect()
+    head.into_iter()
+        .chain(bp)
+        .chain(activation)
+        .chain(data)
+        .collect()
 }
 
 fn size(m: &LogMsg) -> usize {

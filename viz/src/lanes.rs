@@ -21,7 +21,7 @@ pub const SERIES_PERIOD: f64 = 0.05;
 
 /// Logs `text` at `path` at recording time `t` with `level`, the time written first
 /// (`  12.345 s  text`): the event log shows level and text only
-/// ([`crate::blueprint::EVENT_COLUMNS`]), since the viewer sizes its time and path columns
+/// ([`crate::blueprint::event_columns`]), since the viewer sizes its time and path columns
 /// on the first frame it draws, before any row has arrived, and then cuts them ("+0...").
 pub(super) fn log_event(
     rec: &RecordingStream,

@@ -89,6 +89,26 @@ pub enum RerunError {
     Blueprint(String),
 }
 
+/// The view properties known before any data, sent with the blueprint `sent`: every plot
+/// over the whole run ([`properties::whole_run`]), the event log's columns, and the y
+/// `ranges` from the methods' expected errors ([`ranges`]).
+fn initial_properties(
+    sent: &properties::SentBlueprint,
+    ranges: Vec<(String, properties::Property)>,
+) -> Vec<(String, properties::Property)> {
+    let mut props: Vec<(String, properties::Property)> = sent
+        .time_series()
+        .into_iter()
+        .map(|v| (v, properties::Property::XRange(properties::whole_run())))
+        .collect();
+    props.push((
+        blueprint::EVENTS.to_string(),
+        properties::Property::LogColumns(blueprint::event_columns()),
+    ));
+    props.extend(ranges);
+    props
+}
+
 /// Series ids of the aligned telemetry.
 struct Telemetry {
     ids: [SeriesId; 8],
@@ -146,12 +166,15 @@ impl RerunSink {
             held: opened.held,
             eye_sent: false,
         };
+        let a_priori = sink.lanes.a_priori_ranges(&info.methods);
+        let ranges = sink.yranges.changed(a_priori, true);
         let setup = |rec: &RecordingStream| -> Result<properties::SentBlueprint, RerunError> {
             rec.set_log_tick_enabled(false);
             rec.set_log_time_enabled(false);
             let bp = properties::send(
                 rec,
                 &blueprint::blueprint(&info.methods, info.truth.is_some()),
+                |sent| initial_properties(sent, ranges),
             )?;
             Scene::send_static(rec)?;
             let doc = grapple_sink::report::header_markdown(info);
@@ -167,30 +190,7 @@ impl RerunSink {
                 Err(e) => sink.fail(e),
             }
         }
-        sink.with(|s, rec| s.send_view_properties(rec));
         Ok(sink)
-    }
-
-    /// The view properties known before any data: every plot over the whole run
-    /// ([`properties::whole_run`]), the event log's columns, and the y ranges from the
-    /// methods' expected errors ([`ranges`]).
-    fn send_view_properties(&mut self, rec: &RecordingStream) -> Result<(), RerunError> {
-        let Some(bp) = &mut self.blueprint else {
-            return Ok(());
-        };
-        let mut props: Vec<(String, properties::Property)> = bp
-            .time_series()
-            .into_iter()
-            .map(|v| (v, properties::Property::XRange(properties::whole_run())))
-            .collect();
-        props.push((
-            blueprint::EVENT_COLUMNS.to_string(),
-            properties::Property::LogColumns(blueprint::event_columns()),
-        ));
-        let wanted = self.lanes.a_priori_ranges(&self.info.methods);
-        props.extend(self.yranges.changed(wanted, true));
-        bp.set(rec, &props)?;
-        Ok(())
     }
 
     /// Sends the y ranges of the data so far that moved (all of them when `all`).
@@ -314,9 +314,8 @@ impl RerunSink {
         }
         drop(rec);
         if let Some(held) = self.held.take() {
-            held.close().map_err(|e| {
-                RerunError::Open(format!("could not write the recording: {e}"))
-            })?;
+            held.close()
+                .map_err(|e| RerunError::Open(format!("could not write the recording: {e}")))?;
         }
         Ok(())
     }

@@ -11,7 +11,9 @@ use ::rerun::blueprint::{Blueprint, BlueprintActivation};
 use ::rerun::external::re_sdk_types::blueprint::archetypes::{
     EyeControls3D, ScalarAxis, TextLogColumns, TimeAxis, ViewBlueprint,
 };
-use ::rerun::external::re_sdk_types::blueprint::components::TimeRange as TimeRangeComponent;
+use ::rerun::external::re_sdk_types::blueprint::components::{
+    LinkAxis, TimeRange as TimeRangeComponent,
+};
 use ::rerun::external::re_sdk_types::datatypes::TimeRange;
 use ::rerun::log::{Chunk, LogMsg, RowId};
 use ::rerun::{AsComponents, RecordingStream, RecordingStreamBuilder, StoreKind};
@@ -22,6 +24,8 @@ use ::rerun::{TimePoint, Timeline};
 pub(super) struct SentBlueprint {
     store: ::rerun::StoreId,
     views: Vec<View>,
+    /// The blueprint's activation command, sent again after later properties.
+    activation: Vec<LogMsg>,
     /// Blueprint time of the next property chunks (later ones win).
     next_time: i64,
 }
@@ -40,7 +44,9 @@ const TIME_SERIES: &str = "TimeSeries";
 /// The x axis of a plot over the whole recording (both ends unbounded), instead of the
 /// viewer's default for runs over a minute (the last +-30 s around the time cursor).
 pub(super) fn whole_run() -> TimeAxis {
-    TimeAxis::new().with_view_range(TimeRangeComponent(TimeRange::EVERYTHING))
+    TimeAxis::new()
+        .with_link(LinkAxis::Independent)
+        .with_view_range(TimeRangeComponent(TimeRange::EVERYTHING))
 }
 
 fn err(e: impl std::fmt::Display) -> RerunError {
@@ -62,9 +68,16 @@ fn view_of(chunk: &Chunk) -> Option<View> {
     })
 }
 
-/// Sends `bp` to `rec` (activated as the default and active blueprint) and returns what is
-/// needed to add properties to its views later.
-pub(super) fn send(rec: &RecordingStream, bp: &Blueprint) -> Result<SentBlueprint, RerunError> {
+/// Sends `bp` to `rec` (activated as the default and active blueprint) with the view
+/// properties `initial` gives for it, and returns what is needed to add properties to its
+/// views later. The initial properties go before the activation command, as the Python
+/// API's inline view properties do: the web viewer did not apply property chunks that
+/// arrived right after it (issue 24).
+pub(super) fn send(
+    rec: &RecordingStream,
+    bp: &Blueprint,
+    initial: impl FnOnce(&SentBlueprint) -> Vec<(String, Property)>,
+) -> Result<SentBlueprint, RerunError> {
     let (mem, storage) = RecordingStreamBuilder::new("grapple").memory()?;
     bp.send(&mem, BlueprintActivation::default())?;
     mem.flush_blocking().map_err(err)?;
@@ -83,14 +96,21 @@ pub(super) fn send(rec: &RecordingStream, bp: &Blueprint) -> Result<SentBlueprin
             views.extend(view_of(&Chunk::from_arrow_msg(a).map_err(err)?));
         }
     }
-    for m in msgs {
-        rec.record_msg(m);
-    }
-    Ok(SentBlueprint {
+    let (activation, msgs): (Vec<_>, Vec<_>) = msgs
+        .into_iter()
+        .partition(|m| matches!(m, LogMsg::BlueprintActivationCommand(_)));
+    let mut sent = SentBlueprint {
         store,
         views,
+        activation: activation.clone(),
         next_time: 1,
-    })
+    };
+    let props = initial(&sent);
+    let extra = sent.messages(&props)?;
+    for m in msgs.into_iter().chain(extra).chain(activation) {
+        rec.record_msg(m);
+    }
+    Ok(sent)
 }
 
 impl SentBlueprint {
@@ -111,16 +131,29 @@ impl SentBlueprint {
             .collect()
     }
 
-    /// Sends the `properties` (view name, property archetype) into the blueprint store;
-    /// names that match no view are skipped. Returns how many were sent.
+    /// Sends the `properties` (view name, property archetype) into the blueprint store,
+    /// then the activation command again: the viewer makes the active blueprint a copy of
+    /// the sent one when it activates it, and a property that arrives later reached the
+    /// screen only once the stream had ended (issue 24). Names that match no view are
+    /// skipped. Returns how many were sent.
     pub(super) fn set(
         &mut self,
         rec: &RecordingStream,
         properties: &[(String, Property)],
     ) -> Result<usize, RerunError> {
+        let msgs = self.messages(properties)?;
+        let n = msgs.len();
+        for m in msgs.into_iter().chain(self.activation.iter().cloned()) {
+            rec.record_msg(m);
+        }
+        Ok(n)
+    }
+
+    /// The messages of [`SentBlueprint::set`], at the next blueprint time.
+    fn messages(&mut self, properties: &[(String, Property)]) -> Result<Vec<LogMsg>, RerunError> {
         let time = TimePoint::default().with(Timeline::new_sequence("blueprint"), self.next_time);
         self.next_time += 1;
-        let mut sent = 0;
+        let mut out = Vec::new();
         for (view, p) in properties {
             let Some(path) = self.view(view) else {
                 continue;
@@ -137,10 +170,9 @@ impl SentBlueprint {
                 .build()
                 .map_err(err)?;
             let msg = chunk.to_arrow_msg().map_err(err)?;
-            rec.record_msg(LogMsg::ArrowMsg(self.store.clone(), msg));
-            sent += 1;
+            out.push(LogMsg::ArrowMsg(self.store.clone(), msg));
         }
-        Ok(sent)
+        Ok(out)
     }
 }
 

@@ -126,8 +126,14 @@ mod tests {
         assert!(settled(&pts[..50]).is_empty());
         let mut y = YRanges::default();
         assert_eq!(y.changed(vec![("a".into(), (lo, hi))], false).len(), 1);
-        assert!(y.changed(vec![("a".into(), (lo, hi * 1.05))], false).is_empty());
-        assert_eq!(y.changed(vec![("a".into(), (lo, 2.0 * hi))], false).len(), 1);
+        assert!(
+            y.changed(vec![("a".into(), (lo, hi * 1.05))], false)
+                .is_empty()
+        );
+        assert_eq!(
+            y.changed(vec![("a".into(), (lo, 2.0 * hi))], false).len(),
+            1
+        );
         assert_eq!(y.changed(vec![("a".into(), (lo, 2.0 * hi))], true).len(), 1);
     }
 }

@@ -85,8 +85,18 @@ pub(super) const TRUTH_COLOR: [u8; 3] = [90, 200, 110];
 /// them the truth's green or the flag's red, so that the lanes of one method are told apart
 /// at a glance (viz/README.md, "Layout").
 const LANE_COLORS: [[[u8; 3]; 4]; 2] = [
-    [[70, 140, 255], [190, 110, 255], [0, 215, 230], [120, 120, 255]],
-    [[255, 140, 40], [255, 80, 150], [235, 215, 40], [200, 110, 60]],
+    [
+        [70, 140, 255],
+        [190, 110, 255],
+        [0, 215, 230],
+        [120, 120, 255],
+    ],
+    [
+        [255, 140, 40],
+        [255, 80, 150],
+        [235, 215, 40],
+        [200, 110, 60],
+    ],
 ];
 
 /// Colour of the lane of the `k`-th estimator of method `m`; `k = 0` is the method's colour
@@ -174,6 +184,8 @@ pub(super) struct Scene {
     shown_index: usize,
     estimates: Vec<(Method, Parameters)>,
     chain: [Track; 7],
+    /// The arrows' labels, in a stack below the grasp point ([`label_at`]).
+    arrow_labels: [Track; 3],
     /// Per shown object (truth, then methods): its label, colour and com / inertia / flag
     /// tracks.
     objects: Vec<SceneObject>,
@@ -200,7 +212,8 @@ struct SceneObject {
     flag: Option<Track>,
     /// Its name, in its line of the label stack.
     label: Track,
-    /// `{key}: NOT PHYSICAL`, in line `slot + LABEL_SLOTS` while the flag is up.
+    /// `{key}: NOT PHYSICAL`, in line `slot + LABEL_SLOTS - 1` while the flag is up (the
+    /// truth, slot 0, has none).
     flag_label: Option<Track>,
 }
 
@@ -208,13 +221,14 @@ struct SceneObject {
 /// not-physical notes take the next ones.
 const LABEL_SLOTS: usize = 3;
 
-/// Where line `slot` of the label stack is in frame `k` on a robot of size `size` (m):
-/// above the grasp point by a quarter of the size, one line per 8 % of it (more than a
-/// label's height at the starting camera distance), so no two labels overlap however close
-/// the centres of mass they name are.
-fn label_at(k: &ChainKinematics, size: f64, slot: usize) -> [f32; 3] {
-    let up = Vector3::z() * (size * (0.25 + 0.08 * slot as f64));
-    p3(&(k.object.joint + up))
+/// Where line `slot` of a label stack is in frame `k` on a robot of size `size` (m): above
+/// the grasp point (`up`; the objects' names) or below it (the arrows' scales) by a quarter
+/// of the size, one line per 8 % of it (more than a label's height at the starting camera
+/// distance), so no two labels overlap however close the points they name are.
+fn label_at(k: &ChainKinematics, size: f64, slot: usize, up: bool) -> [f32; 3] {
+    let sign = if up { 1.0 } else { -1.0 };
+    let off = Vector3::z() * (sign * size * (0.25 + 0.08 * slot as f64));
+    p3(&(k.object.joint + off))
 }
 
 impl Scene {
@@ -234,7 +248,9 @@ impl Scene {
             Track::new(ARROWS[1].0, Kind::Arrows),
             Track::new(ARROWS[2].0, Kind::Arrows),
         ];
+        let arrow_labels = ARROWS.map(|a| Track::new(format!("{}_label", a.0), Kind::Points));
         Self {
+            arrow_labels,
             half: box_half_sizes(model),
             last: None,
             shown,
@@ -391,7 +407,9 @@ impl Scene {
         })
     }
 
-    /// Fixes the arrow scales from the frames buffered so far and labels the arrows.
+    /// Fixes the arrow scales from the frames buffered so far and labels the arrows (in the
+    /// stack below the grasp point: the contact and wrist forces start at nearly the same
+    /// point and pull opposite ways, so labels on the arrows sat on each other).
     fn fix_scales(&mut self, rec: &RecordingStream) -> Result<(), RerunError> {
         let size = self.size.unwrap_or(1.0);
         let mut largest = [0.0f64; 2];
@@ -408,9 +426,13 @@ impl Scene {
             };
             let arrows = Arrows3D::update_fields()
                 .with_colors([rgb(c)])
-                .with_radii([0.015])
-                .with_labels([format!("{what}, {text}")]);
+                .with_radii([0.015]);
             rec.log_static(path, &arrows)?;
+            let label = Points3D::update_fields()
+                .with_radii([0.015])
+                .with_colors([rgb(c)])
+                .with_labels([format!("{what}, {text}")]);
+            rec.log_static(format!("{path}_label"), &label)?;
         }
         self.per_metre = Some(per);
         Ok(())
@@ -430,6 +452,11 @@ impl Scene {
                 t.scale_b(1.0 / per[usize::from(torque)], cap);
             }
             t.flush(rec)?;
+        }
+        if self.per_metre.is_some() {
+            for t in &mut self.arrow_labels {
+                t.flush(rec)?;
+            }
         }
         for o in &mut self.objects {
             o.com.flush(rec)?;
@@ -495,6 +522,10 @@ impl Scene {
         self.chain[4].row(t, &[p3(&k.object.joint)], &[p3(&fc)], None);
         self.chain[5].row(t, &[p3(&last.joint)], &[p3(&fw)], None);
         self.chain[6].row(t, &[p3(&last.joint)], &[p3(&tw)], None);
+        let size = self.size.unwrap_or(1.0);
+        for (i, l) in self.arrow_labels.iter_mut().enumerate() {
+            l.row(t, &[label_at(k, size, i, false)], &[], None);
+        }
     }
 }
 
@@ -552,7 +583,7 @@ fn object(t: f64, o: &mut SceneObject, k: &ChainKinematics, p: &Parameters, size
     let r_u = k.object.rotation;
     let com = k.object.joint + r_u * Vector3::from(p.com);
     o.com.row(t, &[p3(&com)], &[], None);
-    o.label.row(t, &[label_at(k, size, o.slot)], &[], None);
+    o.label.row(t, &[label_at(k, size, o.slot, true)], &[], None);
     let ellipsoid = p
         .mass
         .and_then(|m| inertia_ellipsoid(m, &inertia_from_vector(&p.inertia.into())));
@@ -570,7 +601,7 @@ fn object(t: f64, o: &mut SceneObject, k: &ChainKinematics, p: &Parameters, size
         f.row(t, pts, &[], None);
     }
     if let Some(f) = &mut o.flag_label {
-        let at = [label_at(k, size, o.slot + LABEL_SLOTS)];
+        let at = [label_at(k, size, o.slot + LABEL_SLOTS - 1, true)];
         f.row(t, if flagged { &at } else { &[] }, &[], None);
     }
 }

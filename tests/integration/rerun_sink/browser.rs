@@ -1,12 +1,16 @@
-//! What the engineer sees: `grapple demo`'s `.rrd` (both presets) in Rerun's own web viewer
-//! (`rerun --serve-web` of the venv's rerun-sdk 0.36.3) in headless Chromium (Debian's
-//! `chromium`, driven by Playwright, `tests/interop/viewer_screenshots.py`). The viewer must
-//! load the recording without an error in the console and settle; screenshots of the
-//! Scene and of the Mass, Inertia error and Residuals tabs are kept in
+//! What the engineer sees: `grapple demo`'s `.rrd` (both presets and `panda-spacecraft`) in
+//! Rerun's own web viewer (`rerun --serve-web` of the venv's rerun-sdk 0.36.3) in headless
+//! Chromium (Debian's `chromium`, driven by Playwright, `tests/interop/viewer_screenshots.py`).
+//! The viewer must load the recording without an error in the console; once its time panel
+//! reads the recording's end, every tab click must change the view, every plot panel must
+//! hold its lanes (a count of lane-colour pixels), and the contact mass error panel's y tick
+//! labels (Tesseract) must span at most 2 % (issue 24). Screenshots are kept in
 //! `target/viewer/{recording}/` for a look.
 
 use super::support::rerun_cli;
 use crate::common::python_with;
+use grapple::identify::Method;
+use grapple::sink::rerun::scene::lane_color;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -51,15 +55,60 @@ fn colours(png: &Path) -> usize {
     v[2]
 }
 
+/// Lane pixels every plot panel must hold (a panel with no lane drawn has none outside its
+/// legend; a drawn lane has a thousand or more).
+const MIN_LANE_PIXELS: usize = 300;
+
+/// What `viewer_screenshots.py` checks (`GRAPPLE_VIEWER_EXPECT`), from the demo report's
+/// header (`- methods: contact, momentum; estimators: ls, rls, ls-physical`, `- scenario
+/// duration: 100`): the recording's end, per method its lanes' colours, the pixel threshold,
+/// and the largest span of the contact error panel's y ticks, in %.
+fn expectations(summary: &str) -> serde_json::Value {
+    let field = |key: &str| {
+        summary
+            .lines()
+            .find_map(|l| l.split_once(key).map(|(_, v)| v.trim().to_string()))
+            .unwrap_or_else(|| panic!("no {key} in the report"))
+    };
+    let line = field("- methods:");
+    let (methods, estimators) = line.split_once("; estimators:").unwrap();
+    let list = |s: &str| -> Vec<String> { s.split(',').map(|x| x.trim().to_string()).collect() };
+    let (methods, n) = (list(methods), list(estimators).len());
+    let colors: serde_json::Map<String, serde_json::Value> = methods
+        .iter()
+        .map(|m| {
+            let method = if m == "contact" {
+                Method::Contact
+            } else {
+                Method::Momentum
+            };
+            let c: Vec<[u8; 3]> = (0..n).map(|k| lane_color(method, k)).collect();
+            (m.clone(), serde_json::json!(c))
+        })
+        .collect();
+    let end: f64 = field("- scenario duration:").parse().unwrap();
+    serde_json::json!({
+        "end_s": end,
+        "methods": methods,
+        "colors": colors,
+        "min_lane_pixels": MIN_LANE_PIXELS,
+        "max_error_span": 2.0,
+    })
+}
+
 #[test]
-fn demo_recordings_load_in_the_web_viewer_without_console_errors() {
+fn demo_recordings_load_in_the_web_viewer_with_every_plot_readable() {
     let Some(rerun) = rerun_cli() else { return };
-    let Some(python) = python_with(&["playwright", "PIL"]) else {
+    let Some(python) = python_with(&["playwright", "PIL", "numpy"]) else {
         return;
     };
     let Some(chromium) = chromium() else { return };
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    for name in ["paper-3dof", "paper-7dof"] {
+    let only = std::env::var("GRAPPLE_VIEWER_RECORDINGS").unwrap_or_default();
+    for name in ["paper-3dof", "paper-7dof", "panda-spacecraft"] {
+        if !only.is_empty() && !only.split(',').any(|n| n == name) {
+            continue;
+        }
         let demo = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("viewer-demo-{name}"));
         let _ = std::fs::remove_dir_all(&demo);
         let out = Command::new(env!("CARGO_BIN_EXE_grapple"))
@@ -81,6 +130,7 @@ fn demo_recordings_load_in_the_web_viewer_without_console_errors() {
             "{stdout}"
         );
         assert!(stdout.contains("rerun-sdk==0.36.3"), "{stdout}");
+        let summary = std::fs::read_to_string(demo.join("report/summary.md")).unwrap();
         let shots = root.join("target/viewer").join(name);
         let out = Command::new(&python)
             .arg(root.join("tests/interop/viewer_screenshots.py"))
@@ -88,6 +138,7 @@ fn demo_recordings_load_in_the_web_viewer_without_console_errors() {
             .arg(demo.join("identify.rrd"))
             .arg(&shots)
             .arg(&chromium)
+            .env("GRAPPLE_VIEWER_EXPECT", expectations(&summary).to_string())
             .output()
             .unwrap();
         assert!(
@@ -98,10 +149,7 @@ fn demo_recordings_load_in_the_web_viewer_without_console_errors() {
         let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
         eprintln!("{name}: {v:#}");
         assert_eq!(v["console_errors"], serde_json::json!([]), "{name}");
-        assert_eq!(
-            v["settled"]["scene"], true,
-            "{name}: the viewer kept changing"
-        );
+        assert_eq!(v["failures"], serde_json::json!([]), "{name}");
         for key in ["scene", "mass", "inertia_error", "residuals"] {
             let png = shots.join(format!("{key}.png"));
             let n = colours(&png);

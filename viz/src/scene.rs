@@ -5,8 +5,9 @@
 //! Arrow scales are chosen once per run so the largest force (torque) of the first
 //! [`SCALE_SPAN`] s is about half the robot's size, rounded to 1, 2 or 5 times a power of
 //! ten newtons (newton metres) per metre; the scale is in each arrow's label
-//! (`contact force, 1 m = 50 N`), and an arrow longer than the robot's size is shortened
-//! to it. An estimate that is not a physical body has no ellipsoid: a red flag marks its
+//! (`contact force, 1 m = 50 N`, in a stack below the grasp point, as the objects' names
+//! are in one above it: [`label_at`]), and an arrow longer than the robot's size is
+//! shortened to it. An estimate that is not a physical body has no ellipsoid: a red flag marks its
 //! centre of mass instead (`scene/object/{method}/not_physical`).
 
 use super::RerunError;

@@ -7,10 +7,10 @@ are there and readable (issue 24):
   recording's end (`end_s`), and the picture has then settled (two identical frames);
 * every tab click changed the plot area;
 * every plot panel of a tab holds at least `min_lane_pixels` pixels of its method's lane
-  colours, in at least `min_lane_columns` of its pixel columns (the legend's dots are a
-  few; a lane drawn in part, a share);
+  colours, in at least `min_lane_columns` of its pixel columns right of the legend (a
+  lane drawn in part holds a share of them);
 * the Mass tab passes the same checks on the first frame past a third of the run (at most
-  30 s) while the file streams in;
+  30 s) while the file streams in (half the share of columns);
 * the y tick labels of the contact mass error panel (Tesseract) span at most
   `max_error_span` (percentage points).
 
@@ -54,6 +54,8 @@ TAB_POSITIONS = {"mass": [682, 40], "inertia_error": [918, 40], "residuals": [10
 # The plot grid of the tabs (right 3/5 of the page, below the tab bar, above the collapsed
 # time panel), x0 y0 x1 y1 in pixels; GRAPPLE_PLOT_AREA (JSON) overrides it.
 PLOT_AREA = [642, 54, 1600, 972]
+# Width of a plot's legend (bottom left, opaque: it hides the lanes behind it), px.
+LEGEND_W = 200
 # The collapsed time panel's strip at the bottom of the page, where its clock is.
 TIME_STRIP = [0, 972, 1600, 1000]
 # Per tab, in the order they are clicked (Mass, the tab open at the start, last, so that
@@ -189,11 +191,12 @@ def near(img, colors, tol=40):
 
 def lane_pixels(img, cell, colors):
     """Lane-colour pixels in a panel below its title bar, and the fraction of its columns
-    holding one: the legend's colour dots are a few columns, a lane drawn over the whole
-    run most of them, a lane drawn in part (issue 24, item 3) a share of them."""
+    right of the legend ([`LEGEND_W`]) holding one: a lane drawn over the whole run holds
+    most of them, a lane drawn in part (issue 24, item 3) a share, only the legend's dots
+    none."""
     _, _, x0, y0, x1, y1 = cell
     mask = near(img[y0 + 26:y1 - 4, x0 + 4:x1 - 4], colors)
-    return int(mask.sum()), float(mask.any(axis=0).mean())
+    return int(mask.sum()), float(mask[:, LEGEND_W:].any(axis=0).mean())
 
 
 def tick_span(img, cell, out, name):
@@ -265,6 +268,8 @@ def check_tab(key, img, before, expect, out, failures):
         return res
     threshold = expect.get("min_lane_pixels", 400)
     cover = expect.get("min_lane_columns", 0.6)
+    if "@early" in key:
+        cover /= 2  # part of the run has arrived (lanes come in batches of 10 s or 1024 rows)
     res["panels"] = []
     for cell in cells(key.split("@")[0], methods):
         n, f = lane_pixels(img, cell, expect["colors"][cell[0]])
@@ -280,7 +285,7 @@ def check_tab(key, img, before, expect, out, failures):
         res["contact_error_ticks"] = {"span": span, "numbers": nums, "text": text}
         limit = expect.get("max_error_span", 2.0)
         if span is None or span > limit:
-            failures.append(f"mass: contact error ticks {nums} span {span} (> {limit} or unreadable)")
+            failures.append(f"{key}: contact error ticks {nums} span {span} (> {limit} or unreadable)")
     return res
 
 

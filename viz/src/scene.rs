@@ -302,16 +302,16 @@ impl Scene {
         if s.joint_position.len() != n || s.joint_velocity.len() != n {
             return Ok(());
         }
-        if self.last.is_none() {
-            self.statics(rec, model)?;
-        }
-        self.last = Some(s.t);
         let k = forward(model, &s.base, &s.joint_position, &s.joint_velocity);
         if self.size.is_none() {
             self.size = Some(robot_size(&k, self.half));
             self.first = Some(s.t);
             self.eye = Some(camera(&k, self.half));
         }
+        if self.last.is_none() {
+            self.statics(rec, model, &k)?;
+        }
+        self.last = Some(s.t);
         self.chain(s.t, &k);
         self.wrenches(s.t, &k, s);
         let shown = truth
@@ -485,8 +485,14 @@ impl Scene {
         self.chain[3].row(t, &[p3(&k.object.joint)], &[], None);
     }
 
-    /// What does not move: sizes, colours, labels (static, logged with the first frame).
-    fn statics(&self, rec: &RecordingStream, model: &RobotModel) -> Result<(), RerunError> {
+    /// What does not move: sizes, colours, labels (static, logged with the first frame `k`;
+    /// joints that sit together in it share one label, [`joint_labels`]).
+    fn statics(
+        &self,
+        rec: &RecordingStream,
+        model: &RobotModel,
+        k: &ChainKinematics,
+    ) -> Result<(), RerunError> {
         // A wireframe, so the arm and the object in front of or behind it stay visible.
         let body = Boxes3D::update_fields()
             .with_half_sizes([self.half])
@@ -499,7 +505,7 @@ impl Scene {
             .with_radii([0.04])
             .with_colors([Color::from_rgb(60, 60, 70)]);
         rec.log_static("scene/links", &links)?;
-        let names: Vec<&str> = model.links.iter().map(|l| l.joint_name.as_str()).collect();
+        let names = joint_labels(model, k, self.size.unwrap_or(1.0));
         rec.log_static(
             "scene/joints",
             &Points3D::update_fields()
@@ -528,6 +534,22 @@ impl Scene {
             l.row(t, &[label_at(k, size, i, false)], &[], None);
         }
     }
+}
+
+/// The joints' labels in frame `k` on a robot of size `size` (m): a joint within 6 % of the
+/// size of an earlier one (a 7-dof arm's coincident shoulder axes, its wrist) adds its name
+/// to that one's label (`joint1, joint2`) and has none, so the names do not overlap.
+fn joint_labels(model: &RobotModel, k: &ChainKinematics, size: f64) -> Vec<String> {
+    let at: Vec<Vector3<f64>> = k.bodies[1..].iter().map(|b| b.joint).collect();
+    let mut labels: Vec<String> = vec![String::new(); at.len()];
+    for (i, l) in model.links.iter().enumerate().take(at.len()) {
+        let lead = (0..i).find(|&j| !labels[j].is_empty() && (at[j] - at[i]).norm() < 0.06 * size);
+        match lead {
+            Some(j) => labels[j] = format!("{}, {}", labels[j], l.joint_name),
+            None => labels[i] = l.joint_name.clone(),
+        }
+    }
+    labels
 }
 
 /// Eye position and look target for frame `k` (world frame, z up): the look target is
@@ -584,7 +606,8 @@ fn object(t: f64, o: &mut SceneObject, k: &ChainKinematics, p: &Parameters, size
     let r_u = k.object.rotation;
     let com = k.object.joint + r_u * Vector3::from(p.com);
     o.com.row(t, &[p3(&com)], &[], None);
-    o.label.row(t, &[label_at(k, size, o.slot, true)], &[], None);
+    o.label
+        .row(t, &[label_at(k, size, o.slot, true)], &[], None);
     let ellipsoid = p
         .mass
         .and_then(|m| inertia_ellipsoid(m, &inertia_from_vector(&p.inertia.into())));

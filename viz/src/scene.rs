@@ -187,6 +187,9 @@ pub(super) struct Scene {
     chain: [Track; 7],
     /// The arrows' labels, in a stack below the grasp point ([`label_at`]).
     arrow_labels: [Track; 3],
+    /// The spacecraft's name, at the lower corner of its box nearest the eye (on the box's
+    /// centre it sat under the arm's first joints).
+    base_label: Track,
     /// Per shown object (truth, then methods): its label, colour and com / inertia / flag
     /// tracks.
     objects: Vec<SceneObject>,
@@ -252,6 +255,7 @@ impl Scene {
         let arrow_labels = ARROWS.map(|a| Track::new(format!("{}_label", a.0), Kind::Points));
         Self {
             arrow_labels,
+            base_label: Track::new("scene/spacecraft_label", Kind::Points),
             half: box_half_sizes(model),
             last: None,
             shown,
@@ -454,6 +458,7 @@ impl Scene {
             }
             t.flush(rec)?;
         }
+        self.base_label.flush(rec)?;
         if self.per_metre.is_some() {
             for t in &mut self.arrow_labels {
                 t.flush(rec)?;
@@ -473,6 +478,9 @@ impl Scene {
     fn chain(&mut self, t: f64, k: &ChainKinematics) {
         let b0 = &k.bodies[0];
         self.chain[0].row(t, &[p3(&b0.com)], &[], Some(quat(&b0.rotation)));
+        let h = self.half.map(f64::from);
+        let corner = b0.com + b0.rotation * Vector3::new(h[0], -h[1], -h[2]);
+        self.base_label.row(t, &[p3(&corner)], &[], None);
         let mut strip = vec![p3(&b0.com)];
         for b in &k.bodies[1..] {
             strip.push(p3(&b.joint));
@@ -498,9 +506,13 @@ impl Scene {
             .with_half_sizes([self.half])
             .with_colors([Color::from_rgb(90, 90, 110)])
             .with_fill_mode(FillMode::MajorWireframe)
-            .with_radii([0.01])
-            .with_labels([model.base.name.as_str()]);
+            .with_radii([0.01]);
         rec.log_static("scene/spacecraft", &body)?;
+        let name = Points3D::update_fields()
+            .with_radii([0.02])
+            .with_colors([Color::from_rgb(90, 90, 110)])
+            .with_labels([model.base.name.as_str()]);
+        rec.log_static("scene/spacecraft_label", &name)?;
         let links = LineStrips3D::update_fields()
             .with_radii([0.04])
             .with_colors([Color::from_rgb(60, 60, 70)]);
@@ -553,15 +565,20 @@ fn joint_labels(model: &RobotModel, k: &ChainKinematics, size: f64) -> Vec<Strin
 }
 
 /// Eye position and look target for frame `k` (world frame, z up): the look target is
-/// the centre of the box around the spacecraft (half sizes `half`), the joints and the
-/// object; the eye looks at it from the -y side and above (direction (0.45, -1, 0.6)) at
+/// the centre of the box around the spacecraft (half sizes `half`), the joints, the
+/// object and its label stacks; the eye looks at it from the -y side and above (direction (0.45, -1, 0.6)) at
 /// 2.4 times the box's half diagonal, which keeps the box in a 55 degree field of view.
 pub fn camera(k: &ChainKinematics, half: [f32; 3]) -> ([f32; 3], [f32; 3]) {
     let c = k.bodies[0].com;
     let h = Vector3::new(f64::from(half[0]), f64::from(half[1]), f64::from(half[2]));
+    // The label stacks above and below the grasp point ([`label_at`], six lines up).
+    let size = robot_size(k, half);
+    let up = Vector3::z() * size;
     let points = k.bodies.iter().flat_map(|b| [b.joint, b.com]).chain([
         k.object.joint,
         k.object.com,
+        k.object.joint + up * 0.7,
+        k.object.joint - up * 0.45,
         c + h,
         c - h,
     ]);

@@ -34,6 +34,23 @@ fn chromium() -> Option<PathBuf> {
     None
 }
 
+/// True when Debian's Tesseract is on PATH (`.ci/run` installs `tesseract-ocr`); false
+/// with a notice (a failure under CI).
+fn tesseract() -> bool {
+    let ok = Command::new("tesseract")
+        .arg("--version")
+        .output()
+        .is_ok_and(|o| o.status.success());
+    assert!(
+        ok || std::env::var("CI").as_deref() != Ok("true"),
+        "CI=true but tesseract is missing (apt-get install tesseract-ocr)"
+    );
+    if !ok {
+        eprintln!("skipping: tesseract is missing (apt-get install tesseract-ocr)");
+    }
+    ok
+}
+
 /// Number of distinct colours in a PNG (a blank or failed page has a handful).
 fn colours(png: &Path) -> usize {
     let out = Command::new(crate::common::python_with(&["PIL"]).unwrap())
@@ -103,6 +120,9 @@ fn demo_recordings_load_in_the_web_viewer_with_every_plot_readable() {
         return;
     };
     let Some(chromium) = chromium() else { return };
+    if !tesseract() {
+        return;
+    }
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let only = std::env::var("GRAPPLE_VIEWER_RECORDINGS").unwrap_or_default();
     for name in ["paper-3dof", "paper-7dof", "panda-spacecraft"] {

@@ -5,8 +5,9 @@
 //! Arrow scales are chosen once per run so the largest force (torque) of the first
 //! [`SCALE_SPAN`] s is about half the robot's size, rounded to 1, 2 or 5 times a power of
 //! ten newtons (newton metres) per metre; the scale is in each arrow's label
-//! (`contact force, 1 m = 50 N`), and an arrow longer than the robot's size is shortened
-//! to it. An estimate that is not a physical body has no ellipsoid: a red flag marks its
+//! (`contact force, 1 m = 50 N`, in a stack below the grasp point, as the objects' names
+//! are in one above it: [`label_at`]), and an arrow longer than the robot's size is
+//! shortened to it. An estimate that is not a physical body has no ellipsoid: a red flag marks its
 //! centre of mass instead (`scene/object/{method}/not_physical`).
 
 use super::RerunError;
@@ -80,12 +81,39 @@ fn scale_text(per_m: f64, unit: &str) -> String {
 /// Colour of the truth in every view.
 pub(super) const TRUTH_COLOR: [u8; 3] = [90, 200, 110];
 
-/// Colour of a method (shaded per estimator elsewhere).
-pub(super) fn method_color(m: Method) -> [u8; 3] {
-    match m {
-        Method::Contact => [70, 140, 255],
-        Method::Momentum => [255, 140, 40],
-    }
+/// Hues of each method's lanes, one per estimator in configuration order (then again):
+/// contact cold (blue, violet, cyan, ...), momentum warm (orange, red, gold, ...), none of
+/// them the truth's green or the flag's red, so that the lanes of one method are told apart
+/// at a glance (viz/README.md, "Layout").
+const LANE_COLORS: [[[u8; 3]; 4]; 2] = [
+    [
+        [70, 140, 255],
+        [190, 110, 255],
+        [0, 215, 230],
+        [120, 120, 255],
+    ],
+    [
+        [255, 140, 40],
+        [255, 80, 150],
+        [235, 215, 40],
+        [200, 110, 60],
+    ],
+];
+
+/// Colour of the lane of the `k`-th estimator of method `m`; `k = 0` is the method's colour
+/// (the scene's ellipsoid and the identifiability line).
+pub fn lane_color(m: Method, k: usize) -> [u8; 3] {
+    let row = match m {
+        Method::Contact => 0,
+        Method::Momentum => 1,
+    };
+    LANE_COLORS[row][k % 4]
+}
+
+/// Line width of the lane of the `k`-th estimator, px: the first widest (3, then 2, then
+/// 1.5), so two lanes on the same values still show both colours.
+pub(super) fn lane_width(k: usize) -> f32 {
+    [3.0, 2.0, 1.5][k.min(2)]
 }
 
 fn rgb(c: [u8; 3]) -> Color {
@@ -153,8 +181,15 @@ pub(super) struct Scene {
     last: Option<f64>,
     /// Estimator whose estimate each method shows (none: no estimates shown).
     pub(super) shown: Option<EstimatorKind>,
+    /// Its position among the run's estimators (for its lane colour).
+    shown_index: usize,
     estimates: Vec<(Method, Parameters)>,
     chain: [Track; 7],
+    /// The arrows' labels, in a stack below the grasp point ([`label_at`]).
+    arrow_labels: [Track; 3],
+    /// The spacecraft's name, at the lower corner of its box nearest the eye (on the box's
+    /// centre it sat under the arm's first joints).
+    base_label: Track,
     /// Per shown object (truth, then methods): its label, colour and com / inertia / flag
     /// tracks.
     objects: Vec<SceneObject>,
@@ -173,15 +208,41 @@ pub(super) struct Scene {
 #[derive(Debug)]
 struct SceneObject {
     key: String,
+    /// Its line in the stack of labels above the grasp point ([`label_at`]).
+    slot: usize,
     com: Track,
     inertia: Track,
     /// The flag on a non-physical estimate (none for the truth).
     flag: Option<Track>,
+    /// Its name, in its line of the label stack.
+    label: Track,
+    /// `{key}: NOT PHYSICAL`, in line `slot + LABEL_SLOTS - 1` while the flag is up (the
+    /// truth, slot 0, has none).
+    flag_label: Option<Track>,
+}
+
+/// Lines of the label stack taken by the objects' names (truth and two methods); the
+/// not-physical notes take the next ones.
+const LABEL_SLOTS: usize = 3;
+
+/// Where line `slot` of a label stack is in frame `k` on a robot of size `size` (m): above
+/// the grasp point (`up`; the objects' names) or below it (the arrows' scales) by a quarter
+/// of the size, one line per 8 % of it (more than a label's height at the starting camera
+/// distance), so no two labels overlap however close the points they name are.
+fn label_at(k: &ChainKinematics, size: f64, slot: usize, up: bool) -> [f32; 3] {
+    let sign = if up { 1.0 } else { -1.0 };
+    let off = Vector3::z() * (sign * size * (0.25 + 0.08 * slot as f64));
+    p3(&(k.object.joint + off))
 }
 
 impl Scene {
-    /// A scene for `model`, showing `shown` estimator's estimates.
-    pub(super) fn new(model: &RobotModel, shown: Option<EstimatorKind>) -> Self {
+    /// A scene for `model`, showing `shown` estimator's estimates (the `shown_index`-th of
+    /// the run's estimators).
+    pub(super) fn new(
+        model: &RobotModel,
+        shown: Option<EstimatorKind>,
+        shown_index: usize,
+    ) -> Self {
         let chain = [
             Track::new("scene/spacecraft", Kind::Box),
             Track::new("scene/links", Kind::Strip),
@@ -191,10 +252,14 @@ impl Scene {
             Track::new(ARROWS[1].0, Kind::Arrows),
             Track::new(ARROWS[2].0, Kind::Arrows),
         ];
+        let arrow_labels = ARROWS.map(|a| Track::new(format!("{}_label", a.0), Kind::Points));
         Self {
+            arrow_labels,
+            base_label: Track::new("scene/spacecraft_label", Kind::Points),
             half: box_half_sizes(model),
             last: None,
             shown,
+            shown_index,
             estimates: Vec::new(),
             chain,
             objects: Vec::new(),
@@ -241,16 +306,16 @@ impl Scene {
         if s.joint_position.len() != n || s.joint_velocity.len() != n {
             return Ok(());
         }
-        if self.last.is_none() {
-            self.statics(rec, model)?;
-        }
-        self.last = Some(s.t);
         let k = forward(model, &s.base, &s.joint_position, &s.joint_velocity);
         if self.size.is_none() {
             self.size = Some(robot_size(&k, self.half));
             self.first = Some(s.t);
             self.eye = Some(camera(&k, self.half));
         }
+        if self.last.is_none() {
+            self.statics(rec, model, &k)?;
+        }
+        self.last = Some(s.t);
         self.chain(s.t, &k);
         self.wrenches(s.t, &k, s);
         let shown = truth
@@ -259,19 +324,21 @@ impl Scene {
             .chain(
                 self.estimates
                     .iter()
-                    .map(|(m, p)| (m.name().to_string(), method_color(*m), *p)),
+                    .map(|(m, p)| (m.name().to_string(), lane_color(*m, self.shown_index), *p)),
             );
         let shown: Vec<_> = shown.collect();
         for (key, color, p) in shown {
             let i = match self.objects.iter().position(|o| o.key == key) {
                 Some(i) => i,
                 None => {
-                    let o = self.new_object(rec, key, color)?;
+                    let slot = self.objects.len();
+                    let o = self.new_object(rec, key, color, slot)?;
                     self.objects.push(o);
                     self.objects.len() - 1
                 }
             };
-            object(s.t, &mut self.objects[i], &k, &p);
+            let size = self.size.unwrap_or(1.0);
+            object(s.t, &mut self.objects[i], &k, &p, size);
         }
         if self.per_metre.is_none() && self.first.is_some_and(|f| s.t >= f + SCALE_SPAN) {
             self.fix_scales(rec)?;
@@ -293,48 +360,61 @@ impl Scene {
         )
     }
 
-    /// The tracks and static styles of a newly shown object.
+    /// The tracks and static styles of a newly shown object, named in line `slot` of the
+    /// label stack (its centre of mass and flag carry no label of their own).
     fn new_object(
         &self,
         rec: &RecordingStream,
         key: String,
         color: [u8; 3],
+        slot: usize,
     ) -> Result<SceneObject, RerunError> {
         let truth = key == "truth";
-        let label = if truth {
+        let name = if truth {
             key.clone()
         } else {
             format!("{key} {}", self.shown.map_or("", EstimatorKind::name))
         };
-        let com = Points3D::update_fields()
-            .with_radii([0.04])
-            .with_colors([rgb(color)])
-            .with_labels([label.clone()]);
-        rec.log_static(format!("scene/object/{key}/com"), &com)?;
+        let dot = |c: [u8; 3], r: f32| {
+            Points3D::update_fields()
+                .with_radii([r])
+                .with_colors([rgb(c)])
+        };
+        let path = |leaf: &str| format!("scene/object/{key}/{leaf}");
+        rec.log_static(path("com"), &dot(color, 0.04))?;
         let e = Ellipsoids3D::update_fields()
             .with_colors([rgb(color)])
             .with_fill_mode(FillMode::MajorWireframe);
-        rec.log_static(format!("scene/object/{key}/inertia"), &e)?;
-        let flag = if truth {
-            None
+        rec.log_static(path("inertia"), &e)?;
+        rec.log_static(path("label"), &dot(color, 0.015).with_labels([name]))?;
+        let (flag, flag_label) = if truth {
+            (None, None)
         } else {
-            let path = format!("scene/object/{key}/not_physical");
-            let f = Points3D::update_fields()
-                .with_radii([0.12])
-                .with_colors([rgb(FLAG_COLOR)])
-                .with_labels([format!("{key}: NOT PHYSICAL")]);
-            rec.log_static(path.as_str(), &f)?;
-            Some(Track::new(path, Kind::Points))
+            rec.log_static(path("not_physical"), &dot(FLAG_COLOR, 0.12))?;
+            let text = format!("{key}: NOT PHYSICAL");
+            rec.log_static(
+                path("not_physical_label"),
+                &dot(FLAG_COLOR, 0.015).with_labels([text]),
+            )?;
+            (
+                Some(Track::new(path("not_physical"), Kind::Points)),
+                Some(Track::new(path("not_physical_label"), Kind::Points)),
+            )
         };
         Ok(SceneObject {
-            com: Track::new(format!("scene/object/{key}/com"), Kind::Points),
-            inertia: Track::new(format!("scene/object/{key}/inertia"), Kind::Ellipsoid),
+            com: Track::new(path("com"), Kind::Points),
+            inertia: Track::new(path("inertia"), Kind::Ellipsoid),
+            label: Track::new(path("label"), Kind::Points),
             flag,
+            flag_label,
+            slot,
             key,
         })
     }
 
-    /// Fixes the arrow scales from the frames buffered so far and labels the arrows.
+    /// Fixes the arrow scales from the frames buffered so far and labels the arrows (in the
+    /// stack below the grasp point: the contact and wrist forces start at nearly the same
+    /// point and pull opposite ways, so labels on the arrows sat on each other).
     fn fix_scales(&mut self, rec: &RecordingStream) -> Result<(), RerunError> {
         let size = self.size.unwrap_or(1.0);
         let mut largest = [0.0f64; 2];
@@ -351,9 +431,13 @@ impl Scene {
             };
             let arrows = Arrows3D::update_fields()
                 .with_colors([rgb(c)])
-                .with_radii([0.015])
-                .with_labels([format!("{what}, {text}")]);
+                .with_radii([0.015]);
             rec.log_static(path, &arrows)?;
+            let label = Points3D::update_fields()
+                .with_radii([0.015])
+                .with_colors([rgb(c)])
+                .with_labels([format!("{what}, {text}")]);
+            rec.log_static(format!("{path}_label"), &label)?;
         }
         self.per_metre = Some(per);
         Ok(())
@@ -374,10 +458,17 @@ impl Scene {
             }
             t.flush(rec)?;
         }
+        self.base_label.flush(rec)?;
+        if self.per_metre.is_some() {
+            for t in &mut self.arrow_labels {
+                t.flush(rec)?;
+            }
+        }
         for o in &mut self.objects {
             o.com.flush(rec)?;
             o.inertia.flush(rec)?;
-            if let Some(f) = &mut o.flag {
+            o.label.flush(rec)?;
+            for f in [&mut o.flag, &mut o.flag_label].into_iter().flatten() {
                 f.flush(rec)?;
             }
         }
@@ -387,6 +478,9 @@ impl Scene {
     fn chain(&mut self, t: f64, k: &ChainKinematics) {
         let b0 = &k.bodies[0];
         self.chain[0].row(t, &[p3(&b0.com)], &[], Some(quat(&b0.rotation)));
+        let h = self.half.map(f64::from);
+        let corner = b0.com + b0.rotation * Vector3::new(h[0], -h[1], -h[2]);
+        self.base_label.row(t, &[p3(&corner)], &[], None);
         let mut strip = vec![p3(&b0.com)];
         for b in &k.bodies[1..] {
             strip.push(p3(&b.joint));
@@ -399,21 +493,31 @@ impl Scene {
         self.chain[3].row(t, &[p3(&k.object.joint)], &[], None);
     }
 
-    /// What does not move: sizes, colours, labels (static, logged with the first frame).
-    fn statics(&self, rec: &RecordingStream, model: &RobotModel) -> Result<(), RerunError> {
+    /// What does not move: sizes, colours, labels (static, logged with the first frame `k`;
+    /// joints that sit together in it share one label, [`joint_labels`]).
+    fn statics(
+        &self,
+        rec: &RecordingStream,
+        model: &RobotModel,
+        k: &ChainKinematics,
+    ) -> Result<(), RerunError> {
         // A wireframe, so the arm and the object in front of or behind it stay visible.
         let body = Boxes3D::update_fields()
             .with_half_sizes([self.half])
             .with_colors([Color::from_rgb(90, 90, 110)])
             .with_fill_mode(FillMode::MajorWireframe)
-            .with_radii([0.01])
-            .with_labels([model.base.name.as_str()]);
+            .with_radii([0.01]);
         rec.log_static("scene/spacecraft", &body)?;
+        let name = Points3D::update_fields()
+            .with_radii([0.02])
+            .with_colors([Color::from_rgb(90, 90, 110)])
+            .with_labels([model.base.name.as_str()]);
+        rec.log_static("scene/spacecraft_label", &name)?;
         let links = LineStrips3D::update_fields()
             .with_radii([0.04])
             .with_colors([Color::from_rgb(60, 60, 70)]);
         rec.log_static("scene/links", &links)?;
-        let names: Vec<&str> = model.links.iter().map(|l| l.joint_name.as_str()).collect();
+        let names = joint_labels(model, k, self.size.unwrap_or(1.0));
         rec.log_static(
             "scene/joints",
             &Points3D::update_fields()
@@ -437,19 +541,44 @@ impl Scene {
         self.chain[4].row(t, &[p3(&k.object.joint)], &[p3(&fc)], None);
         self.chain[5].row(t, &[p3(&last.joint)], &[p3(&fw)], None);
         self.chain[6].row(t, &[p3(&last.joint)], &[p3(&tw)], None);
+        let size = self.size.unwrap_or(1.0);
+        for (i, l) in self.arrow_labels.iter_mut().enumerate() {
+            l.row(t, &[label_at(k, size, i, false)], &[], None);
+        }
     }
 }
 
+/// The joints' labels in frame `k` on a robot of size `size` (m): a joint within 6 % of the
+/// size of an earlier one (a 7-dof arm's coincident shoulder axes, its wrist) adds its name
+/// to that one's label (`joint1, joint2`) and has none, so the names do not overlap.
+fn joint_labels(model: &RobotModel, k: &ChainKinematics, size: f64) -> Vec<String> {
+    let at: Vec<Vector3<f64>> = k.bodies[1..].iter().map(|b| b.joint).collect();
+    let mut labels: Vec<String> = vec![String::new(); at.len()];
+    for (i, l) in model.links.iter().enumerate().take(at.len()) {
+        let lead = (0..i).find(|&j| !labels[j].is_empty() && (at[j] - at[i]).norm() < 0.06 * size);
+        match lead {
+            Some(j) => labels[j] = format!("{}, {}", labels[j], l.joint_name),
+            None => labels[i] = l.joint_name.clone(),
+        }
+    }
+    labels
+}
+
 /// Eye position and look target for frame `k` (world frame, z up): the look target is
-/// the centre of the box around the spacecraft (half sizes `half`), the joints and the
-/// object; the eye looks at it from the -y side and above (direction (0.45, -1, 0.6)) at
+/// the centre of the box around the spacecraft (half sizes `half`), the joints, the
+/// object and its label stacks; the eye looks at it from the -y side and above (direction (0.45, -1, 0.6)) at
 /// 2.4 times the box's half diagonal, which keeps the box in a 55 degree field of view.
 pub fn camera(k: &ChainKinematics, half: [f32; 3]) -> ([f32; 3], [f32; 3]) {
     let c = k.bodies[0].com;
     let h = Vector3::new(f64::from(half[0]), f64::from(half[1]), f64::from(half[2]));
+    // The label stacks above and below the grasp point ([`label_at`], six lines up).
+    let size = robot_size(k, half);
+    let up = Vector3::z() * size;
     let points = k.bodies.iter().flat_map(|b| [b.joint, b.com]).chain([
         k.object.joint,
         k.object.com,
+        k.object.joint + up * 0.7,
+        k.object.joint - up * 0.45,
         c + h,
         c - h,
     ]);
@@ -487,12 +616,15 @@ fn robot_size(k: &ChainKinematics, half: [f32; 3]) -> f64 {
     (reach + h).max(0.5)
 }
 
-/// Centre of mass (point) and inertia ellipsoid of `p`, placed on the grasped object; when
-/// the inertia is not physical, an empty ellipsoid row and the flag at the centre of mass.
-fn object(t: f64, o: &mut SceneObject, k: &ChainKinematics, p: &Parameters) {
+/// Centre of mass (point) and inertia ellipsoid of `p`, placed on the grasped object, and
+/// its name in the label stack; when the inertia is not physical, an empty ellipsoid row,
+/// the flag at the centre of mass and the note in the stack (robot of size `size`, m).
+fn object(t: f64, o: &mut SceneObject, k: &ChainKinematics, p: &Parameters, size: f64) {
     let r_u = k.object.rotation;
     let com = k.object.joint + r_u * Vector3::from(p.com);
     o.com.row(t, &[p3(&com)], &[], None);
+    o.label
+        .row(t, &[label_at(k, size, o.slot, true)], &[], None);
     let ellipsoid = p
         .mass
         .and_then(|m| inertia_ellipsoid(m, &inertia_from_vector(&p.inertia.into())));
@@ -504,13 +636,14 @@ fn object(t: f64, o: &mut SceneObject, k: &ChainKinematics, p: &Parameters) {
         }
         None => o.inertia.row(t, &[], &[], None),
     }
+    let flagged = ellipsoid.is_none();
     if let Some(f) = &mut o.flag {
-        let pts: &[[f32; 3]] = if ellipsoid.is_some() {
-            &[]
-        } else {
-            &[p3(&com)]
-        };
+        let pts: &[[f32; 3]] = if flagged { &[p3(&com)] } else { &[] };
         f.row(t, pts, &[], None);
+    }
+    if let Some(f) = &mut o.flag_label {
+        let at = [label_at(k, size, o.slot + LABEL_SLOTS - 1, true)];
+        f.row(t, if flagged { &at } else { &[] }, &[], None);
     }
 }
 

@@ -106,6 +106,12 @@ pub struct RunReport {
     pub bias_compensation: Vec<RateNoiseCompensation>,
 }
 
+/// Row weights before the first windows have fixed them (docs/design.md section 9).
+const UNIT_WEIGHTS: [RowWeights; 2] = [RowWeights {
+    linear: 1.0,
+    angular: 1.0,
+}; 2];
+
 /// Windows before the identifiability check reports anything.
 const WARM_UP_WINDOWS: u64 = 20;
 
@@ -257,12 +263,7 @@ impl Identifier {
     }
 
     fn feed(&mut self, w: &Window, sink: &mut dyn Sink) {
-        let weights = self.weights.unwrap_or(
-            [RowWeights {
-                linear: 1.0,
-                angular: 1.0,
-            }; 2],
-        );
+        let weights = self.weights.unwrap_or(UNIT_WEIGHTS);
         let index = self.report.windows;
         self.report.windows += 1;
         // The weighted one-step rows of each method (index `Method as usize`), built once per
@@ -349,12 +350,7 @@ impl Identifier {
         let Some(x) = &mut self.simex else {
             return;
         };
-        let weights = self.weights.unwrap_or(
-            [RowWeights {
-                linear: 1.0,
-                angular: 1.0,
-            }; 2],
-        );
+        let weights = self.weights.unwrap_or(UNIT_WEIGHTS);
         for shift in x.finish(&weights) {
             for lane in self
                 .lanes

@@ -3,7 +3,7 @@
 
 use crate::common;
 
-use grapple_testkit::synthetic;
+use grapple_testkit_sink as synthetic;
 
 use grapple::batch::{BatchItem, BatchOptions, RunnerError, run_batch_with};
 use std::path::{Path, PathBuf};

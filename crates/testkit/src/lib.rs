@@ -2,12 +2,11 @@
 //! simulator straight into aligned samples (no file in between, for physics tests that
 //! must not depend on the I/O stack), the feed-and-summarise loop, error measures and the
 //! Python gate of the interop tests; with feature `mcap`, the official reader's chunk
-//! message counts; with feature `sink`, the synthetic run of the sink tests.
+//! message counts. The sink tests' synthetic run is `grapple-testkit-sink`, so that
+//! nothing here depends on a sink.
 
 #[cfg(feature = "mcap")]
 mod chunks;
-#[cfg(feature = "sink")]
-pub mod synthetic;
 
 #[cfg(feature = "mcap")]
 pub use chunks::messages_in_chunk;

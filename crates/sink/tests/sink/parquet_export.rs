@@ -2,7 +2,7 @@
 //! drop; a SIGKILLed exporter never leaves an incomplete file under a final name; a report of
 //! a simulated run.
 
-use grapple_testkit::synthetic;
+use grapple_testkit_sink as synthetic;
 
 use grapple_sink::parquet::{ParquetOptions, ParquetSink, TABLES};
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;

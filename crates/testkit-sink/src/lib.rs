@@ -1,4 +1,4 @@
-//! Synthetic rows for the sink tests: aligned samples, estimates that converge to the truth,
+//! Synthetic rows for the sink tests (the `grapple-testkit-sink` crate): aligned samples, estimates that converge to the truth,
 //! switching events, identifiability, a run report; no simulator, no CLI.
 
 use grapple_physics::estimate::EstimatorKind;

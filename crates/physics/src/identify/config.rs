@@ -4,7 +4,7 @@
 use super::condition::HampelConfig;
 use super::integrate::Rule;
 use super::lane::{Form, RowWeights};
-use super::output::Method;
+use super::output::{MOMENTUM_PHYSICAL_UNSTATED, Method, OmittedLane};
 use super::regressor::{ContactFrame, Window};
 use super::sensitivity::SpacecraftUncertainty;
 use super::simex::BiasCompensation;
@@ -22,7 +22,8 @@ pub enum Preset {
     Paper,
     /// grapple's default: Hampel spike rejection, Savitzky-Golay smoothing of the base
     /// channels, the object-frame contact form, Simpson, 0.2 s windows sliding by 2 samples, the
-    /// one-step form; LS, RLS and physically consistent LS.
+    /// one-step form; LS, RLS and physically consistent LS (the momentum method's only with
+    /// a stated spacecraft-model uncertainty, [`IdentifyConfig::omitted_lanes`]).
     Grapple,
 }
 
@@ -41,6 +42,19 @@ impl Preset {
     /// Parses `paper` or `grapple`.
     pub fn from_name(s: &str) -> Option<Self> {
         Self::ALL.into_iter().find(|p| p.name() == s)
+    }
+
+    /// The preset's estimators, before [`IdentifyConfig::lanes`] applies the default-lane
+    /// rule to them.
+    pub fn estimators(self) -> Vec<EstimatorKind> {
+        match self {
+            Self::Paper => vec![EstimatorKind::Rls, EstimatorKind::RlsApsa],
+            Self::Grapple => vec![
+                EstimatorKind::Ls,
+                EstimatorKind::Rls,
+                EstimatorKind::PhysicalLs,
+            ],
+        }
     }
 }
 
@@ -66,7 +80,10 @@ pub struct ConfigFile {
     pub contact_frame: Option<ContactFrame>,
     /// Methods to run.
     pub methods: Option<Vec<Method>>,
-    /// Estimators to run (`ls`, `rls`, `apsa`, `rls-apsa`, `tls`, `rtls`).
+    /// Estimators to run (`ls`, `rls`, `apsa`, `rls-apsa`, `tls`, `rtls`, `ls-physical`) on
+    /// every method, as listed; absent: the preset's, with the momentum method's
+    /// `ls-physical` only when `[spacecraft_uncertainty]` is stated
+    /// ([`IdentifyConfig::omitted_lanes`]).
     pub estimators: Option<Vec<EstimatorKind>>,
     /// Hampel filter: `false` to disable, or a table.
     pub hampel: Option<HampelFile>,
@@ -195,8 +212,12 @@ pub struct IdentifyConfig {
     pub form: Form,
     /// Methods run side by side.
     pub methods: Vec<Method>,
-    /// Estimators run on every method.
+    /// Estimators run on every method, less the lanes [`Self::omitted_lanes`] leaves out
+    /// of a preset's list ([`Self::lanes`]).
     pub estimators: Vec<EstimatorKind>,
+    /// Whether `estimators` was stated (config key `estimators`, [`Self::set_estimators`])
+    /// rather than taken from the preset: a stated list runs on every method as it is.
+    pub estimators_stated: bool,
     /// Windows used to fix the one-step row weights before estimation starts.
     pub weight_windows: usize,
     /// Summary span, s.
@@ -232,7 +253,8 @@ impl IdentifyConfig {
                 smooth: None,
                 form: Form::TwoStep,
                 methods: vec![Method::Contact, Method::Momentum],
-                estimators: vec![EstimatorKind::Rls, EstimatorKind::RlsApsa],
+                estimators: p.estimators(),
+                estimators_stated: false,
                 weight_windows: 1,
                 summary_span: 10.0,
                 condition_threshold: 1e8,
@@ -252,11 +274,8 @@ impl IdentifyConfig {
                 smooth: Some(SmoothConfig::default()),
                 form: Form::OneStep,
                 methods: vec![Method::Contact, Method::Momentum],
-                estimators: vec![
-                    EstimatorKind::Ls,
-                    EstimatorKind::Rls,
-                    EstimatorKind::PhysicalLs,
-                ],
+                estimators: p.estimators(),
+                estimators_stated: false,
                 weight_windows: 10,
                 summary_span: 10.0,
                 condition_threshold: 1e8,
@@ -282,8 +301,12 @@ impl IdentifyConfig {
         let tuning = toml::Value::try_from(&self.tuning)
             .ok()
             .and_then(|v| v.as_table().cloned());
+        // Default estimators are written as the preset they come from (every other key is
+        // written in full), so that reading the text back applies the default-lane rule
+        // again; a stated list is written as stated.
+        let default_of = self.default_estimators_of();
         let file = ConfigFile {
-            preset: Some("grapple".into()),
+            preset: Some(default_of.unwrap_or(Preset::Grapple).name().into()),
             dt: Some(self.window.dt),
             stride: match self.window.stride {
                 Stride::Samples(n) => Some(n),
@@ -298,7 +321,10 @@ impl IdentifyConfig {
             form: Some(self.form),
             contact_frame: Some(self.window.contact_frame),
             methods: Some(self.methods.clone()),
-            estimators: Some(self.estimators.clone()),
+            estimators: match default_of {
+                Some(_) => None,
+                None => Some(self.estimators.clone()),
+            },
             hampel: Some(hampel),
             summary_span: Some(self.summary_span),
             smooth_half_width: match self.smooth.map(|s| s.half_width) {
@@ -365,7 +391,9 @@ impl IdentifyConfig {
         c.form = f.form.unwrap_or(c.form);
         c.window.contact_frame = f.contact_frame.unwrap_or(c.window.contact_frame);
         c.methods = f.methods.unwrap_or(c.methods);
-        c.estimators = f.estimators.unwrap_or(c.estimators);
+        if let Some(e) = f.estimators {
+            c.set_estimators(e);
+        }
         c.summary_span = f.summary_span.unwrap_or(c.summary_span);
         c.condition_threshold = f.condition_threshold.unwrap_or(c.condition_threshold);
         c.batch_s = f.batch_s.unwrap_or(c.batch_s);
@@ -393,6 +421,69 @@ impl IdentifyConfig {
         }
         c.validate()?;
         Ok(c)
+    }
+
+    /// States the estimators: they run on every method as listed, whatever the
+    /// spacecraft-model statement (explicit beats default, [`Self::omitted_lanes`]).
+    pub fn set_estimators(&mut self, estimators: Vec<EstimatorKind>) {
+        self.estimators = estimators;
+        self.estimators_stated = true;
+    }
+
+    /// The preset whose list `estimators` is, when it was not stated: the default lanes
+    /// (a list no preset has was set by hand, and counts as stated).
+    fn default_estimators_of(&self) -> Option<Preset> {
+        if self.estimators_stated {
+            return None;
+        }
+        Preset::ALL
+            .into_iter()
+            .find(|p| p.estimators() == self.estimators)
+    }
+
+    /// The lanes of the default estimators that the run leaves out, and why
+    /// (docs/design.md section 14, "Physically consistent LS"): with the estimators taken
+    /// from a preset and no `[spacecraft_uncertainty]` stated, the momentum method's
+    /// `ls-physical` lane. The momentum fit is then biased by the spacecraft model's error,
+    /// and projecting a biased fit onto the physical set moves it further from the truth:
+    /// on 100 `paper-3dof` seeds with drawn 5 % spacecraft-model errors the lane ended
+    /// further from the truth than momentum LS by more than LS's own half-width in 13 to 49
+    /// of 100 runs (by parameter), and in none of them with that 5 % stated. The contact
+    /// method keeps its lane; a stated estimator list (config `estimators`,
+    /// [`Self::set_estimators`]) runs on every method as it is.
+    pub fn omitted_lanes(&self) -> Vec<OmittedLane> {
+        let omit = self.default_estimators_of().is_some()
+            && self.spacecraft_uncertainty.is_none()
+            && self.methods.contains(&Method::Momentum)
+            && self.estimators.contains(&EstimatorKind::PhysicalLs);
+        if !omit {
+            return Vec::new();
+        }
+        vec![OmittedLane {
+            method: Method::Momentum,
+            estimator: EstimatorKind::PhysicalLs,
+            reason: MOMENTUM_PHYSICAL_UNSTATED,
+        }]
+    }
+
+    /// The lanes (method x estimator) the run has, in configuration order: every method
+    /// with every estimator, less [`Self::omitted_lanes`] (docs/design.md section 14).
+    pub fn lanes(&self) -> Vec<(Method, EstimatorKind)> {
+        let omitted = self.omitted_lanes();
+        self.methods
+            .iter()
+            .flat_map(|&m| self.estimators.iter().map(move |&e| (m, e)))
+            .filter(|&(m, e)| !omitted.iter().any(|o| o.method == m && o.estimator == e))
+            .collect()
+    }
+
+    /// The estimators `method` runs ([`Self::lanes`]), in configuration order.
+    pub fn estimators_of(&self, method: Method) -> Vec<EstimatorKind> {
+        self.lanes()
+            .into_iter()
+            .filter(|(m, _)| *m == method)
+            .map(|(_, e)| e)
+            .collect()
     }
 
     /// Checks every value the pipeline divides by, sizes buffers with or loops over; the

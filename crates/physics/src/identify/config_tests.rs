@@ -218,3 +218,77 @@ fn bias_compensation_reads_round_trips_and_names_bad_values() {
     );
     assert!(error("[bias_compensation]\ncopies = 3\n").contains("copies"));
 }
+
+fn momentum_and_contact(c: &IdentifyConfig) -> (Vec<EstimatorKind>, Vec<EstimatorKind>) {
+    (
+        c.estimators_of(Method::Momentum),
+        c.estimators_of(Method::Contact),
+    )
+}
+
+/// The default-lane rule (docs/design.md section 14): the grapple preset's momentum method
+/// runs `ls-physical` only with `[spacecraft_uncertainty]` stated, the contact method
+/// always; a stated estimator list runs on both methods as it is.
+#[test]
+fn momentum_ls_physical_is_a_default_lane_only_with_a_stated_spacecraft_uncertainty() {
+    use EstimatorKind::{Ls, PhysicalLs, Rls};
+    let stated = "[spacecraft_uncertainty]\nmass = 0.05\ncentroid = 0.0289\n";
+    let explicit = "estimators = [\"ls\", \"rls\", \"ls-physical\"]\n";
+    // No statement, the preset's estimators: the momentum lane is left out, and said so.
+    for c in [IdentifyConfig::preset(Preset::Grapple), parse("")] {
+        assert_eq!(
+            momentum_and_contact(&c),
+            (vec![Ls, Rls], vec![Ls, Rls, PhysicalLs])
+        );
+        let omitted = c.omitted_lanes();
+        assert_eq!(omitted.len(), 1);
+        assert_eq!(
+            (omitted[0].method, omitted[0].estimator),
+            (Method::Momentum, PhysicalLs)
+        );
+        assert_eq!(
+            omitted[0].describe(),
+            "momentum ls-physical: not run (no [spacecraft_uncertainty] stated; a physical \
+             projection of a biased fit moves it further from the truth, docs/design.md \
+             section 14)"
+        );
+        assert_eq!(c.lanes().len(), 5);
+    }
+    // Stated: both methods run it.
+    let c = parse(stated);
+    assert_eq!(
+        momentum_and_contact(&c),
+        (vec![Ls, Rls, PhysicalLs], vec![Ls, Rls, PhysicalLs])
+    );
+    assert!(c.omitted_lanes().is_empty());
+    // An explicit list, even the preset's own, beats the default: both methods run it.
+    for c in [parse(explicit), {
+        let mut c = IdentifyConfig::preset(Preset::Grapple);
+        c.set_estimators(vec![Ls, Rls, PhysicalLs]);
+        c
+    }] {
+        assert!(c.estimators_stated);
+        assert_eq!(
+            momentum_and_contact(&c),
+            (vec![Ls, Rls, PhysicalLs], vec![Ls, Rls, PhysicalLs])
+        );
+        assert!(c.omitted_lanes().is_empty());
+    }
+    // A list that is no preset's was set by hand: it runs as it is.
+    let mut c = IdentifyConfig::preset(Preset::Grapple);
+    c.estimators = vec![PhysicalLs, Ls];
+    assert_eq!(c.estimators_of(Method::Momentum), vec![PhysicalLs, Ls]);
+    // The paper preset has no physical lane to leave out.
+    assert!(
+        IdentifyConfig::preset(Preset::Paper)
+            .omitted_lanes()
+            .is_empty()
+    );
+    // Written out and read back, each keeps its lanes: default lanes stay default.
+    for text in ["", stated, explicit, "preset = \"paper\"\n"] {
+        let c = parse(text);
+        let back = parse(&c.to_toml());
+        assert_eq!(back, c, "{text}");
+        assert_eq!(back.lanes(), c.lanes(), "{text}");
+    }
+}

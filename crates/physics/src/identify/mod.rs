@@ -19,8 +19,8 @@ pub mod windows;
 pub use config::{IdentifyConfig, Preset};
 pub use lane::{Form, Lane, RowWeights};
 pub use output::{
-    EstimateRow, EventRow, IdentifiabilityRow, Method, Parameters, Physical, RANDOM_ERROR_ONLY,
-    SummaryRow, WITH_SPACECRAFT_MODEL,
+    EstimateRow, EventRow, IdentifiabilityRow, MOMENTUM_PHYSICAL_UNSTATED, Method, OmittedLane,
+    Parameters, Physical, RANDOM_ERROR_ONLY, SummaryRow, WITH_SPACECRAFT_MODEL,
 };
 pub use sensitivity::{ModelSensitivity, SpacecraftUncertainty};
 pub use simex::{BiasCompensation, RateNoiseCompensation};
@@ -100,6 +100,10 @@ pub struct RunReport {
     /// uncertainty (config `[spacecraft_uncertainty]`); empty when none is stated.
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub spacecraft_model: Vec<ModelSensitivity>,
+    /// The lanes the configuration's estimators name but the run leaves out, and why
+    /// ([`IdentifyConfig::omitted_lanes`]); empty when every method runs every estimator.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub omitted_lanes: Vec<OmittedLane>,
     /// Per compensated method, the base-rate noise's bias removed from every lane's summary
     /// (config `[bias_compensation]`, docs/design.md section 14); empty when off.
     #[serde(skip_serializing_if = "Vec::is_empty")]
@@ -146,16 +150,17 @@ impl Identifier {
     /// A pipeline for the analysis `model` (used by the momentum method's inertias and by
     /// both methods' kinematics).
     pub fn new(model: RobotModel, config: IdentifyConfig) -> Self {
-        let mut lanes = Vec::new();
-        for &m in &config.methods {
-            for &e in &config.estimators {
-                let spans = lane::Spans {
-                    batch_s: config.batch_s,
-                    summary_s: config.summary_span,
-                };
-                lanes.push(Lane::new(m, e, config.form, &config.tuning, spans));
-            }
-        }
+        let spans = lane::Spans {
+            batch_s: config.batch_s,
+            summary_s: config.summary_span,
+        };
+        // Every method with every estimator, less the default lanes the configuration
+        // leaves out (docs/design.md section 14).
+        let lanes: Vec<Lane> = config
+            .lanes()
+            .into_iter()
+            .map(|(m, e)| Lane::new(m, e, config.form, &config.tuning, spans))
+            .collect();
         let trackers = config
             .methods
             .iter()
@@ -196,6 +201,10 @@ impl Identifier {
                 },
             )
         });
+        let report = RunReport {
+            omitted_lanes: config.omitted_lanes(),
+            ..RunReport::default()
+        };
         Self {
             conditioner: config.hampel.map(Conditioner::new),
             upstream: None,
@@ -205,7 +214,7 @@ impl Identifier {
             trackers,
             pending: Vec::new(),
             weights: None,
-            report: RunReport::default(),
+            report,
             last: vec![None; n],
             sensitivity,
             simex,

@@ -46,6 +46,36 @@ pub fn ci95_covers_of(text: &str) -> Option<&'static str> {
         .find(|c| *c == text)
 }
 
+/// Why the default lanes leave out the momentum method's `ls-physical` lane when the
+/// configuration states no spacecraft-model uncertainty ([`OmittedLane::reason`];
+/// docs/design.md section 14).
+pub const MOMENTUM_PHYSICAL_UNSTATED: &str = "no [spacecraft_uncertainty] stated; a physical projection of a biased fit moves it further from the truth, docs/design.md section 14";
+
+/// A lane (method x estimator) the configuration's estimators name but the run leaves
+/// out, and why ([`super::IdentifyConfig::omitted_lanes`]): every output says so where the
+/// lane would be (terminal, `identify --json`'s `omitted_lanes`, report, Parquet metadata).
+#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
+pub struct OmittedLane {
+    /// Method.
+    pub method: Method,
+    /// Estimator (`ls-physical` spelled as everywhere else).
+    pub estimator: EstimatorKind,
+    /// Why it is not run.
+    pub reason: &'static str,
+}
+
+impl OmittedLane {
+    /// One line: `momentum ls-physical: not run (REASON)`.
+    pub fn describe(&self) -> String {
+        format!(
+            "{} {}: not run ({})",
+            self.method.name(),
+            self.estimator.name(),
+            self.reason
+        )
+    }
+}
+
 /// Names of the ten parameters in output order.
 pub const PARAMETER_NAMES: [&str; 10] = [
     "m", "ax", "ay", "az", "Ixx", "Ixy", "Ixz", "Iyy", "Iyz", "Izz",

@@ -4,7 +4,8 @@
 
 use grapple_physics::estimate::EstimatorKind;
 use grapple_physics::identify::{
-    IdentifyConfig, Method, Physical, Preset as IdPreset, RANDOM_ERROR_ONLY,
+    IdentifyConfig, MOMENTUM_PHYSICAL_UNSTATED, Method, Physical, Preset as IdPreset,
+    RANDOM_ERROR_ONLY, SpacecraftUncertainty,
 };
 use grapple_physics::model::{ScenarioPreset, preset};
 use grapple_physics::sim::noise::NoiseLevel;
@@ -26,7 +27,7 @@ fn physical_lane_is_exact_and_physical_on_noise_free_data() {
         let mut cfg = IdentifyConfig::preset(IdPreset::Grapple);
         cfg.hampel = None;
         cfg.smooth = None;
-        cfg.estimators = vec![EstimatorKind::PhysicalLs, EstimatorKind::Ls];
+        cfg.set_estimators(vec![EstimatorKind::PhysicalLs, EstimatorKind::Ls]);
         let mut rows = grapple_testkit::Rows::default();
         let out = grapple_testkit::identify(&truth, cfg, samples, &mut rows);
         let ip = grapple_testkit::object_truth(&truth);
@@ -138,7 +139,7 @@ fn no_physical_lane_is_frozen_while_its_ls_moves_nor_further_from_the_truth() {
     let errors = sc.errors_applied().expect("the preset's model errors");
     let analysis = analysis_model(&truth, &errors);
     let mut cfg = IdentifyConfig::preset(IdPreset::Grapple);
-    cfg.estimators = vec![EstimatorKind::PhysicalLs, EstimatorKind::Ls];
+    cfg.set_estimators(vec![EstimatorKind::PhysicalLs, EstimatorKind::Ls]);
     // Four batches in 12 s, so that the summary has intervals.
     cfg.batch_s = 3.0;
     let mut rows = grapple_testkit::Rows::default();
@@ -198,5 +199,65 @@ fn no_physical_lane_is_frozen_while_its_ls_moves_nor_further_from_the_truth() {
             p.mean,
             l.mean
         );
+    }
+}
+
+/// The default-lane rule on a run (docs/design.md section 14): with the grapple preset and
+/// no `[spacecraft_uncertainty]`, the momentum method has no `ls-physical` lane (no row, no
+/// summary, and the report says why) while the contact method has one; with the
+/// uncertainty stated, or the estimators listed explicitly, the momentum method has it.
+#[test]
+fn momentum_ls_physical_runs_by_default_only_with_a_stated_spacecraft_uncertainty() {
+    let truth = preset(ScenarioPreset::Paper3Dof);
+    let mut sc = Scenario::preset(ScenarioPreset::Paper3Dof);
+    sc.noise = NoiseLevel::None;
+    sc.duration = 2.0;
+    let samples = grapple_testkit::aligned_samples(&sc, &truth, false);
+    let run = |cfg: IdentifyConfig| {
+        let mut rows = grapple_testkit::Rows::default();
+        let out = grapple_testkit::identify(&truth, cfg, samples.clone(), &mut rows);
+        let has = |m: Method| {
+            let rows = rows
+                .estimates
+                .iter()
+                .any(|r| r.method == m && r.estimator == EstimatorKind::PhysicalLs);
+            let summary = out
+                .summary
+                .iter()
+                .any(|r| r.method == m && r.estimator == EstimatorKind::PhysicalLs);
+            assert_eq!(rows, summary, "{m:?}");
+            rows
+        };
+        (has(Method::Momentum), has(Method::Contact), out.report)
+    };
+    let (momentum, contact, report) = run(IdentifyConfig::preset(IdPreset::Grapple));
+    assert!(
+        !momentum && contact,
+        "momentum {momentum}, contact {contact}"
+    );
+    assert_eq!(report.omitted_lanes.len(), 1);
+    let o = &report.omitted_lanes[0];
+    assert_eq!(
+        (o.method, o.estimator, o.reason),
+        (
+            Method::Momentum,
+            EstimatorKind::PhysicalLs,
+            MOMENTUM_PHYSICAL_UNSTATED
+        )
+    );
+    let mut stated = IdentifyConfig::preset(IdPreset::Grapple);
+    stated.spacecraft_uncertainty = Some(SpacecraftUncertainty {
+        mass: 0.05,
+        ..Default::default()
+    });
+    let mut explicit = IdentifyConfig::preset(IdPreset::Grapple);
+    explicit.set_estimators(explicit.estimators.clone());
+    for (name, cfg) in [("stated", stated), ("explicit", explicit)] {
+        let (momentum, contact, report) = run(cfg);
+        assert!(
+            momentum && contact,
+            "{name}: momentum {momentum}, contact {contact}"
+        );
+        assert!(report.omitted_lanes.is_empty(), "{name}");
     }
 }

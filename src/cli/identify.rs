@@ -177,11 +177,17 @@ fn json(o: &Outcome) -> serde_json::Value {
     if !report.bias_compensation.is_empty() {
         doc["bias_compensation"] = serde_json::json!(report.bias_compensation);
     }
+    // The lanes of the configuration's estimators left out, and why (docs/design.md
+    // section 14): only when there are any.
+    if !report.omitted_lanes.is_empty() {
+        doc["omitted_lanes"] = serde_json::json!(report.omitted_lanes);
+    }
     doc
 }
 
-/// The text of `grapple identify`: a head line, Table 6, one line per topic field with
-/// rejected samples, and the ill-conditioned stretches.
+/// The text of `grapple identify`: a head line, Table 6, a line per lane left out (and
+/// why), one line per topic field with rejected samples, and the ill-conditioned
+/// stretches.
 fn table(o: &Outcome) -> String {
     let report = &o.report;
     let mut out = format!(
@@ -192,6 +198,9 @@ fn table(o: &Outcome) -> String {
         o.config.summary_span
     );
     out += &render_table(&o.summary);
+    for l in &report.omitted_lanes {
+        out += &format!("{}\n", l.describe());
+    }
     for c in &report.bias_compensation {
         out += &format!("{}\n", c.describe());
     }

@@ -10,7 +10,7 @@ pub mod report;
 pub mod verdicts;
 
 use grapple_physics::estimate::EstimatorKind;
-use grapple_physics::identify::{Method, RunReport, SummaryRow};
+use grapple_physics::identify::{Method, OmittedLane, RunReport, SummaryRow};
 use grapple_physics::model::RobotModel;
 use grapple_physics::telemetry::InertialParameters;
 use std::collections::BTreeMap;
@@ -37,6 +37,10 @@ pub struct RunInfo {
     pub methods: Vec<Method>,
     /// Estimators run, in configuration order.
     pub estimators: Vec<EstimatorKind>,
+    /// The lanes of those estimators the run leaves out, and why
+    /// (`IdentifyConfig::omitted_lanes`: the momentum method's `ls-physical` without a
+    /// stated spacecraft-model uncertainty, docs/design.md section 14).
+    pub omitted_lanes: Vec<OmittedLane>,
 }
 
 impl RunInfo {
@@ -61,6 +65,7 @@ impl RunInfo {
             config_toml: cfg.to_toml(),
             methods: cfg.methods.clone(),
             estimators: cfg.estimators.clone(),
+            omitted_lanes: cfg.omitted_lanes(),
         }
     }
 

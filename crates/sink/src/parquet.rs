@@ -100,7 +100,9 @@ pub const TABLES: [&str; 9] = [
 /// The file key-value metadata of a run: `grapple.recording`, `grapple.recording_path`,
 /// `grapple.scenario` (JSON object), `grapple.config`, `grapple.config_toml` (the
 /// effective configuration), `grapple.methods`,
-/// `grapple.estimators`, `grapple.truth` (JSON, when known), `grapple.version`.
+/// `grapple.estimators`, `grapple.omitted_lanes` (JSON, when a lane of those is left out:
+/// `[{"method", "estimator", "reason"}]`), `grapple.truth` (JSON, when known),
+/// `grapple.version`.
 pub fn file_metadata(info: &RunInfo) -> Vec<(String, String)> {
     let mut md = vec![
         ("grapple.recording".to_string(), info.recording.clone()),
@@ -124,6 +126,12 @@ pub fn file_metadata(info: &RunInfo) -> Vec<(String, String)> {
             env!("CARGO_PKG_VERSION").to_string(),
         ),
     ];
+    if !info.omitted_lanes.is_empty() {
+        md.push((
+            "grapple.omitted_lanes".to_string(),
+            serde_json::to_string(&info.omitted_lanes).unwrap_or_default(),
+        ));
+    }
     if let Some(t) = &info.truth {
         let p = grapple_physics::identify::Parameters::from_truth(t).values();
         let obj: serde_json::Map<String, serde_json::Value> =

@@ -172,8 +172,8 @@ fn rejections_markdown(results: &RunResults) -> String {
     s
 }
 
-/// The head of a run's summary: title, recording, configuration, methods and estimators,
-/// and the scenario's one-line entries (multi-line or machine-readable entries, the full
+/// The head of a run's summary: title, recording, configuration, methods and estimators
+/// (with a line per lane left out, and why), and the scenario's one-line entries (multi-line or machine-readable entries, the full
 /// JSON and the true model's TOML, stay in the recording's and the Parquet metadata).
 /// Also the viewer's `summary` document while the run is going.
 pub fn header_markdown(info: &RunInfo) -> String {
@@ -186,6 +186,9 @@ pub fn header_markdown(info: &RunInfo) -> String {
         info.method_names().join(", "),
         info.estimator_names().join(", ")
     );
+    for o in &info.omitted_lanes {
+        let _ = writeln!(s, "- {}", o.describe());
+    }
     for (k, v) in info
         .scenario
         .iter()

@@ -223,6 +223,7 @@ pub fn report(windows: u64) -> RunReport {
         uncertainty: Vec::new(),
         spacecraft_model: Vec::new(),
         bias_compensation: Vec::new(),
+        omitted_lanes: Vec::new(),
     }
 }
 

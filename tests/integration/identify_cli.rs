@@ -39,12 +39,28 @@ fn json_is_the_librarys_outcome() {
         assert_eq!(j["estimator"], r.estimator.name());
         assert_eq!(j["method"], r.method.name());
     }
-    assert!(
+    // The default lanes (docs/design.md section 14): `ls-physical` for the contact method;
+    // the momentum method's is left out with no `[spacecraft_uncertainty]` stated, and the
+    // JSON names it and says why.
+    let physical = |m: &str| {
         v["summary"]
             .as_array()
             .unwrap()
             .iter()
-            .any(|j| j["estimator"] == "ls-physical")
+            .any(|j| j["method"] == m && j["estimator"] == "ls-physical")
+    };
+    assert!(physical("contact") && !physical("momentum"));
+    assert_eq!(
+        v["omitted_lanes"],
+        serde_json::to_value(&o.report.omitted_lanes).unwrap()
+    );
+    assert_eq!(
+        v["omitted_lanes"],
+        serde_json::json!([{
+            "method": "momentum",
+            "estimator": "ls-physical",
+            "reason": grapple::identify::MOMENTUM_PHYSICAL_UNSTATED,
+        }])
     );
     // Beside every momentum interval, what it covers (docs/design.md section 14).
     for j in v["summary"].as_array().unwrap() {
@@ -193,6 +209,13 @@ fn a_stated_spacecraft_uncertainty_covers_the_model_error_in_every_output() {
         ],
     );
     assert!(plain.get("spacecraft_model").is_none());
+    // Stated, the momentum method runs `ls-physical` too (docs/design.md section 14).
+    assert!(
+        plain["omitted_lanes"].is_array(),
+        "{}",
+        plain["omitted_lanes"]
+    );
+    assert!(stated.get("omitted_lanes").is_none());
     let moves: Vec<&str> = stated["spacecraft_model"][0]["shifts"]
         .as_array()
         .unwrap()
@@ -212,7 +235,25 @@ fn a_stated_spacecraft_uncertainty_covers_the_model_error_in_every_output() {
     assert!(error > 5.0, "the recording's model error: {p}");
     assert!(error > p["ci95"].as_f64().unwrap(), "{p}");
     assert!(error <= s["ci95"].as_f64().unwrap(), "{s}");
-    for (a, b) in rows(&plain).iter().zip(&rows(&stated)) {
+    let momentum_physical = |v: &Value| {
+        rows(v)
+            .iter()
+            .filter(|r| r["method"] == "momentum" && r["estimator"] == "ls-physical")
+            .count()
+    };
+    assert_eq!(
+        (momentum_physical(&plain), momentum_physical(&stated)),
+        (0, 10)
+    );
+    for a in &rows(&plain) {
+        let b = rows(&stated)
+            .into_iter()
+            .find(|b| {
+                ["method", "estimator", "parameter"]
+                    .iter()
+                    .all(|k| a[k] == b[k])
+            })
+            .unwrap();
         assert_eq!(a["mean"], b["mean"]);
         if b["ci95"].is_number() {
             assert_eq!(
@@ -271,4 +312,66 @@ fn a_stated_spacecraft_uncertainty_covers_the_model_error_in_every_output() {
         String::from_utf8_lossy(&out).trim_end(),
         "60 ['random error and the stated spacecraft-model uncertainty']"
     );
+}
+
+/// With the default lanes and no `[spacecraft_uncertainty]`, the momentum method's
+/// `ls-physical` lane is not run (docs/design.md section 14), and each output says so where
+/// the lane would be: a line under the terminal's Table 6, a line in the report's head, and
+/// the Parquet tables' `grapple.omitted_lanes` metadata. A config that lists the
+/// estimators runs the lane on both methods and says nothing.
+#[test]
+fn the_momentum_physical_lane_left_out_is_said_in_every_output() {
+    use parquet::file::reader::FileReader;
+    let rec = Path::new(env!("CARGO_MANIFEST_DIR")).join("recordings/paper-3dof.mcap");
+    let dir = tempfile::tempdir().unwrap();
+    let line = format!(
+        "momentum ls-physical: not run ({})",
+        grapple::identify::MOMENTUM_PHYSICAL_UNSTATED
+    );
+    let (parquet, report) = (dir.path().join("tables"), dir.path().join("report"));
+    let o = grapple(&[
+        "identify",
+        rec.to_str().unwrap(),
+        "--from",
+        "90",
+        "--parquet",
+        parquet.to_str().unwrap(),
+        "--report",
+        report.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(text.lines().any(|l| l == line), "{text}");
+    // No column of that lane: the name is only in the line that says why.
+    assert_eq!(text.matches("momentum ls-physical").count(), 1, "{text}");
+    assert!(text.contains("contact ls-physical"), "{text}");
+    let md = std::fs::read_to_string(report.join("summary.md")).unwrap();
+    assert!(md.lines().any(|l| l == format!("- {line}")), "{md}");
+    let table = parquet.join("summary.parquet");
+    let f = parquet::file::reader::SerializedFileReader::new(std::fs::File::open(&table).unwrap())
+        .unwrap();
+    let kv = f.metadata().file_metadata().key_value_metadata().unwrap();
+    let omitted = kv
+        .iter()
+        .find(|k| k.key == "grapple.omitted_lanes")
+        .and_then(|k| k.value.clone())
+        .expect("grapple.omitted_lanes");
+    let omitted: Value = serde_json::from_str(&omitted).unwrap();
+    assert_eq!(omitted[0]["method"], "momentum");
+    assert_eq!(omitted[0]["estimator"], "ls-physical");
+    // Listed explicitly, the lane runs on both methods, and nothing says it is missing.
+    let cfg = dir.path().join("explicit.toml");
+    std::fs::write(&cfg, "estimators = [\"ls\", \"rls\", \"ls-physical\"]\n").unwrap();
+    let o = grapple(&[
+        "identify",
+        rec.to_str().unwrap(),
+        "--from",
+        "90",
+        "--config",
+        cfg.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(!text.contains("not run"), "{text}");
+    assert!(text.contains("momentum ls-physical"), "{text}");
 }

@@ -77,9 +77,11 @@ fn colours(png: &Path) -> usize {
 const MIN_LANE_PIXELS: usize = 300;
 
 /// What `viewer_screenshots.py` checks (`GRAPPLE_VIEWER_EXPECT`), from the demo report's
-/// header (`- methods: contact, momentum; estimators: ls, rls, ls-physical`, `- scenario
-/// duration: 100`): the recording's end, per method its lanes' colours, the pixel threshold,
-/// and the largest span of the contact error panel's y ticks, in %.
+/// header (`- methods: contact, momentum; estimators: ls, rls, ls-physical`, a line per lane
+/// left out, `- momentum ls-physical: not run (...)`, docs/design.md section 14, and
+/// `- scenario duration: 100`): the recording's end, per method the colours of the lanes
+/// it runs, the pixel threshold, and the largest span of the contact error panel's y
+/// ticks, in %.
 fn expectations(summary: &str) -> serde_json::Value {
     let field = |key: &str| {
         summary
@@ -90,7 +92,12 @@ fn expectations(summary: &str) -> serde_json::Value {
     let line = field("- methods:");
     let (methods, estimators) = line.split_once("; estimators:").unwrap();
     let list = |s: &str| -> Vec<String> { s.split(',').map(|x| x.trim().to_string()).collect() };
-    let (methods, n) = (list(methods), list(estimators).len());
+    let (methods, estimators) = (list(methods), list(estimators));
+    let omitted = |m: &str, e: &str| {
+        summary
+            .lines()
+            .any(|l| l.starts_with(&format!("- {m} {e}: not run")))
+    };
     let colors: serde_json::Map<String, serde_json::Value> = methods
         .iter()
         .map(|m| {
@@ -99,7 +106,12 @@ fn expectations(summary: &str) -> serde_json::Value {
             } else {
                 Method::Momentum
             };
-            let c: Vec<[u8; 3]> = (0..n).map(|k| lane_color(method, k)).collect();
+            let c: Vec<[u8; 3]> = estimators
+                .iter()
+                .enumerate()
+                .filter(|(_, e)| !omitted(m, e))
+                .map(|(k, _)| lane_color(method, k))
+                .collect();
             (m.clone(), serde_json::json!(c))
         })
         .collect();

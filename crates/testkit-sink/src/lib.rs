@@ -1,5 +1,6 @@
-//! Synthetic rows for the sink tests (the `grapple-testkit-sink` crate): aligned samples, estimates that converge to the truth,
-//! switching events, identifiability, a run report; no simulator, no CLI.
+//! Synthetic rows for the sink tests (the `grapple-testkit-sink` crate): aligned samples,
+//! estimates that converge to the truth, switching events, identifiability, a run report;
+//! no simulator, no CLI.
 
 use grapple_physics::estimate::EstimatorKind;
 use grapple_physics::estimate::{Solver, SwitchCriterion, SwitchEvent};

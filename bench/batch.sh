@@ -8,7 +8,7 @@ cd "$(dirname "$0")/.."
 N=${1:-20}
 DUR=${2:-20}
 cargo build --release --bin grapple >&2
-G=target/release/grapple
+G=${CARGO_TARGET_DIR:-target}/release/grapple
 W=$(mktemp -d)
 trap 'rm -rf "$W"' EXIT
 "$G" simulate --seeds "1..$N" --duration "$DUR" -o "$W/rec" --quiet

@@ -28,7 +28,7 @@ py=.venv/bin/python
 cargo build --release -p grapple -p grapple-bench --bin grapple --bin bare_read # as bench/rates.sh: one build of grapple
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
-cp target/release/grapple "$tmp/grapple" # the target directory is shared: measure a fixed copy
+cp "${CARGO_TARGET_DIR:-target}"/release/grapple "$tmp/grapple" # the target directory is shared: measure a fixed copy
 bin=$tmp/grapple
 
 now() { date +%s.%N; }

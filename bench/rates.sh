@@ -43,7 +43,7 @@ else
 fi
 # Private copies: the target directory is shared, and a rebuild during the run must not
 # change the binaries being measured.
-cp target/release/grapple "$dir/grapple"
+cp "${CARGO_TARGET_DIR:-target}"/release/grapple "$dir/grapple"
 cp "${CARGO_TARGET_DIR:-target}"/release/bare_read "$dir/bare_read"
 bin=$dir/grapple
 bare=$dir/bare_read

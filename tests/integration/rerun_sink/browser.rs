@@ -179,9 +179,19 @@ fn demo_recordings_load_in_the_web_viewer_with_every_plot_readable() {
             String::from_utf8_lossy(&out.stderr)
         );
         let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-        eprintln!("{name}: {v:#}");
-        assert_eq!(v["console_errors"], serde_json::json!([]), "{name}");
-        assert_eq!(v["failures"], serde_json::json!([]), "{name}");
+        // The whole result beside the screenshots; the log gets only what failed, so that
+        // a CI log cut to its ends still shows the reason.
+        std::fs::write(shots.join("result.json"), format!("{v:#}")).unwrap();
+        let failures = [&v["console_errors"], &v["failures"]];
+        assert!(
+            failures
+                .iter()
+                .all(|f| f.as_array().is_some_and(|a| a.is_empty())),
+            "{name}: console errors {}; failures {} (all measured: {})",
+            v["console_errors"],
+            v["failures"],
+            shots.join("result.json").display()
+        );
         for key in ["scene", "mass", "inertia_error", "residuals"] {
             let png = shots.join(format!("{key}.png"));
             let n = colours(&png);

@@ -69,7 +69,7 @@ print(f"  python pipeline (contact, two-step LS, 0.1 s windows): {t['python']:8.
 print(f"  grapple identify (default preset, table):              {t['identify']:8.3f} s  "
       f"python / grapple = {t['python'] / t['identify']:.1f}x")
 print(f"  grapple identify --parquet --report (full job):        {t['full']:8.3f} s  "
-      f"python / grapple = {t['python'] / t['full']:.1f}x   (target: at least 100x)")
+      f"python / grapple = {t['python'] / t['full']:.1f}x   (target: at least 10x)")
 print("\nestimates against the truth (centroid: |error vector| mm; principal inertias in %):")
 e = py["errors"]
 if e:

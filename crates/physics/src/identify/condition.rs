@@ -185,6 +185,8 @@ pub(crate) struct TrendCache {
     col: Vec<f64>,
     plan: GroupPlan,
     sorted: [Vec<f64>; 3],
+    /// Where the next window's residual median is expected (the last one computed).
+    guess: Option<MedianGuess>,
 }
 
 fn sorted_remove(v: &mut Vec<f64>, x: f64) {
@@ -282,6 +284,65 @@ fn trend_nodes(col: &[f64], mid: usize, scratch: &mut Vec<f64>) -> [(f64, f64); 
     }
 }
 
+/// Where the median of a component's detrended window is expected: the last median
+/// computed for it and a half-width around it (from its last scaled MAD). A guess only
+/// saves work; [`passes_without_median`] checks that the median lies in its bracket.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct MedianGuess {
+    median: f64,
+    half_width: f64,
+}
+
+/// Half-width of a [`MedianGuess`] in scaled MADs: the median of 31 normal samples moves
+/// by about a fifth of a standard deviation, and the narrower the bracket, the more
+/// samples its screen passes.
+const GUESS_HALF_WIDTH: f64 = 0.3;
+
+/// Whether the Hampel test of the sample whose detrended value is `r_mid` cannot flag it,
+/// decided from counts against the bracket `[a, b]` of `guess`, without the median `med`
+/// of the residuals `res` or their MAD (docs/design.md section 8). It returns `true` only
+/// when:
+/// * the bracket holds the median: fewer than half the residuals lie below `a` and fewer
+///   than half above `b` (the lower and upper middle order statistics are then in it);
+/// * so `d = |r_mid - med| <= D = max(|r_mid - a|, |r_mid - b|)`, and every residual
+///   within `y` of the median lies in `(a - y, b + y)`; when at most `(n - 1) / 2` do,
+///   the median of the deviations is at least `y`. With `y = max(D / threshold,
+///   2e-9 scale) / 1.4826`, the MAD then exceeds `1e-9 scale` and `d / MAD <= threshold`:
+///   the full test ([`hampel`]) would not flag the sample. The interval is widened by a
+///   relative `1e-9` (and `1e-12` on `y`) to cover rounding, which only makes the screen
+///   more cautious.
+fn passes_without_median(
+    res: &[f64],
+    r_mid: f64,
+    guess: MedianGuess,
+    threshold: f64,
+    scale: f64,
+) -> bool {
+    let n = res.len();
+    let (a, b) = (
+        guess.median - guess.half_width,
+        guess.median + guess.half_width,
+    );
+    let big_d = (r_mid - a).abs().max((r_mid - b).abs());
+    let y = (big_d / threshold).max(2e-9 * scale) / 1.4826 * (1.0 + 1e-12);
+    let slack = 1e-9 * (y + a.abs().max(b.abs()));
+    let (lo, hi) = (a - y - slack, b + y + slack);
+    if !(lo.is_finite() && hi.is_finite()) {
+        return false;
+    }
+    let (mut below, mut above, mut near, mut finite) = (0usize, 0usize, 0usize, 0usize);
+    for &r in res {
+        below += usize::from(r < a);
+        above += usize::from(r > b);
+        near += usize::from(r > lo && r < hi);
+        finite += usize::from(r.is_finite());
+    }
+    // Lower middle order statistic (index (n - 1) / 2) at least a; upper (n / 2) at most b.
+    let bracketed = below <= (n - 1) / 2 && above <= n - 1 - n / 2;
+    // Every residual finite: a NaN has no place in the counts' order.
+    finite == n && bracketed && near <= (n - 1) / 2
+}
+
 /// Hampel test of element `mid` of `series` (3 components each, evenly spaced), after
 /// removing a robust local parabola so that a steep but smooth signal is not mistaken for a
 /// spike: the replacement value and its score, or `None` if it is not an outlier.
@@ -313,34 +374,65 @@ fn hampel(
         res.clear();
         res.extend(col.iter().enumerate().map(|(j, x)| x - line(j)));
         let r_mid = res[mid];
-        let med = median(res);
-        for e in res.iter_mut() {
-            *e = (*e - med).abs();
-        }
-        let d = (r_mid - med).abs();
         let scale = col.iter().map(|x| x.abs()).fold(0.0, f64::max);
-        // Nearly every sample passes: decide that without the MAD's selection. The median
-        // of the deviations is at least `y` when at most (n - 1) / 2 of them fall below
-        // it; then the MAD exceeds 1e-9 scale and d / MAD <= threshold, so the full test
-        // below would not flag the sample either (the 1e-12 covers the rounding of y).
-        let y = (d / threshold).max(2e-9 * scale) / 1.4826 * (1.0 + 1e-12);
-        if res.iter().filter(|e| **e < y).count() <= (res.len() - 1) / 2 {
-            continue;
-        }
-        let mad = 1.4826 * median(res);
-        let score = if mad > 1e-9 * scale {
-            d / mad
-        } else if d > 1e-6 * scale {
-            f64::INFINITY
-        } else {
-            0.0
-        };
-        if score > threshold {
+        let guess = cache.as_deref_mut().map(|c| &mut c[k].guess);
+        if let Some((med, score)) = residual_outlier(res, r_mid, threshold, scale, guess) {
             out[k] = line(mid) + med;
             worst = worst.max(score);
         }
     }
     (worst > 0.0).then_some((out, worst.min(f64::MAX)))
+}
+
+/// The Hampel test of one detrended component (`res`, reordered; `r_mid` the tested
+/// sample's residual, `scale` the largest magnitude of the component in the window):
+/// `Some((median, score))` when the sample is an outlier. With a cache, `guess` is its
+/// [`MedianGuess`]: tried first ([`passes_without_median`]), and set to this window's
+/// median (and, when the MAD is computed, its half-width) otherwise.
+fn residual_outlier(
+    res: &mut [f64],
+    r_mid: f64,
+    threshold: f64,
+    scale: f64,
+    mut guess: Option<&mut Option<MedianGuess>>,
+) -> Option<(f64, f64)> {
+    let known = guess.as_deref().copied().flatten();
+    if known.is_some_and(|g| passes_without_median(res, r_mid, g, threshold, scale)) {
+        return None;
+    }
+    let med = median(res);
+    for e in res.iter_mut() {
+        *e = (*e - med).abs();
+    }
+    let d = (r_mid - med).abs();
+    // Nearly every sample passes: decide that without the MAD's selection. The median
+    // of the deviations is at least `y` when at most (n - 1) / 2 of them fall below
+    // it; then the MAD exceeds 1e-9 scale and d / MAD <= threshold, so the full test
+    // below would not flag the sample either (the 1e-12 covers the rounding of y). A
+    // cache without a guess yet goes on to the MAD, which the guess's half-width needs.
+    let y = (d / threshold).max(2e-9 * scale) / 1.4826 * (1.0 + 1e-12);
+    let first_guess = guess.as_deref().is_some_and(|g| g.is_none());
+    if !first_guess && res.iter().filter(|e| **e < y).count() <= (res.len() - 1) / 2 {
+        if let (Some(g), Some(known)) = (guess, known) {
+            *g = Some(MedianGuess { median: med, ..known });
+        }
+        return None;
+    }
+    let mad = 1.4826 * median(res);
+    if let Some(g) = guess.as_deref_mut() {
+        *g = Some(MedianGuess {
+            median: med,
+            half_width: GUESS_HALF_WIDTH * mad,
+        });
+    }
+    let score = if mad > 1e-9 * scale {
+        d / mad
+    } else if d > 1e-6 * scale {
+        f64::INFINITY
+    } else {
+        0.0
+    };
+    (score > threshold).then_some((med, score))
 }
 
 /// Which channels a [`Conditioner`] tests. Channels are independent (a window holds one

@@ -25,8 +25,15 @@
 //! its face of the boundary to the gap, and no parameterisation can hold the solve at a
 //! point that is not the minimum. When the unconstrained LS estimate is already a physical
 //! body it *is* the answer, returned unchanged (exact on noise-free data).
+//!
+//! From one window to the next the solution stays on the same face of the set (for the
+//! 3-DOF plate, `Sigma` of rank 2), so each window first tries the face step (`face.rs`):
+//! Newton's method on that face's optimality conditions from the previous solution,
+//! accepted only with a certificate that it is as close to the least cost as the barrier
+//! path's end. The barrier path is followed where it is not.
 
 mod barrier;
+mod face;
 
 use super::{BatchLs, Estimator, LsConfig, Solver, Update};
 use crate::model::{check_inertia, inertia_from_vector, inertia_to_vector};
@@ -186,7 +193,8 @@ fn with_held(theta: &Vec10, unconstrained: &Vec10, held: usize) -> Vec10 {
 
 /// Minimises the LS cost over physical bodies whose first `held_count` parameters are
 /// the LS estimate's (module docs). From the previous solution `warm` (its held
-/// parameters updated) the barrier path is taken up from [`WARM_BACK_OFF`] below the
+/// parameters updated) the face step is tried first (`face.rs`); where it is not
+/// certified, the barrier path is taken up from [`WARM_BACK_OFF`] below the
 /// weight the gap rule asks for there; when that path fails to centre, or there is no
 /// previous solution, it is followed from [`interior_start`] of the LS estimate.
 fn solve(n: &Mat10, r: &Vec10, unconstrained: &Vec10, warm: Option<Vec10>) -> Vec10 {
@@ -199,6 +207,9 @@ fn solve(n: &Mat10, r: &Vec10, unconstrained: &Vec10, warm: Option<Vec10>) -> Ve
         .map(|w| with_held(&w, unconstrained, held))
         .filter(|w| barrier::value(w).is_some());
     if let Some(previous) = warm {
+        if let Some(theta) = face::step(n, r, unconstrained, &previous, held) {
+            return theta;
+        }
         let t = barrier::NU / (REL_GAP * excess(n, r, unconstrained, &previous));
         if let Ok(theta) = follow_path(n, r, unconstrained, previous, t / WARM_BACK_OFF, held) {
             return theta;
@@ -351,6 +362,39 @@ mod tests {
             assert!((e[9] - 30.0).abs() < 0.5, "seed {seed}: Izz {}", e[9]);
         }
         assert!(outside >= 3, "only {outside} LS estimates were outside");
+    }
+
+    /// The face step from the previous window's solution reaches the barrier path's own
+    /// answer: on plate data whose LS estimate is outside, the certified face point and the
+    /// path followed from the start agree in cost to the gap and in inertia to 1e-6 kg m^2.
+    #[test]
+    fn the_face_step_agrees_with_the_barrier_path() {
+        let truth = body([10.0, 0.0, 0.0, 20.0, 0.0, 30.0]);
+        let mut compared = 0;
+        for seed in 0..20 {
+            let mut est = ConsistentLs::new(LsConfig::default());
+            let ls = feed(&mut est, &truth, 0.05, seed);
+            let Some(warm) = est.warm else { continue };
+            let n = Mat10::from_iterator(est.ls.normal_matrix().iter().copied());
+            let r = n * ls;
+            let face = face::step(&n, &r, &ls, &warm, HELD).expect("a certified face point");
+            let start = with_held(&interior_start(&ls), &ls, HELD);
+            let t = barrier::NU / excess(&n, &r, &ls, &start);
+            let path = follow_path(&n, &r, &ls, start, t, HELD).unwrap_or_else(|last| last);
+            let gap = REL_GAP * excess(&n, &r, &ls, &path);
+            assert!(
+                cost_change(&n, &r, &path, &face) <= gap + 1e-15,
+                "seed {seed}"
+            );
+            assert!(
+                cost_change(&n, &r, &face, &path) <= gap + 1e-15,
+                "seed {seed}"
+            );
+            assert!((face - path).amax() < 1e-6, "seed {seed}: {face} vs {path}");
+            assert!(is_physical(face.as_slice()) && barrier::value(&face).is_some());
+            compared += 1;
+        }
+        assert!(compared >= 3, "only {compared} seeds ended outside");
     }
 
     /// Data whose LS mass is negative: nothing can be held, and the projection of all ten

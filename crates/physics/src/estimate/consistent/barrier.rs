@@ -31,12 +31,12 @@ const CENTRED: f64 = 1e-8;
 const STALLED: f64 = 1e-4;
 
 /// `Sigma(theta)` of the inertia `theta_4..9` (kg m^2).
-fn sigma(theta: &Vec10) -> Matrix3<f64> {
+pub(super) fn sigma(theta: &Vec10) -> Matrix3<f64> {
     second_moment(&inertia_from_vector(&theta.fixed_rows::<6>(4).into_owned()))
 }
 
 /// `S_k = d Sigma / d I#_k` for `I# = [Ixx, Ixy, Ixz, Iyy, Iyz, Izz]`.
-fn sigma_basis() -> [Matrix3<f64>; 6] {
+pub(super) fn sigma_basis() -> [Matrix3<f64>; 6] {
     let e = |p: usize, q: usize| {
         let mut m = Matrix3::zeros();
         m[(p, q)] = 1.0;

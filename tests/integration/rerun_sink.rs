@@ -2,10 +2,12 @@
 //! `.rrd` passes `rerun rrd verify` and holds the promised entities, components and row
 //! counts (read back by `rerun rrd print` and by the Python SDK in
 //! `tests/interop/rerun_check.py`); a live `rerun --serve-grpc` receives a streamed run;
-//! a run with no viewer listening finishes with exactly one warning.
+//! a run with no viewer listening finishes with exactly one warning. `browser` and `native`
+//! open the demo's recordings in Rerun's web and native viewers and check what they show.
 
 mod browser;
 mod check;
+mod native;
 mod support;
 
 use check::check_contents;

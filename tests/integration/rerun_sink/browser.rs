@@ -36,7 +36,7 @@ fn chromium() -> Option<PathBuf> {
 
 /// True when Debian's Tesseract is on PATH (`.ci/run` installs `tesseract-ocr`); false
 /// with a notice (a failure under CI).
-fn tesseract() -> bool {
+pub(super) fn tesseract() -> bool {
     let ok = Command::new("tesseract")
         .arg("--version")
         .output()
@@ -52,7 +52,7 @@ fn tesseract() -> bool {
 }
 
 /// Number of distinct colours in a PNG (a blank or failed page has a handful).
-fn colours(png: &Path) -> usize {
+pub(super) fn colours(png: &Path) -> usize {
     let out = Command::new(crate::common::python_with(&["PIL"]).unwrap())
         .args([
             "-c",
@@ -82,7 +82,7 @@ const MIN_LANE_PIXELS: usize = 300;
 /// `- scenario duration: 100`): the recording's end, per method the colours of the lanes
 /// it runs, the pixel threshold, and the largest span of the contact error panel's y
 /// ticks, in %.
-fn expectations(summary: &str) -> serde_json::Value {
+pub(super) fn expectations(summary: &str) -> serde_json::Value {
     let field = |key: &str| {
         summary
             .lines()
@@ -125,6 +125,49 @@ fn expectations(summary: &str) -> serde_json::Value {
     })
 }
 
+/// The demo recordings the viewer tests open, in order.
+pub(super) const RECORDINGS: [&str; 3] = ["paper-3dof", "paper-7dof", "panda-spacecraft"];
+
+/// Whether `GRAPPLE_VIEWER_RECORDINGS` (comma separated, all when unset) picks `name`.
+pub(super) fn picked(name: &str) -> bool {
+    let only = std::env::var("GRAPPLE_VIEWER_RECORDINGS").unwrap_or_default();
+    only.is_empty() || only.split(',').any(|n| n == name)
+}
+
+/// Held by each viewer test while it runs: a viewer on a software renderer takes a core or
+/// more, and the checks wait for the picture with timeouts, so the web and the native
+/// viewer tests take turns.
+pub(super) static VIEWER_TURN: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+/// Runs `grapple demo` on `recordings/{name}.mcap` into the target tmp dir
+/// (`{tag}-{name}`); returns the demo's folder and its report's `summary.md`.
+pub(super) fn demo(name: &str, tag: &str) -> (PathBuf, String) {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let demo = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("{tag}-{name}"));
+    let _ = std::fs::remove_dir_all(&demo);
+    let out = Command::new(env!("CARGO_BIN_EXE_grapple"))
+        .arg("demo")
+        .arg("--file")
+        .arg(root.join(format!("recordings/{name}.mcap")))
+        .arg("-o")
+        .arg(&demo)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "demo: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        stdout.contains(&format!("rerun {}", demo.join("identify.rrd").display())),
+        "{stdout}"
+    );
+    assert!(stdout.contains("rerun-sdk==0.36.3"), "{stdout}");
+    let summary = std::fs::read_to_string(demo.join("report/summary.md")).unwrap();
+    (demo, summary)
+}
+
 #[test]
 fn demo_recordings_load_in_the_web_viewer_with_every_plot_readable() {
     let Some(rerun) = rerun_cli() else { return };
@@ -136,33 +179,9 @@ fn demo_recordings_load_in_the_web_viewer_with_every_plot_readable() {
         return;
     }
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let only = std::env::var("GRAPPLE_VIEWER_RECORDINGS").unwrap_or_default();
-    for name in ["paper-3dof", "paper-7dof", "panda-spacecraft"] {
-        if !only.is_empty() && !only.split(',').any(|n| n == name) {
-            continue;
-        }
-        let demo = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("viewer-demo-{name}"));
-        let _ = std::fs::remove_dir_all(&demo);
-        let out = Command::new(env!("CARGO_BIN_EXE_grapple"))
-            .arg("demo")
-            .arg("--file")
-            .arg(root.join(format!("recordings/{name}.mcap")))
-            .arg("-o")
-            .arg(&demo)
-            .output()
-            .unwrap();
-        assert!(
-            out.status.success(),
-            "demo: {}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-        let stdout = String::from_utf8_lossy(&out.stdout);
-        assert!(
-            stdout.contains(&format!("rerun {}", demo.join("identify.rrd").display())),
-            "{stdout}"
-        );
-        assert!(stdout.contains("rerun-sdk==0.36.3"), "{stdout}");
-        let summary = std::fs::read_to_string(demo.join("report/summary.md")).unwrap();
+    let _turn = VIEWER_TURN.lock().unwrap_or_else(|e| e.into_inner());
+    for name in RECORDINGS.into_iter().filter(|n| picked(n)) {
+        let (demo, summary) = demo(name, "viewer-demo");
         let shots = root.join("target/viewer").join(name);
         let out = Command::new(&python)
             .arg(root.join("tests/interop/viewer_screenshots.py"))

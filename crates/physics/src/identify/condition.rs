@@ -414,7 +414,10 @@ fn residual_outlier(
     let first_guess = guess.as_deref().is_some_and(|g| g.is_none());
     if !first_guess && res.iter().filter(|e| **e < y).count() <= (res.len() - 1) / 2 {
         if let (Some(g), Some(known)) = (guess, known) {
-            *g = Some(MedianGuess { median: med, ..known });
+            *g = Some(MedianGuess {
+                median: med,
+                ..known
+            });
         }
         return None;
     }

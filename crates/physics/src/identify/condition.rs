@@ -394,7 +394,7 @@ fn residual_outlier(
     r_mid: f64,
     threshold: f64,
     scale: f64,
-    mut guess: Option<&mut Option<MedianGuess>>,
+    guess: Option<&mut Option<MedianGuess>>,
 ) -> Option<(f64, f64)> {
     let known = guess.as_deref().copied().flatten();
     if known.is_some_and(|g| passes_without_median(res, r_mid, g, threshold, scale)) {
@@ -422,7 +422,7 @@ fn residual_outlier(
         return None;
     }
     let mad = 1.4826 * median(res);
-    if let Some(g) = guess.as_deref_mut() {
+    if let Some(g) = guess {
         *g = Some(MedianGuess {
             median: med,
             half_width: GUESS_HALF_WIDTH * mad,

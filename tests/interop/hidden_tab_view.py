@@ -2,7 +2,7 @@
 viewer_screenshots.py does), waits for the clock to reach the end, clicks the Bravo tab
 (found by Tesseract) and prints the share of each Bravo panel's columns right of the
 legend that hold a lane colour. Usage: python hidden_tab_view.py FILE.rrd OUT_DIR"""
-import json, os, subprocess, sys, time, tempfile
+import json, os, subprocess, sys, time
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import viewer_screenshots as v
 import numpy as np

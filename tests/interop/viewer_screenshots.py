@@ -45,10 +45,9 @@ import urllib.request
 from urllib.parse import quote, urlparse
 
 import viewer_checks as checks
-# The checks are shared with the native viewer's script; these names stay importable from
-# here (hidden_tab_view.py uses them).
-from viewer_checks import (HEIGHT, LEGEND_W, TABS, WIDTH, clock_seconds, free_port,  # noqa: F401
-                           lane_pixels, near, ocr, pixels, stop_group, tick_run, tick_span)
+# The checks are shared with the native viewer's script; hidden_tab_view.py takes
+# lane_pixels and pixels from here too.
+from viewer_checks import HEIGHT, WIDTH, free_port, lane_pixels, pixels, stop_group  # noqa: F401
 
 # Tab positions in the viewer's tab bar at WIDTH x HEIGHT with grapple's blueprint (side
 # panels collapsed): the centre of each tab's title, CSS pixels (the viewer draws on a
@@ -92,15 +91,6 @@ def settle(cdp, first_wait, timeout, every=4.0):
 def wait_for_end(cdp, end_s, timeout, out, early=None):
     """viewer_checks.wait_for_end on the page's screenshots."""
     return checks.wait_for_end(lambda: capture(cdp), end_s, timeout, out, TIME_STRIP, early)
-
-
-def cells(key, methods):
-    """The plot panels of tab `key`: (method, row kind, x0, y0, x1, y1)."""
-    return checks.cells(key, methods, PLOT_AREA)
-
-
-def check_tab(key, img, before, expect, out, failures):
-    return checks.check_tab(key, img, before, expect, out, failures, PLOT_AREA)
 
 
 def check_saved(out, expect):

@@ -52,7 +52,7 @@ pub(super) fn tesseract() -> bool {
 }
 
 /// Number of distinct colours in a PNG (a blank or failed page has a handful).
-pub(super) fn colours(png: &Path) -> usize {
+fn colours(png: &Path) -> usize {
     let out = Command::new(crate::common::python_with(&["PIL"]).unwrap())
         .args([
             "-c",
@@ -192,29 +192,44 @@ fn demo_recordings_load_in_the_web_viewer_with_every_plot_readable() {
             .env("GRAPPLE_VIEWER_EXPECT", expectations(&summary).to_string())
             .output()
             .unwrap();
-        assert!(
-            out.status.success(),
-            "viewer_screenshots.py: {}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-        let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-        // The whole result beside the screenshots; the log gets only what failed, so that
-        // a CI log cut to its ends still shows the reason.
-        std::fs::write(shots.join("result.json"), format!("{v:#}")).unwrap();
-        let failures = [&v["console_errors"], &v["failures"]];
-        assert!(
-            failures
-                .iter()
-                .all(|f| f.as_array().is_some_and(|a| a.is_empty())),
-            "{name}: console errors {}; failures {} (all measured: {})",
-            v["console_errors"],
-            v["failures"],
-            shots.join("result.json").display()
-        );
-        for key in ["scene", "mass", "inertia_error", "residuals"] {
-            let png = shots.join(format!("{key}.png"));
-            let n = colours(&png);
-            assert!(n > 500, "{}: {n} colours, a blank page?", png.display());
-        }
+        let script = "viewer_screenshots.py";
+        assert_viewer_result(name, script, &out, &shots, &["console_errors", "failures"]);
+    }
+}
+
+/// Checks what a viewer script (`script`) printed for recording `name`: it exited 0; its
+/// JSON, written whole to `shots/result.json`, has every list named in `empty` empty; and
+/// each tab's screenshot has more than 500 colours (a blank page has a handful). The
+/// message holds only what failed, so that a CI log cut to its ends still shows why.
+pub(super) fn assert_viewer_result(
+    name: &str,
+    script: &str,
+    out: &std::process::Output,
+    shots: &Path,
+    empty: &[&str],
+) {
+    assert!(
+        out.status.success(),
+        "{script}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let whole = shots.join("result.json");
+    std::fs::write(&whole, format!("{v:#}")).unwrap();
+    let failed: Vec<String> = empty
+        .iter()
+        .filter(|key| !v[**key].as_array().is_some_and(|a| a.is_empty()))
+        .map(|key| format!("{key} {}", v[*key]))
+        .collect();
+    assert!(
+        failed.is_empty(),
+        "{name} ({script}): {} (all measured: {})",
+        failed.join("; "),
+        whole.display()
+    );
+    for key in ["scene", "mass", "inertia_error", "residuals"] {
+        let png = shots.join(format!("{key}.png"));
+        let n = colours(&png);
+        assert!(n > 500, "{}: {n} colours, a blank page?", png.display());
     }
 }

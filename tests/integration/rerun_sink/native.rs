@@ -8,7 +8,9 @@
 //! holds its lanes, the contact mass error panel's y ticks span at most 2 %. Screenshots
 //! are kept in `target/viewer-native/{recording}/` for a look.
 
-use super::browser::{RECORDINGS, VIEWER_TURN, colours, demo, expectations, picked, tesseract};
+use super::browser::{
+    RECORDINGS, VIEWER_TURN, assert_viewer_result, demo, expectations, picked, tesseract,
+};
 use super::support::rerun_cli;
 use crate::common::{is_ci, python_with};
 use std::path::Path;
@@ -68,23 +70,7 @@ fn demo_recordings_load_in_the_native_viewer_with_every_plot_readable() {
             .env("GRAPPLE_VIEWER_EXPECT", expectations(&summary).to_string())
             .output()
             .unwrap();
-        assert!(
-            out.status.success(),
-            "native_viewer_screenshots.py: {}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-        let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-        eprintln!("{name}: {v:#}");
-        assert!(
-            v["failures"].as_array().is_some_and(|f| f.is_empty()),
-            "{name} in the native viewer (screenshots in {}): failures {:#}",
-            shots.display(),
-            v["failures"]
-        );
-        for key in ["scene", "mass", "inertia_error", "residuals"] {
-            let png = shots.join(format!("{key}.png"));
-            let n = colours(&png);
-            assert!(n > 500, "{}: {n} colours, a blank screen?", png.display());
-        }
+        let script = "native_viewer_screenshots.py";
+        assert_viewer_result(name, script, &out, &shots, &["failures"]);
     }
 }

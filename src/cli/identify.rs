@@ -38,6 +38,7 @@ fn options(a: &IdentifyArgs) -> RunOptions {
         },
         progress: !a.json,
         threads: usize::from(a.threads),
+        pace: a.pace,
     }
 }
 

@@ -184,6 +184,13 @@ pub struct IdentifyArgs {
     /// (the same results).
     #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u16).range(1..))]
     pub threads: u16,
+    /// Replay at FACTOR times recording speed (1: as recorded, 10: ten times as fast, like
+    /// `ros2 bag play --rate`): a sample at recording time t is identified, and streamed to
+    /// `--rerun`, no earlier than (t - t_first) / FACTOR after the first. For watching a
+    /// run arrive in a viewer as it would live; the results are the same. FACTOR: a finite
+    /// number above 0.
+    #[arg(long, value_name = "FACTOR", allow_negative_numbers = true)]
+    pub pace: Option<grapple::run::Pace>,
 }
 
 /// `grapple demo`.

@@ -154,6 +154,43 @@ fn bad_input_is_a_sentence_and_a_non_zero_exit() {
     }
 }
 
+/// `--pace FACTOR` (docs/design.md section 7) only waits: on the 20 s `panda-spacecraft`
+/// at 10x the JSON is the unpaced run's, byte for byte, and the run takes at least the
+/// 2 s the pacing asks. A factor that is not a finite number above 0 is refused before
+/// anything is read, with a sentence that says what it must be (exit 2).
+#[test]
+fn a_paced_run_gives_the_unpaced_results_and_bad_factors_are_refused() {
+    let rec = Path::new(env!("CARGO_MANIFEST_DIR")).join("recordings/panda-spacecraft.mcap");
+    let args = ["identify", rec.to_str().unwrap(), "--json"];
+    let unpaced = grapple(&args);
+    assert!(
+        unpaced.status.success(),
+        "{}",
+        String::from_utf8_lossy(&unpaced.stderr)
+    );
+    let start = std::time::Instant::now();
+    let paced = grapple(&[&args[..], &["--pace", "10"]].concat());
+    let took = start.elapsed();
+    assert!(
+        paced.status.success(),
+        "{}",
+        String::from_utf8_lossy(&paced.stderr)
+    );
+    assert!(took.as_secs_f64() >= 1.95, "20 s at 10x took {took:?}");
+    assert_eq!(
+        String::from_utf8_lossy(&paced.stdout),
+        String::from_utf8_lossy(&unpaced.stdout)
+    );
+    for bad in ["0", "-1", "inf", "NaN", "fast"] {
+        let o = grapple(&["identify", rec.to_str().unwrap(), "--pace", bad]);
+        assert_eq!(o.status.code(), Some(2), "--pace {bad}");
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(err.contains("--pace") && err.contains(bad), "{err}");
+        assert!(err.contains("times recording speed"), "{err}");
+        assert!(!err.contains("panicked"), "{err}");
+    }
+}
+
 /// A stretch past the end or an empty one is a clear sentence and a non-zero exit.
 #[test]
 fn a_stretch_without_windows_is_an_error() {

@@ -9,10 +9,15 @@
 //! a bounded channel; identification and the sinks run on the calling thread. The samples,
 //! their order and so every result are the same as with `threads` 1, which runs both
 //! inline.
+//!
+//! [`RunOptions::pace`] replays a recording at a multiple of its own speed (for a live
+//! viewer): the identifying loop waits for each sample's time to be due, and nothing else
+//! changes.
 
 mod diagnose;
 mod error;
 mod facts;
+mod pace;
 mod progress;
 pub mod remote;
 mod simulate;
@@ -22,6 +27,7 @@ pub use error::RunError;
 pub use facts::{RecordingFacts, recording_facts};
 /// The identification part of a run, for samples already in memory (physics crate).
 pub use grapple_physics::identify::session::{Identification, Identified, identify_samples};
+pub use pace::{Pace, PaceError};
 pub use progress::Progress;
 pub use simulate::{ScenarioSource, SimulateError, Simulated, simulate_recording};
 
@@ -107,11 +113,16 @@ pub struct RunOptions {
     /// 1: read, align and identify on the calling thread; 2 or more: read and align on a
     /// second thread (the results are the same).
     pub threads: usize,
+    /// Replay at this multiple of recording speed: a sample at recording time t is not
+    /// identified (nor sent to a sink) before wall time (t - t_first) / factor after the
+    /// first one (`--pace`, docs/design.md section 7). `None`: as fast as it goes. The
+    /// results are the same either way.
+    pub pace: Option<Pace>,
 }
 
 impl Default for RunOptions {
     /// The `grapple` preset, the recording's model and topics, no sinks, no progress bar,
-    /// two threads.
+    /// two threads, no pacing.
     fn default() -> Self {
         Self {
             config: ConfigSource::default(),
@@ -125,6 +136,7 @@ impl Default for RunOptions {
             sinks: Sinks::default(),
             progress: false,
             threads: 2,
+            pace: None,
         }
     }
 }
@@ -282,12 +294,15 @@ fn identify_reader(
         to: options.to,
         skip,
     };
-    let mut progress = Progress::new(
-        options.progress,
-        &info.recording,
-        span.origin(),
-        span.total(facts.duration_s()),
-    );
+    let mut feed = Feed {
+        progress: Progress::new(
+            options.progress,
+            &info.recording,
+            span.origin(),
+            span.total(facts.duration_s()),
+        ),
+        pacer: options.pace.map(pace::Pacer::new),
+    };
     let run = Identification::new(model.clone(), config.clone());
     let (identified, end) = identify_stream(
         &mut samples,
@@ -295,10 +310,10 @@ fn identify_reader(
         options.threads,
         run,
         &mut sinks.fanout(extra),
-        &mut progress,
+        &mut feed,
         facts.truth.as_ref(),
     );
-    progress.finish();
+    feed.progress.finish();
     let mut outcome = Outcome {
         file: file.clone(),
         facts,
@@ -338,15 +353,23 @@ fn identify_reader(
     Ok(outcome)
 }
 
-/// Identifies the samples of `span` as `threads` say ([`stream`]), every row to `sink`;
-/// with two threads the spike filter's raw-force half runs on the reading thread.
+/// What the identifying loop does besides identifying: the progress bar, moved after each
+/// batch, and the pacing (`--pace`), which holds each sample back until it is due.
+struct Feed {
+    progress: Progress,
+    pacer: Option<pace::Pacer>,
+}
+
+/// Identifies the samples of `span` as `threads` say ([`stream`]), every row to `sink`,
+/// at the pace of `feed`; with two threads the spike filter's raw-force half runs on the
+/// reading thread.
 fn identify_stream(
     samples: &mut AlignedFile,
     span: Span,
     threads: usize,
     mut run: Identification,
     sink: &mut dyn Sink,
-    progress: &mut Progress,
+    feed: &mut Feed,
     truth: Option<&InertialParameters>,
 ) -> (Identified, ReadEnd) {
     let upstream = if threads > 1 {
@@ -357,10 +380,13 @@ fn identify_stream(
     let mut end = stream(samples, span, threads, upstream, |batch| {
         let t = batch.last().map(|s| s.t);
         for s in batch {
+            if let Some(p) = feed.pacer.as_mut() {
+                p.wait(s.t);
+            }
             run.push(s, sink);
         }
         if let Some(t) = t {
-            progress.at(t);
+            feed.progress.at(t);
         }
     });
     if let Some(c) = end.upstream.take() {

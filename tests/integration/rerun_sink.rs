@@ -3,10 +3,12 @@
 //! counts (read back by `rerun rrd print` and by the Python SDK in
 //! `tests/interop/rerun_check.py`); a live `rerun --serve-grpc` receives a streamed run;
 //! a run with no viewer listening finishes with exactly one warning. `browser` and `native`
-//! open the demo's recordings in Rerun's web and native viewers and check what they show.
+//! open the demo's recordings in Rerun's web and native viewers and check what they show;
+//! `live` checks the native viewer 30 s into a run streamed to it at recording speed.
 
 mod browser;
 mod check;
+mod live;
 mod native;
 mod support;
 

@@ -7,7 +7,16 @@ plot area, every plot panel holds its lanes' colours, the contact mass error pan
 labels span at most `max_error_span`.
 
 Usage: python native_viewer_screenshots.py RERUN_BIN FILE.rrd OUT_DIR
+       python native_viewer_screenshots.py --live RERUN_BIN GRAPPLE_BIN FILE.mcap OUT_DIR
        python native_viewer_screenshots.py --check OUT_DIR   (the checks on saved screenshots)
+
+`--live`: the viewer starts empty, listening on a free gRPC port, and `grapple identify
+FILE.mcap --rerun connect=rerun+http://127.0.0.1:PORT/proxy --pace 1` streams to it at
+recording speed; once the viewer's clock reads 30 s the Mass tab as it is open, then the
+Inertia error, Residuals and Mass tabs clicked in turn, are checked (viewer_checks.run_live:
+the screenshot shows the tab clicked, every plot panel has its lanes, the contact error
+panels' y ticks within `error_bounds`), as OUT_DIR/live_{tab}.png; grapple's JSON and stderr are
+OUT_DIR/live_grapple.json and live_grapple.log, the viewer's log live_viewer.log.
 
 The expectations come as JSON in GRAPPLE_VIEWER_EXPECT, as for viewer_screenshots.py.
 Prints one JSON object: the screenshots written, the wgpu adapter the viewer reported,
@@ -33,6 +42,7 @@ Needs `Xvfb`, `xdotool`, `import` and `tesseract` on PATH.
 import json
 import os
 import shutil
+import socket
 import subprocess
 import sys
 import tempfile
@@ -125,15 +135,12 @@ def log_lines(path, *words):
         return []
 
 
-def main():
-    expect = json.loads(os.environ.get("GRAPPLE_VIEWER_EXPECT", "{}"))
-    global PLOT_AREA
-    PLOT_AREA = json.loads(os.environ.get("GRAPPLE_PLOT_AREA", json.dumps(PLOT_AREA)))
-    if sys.argv[1] == "--check":
-        json.dump(checks.check_saved(sys.argv[2], expect, layout()), sys.stdout, indent=1)
-        return
-    rerun, rrd, out = sys.argv[1], sys.argv[2], sys.argv[3]
-    tab_positions = dict(TAB_POSITIONS, **json.loads(os.environ.get("GRAPPLE_TAB_POSITIONS", "{}")))
+def session(rerun, out, target, body, log_name="viewer.log"):
+    """Starts Xvfb and the viewer on it (`target`: its arguments after the options, a file
+    or none), places its window, and calls `body(shoot, click, port, result)` (port: the
+    viewer's gRPC port); then stops both. Returns the result: what `body` filled, the
+    viewer log's (OUT/`log_name`) WARN and ERROR lines (an ERROR or a panic is a failure), the adapter, the
+    seconds taken."""
     renderer = os.environ.get("GRAPPLE_NATIVE_RENDERER", "vulkan")
     os.makedirs(out, exist_ok=True)
     result = {"screenshots": {}, "renderer": None, "log_errors": [], "settled": {}, "tabs": {},
@@ -142,12 +149,12 @@ def main():
     xvfb, display = start_xvfb()
     home = tempfile.mkdtemp(prefix="grapple-native-viewer-")
     env = x_env(display, home)
-    log_path = os.path.join(out, "viewer.log")
-    viewer, log = None, open(log_path, "w")
+    log_path = os.path.join(out, log_name)
+    viewer, log, port = None, open(log_path, "w"), checks.free_port()
     try:
         viewer = subprocess.Popen(
-            [rerun, "--hide-welcome-screen", "--renderer", renderer, "--port", str(checks.free_port()),
-             "--window-size", f"{WIDTH}x{HEIGHT}", rrd],
+            [rerun, "--hide-welcome-screen", "--renderer", renderer, "--port", str(port),
+             "--window-size", f"{WIDTH}x{HEIGHT}", *target],
             stdout=log, stderr=subprocess.STDOUT, env=dict(env, RUST_LOG="info"),
             # Its own process group: the pip `rerun` entry point is a wrapper that starts
             # the real viewer binary as a child, which a terminate() of the wrapper leaves
@@ -172,13 +179,7 @@ def main():
         def click(x, y):
             run(["xdotool", "mousemove", "--sync", str(x), str(y), "sleep", "0.3", "click", "1"], env)
 
-        # No check of the Mass tab while the file streams in (the web script's mass@early):
-        # the native viewer reads the file from disk, and its clock reads the end within
-        # a second, on frames where some chunks have not arrived (lanes in the default
-        # colours, empty error panels) under the start-up notifications. A fixed wait
-        # lets those notifications (top right, over the momentum panels) expire.
-        time.sleep(STARTUP_S)
-        checks.run(shoot, click, layout(tab_positions), out, expect, result, early=False)
+        body(shoot, click, port, result)
         # Read while the viewer runs (its shutdown is no part of the check).
         result["log_errors"] = log_lines(log_path, " ERROR ", "panicked")
         for line in result["log_errors"]:
@@ -192,6 +193,61 @@ def main():
     result["renderer"] = [l.split("wgpu adapter ", 1)[1] for l in log_lines(log_path, "wgpu adapter ")]
     result["log_warnings"] = log_lines(log_path, " WARN ")
     result["seconds"] = round(time.time() - t0, 1)
+    return result
+
+
+def wait_port(port, timeout):
+    """True once something accepts connections on 127.0.0.1:`port`."""
+    end = time.time() + timeout
+    while time.time() < end:
+        try:
+            socket.create_connection(("127.0.0.1", port), timeout=1).close()
+            return True
+        except OSError:
+            time.sleep(0.5)
+    return False
+
+
+def live(shoot, click, port, result, grapple, recording, out, expect, tabs):
+    """The live check's body: streams `recording` from `grapple` at recording speed into
+    the viewer's gRPC port and checks its tabs 30 s in (viewer_checks.run_live)."""
+    if not wait_port(port, 60):
+        raise SystemExit(f"the viewer's gRPC port {port} never opened")
+    url = f"rerun+http://127.0.0.1:{port}/proxy"
+    stream, started = checks.start_stream(grapple, recording, url, out)
+    try:
+        checks.run_live(shoot, click, layout(tabs), out, expect, result, stream, started)
+    finally:
+        checks.stop_group(stream)
+
+
+def main():
+    expect = json.loads(os.environ.get("GRAPPLE_VIEWER_EXPECT", "{}"))
+    global PLOT_AREA
+    PLOT_AREA = json.loads(os.environ.get("GRAPPLE_PLOT_AREA", json.dumps(PLOT_AREA)))
+    if sys.argv[1] == "--check":
+        json.dump(checks.check_saved(sys.argv[2], expect, layout()), sys.stdout, indent=1)
+        return
+    tabs = dict(TAB_POSITIONS, **json.loads(os.environ.get("GRAPPLE_TAB_POSITIONS", "{}")))
+    if sys.argv[1] == "--live":
+        rerun, grapple, recording, out = sys.argv[2:6]
+        os.makedirs(out, exist_ok=True)
+        result = session(rerun, out, [], lambda shoot, click, port, res: live(
+            shoot, click, port, res, grapple, recording, out, expect, tabs), "live_viewer.log")
+    else:
+        rerun, rrd, out = sys.argv[1], sys.argv[2], sys.argv[3]
+
+        def load(shoot, click, port, res):
+            # No check of the Mass tab while the file streams in (the web script's
+            # mass@early): the native viewer reads the file from disk, and its clock reads
+            # the end within a second, on frames where some chunks have not arrived (lanes
+            # in the default colours, empty error panels) under the start-up
+            # notifications. A fixed wait lets those notifications (top right, over the
+            # momentum panels) expire.
+            time.sleep(STARTUP_S)
+            checks.run(shoot, click, layout(tabs), out, expect, res, early=False)
+
+        result = session(rerun, out, [rrd], load)
     json.dump(result, sys.stdout, indent=1)
 
 

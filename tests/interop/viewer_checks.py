@@ -13,6 +13,14 @@ where it draws it (a `Layout`) and how a screenshot is taken and a tab clicked d
   `max_error_span`. A tab's checks are made on up to `ATTEMPTS` screenshots 10 s apart and
   fail when the last one fails.
 * `check_saved(out, expect, layout)` runs the same tab checks on saved screenshots.
+* `run_live(shoot, click, layout, out, expect, result, stream, started)` checks a live
+  stream (`grapple identify --rerun connect=URL --pace 1`, started by `start_stream`)
+  once the viewer's clock reads `LIVE_AT_S` s: the Mass tab as it is open, then each tab
+  clicked (the screenshot shows it: its first panel's title, read by Tesseract), every
+  plot panel holds its lanes (over at least
+  `min_lane_columns_live` of its columns: a lane arrives in batches of 10 s of recording
+  time), and the contact error panels' y ticks lie within `error_bounds` of 0 % (Mass
+  ±1 %, Inertia error ±3 %). Screenshots `live_{tab}.png`.
 
 `shoot()` returns a PNG (bytes) of the viewer at WIDTH x HEIGHT, `click(x, y)` clicks there.
 """
@@ -28,7 +36,7 @@ import tempfile
 import time
 
 import numpy as np
-from PIL import Image
+from PIL import Image, ImageOps
 
 WIDTH, HEIGHT = 1600, 1000
 # Width of a plot's legend (bottom left, opaque: it hides the lanes behind it), px. The
@@ -39,11 +47,12 @@ LEGEND_W = 200
 ATTEMPTS = 3
 # Per tab, in the order they are clicked (Mass, the tab open at the start, last, so that
 # its click changes the view too): views per method and grid columns, as
-# viz/src/blueprint.rs lays them out.
+# viz/src/blueprint.rs lays them out, and what the title of the first panel holds (spaces
+# left out).
 TABS = {
-    "inertia_error": {"per_method": 6, "rows_of": ["errors"], "columns": 3},
-    "residuals": {"per_method": 2, "rows_of": ["residuals"], "columns": 2},
-    "mass": {"per_method": 1, "rows_of": ["estimates", "errors"], "columns": None},
+    "inertia_error": {"per_method": 6, "rows_of": ["errors"], "columns": 3, "title": "Ixxerror"},
+    "residuals": {"per_method": 2, "rows_of": ["residuals"], "columns": 2, "title": "residual"},
+    "mass": {"per_method": 1, "rows_of": ["estimates", "errors"], "columns": None, "title": "m(kg)"},
 }
 
 
@@ -55,6 +64,12 @@ class Layout:
 
     def __init__(self, tabs, plot_area, time_strip):
         self.tabs, self.plot_area, self.time_strip = dict(tabs), list(plot_area), list(time_strip)
+
+
+# Recording seconds into a live stream paced at recording speed (the viewer's clock) at
+# which its tabs are checked (issue 24: "at 30 s into a live `--rerun spawn`-like
+# stream"); on 2 cores the clock reads it some 5 s after grapple started.
+LIVE_AT_S = 30.0
 
 
 def free_port():
@@ -85,9 +100,9 @@ def pixels(png):
 
 
 def ocr(img, psm=6, whitelist=None):
-    """Tesseract's text of a crop (upscaled 4x; inverted first when dark, so that the text
-    is dark on light in either of the viewer's themes)."""
-    g = Image.fromarray(img.astype(np.uint8)).convert("L")
+    """Tesseract's text of a crop (contrast stretched, upscaled 4x; inverted first when
+    dark, so that the text is dark on light in either of the viewer's themes)."""
+    g = ImageOps.autocontrast(Image.fromarray(img.astype(np.uint8)).convert("L"))
     g = g.resize((g.width * 4, g.height * 4), Image.LANCZOS)
     if np.median(np.asarray(g)) < 128:
         g = Image.eval(g, lambda v: 255 - v)
@@ -109,11 +124,11 @@ def clock_seconds(text):
     return found
 
 
-def wait_for_end(shoot, end_s, timeout, out, time_strip, early=None):
+def wait_for_end(shoot, end_s, timeout, out, time_strip, early=None, every=5.0):
     """Waits until the time panel's clock (in `time_strip`) reaches `end_s` - 0.5 s (the
     viewer has the whole recording); returns (reached, latest clock seen, its text). The
     first frame whose clock has passed a third of the run (at most 30 s) goes to
-    `early(img, clock)` (the Mass tab while the file streams in)."""
+    `early(img, clock)` (the Mass tab while the file streams in). Reads every `every` s."""
     deadline = time.time() + timeout
     best, text = None, ""
     while time.time() < deadline:
@@ -128,7 +143,7 @@ def wait_for_end(shoot, end_s, timeout, out, time_strip, early=None):
                 early = None
             if best >= end_s - 0.5:
                 return True, best, text
-        time.sleep(5.0)
+        time.sleep(every)
     Image.fromarray(img.astype(np.uint8)).save(os.path.join(out, "not_loaded.png"))
     return False, best, text
 
@@ -157,14 +172,15 @@ def near(img, colors, tol=40):
     return mask
 
 
-def lane_pixels(img, cell, colors):
-    """Lane-colour pixels in a panel below its title bar, and the fraction of its columns
-    right of the legend ([`LEGEND_W`]) holding one: a lane drawn over the whole run holds
-    most of them, a lane drawn in part (issue 24, item 3) a share, only the legend's dots
-    none."""
+def lane_pixels(img, cell, colors, right_of_legend=False):
+    """Lane-colour pixels in a panel below its title bar (only right of the legend, where
+    its dots are not, with `right_of_legend`), and the fraction of its columns right of
+    the legend ([`LEGEND_W`]) holding one: a lane drawn over the whole run holds most of
+    them, a lane drawn in part (issue 24, item 3) a share, only the legend's dots none."""
     _, _, x0, y0, x1, y1 = cell
     mask = near(img[y0 + 26:y1 - 4, x0 + 4:x1 - 4], colors)
-    return int(mask.sum()), float(mask[:, LEGEND_W:].any(axis=0).mean())
+    right = mask[:, LEGEND_W:]
+    return int((right if right_of_legend else mask).sum()), float(right.any(axis=0).mean())
 
 
 def tick_span(img, cell, out, name):
@@ -177,7 +193,8 @@ def tick_span(img, cell, out, name):
     crop[coloured] = np.median(crop.reshape(-1, 3), axis=0)
     Image.fromarray(crop.astype(np.uint8)).save(os.path.join(out, f"{name}_yticks.png"))
     gray = crop.mean(axis=2)
-    ink = gray < 200 if np.median(gray) >= 128 else gray > 55
+    # Dark theme: the labels of minor ticks are faded to grey 53 on 13, the grid lines 33.
+    ink = gray < 200 if np.median(gray) >= 128 else gray > 45
     ink[:, ink.mean(axis=0) > 0.3] = False  # vertical lines: the axis, lanes' remnants
     rows = ink.sum(axis=1) > 1
     nums, texts, r = [], [], 0
@@ -221,43 +238,89 @@ def tick_run(nums):
     return best
 
 
-def check_tab(key, img, before, expect, out, failures, plot_area):
-    """The checks of one tab's screenshot: changed (when `before` is given), lanes per
-    panel, error ticks."""
-    x0, y0, x1, y1 = plot_area
+def check_tab(key, img, before, expect, out, failures, plot_area, min_change=0.02):
+    """The checks of one tab's screenshot: changed by at least `min_change` of the plot
+    area (when `before` is given), lanes per panel, error ticks. `key` is the tab's (a key
+    of TABS), with `@early` (the file still streaming in) or `@live...` (a live stream)
+    after it for the laxer share of columns."""
     res = {}
     if before is not None:
-        a, b = img[y0:y1, x0:x1], before[y0:y1, x0:x1]
-        res["changed_fraction"] = float((np.abs(a - b).max(axis=2) > 8).mean())
-        if res["changed_fraction"] < 0.02:
-            failures.append(f"{key}: the click did not change the view ({res['changed_fraction']:.4f})")
+        res["changed_fraction"] = changed_fraction(img, before, plot_area)
+        if res["changed_fraction"] < min_change:
+            failures.append(f"{key}: the click did not change the view "
+                            f"({res['changed_fraction']:.4f} < {min_change:.4f})")
     methods = expect.get("methods")
     if not methods:
         return res
-    threshold = expect.get("min_lane_pixels", 400)
-    cover = expect.get("min_lane_columns", 0.6)
+    res["panels"] = check_lanes(key, img, expect, failures, plot_area)
+    ticks = check_error_ticks(key, img, expect, out, failures, plot_area)
+    if ticks:
+        res["contact_error_ticks"] = ticks
+    return res
+
+
+def lane_cover(key, expect):
+    """The share of a panel's columns right of its legend its lanes must reach in `key`."""
     if "@early" in key:
         # Some column right of the legend: each lane arrives in batches of 10 s or 1024 rows,
         # so while the file streams in a panel's lanes can end up to a batch short of the
         # clock (on the 20 s panda-spacecraft, half the run).
-        cover = 1e-9
-    res["panels"] = []
-    for cell in cells(key.split("@")[0], methods, plot_area):
-        n, f = lane_pixels(img, cell, expect["colors"][cell[0]])
-        res["panels"].append({"method": cell[0], "kind": cell[1], "rect": cell[2:],
-                              "lane_pixels": n, "lane_columns": round(f, 3)})
+        return 1e-9
+    if "@live" in key:
+        return expect.get("min_lane_columns_live", 0.4)
+    return expect.get("min_lane_columns", 0.6)
+
+
+def check_lanes(key, img, expect, failures, plot_area):
+    """Per plot panel of the tab `key`, its lane pixels and the share of its columns that
+    hold one; a failure for each below `min_lane_pixels` or `lane_cover`. With
+    `min_pixels_per_lane`, each lane's own colour must also hold that many pixels right
+    of the legend (a lane hidden under another, or not drawn, fails; lanes on the same
+    values still show the wider one's edges)."""
+    threshold, cover = expect.get("min_lane_pixels", 400), lane_cover(key, expect)
+    each = expect.get("min_pixels_per_lane")
+    panels = []
+    for cell in cells(key.split("@")[0], expect["methods"], plot_area):
+        colors = expect["colors"][cell[0]]
+        n, f = lane_pixels(img, cell, colors)
+        per_lane = [lane_pixels(img, cell, [c], right_of_legend=True)[0] for c in colors]
+        panels.append({"method": cell[0], "kind": cell[1], "rect": cell[2:],
+                       "lane_pixels": n, "lane_columns": round(f, 3), "per_lane": per_lane})
         if n < threshold or f < cover:
             failures.append(f"{key}: panel {cell[0]} {cell[1]} at {cell[2:]} has {n} lane pixels "
                             f"in {f:.0%} of its columns (< {threshold} or < {cover:.0%})")
-    if key.startswith("mass") and "contact" in methods:
-        cell = next(c for c in cells("mass", methods, plot_area) if c[0] == "contact" and c[1] == "errors")
-        name = key.replace("@", "_") + "_contact_error"
+        for c, k in zip(colors, per_lane):
+            if each is not None and k < each:
+                failures.append(f"{key}: panel {cell[0]} {cell[1]} at {cell[2:]}: the lane in "
+                                f"{c} has {k} pixels right of the legend (< {each})")
+    return panels
+
+
+def check_error_ticks(key, img, expect, out, failures, plot_area):
+    """The y tick labels of the tab's contact error panels (the Mass tab's one, the
+    Inertia error tab's six), read when the tab has a limit: on the Mass tab their span
+    at most `max_error_span`, and on a tab of `error_bounds` (tab -> %) every label of the
+    run within that bound of 0 %. A panel whose labels cannot be read fails. Returns per
+    panel what was read."""
+    tab, methods = key.split("@")[0], expect["methods"]
+    bound = expect.get("error_bounds", {}).get(tab)
+    if "contact" not in methods or (tab != "mass" and bound is None):
+        return []
+    found = [c for c in cells(tab, methods, plot_area) if c[0] == "contact" and c[1] == "errors"]
+    read = []
+    for i, cell in enumerate(found):
+        name = key.replace("@", "_") + "_contact_error" + (f"{i}" if len(found) > 1 else "")
         span, nums, text = tick_span(img, cell, out, name)
-        res["contact_error_ticks"] = {"span": span, "numbers": nums, "text": text}
+        run = tick_run(nums)
+        read.append({"rect": cell[2:], "span": span, "numbers": nums, "run": run, "text": text})
+        where = f"{key}: contact error panel at {cell[2:]}: ticks {nums}"
         limit = expect.get("max_error_span", 2.0)
-        if span is None or span > limit:
-            failures.append(f"{key}: contact error ticks {nums} span {span} (> {limit} or unreadable)")
-    return res
+        if tab == "mass" and (span is None or span > limit):
+            failures.append(f"{where} span {span} (> {limit} or unreadable)")
+        if bound is not None and (len(run) < 2 or max(abs(v) for v in run) > bound):
+            failures.append(f"{where} reach {max((abs(v) for v in run), default=None)} "
+                            f"(> +-{bound} % or unreadable)")
+    return read
 
 
 def check_saved(out, expect, layout):
@@ -329,15 +392,103 @@ def run(shoot, click, layout, out, expect, result, early=True):
         before = img
 
 
-def wait_for_change(shoot, before, plot_area, timeout):
+def start_stream(grapple, recording, url, out, pace="1"):
+    """Starts `grapple identify RECORDING --rerun connect=URL --pace PACE --json` in its own
+    process group, its JSON into OUT/live_grapple.json and its stderr into
+    OUT/live_grapple.log;
+    returns (process, wall time of its start)."""
+    with open(os.path.join(out, "live_grapple.json"), "w") as so, \
+            open(os.path.join(out, "live_grapple.log"), "w") as se:
+        proc = subprocess.Popen(
+            [grapple, "identify", recording, "--rerun", f"connect={url}", "--pace", pace, "--json"],
+            stdout=so, stderr=se, start_new_session=True)
+    return proc, time.time()
+
+
+def changed_fraction(a, b, plot_area):
+    """The share of the plot area's pixels that differ between screenshots `a` and `b`."""
+    x0, y0, x1, y1 = plot_area
+    return float((np.abs(a[y0:y1, x0:x1] - b[y0:y1, x0:x1]).max(axis=2) > 8).mean())
+
+
+def first_title(img, plot_area):
+    """Tesseract's text of the title bar of a tab's first (top left) plot panel."""
+    x0, y0, _, _ = plot_area
+    return ocr(img[y0:y0 + 25, x0:x0 + 460], psm=7).strip()
+
+
+def shows(key, img, plot_area):
+    """Whether the screenshot shows tab `key`: its first panel's title holds the tab's
+    `title` (TABS)."""
+    return TABS[key]["title"] in first_title(img, plot_area).replace(" ", "")
+
+
+def run_live(shoot, click, layout, out, expect, result, stream, started, at_s=LIVE_AT_S):
+    """The checks of a live stream (`stream`, started at wall time `started`) once the
+    viewer's clock reads `at_s` s: the Mass tab as it is open, then each tab of
+    `layout.tabs` clicked in TABS's order (Mass again last), each checked by `check_tab`
+    (key `{tab}@live...`) on OUT/live_{name}.png, which must show the tab clicked (its
+    first panel's title, `shows`: a click not taken, or undone by the stream, fails);
+    then waits for the stream to end (grapple must exit 0); fills `result['live']`,
+    `screenshots` and `failures`."""
+    failures, live = result["failures"], result.setdefault("live", {})
+    reached, clock, _ = wait_for_end(shoot, at_s + 0.5, 4 * at_s + 60, out, layout.time_strip,
+                                     every=1.0)
+    live["clock_reached_s"] = {"clock_s": clock, "stream_s": round(time.time() - started, 1)}
+    if not reached:
+        failures.append(f"live: the viewer's clock never reached {at_s} s (last read: {clock})")
+    if stream.poll() is not None:
+        failures.append(f"live: the stream ended before {at_s} s (exit {stream.returncode})")
+
+    def check(name, key):
+        path, tab = os.path.join(out, f"live_{name}.png"), key.split("@")[0]
+        for attempt in (1, 2):
+            png = shoot()
+            with open(path, "wb") as f:
+                f.write(png)
+            img, found = pixels(png), []
+            res = check_tab(key, img, None, expect, out, found, layout.plot_area)
+            res["title"] = first_title(img, layout.plot_area)
+            if TABS[tab]["title"] not in res["title"].replace(" ", ""):
+                found.append(f"{key}: the screenshot does not show the {tab} tab (first panel: "
+                             f"{res['title']!r}; a click not taken, or the tab reset by the stream)")
+            if not found:
+                break
+            time.sleep(5.0)
+        x0, y0, x1, y1 = layout.time_strip
+        res.update(attempts=attempt, stream_s=round(time.time() - started, 1),
+                   clock_s=max(clock_seconds(ocr(img[y0:y1, x0:x1], psm=11)), default=None))
+        live[name], result["screenshots"][f"live_{name}"] = res, path
+        failures.extend(found)
+
+    check("mass_open", "mass@live_open")
+    for key in TABS:
+        if key not in layout.tabs:
+            continue
+        click(*layout.tabs[key])
+        start = time.time()
+        while time.time() - start < 30.0 and not shows(key, pixels(shoot()), layout.plot_area):
+            time.sleep(1.0)
+        check(key, f"{key}@live")
+        live[key]["shown_after_s"] = round(time.time() - start, 1)
+    # The stream runs to its end (a stream cut off leaves an error in the viewer's log).
+    try:
+        live["stream_exit"] = stream.wait(timeout=180.0)
+    except subprocess.TimeoutExpired:
+        live["stream_exit"] = None
+    live["stream_ended_s"] = round(time.time() - started, 1)
+    if live["stream_exit"] != 0:
+        failures.append(f"live: grapple exited with {live['stream_exit']} (None: still running "
+                        f"180 s after the checks; see live_grapple.log)")
+
+
+def wait_for_change(shoot, before, plot_area, timeout, min_change=0.02):
     """Seconds until the plot area differs from `before` (a tab click taken), or None after
     `timeout`. Under load a software-rendered viewer can take a while to draw the new tab;
     a check made before it has would fail on the old view."""
     start = time.time()
-    x0, y0, x1, y1 = plot_area
     while time.time() - start < timeout:
-        img = pixels(shoot())
-        if (np.abs(img[y0:y1, x0:x1] - before[y0:y1, x0:x1]).max(axis=2) > 8).mean() >= 0.02:
+        if changed_fraction(pixels(shoot()), before, plot_area) >= min_change:
             return round(time.time() - start, 1)
         time.sleep(1.0)
     return None

@@ -4,7 +4,9 @@
 //! * before any data, each error panel spans the method's expected error
 //!   ([`expected_error`]) around 0 %, and each estimate panel the same band around the truth;
 //! * as the run goes, both are replaced by a [`robust_range`] of the points after the
-//!   start-up transient ([`TRANSIENT_S`]), re-sent when they move ([`YRanges::changed`]);
+//!   start-up transient ([`TRANSIENT_S`]), re-sent only when the lanes would leave the
+//!   panel or fill less than a [`FLATTENED`] of it ([`YRanges::changed`]): each re-send
+//!   re-activates the blueprint, which resets a live viewer's tab and zoom;
 //! * at the end, the ranges of the whole run (a saved `.rrd` has them at its start:
 //!   `held::HeldFile`).
 
@@ -71,6 +73,10 @@ pub fn settled(points: &[(f64, f64)]) -> Vec<(f64, f64)> {
         .collect()
 }
 
+/// Share of a panel's height below which the lanes count as flattened: a range is
+/// re-sent when the data's wanted range spans less than this of the range sent.
+pub const FLATTENED: f64 = 0.1;
+
 /// The y ranges sent so far, by plot title.
 #[derive(Debug, Default)]
 pub(super) struct YRanges {
@@ -79,8 +85,11 @@ pub(super) struct YRanges {
 
 impl YRanges {
     /// The entries of `wanted` (plot title, range) to send: all of them when `force`, else
-    /// those never sent or whose ends moved by more than a quarter of the sent span (so a
-    /// live plot is not rescaled every few seconds). Remembers them as sent.
+    /// those never sent, those reaching out of the sent range by more than a tenth of its
+    /// span (a lane would leave the panel) and those spanning less than [`FLATTENED`] of
+    /// it (the lanes a flat line). A range the data sits in is kept: every re-send makes
+    /// the viewer copy the blueprint anew, which in a live viewer resets the tab the user
+    /// picked and the zoom (docs/design.md section 7). Remembers them as sent.
     pub(super) fn changed(
         &mut self,
         wanted: Vec<(String, (f64, f64))>,
@@ -91,8 +100,8 @@ impl YRanges {
             let i = self.sent.iter().position(|(t, _)| *t == title);
             let moved = i.is_none_or(|i| {
                 let (lo, hi) = self.sent[i].1;
-                let tol = 0.25 * (hi - lo);
-                (r.0 - lo).abs() > tol || (r.1 - hi).abs() > tol
+                let tol = 0.1 * (hi - lo);
+                r.0 < lo - tol || r.1 > hi + tol || r.1 - r.0 < FLATTENED * (hi - lo)
             });
             if !(force || moved) {
                 continue;
@@ -135,5 +144,13 @@ mod tests {
             1
         );
         assert_eq!(y.changed(vec![("a".into(), (lo, 2.0 * hi))], true).len(), 1);
+        // Inside the sent range and over more than a tenth of it: kept (a re-send resets
+        // a live viewer's tab); a tenth or less: re-sent, to unflatten the lanes.
+        let mut y = YRanges::default();
+        y.changed(vec![("b".into(), (-1.0, 1.0))], true);
+        assert!(y.changed(vec![("b".into(), (-0.5, 0.3))], false).is_empty());
+        assert!(y.changed(vec![("b".into(), (-1.1, 0.0))], false).is_empty());
+        assert_eq!(y.changed(vec![("b".into(), (-0.1, 0.08))], false).len(), 1);
+        assert_eq!(y.changed(vec![("b".into(), (0.0, 0.5))], false).len(), 1);
     }
 }

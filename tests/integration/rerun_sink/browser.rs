@@ -15,7 +15,7 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 /// Debian's Chromium (`.ci/run` installs it), or `None` with a notice (a failure under CI).
-fn chromium() -> Option<PathBuf> {
+pub(super) fn chromium() -> Option<PathBuf> {
     let p = PathBuf::from(
         std::env::var_os("GRAPPLE_CHROMIUM").unwrap_or_else(|| "/usr/bin/chromium".into()),
     );
@@ -193,20 +193,27 @@ fn demo_recordings_load_in_the_web_viewer_with_every_plot_readable() {
             .output()
             .unwrap();
         let script = "viewer_screenshots.py";
-        assert_viewer_result(name, script, &out, &shots, &["console_errors", "failures"]);
+        let empty = ["console_errors", "failures"];
+        assert_viewer_result(name, script, &out, &shots, "result", &empty, &LOADED_SHOTS);
     }
 }
 
+/// The screenshots of a loaded recording every viewer script keeps (`{key}.png`).
+pub(super) const LOADED_SHOTS: [&str; 4] = ["scene", "mass", "inertia_error", "residuals"];
+
 /// Checks what a viewer script (`script`) printed for recording `name`: it exited 0; its
-/// JSON, written whole to `shots/result.json`, has every list named in `empty` empty; and
-/// each tab's screenshot has more than 500 colours (a blank page has a handful). The
-/// message holds only what failed, so that a CI log cut to its ends still shows why.
+/// JSON, written whole to `shots/{result}.json`, has every list named in `empty` empty;
+/// and each screenshot `shots/{key}.png` of `pngs` has more than 500 colours (a blank
+/// page has a handful). The message holds only what failed, so that a CI log cut to its
+/// ends still shows why.
 pub(super) fn assert_viewer_result(
     name: &str,
     script: &str,
     out: &std::process::Output,
     shots: &Path,
+    result: &str,
     empty: &[&str],
+    pngs: &[&str],
 ) {
     assert!(
         out.status.success(),
@@ -214,7 +221,7 @@ pub(super) fn assert_viewer_result(
         String::from_utf8_lossy(&out.stderr)
     );
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-    let whole = shots.join("result.json");
+    let whole = shots.join(format!("{result}.json"));
     std::fs::write(&whole, format!("{v:#}")).unwrap();
     let failed: Vec<String> = empty
         .iter()
@@ -227,7 +234,7 @@ pub(super) fn assert_viewer_result(
         failed.join("; "),
         whole.display()
     );
-    for key in ["scene", "mass", "inertia_error", "residuals"] {
+    for key in pngs {
         let png = shots.join(format!("{key}.png"));
         let n = colours(&png);
         assert!(n > 500, "{}: {n} colours, a blank page?", png.display());

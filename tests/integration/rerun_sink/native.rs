@@ -9,7 +9,8 @@
 //! are kept in `target/viewer-native/{recording}/` for a look.
 
 use super::browser::{
-    RECORDINGS, VIEWER_TURN, assert_viewer_result, demo, expectations, picked, tesseract,
+    LOADED_SHOTS, RECORDINGS, VIEWER_TURN, assert_viewer_result, demo, expectations, picked,
+    tesseract,
 };
 use super::support::rerun_cli;
 use crate::common::{is_ci, python_with};
@@ -19,7 +20,7 @@ use std::process::Command;
 /// The Debian packages the test runs (`.ci/run` installs them): the X server, the clicks,
 /// the screenshots, the software Vulkan driver. True when all are there; false with a
 /// notice, a failure under CI.
-fn x_tools() -> bool {
+pub(super) fn x_tools() -> bool {
     let missing: Vec<&str> = [
         ("Xvfb", "xvfb"),
         ("xdotool", "xdotool"),
@@ -47,6 +48,18 @@ fn x_tools() -> bool {
     false
 }
 
+/// Removes the files of the live check (names with `live` in them) or of the loaded one
+/// (the others) from `shots`, so that each test's files are its last run's and the other's
+/// stay.
+pub(super) fn clear(shots: &Path, live: bool) {
+    let _ = std::fs::create_dir_all(shots);
+    for old in std::fs::read_dir(shots).into_iter().flatten().flatten() {
+        if old.file_name().to_string_lossy().contains("live") == live {
+            let _ = std::fs::remove_file(old.path());
+        }
+    }
+}
+
 #[test]
 fn demo_recordings_load_in_the_native_viewer_with_every_plot_readable() {
     let Some(rerun) = rerun_cli() else { return };
@@ -61,7 +74,7 @@ fn demo_recordings_load_in_the_native_viewer_with_every_plot_readable() {
     for name in RECORDINGS.into_iter().filter(|n| picked(n)) {
         let (demo, summary) = demo(name, "viewer-native-demo");
         let shots = root.join("target/viewer-native").join(name);
-        let _ = std::fs::remove_dir_all(&shots);
+        clear(&shots, false);
         let out = Command::new(&python)
             .arg(root.join("tests/interop/native_viewer_screenshots.py"))
             .arg(&rerun)
@@ -71,6 +84,14 @@ fn demo_recordings_load_in_the_native_viewer_with_every_plot_readable() {
             .output()
             .unwrap();
         let script = "native_viewer_screenshots.py";
-        assert_viewer_result(name, script, &out, &shots, &["failures"]);
+        assert_viewer_result(
+            name,
+            script,
+            &out,
+            &shots,
+            "result",
+            &["failures"],
+            &LOADED_SHOTS,
+        );
     }
 }

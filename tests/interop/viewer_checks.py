@@ -100,12 +100,14 @@ def pixels(png):
 
 
 def ocr(img, psm=6, whitelist=None):
-    """Tesseract's text of a crop (contrast stretched, upscaled 4x; inverted first when
-    dark, so that the text is dark on light in either of the viewer's themes)."""
-    g = ImageOps.autocontrast(Image.fromarray(img.astype(np.uint8)).convert("L"))
-    g = g.resize((g.width * 4, g.height * 4), Image.LANCZOS)
+    """Tesseract's text of a crop (upscaled 4x; when dark, contrast stretched, for the
+    faded labels of minor ticks, and inverted, so that the text is dark on light in either
+    of the viewer's themes; a light crop is read as it is: stretched, a lone `0` label
+    went unread)."""
+    g = Image.fromarray(img.astype(np.uint8)).convert("L")
     if np.median(np.asarray(g)) < 128:
-        g = Image.eval(g, lambda v: 255 - v)
+        g = Image.eval(ImageOps.autocontrast(g), lambda v: 255 - v)
+    g = g.resize((g.width * 4, g.height * 4), Image.LANCZOS)
     with tempfile.NamedTemporaryFile(suffix=".png") as f:
         g.save(f.name)
         args = ["tesseract", f.name, "stdout", "--psm", str(psm)]

@@ -111,9 +111,24 @@ fn segment_weights(
     lambda: f64,
     summary_windows: usize,
 ) -> Vec<f64> {
+    let w: Vec<f64> = batch_sums(counts, lambda, summary_windows)
+        .into_iter()
+        .zip(kept)
+        .filter_map(|(sum, &k)| k.then_some(sum))
+        .collect();
+    let total: f64 = w.iter().sum();
+    w.iter().map(|x| x / total).collect()
+}
+
+/// Per batch of `counts` windows, the summed weight of its windows in the summary over
+/// the last `summary_windows` windows ([`segment_weights`]), by the backward recurrence
+/// `acc(j) = sum_{s >= max(j, s0)} lambda^(s - j) / z(s)`, `z(s) = sum_{j <= s} lambda^(s - j)`.
+/// Run batch by batch from the last, holding one batch's values at a time (not one per
+/// window of the run: docs/design.md section 14, peak memory flat in the recording's
+/// length), each batch summed in window order.
+fn batch_sums(counts: &[usize], lambda: f64, summary_windows: usize) -> Vec<f64> {
     let n: usize = counts.iter().sum();
     let s0 = n.saturating_sub(summary_windows.max(1));
-    // z(s): sum_{j <= s} lambda^(s - j).
     let z = |s: usize| {
         if lambda >= 1.0 {
             (s + 1) as f64
@@ -121,27 +136,24 @@ fn segment_weights(
             (1.0 - lambda.powi(s as i32 + 1)) / (1.0 - lambda)
         }
     };
-    // Backward recurrence: acc(j) = sum_{s >= max(j, s0)} lambda^(s - j) / z(s).
-    let mut window = vec![0.0; n];
-    let mut acc = 0.0;
-    for j in (0..n).rev() {
-        acc *= lambda;
-        if j >= s0 {
-            acc += 1.0 / z(j);
+    let mut sums = vec![0.0; counts.len()];
+    let mut batch = Vec::new();
+    let (mut acc, mut end) = (0.0, n);
+    for (b, &c) in counts.iter().enumerate().rev() {
+        let start = end - c;
+        batch.clear();
+        batch.resize(c, 0.0);
+        for j in (start..end).rev() {
+            acc *= lambda;
+            if j >= s0 {
+                acc += 1.0 / z(j);
+            }
+            batch[j - start] = acc;
         }
-        window[j] = acc;
+        sums[b] = batch.iter().sum();
+        end = start;
     }
-    let mut w = Vec::with_capacity(counts.len());
-    let mut start = 0;
-    for (&c, &k) in counts.iter().zip(kept) {
-        let sum: f64 = window[start..start + c].iter().sum();
-        if k {
-            w.push(sum);
-        }
-        start += c;
-    }
-    let total: f64 = w.iter().sum();
-    w.iter().map(|x| x / total).collect()
+    sums
 }
 
 /// The 95% interval of a lane's final estimate, by batch means.
@@ -475,5 +487,64 @@ mod tests {
             "{w:?}"
         );
         assert!(w[6] < 0.05 && w[0] < 1e-6, "{w:?}");
+    }
+
+    /// The definition with one value per window of the run, as it was computed before the
+    /// batch-by-batch recurrence.
+    fn per_window(
+        counts: &[usize],
+        kept: &[bool],
+        lambda: f64,
+        summary_windows: usize,
+    ) -> Vec<f64> {
+        let n: usize = counts.iter().sum();
+        let s0 = n.saturating_sub(summary_windows.max(1));
+        let z = |s: usize| {
+            if lambda >= 1.0 {
+                (s + 1) as f64
+            } else {
+                (1.0 - lambda.powi(s as i32 + 1)) / (1.0 - lambda)
+            }
+        };
+        let mut window = vec![0.0; n];
+        let mut acc = 0.0;
+        for j in (0..n).rev() {
+            acc *= lambda;
+            if j >= s0 {
+                acc += 1.0 / z(j);
+            }
+            window[j] = acc;
+        }
+        let mut w = Vec::new();
+        let mut start = 0;
+        for (&c, &k) in counts.iter().zip(kept) {
+            let sum: f64 = window[start..start + c].iter().sum();
+            if k {
+                w.push(sum);
+            }
+            start += c;
+        }
+        let total: f64 = w.iter().sum();
+        w.iter().map(|x| x / total).collect()
+    }
+
+    /// Holding one batch at a time gives the per-window definition's weights bit for bit.
+    #[test]
+    fn batch_by_batch_weights_equal_the_per_window_definition() {
+        let counts = [1000, 997, 1000, 3, 1000, 1000, 250];
+        let kept = [true, true, true, false, true, true, false];
+        for lambda in [1.0, 0.999, 0.9] {
+            for summary in [1, 999, 1000, 2500, 10_000] {
+                let (got, want) = (
+                    segment_weights(&counts, &kept, lambda, summary),
+                    per_window(&counts, &kept, lambda, summary),
+                );
+                assert_eq!(
+                    got.iter().map(|x| x.to_bits()).collect::<Vec<_>>(),
+                    want.iter().map(|x| x.to_bits()).collect::<Vec<_>>(),
+                    "lambda {lambda}, summary {summary}"
+                );
+            }
+        }
     }
 }

@@ -148,6 +148,13 @@ pub struct RunningIntegral<T> {
 /// Samples closer than this to the previous one are dropped (a duplicate stamp), s.
 const MIN_SPACING: f64 = 1e-9;
 
+/// Whether [`RunningIntegral::push`] takes a sample at `t` after the newest one at `last`:
+/// a finite time more than [`MIN_SPACING`] later. A stream's newest accepted time, tracked
+/// with this rule, is the [`RunningIntegral::last_time`] of the samples it would hold.
+pub fn takes(last: Option<f64>, t: f64) -> bool {
+    t.is_finite() && !last.is_some_and(|last| t <= last + MIN_SPACING)
+}
+
 impl<T: Integrand> RunningIntegral<T> {
     /// An empty running integral with `rule`.
     pub fn new(rule: Rule) -> Self {
@@ -180,7 +187,7 @@ impl<T: Integrand> RunningIntegral<T> {
 
     /// Appends the sample `f` at time `t`, s.
     pub fn push(&mut self, t: f64, f: T) {
-        if !t.is_finite() || self.last_time().is_some_and(|last| t <= last + MIN_SPACING) {
+        if !takes(self.last_time(), t) {
             return;
         }
         let prefix = self.nodes.is_empty().then(T::default);

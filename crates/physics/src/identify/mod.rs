@@ -251,7 +251,11 @@ impl Identifier {
         if let Some(m) = &mut self.sensitivity {
             m.push(s);
         }
-        if let Some(w) = self.windows.push(s) {
+        let w = self.windows.push(s);
+        if let (Some(x), Some(f)) = (&mut self.simex, self.windows.take_forces()) {
+            x.laid(f);
+        }
+        if let Some(w) = w {
             self.window(w, sink);
         }
     }

@@ -116,12 +116,33 @@ pub fn state_point(
     theta: &DVector<f64>,
     theta_dot: &DVector<f64>,
 ) -> StatePoint {
+    state_point_with(model, t, base, (theta, theta_dot), true)
+}
+
+/// [`state_point`], with the robot momentum (`robot_linear`, `robot_angular`,
+/// `pk_cross_ru`: the momentum method's only) left at zero unless `momentum`; every other
+/// field is the same bit for bit. The bias compensation's copies of the contact method
+/// skip it (docs/design.md section 14, "Bias compensation of the base-rate noise").
+pub fn state_point_with(
+    model: &RobotModel,
+    t: f64,
+    base: &BaseState,
+    (theta, theta_dot): (&DVector<f64>, &DVector<f64>),
+    momentum: bool,
+) -> StatePoint {
     let k = forward(model, base, theta, theta_dot);
     let n = model.dof();
     let o = &k.object;
     let ru = o.rotation;
     let wu = o.angular_velocity;
-    let mom = robot_momentum(model, &k);
+    let mom = if momentum {
+        robot_momentum(model, &k)
+    } else {
+        crate::kinematics::Momentum {
+            linear: Vector3::zeros(),
+            angular: Vector3::zeros(),
+        }
+    };
     let last = &k.bodies[n];
     let link_n_momentum =
         world_inertia(&last.rotation, &model.body(n).inertia) * last.angular_velocity;

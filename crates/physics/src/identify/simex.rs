@@ -28,7 +28,7 @@ use super::output::Method;
 use super::regressor::Window;
 use super::sensitivity::{FedWindow, Replay};
 use super::smooth::{SmoothConfig, Smoother};
-use super::windows::{WindowBuilder, WindowConfig};
+use super::windows::{WindowBuilder, WindowConfig, WindowEnds, WindowForces};
 use crate::estimate::Tuning;
 use crate::model::RobotModel;
 use crate::telemetry::AlignedSample;
@@ -187,11 +187,17 @@ const MIN_DIFFERENCES: usize = 20;
 /// without bound.
 const RATIO_LIMITS: [f64; 2] = [0.5, 2.0];
 
-/// One copy of the data with noise added: its own smoother, windows and LS lanes.
+/// One copy of the data with noise added: its own smoother, kinematic windows and LS
+/// lanes. The noise is on the base twist only, so the force integrals of its windows are
+/// the identifier's ([`WindowForces`]); it integrates only the kinematics.
 struct Replicate {
     rng: ChaCha8Rng,
     smoother: Option<Smoother>,
     windows: WindowBuilder,
+    /// Windows laid and waiting for the identifier's force integrals of the same span.
+    ends: VecDeque<WindowEnds>,
+    /// The number, in the identifier's windows, of the one `ends`' front pairs with.
+    next: usize,
     /// Windows made before the row weights were known.
     waiting: Vec<Window>,
     replay: Replay,
@@ -217,15 +223,28 @@ impl Replicate {
     }
 
     fn consume(&mut self, s: &AlignedSample, weights: Option<&[RowWeights; 2]>) {
-        if let Some(w) = self.windows.push(s) {
-            self.waiting.push(w);
+        if let Some(e) = self.windows.push_kinematic(s) {
+            self.ends.push_back(e);
         }
         if let Some(weights) = weights {
             self.consume_waiting(weights);
         }
     }
 
-    fn finish(&mut self, weights: &[RowWeights; 2]) {
+    /// Completes the laid windows whose force integrals the identifier has laid
+    /// (`forces[k]` is its window number `base + k`): the two builders lay the same
+    /// windows in the same order, so they pair one to one.
+    fn pair(&mut self, forces: &VecDeque<WindowForces>, base: usize) {
+        while let Some(f) = self.next.checked_sub(base).and_then(|k| forces.get(k)) {
+            let Some(e) = self.ends.pop_front() else {
+                return;
+            };
+            self.next += 1;
+            self.waiting.extend(e.complete(f));
+        }
+    }
+
+    fn finish(&mut self, weights: &[RowWeights; 2], forces: &VecDeque<WindowForces>, base: usize) {
         let held = self
             .smoother
             .as_mut()
@@ -234,6 +253,7 @@ impl Replicate {
         for s in held {
             self.consume(&s, Some(weights));
         }
+        self.pair(forces, base);
         self.consume_waiting(weights);
     }
 
@@ -258,6 +278,10 @@ pub struct Simex {
     replicates: Vec<Replicate>,
     /// The identifier's own windows, solved by the same one-step LS with batch means.
     nominal: Replay,
+    /// The force integrals of the identifier's windows not yet paired by every copy;
+    /// the front is its window number `forces_base`.
+    forces: VecDeque<WindowForces>,
+    forces_base: usize,
 }
 
 /// What the copies share with the identifier.
@@ -291,6 +315,8 @@ impl Simex {
                 setup.batch_s,
             )
         };
+        // The copies' state points need the robot momentum only for the momentum method.
+        let momentum = config.methods.contains(&Method::Momentum);
         let replicates = (0..config.replicates)
             .map(|b| {
                 let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
@@ -298,7 +324,9 @@ impl Simex {
                 Replicate {
                     rng,
                     smoother: setup.smooth.map(Smoother::new),
-                    windows: WindowBuilder::new(setup.model.clone(), setup.window),
+                    windows: WindowBuilder::kinematic(setup.model.clone(), setup.window, momentum),
+                    ends: VecDeque::new(),
+                    next: 0,
                     waiting: Vec::new(),
                     replay: replay(),
                     count: 0,
@@ -313,6 +341,8 @@ impl Simex {
             held: Vec::new(),
             added: None,
             replicates,
+            forces: VecDeque::new(),
+            forces_base: 0,
         })
     }
 
@@ -322,10 +352,12 @@ impl Simex {
         self.meter.push(s);
         let t0 = *self.start.get_or_insert(s.t);
         match self.added {
-            Some(sd) => self
-                .replicates
-                .iter_mut()
-                .for_each(|r| r.push(s, &sd, weights)),
+            Some(sd) => {
+                self.replicates
+                    .iter_mut()
+                    .for_each(|r| r.push(s, &sd, weights));
+                self.pair();
+            }
             None => {
                 self.held.push(s.clone());
                 if s.t - t0 >= self.config.estimate_s && self.meter.count >= MIN_DIFFERENCES {
@@ -343,6 +375,27 @@ impl Simex {
             self.replicates
                 .iter_mut()
                 .for_each(|r| r.push(&s, &sd, weights));
+            self.pair();
+        }
+    }
+
+    /// Takes the force integrals of a window the identifier's builder laid (skipped ones
+    /// too), for the copies' window of the same span.
+    pub fn laid(&mut self, forces: WindowForces) {
+        self.forces.push_back(forces);
+        self.pair();
+    }
+
+    /// Pairs every copy's laid windows with the identifier's force integrals, and drops
+    /// those every copy has paired.
+    fn pair(&mut self) {
+        let (forces, base) = (&self.forces, self.forces_base);
+        self.replicates
+            .iter_mut()
+            .for_each(|r| r.pair(forces, base));
+        let done = self.replicates.iter().map(|r| r.next).min().unwrap_or(base);
+        while self.forces_base < done && self.forces.pop_front().is_some() {
+            self.forces_base += 1;
         }
     }
 
@@ -357,7 +410,10 @@ impl Simex {
         if self.added.is_none() {
             self.start_copies(Some(weights));
         }
-        self.replicates.iter_mut().for_each(|r| r.finish(weights));
+        let (forces, base) = (&self.forces, self.forces_base);
+        self.replicates
+            .iter_mut()
+            .for_each(|r| r.finish(weights, forces, base));
         let ratio = self.ratio();
         let methods = self.config.methods.clone();
         methods

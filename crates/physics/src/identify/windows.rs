@@ -69,6 +69,76 @@ pub struct WindowBuilder {
     index: usize,
     start_index: usize,
     skipped: usize,
+    /// Force integrals of the last window laid, taken by [`Self::take_forces`].
+    laid: Option<WindowForces>,
+    /// `None`: the full builder. `Some`: a kinematic-only one ([`Self::kinematic`]), with
+    /// the newest raw contact and wrist times it would hold, for the same timing.
+    kinematic: Option<ForceClock>,
+}
+
+/// The force integrals of one window as its builder laid it (`forces` `None` when the
+/// window was skipped for want of force samples): what the bias compensation's copies take
+/// from the identifier instead of integrating the same raw samples again (docs/design.md
+/// section 14, "Bias compensation of the base-rate noise").
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WindowForces {
+    /// Start, s.
+    pub t0: f64,
+    /// End, s.
+    pub t1: f64,
+    /// Contact and wrist integrals over `[t0, t1]`.
+    pub forces: Option<(ContactIntegrand, WristIntegrand)>,
+}
+
+/// A window laid by a kinematic-only builder: its end states and its object-frame
+/// kinematic integral (`None` when it cannot be formed); completed by [`Self::complete`]
+/// with the [`WindowForces`] of the same window.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WindowEnds {
+    /// The state at the start.
+    pub s0: StatePoint,
+    /// The state at the end.
+    pub s1: StatePoint,
+    /// The kinematic integral over the window.
+    pub body: Option<BodyIntegrand>,
+    /// The frame of the contact method's equations.
+    pub frame: ContactFrame,
+}
+
+impl WindowEnds {
+    /// The window, with the force integrals `f` of the same span; `None` when either side
+    /// could not form it or `f` is of another span.
+    pub fn complete(&self, f: &WindowForces) -> Option<Window> {
+        let (contact, wrist) = f.forces?;
+        if f.t0 != self.s0.t || f.t1 != self.s1.t {
+            return None;
+        }
+        let integrals = WindowIntegrals {
+            contact,
+            wrist,
+            body: self.body?,
+        };
+        Some(regressor::window(
+            &self.s0, &self.s1, &integrals, self.frame,
+        ))
+    }
+}
+
+/// The newest raw contact and wrist sample times a full builder would hold (the rule of
+/// [`super::integrate::takes`]), and whether its state points need the robot momentum.
+#[derive(Debug, Clone, Copy, Default)]
+struct ForceClock {
+    contact: Option<f64>,
+    wrist: Option<f64>,
+    momentum: bool,
+}
+
+impl ForceClock {
+    fn push(last: &mut Option<f64>, t: f64) {
+        if super::integrate::takes(*last, t) {
+            *last = Some(t);
+        }
+    }
 }
 
 fn slerp(r0: &Matrix3<f64>, r1: &Matrix3<f64>, s: f64) -> Matrix3<f64> {
@@ -96,7 +166,28 @@ impl WindowBuilder {
             index: 0,
             start_index: 0,
             skipped: 0,
+            laid: None,
+            kinematic: None,
         }
+    }
+
+    /// A builder of the windows' kinematic parts only ([`Self::push_kinematic`]): no force
+    /// integrals, its windows laid at the same samples as [`Self::new`]'s; `momentum`
+    /// false leaves the robot momentum out of its state points.
+    pub fn kinematic(model: RobotModel, config: WindowConfig, momentum: bool) -> Self {
+        Self {
+            kinematic: Some(ForceClock {
+                momentum,
+                ..ForceClock::default()
+            }),
+            ..Self::new(model, config)
+        }
+    }
+
+    /// The force integrals of the window the last [`Self::push`] laid (also when it was
+    /// skipped), once.
+    pub fn take_forces(&mut self) -> Option<WindowForces> {
+        self.laid.take()
     }
 
     /// Windows that could not be formed (a force stream had no sample around an endpoint).
@@ -117,20 +208,54 @@ impl WindowBuilder {
         self.body.clear();
         self.index = 0;
         self.start_index = 0;
+        if let Some(c) = &mut self.kinematic {
+            (c.contact, c.wrist) = (None, None);
+        }
     }
 
     /// Feeds one aligned sample; returns the window that became complete, if any.
     pub fn push(&mut self, s: &AlignedSample) -> Option<Window> {
+        let (prev, p) = self.advance(s);
+        self.integrate_forces(s, prev, &p);
+        self.store(p);
+        let out = self.try_window();
+        self.prune();
+        out
+    }
+
+    /// Feeds one aligned sample to a [`Self::kinematic`] builder; returns the ends of the
+    /// window that became complete, if any, at the same sample as [`Self::push`] would.
+    pub fn push_kinematic(&mut self, s: &AlignedSample) -> Option<WindowEnds> {
+        let (prev, p) = self.advance(s);
+        if let Some(c) = &mut self.kinematic {
+            let keep = |t: f64| prev.is_some() || t >= s.t;
+            for raw in s.raw_contact.iter().filter(|r| keep(r.t)) {
+                ForceClock::push(&mut c.contact, raw.t);
+            }
+            for raw in s.raw_wrist.iter().filter(|r| keep(r.t)) {
+                ForceClock::push(&mut c.wrist, raw.t);
+            }
+        }
+        self.store(p);
+        let out = self.try_ends();
+        self.prune();
+        out
+    }
+
+    /// Starts a new segment when `s` is in one, and returns the newest state point held
+    /// before `s` and `s`'s own; fixes the window length at the second sample.
+    fn advance(&mut self, s: &AlignedSample) -> (Option<StatePoint>, StatePoint) {
         if self.segment != Some(s.segment) {
             self.segment = Some(s.segment);
             self.reset();
         }
-        let p = regressor::state_point(
+        let momentum = self.kinematic.is_none_or(|c| c.momentum);
+        let p = regressor::state_point_with(
             &self.model,
             s.t,
             &s.base,
-            &s.joint_position,
-            &s.joint_velocity,
+            (&s.joint_position, &s.joint_velocity),
+            momentum,
         );
         let prev = self.states.back().copied();
         if let Some(q) = prev
@@ -141,11 +266,16 @@ impl WindowBuilder {
             let len = ((self.config.dt / period).round() as usize).max(1);
             self.len = Some((len, self.config.stride.samples(period, len)));
         }
+        (prev, p)
+    }
+
+    /// Pushes the raw samples of `s` to the force integrals.
+    fn integrate_forces(&mut self, s: &AlignedSample, prev: Option<StatePoint>, p: &StatePoint) {
         // Raw samples since the previous aligned sample; a segment's first sample keeps
         // only those at its own time. The attitude chain at a raw sample's time is the slerp
         // between the two aligned samples around it (world frame only: the object-frame
         // integrands need no attitude).
-        let q = prev.unwrap_or(p);
+        let q = prev.unwrap_or(*p);
         let keep = |t: f64| prev.is_some() || t >= s.t;
         let frac = |t: f64| {
             if s.t > q.t {
@@ -178,14 +308,15 @@ impl WindowBuilder {
             };
             self.wrist.push(raw.t, v);
         }
+    }
+
+    /// Pushes the state point `p` (and its kinematic integrand, object frame).
+    fn store(&mut self, p: StatePoint) {
         if self.config.contact_frame == ContactFrame::Object {
             self.body.push(p.t, p.body_integrand());
         }
         self.states.push_back(p);
         self.index += 1;
-        let out = self.try_window();
-        self.prune();
-        out
     }
 
     /// The state point of aligned sample `index`, if held.
@@ -193,13 +324,19 @@ impl WindowBuilder {
         self.states.get(index.checked_sub(self.front_index)?)
     }
 
-    /// Emits the window starting at `start_index` once the force streams reach past its end.
-    fn try_window(&mut self) -> Option<Window> {
+    /// The end states of the window starting at `start_index` once the force streams (as
+    /// `last_c`, `last_w` give their newest times) reach past its end, or a newer sample
+    /// is held; moves the start on by the stride.
+    fn lay(
+        &mut self,
+        last_c: Option<f64>,
+        last_w: Option<f64>,
+    ) -> Option<(StatePoint, StatePoint, Option<BodyIntegrand>)> {
         let (len, stride) = self.len?;
         let s0 = *self.state(self.start_index)?;
         let s1 = *self.state(self.start_index + len)?;
-        let last_c = self.contact.last_time().unwrap_or(f64::NEG_INFINITY);
-        let last_w = self.wrist.last_time().unwrap_or(f64::NEG_INFINITY);
+        let last_c = last_c.unwrap_or(f64::NEG_INFINITY);
+        let last_w = last_w.unwrap_or(f64::NEG_INFINITY);
         let newest = self.states.back()?.t;
         if (last_c < s1.t || last_w < s1.t) && newest <= s1.t {
             return None; // wait for the force samples past the window's end
@@ -209,12 +346,23 @@ impl WindowBuilder {
             ContactFrame::World => Some(BodyIntegrand::default()),
             ContactFrame::Object => self.body.integral(s0.t, s1.t),
         };
-        match (
-            self.contact.integral(s0.t, s1.t),
-            self.wrist.integral(s0.t, s1.t),
-            body,
-        ) {
-            (Some(contact), Some(wrist), Some(body)) => Some(regressor::window(
+        Some((s0, s1, body))
+    }
+
+    /// Emits the window starting at `start_index` once the force streams reach past its end.
+    fn try_window(&mut self) -> Option<Window> {
+        let (s0, s1, body) = self.lay(self.contact.last_time(), self.wrist.last_time())?;
+        let forces = self
+            .contact
+            .integral(s0.t, s1.t)
+            .zip(self.wrist.integral(s0.t, s1.t));
+        self.laid = Some(WindowForces {
+            t0: s0.t,
+            t1: s1.t,
+            forces,
+        });
+        match (forces, body) {
+            (Some((contact, wrist)), Some(body)) => Some(regressor::window(
                 &s0,
                 &s1,
                 &WindowIntegrals {
@@ -229,6 +377,18 @@ impl WindowBuilder {
                 None
             }
         }
+    }
+
+    /// [`Self::try_window`] of a kinematic-only builder.
+    fn try_ends(&mut self) -> Option<WindowEnds> {
+        let clock = self.kinematic?;
+        let (s0, s1, body) = self.lay(clock.contact, clock.wrist)?;
+        Some(WindowEnds {
+            s0,
+            s1,
+            body,
+            frame: self.config.contact_frame,
+        })
     }
 
     fn prune(&mut self) {

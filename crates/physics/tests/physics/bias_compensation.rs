@@ -149,3 +149,35 @@ fn the_compensation_removes_the_bias_of_base_rate_noise() {
         );
     }
 }
+
+/// The copies' kinematic-only windows, completed with the identifier's force integrals,
+/// are the full builder's windows bit for bit, in both contact frames; and they are laid at
+/// the same samples (docs/design.md section 14, "Bias compensation of the base-rate
+/// noise").
+#[test]
+fn kinematic_windows_with_the_identifiers_forces_are_the_full_windows() {
+    use grapple_physics::identify::regressor::ContactFrame;
+    use grapple_physics::identify::windows::WindowBuilder;
+    let truth = preset(ScenarioPreset::Paper7Dof);
+    let mut sc = Scenario::preset(ScenarioPreset::Paper7Dof);
+    sc.duration = 3.0;
+    let samples = grapple_testkit::aligned_samples(&sc, &truth, false);
+    for frame in [ContactFrame::Object, ContactFrame::World] {
+        let mut config = IdentifyConfig::preset(Preset::Grapple).window;
+        config.contact_frame = frame;
+        let mut full = WindowBuilder::new(truth.clone(), config);
+        let mut kinematic = WindowBuilder::kinematic(truth.clone(), config, true);
+        let mut windows = 0;
+        for s in &samples {
+            let w = full.push(s);
+            let e = kinematic.push_kinematic(s);
+            let f = full.take_forces();
+            assert_eq!(e.is_some(), f.is_some(), "laid at the same sample");
+            if let (Some(e), Some(f)) = (e, f) {
+                assert_eq!(e.complete(&f), w, "{frame:?} at {}", s.t);
+                windows += usize::from(w.is_some());
+            }
+        }
+        assert!(windows > 200, "{windows}");
+    }
+}

@@ -5,7 +5,7 @@ where it draws it (a `Layout`) and how a screenshot is taken and a tab clicked d
 
 * `run(shoot, click, layout, out, expect, result)` waits until the time panel's clock
   (Tesseract) reaches the recording's end (`end_s`), checking the Mass tab on the first
-  frame past a third of the run (its lanes drawn right of their legends; the share of
+  frame past a third of the run and past 12 s (its lanes drawn right of their legends; the share of
   columns is not asked while lanes still arrive in batches), waits for the picture to
   settle, then clicks each tab, waits (up to 90 s) for the plot area to change, and checks
   its screenshot (`check_tab`): the click changed the plot area, every plot panel holds
@@ -126,11 +126,23 @@ def clock_seconds(text):
     return found
 
 
+# The lanes reach the viewer in batches of 10 s of recording time (or 1024 rows): before
+# the clock passes the first batch and a margin, a method's panels can be empty however
+# readable the viewer is (docs/design.md section 7).
+FIRST_BATCH_S = 12.0
+
+
+def early_clock(end_s):
+    """The clock (s) past which a frame is the early one: a third of the run (at most 30 s),
+    and never before every lane's first batch can have arrived ([`FIRST_BATCH_S`])."""
+    return max(min(30.0, end_s / 3), FIRST_BATCH_S)
+
+
 def wait_for_end(shoot, end_s, timeout, out, time_strip, early=None, every=5.0):
     """Waits until the time panel's clock (in `time_strip`) reaches `end_s` - 0.5 s (the
     viewer has the whole recording); returns (reached, latest clock seen, its text). The
-    first frame whose clock has passed a third of the run (at most 30 s) goes to
-    `early(img, clock)` (the Mass tab while the file streams in). Reads every `every` s."""
+    first frame whose clock has passed [`early_clock`] goes to `early(img, clock)` (the
+    Mass tab while the file streams in). Reads every `every` s."""
     deadline = time.time() + timeout
     best, text = None, ""
     while time.time() < deadline:
@@ -140,7 +152,7 @@ def wait_for_end(shoot, end_s, timeout, out, time_strip, early=None, every=5.0):
         times = clock_seconds(text)
         if times:
             best = max(times)
-            if early and best >= min(30.0, end_s / 3):
+            if early and best >= early_clock(end_s):
                 early(img, best)
                 early = None
             if best >= end_s - 0.5:

@@ -13,7 +13,7 @@ are there and readable (issue 24):
   colours, in at least `min_lane_columns` of its pixel columns right of the legend (a
   lane drawn in part holds a share of them);
 * the Mass tab passes the same checks on the first frame past a third of the run (at most
-  30 s) while the file streams in, except the share of columns: each lane arrives in
+  30 s, at least 12 s: every lane's first batch) while the file streams in, except the share of columns: each lane arrives in
   batches of 10 s or 1024 rows, so a panel's lanes can end up to a batch short of the
   clock (on the 20 s `panda-spacecraft`, half the run); there they need only be drawn
   right of the legend;

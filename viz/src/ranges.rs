@@ -77,6 +77,10 @@ pub fn settled(points: &[(f64, f64)]) -> Vec<(f64, f64)> {
 /// re-sent when the data's wanted range spans less than this of the range sent.
 pub const FLATTENED: f64 = 0.1;
 
+/// Share of the sent range's span by which the data's wanted range may reach out of it
+/// before it is re-sent (a lane would leave the panel).
+pub const OUTSIDE: f64 = 0.1;
+
 /// The y ranges sent so far, by plot title.
 #[derive(Debug, Default)]
 pub(super) struct YRanges {
@@ -85,8 +89,8 @@ pub(super) struct YRanges {
 
 impl YRanges {
     /// The entries of `wanted` (plot title, range) to send: all of them when `force`, else
-    /// those never sent, those reaching out of the sent range by more than a tenth of its
-    /// span (a lane would leave the panel) and those spanning less than [`FLATTENED`] of
+    /// those never sent, those reaching out of the sent range by more than [`OUTSIDE`] of
+    /// its span (a lane would leave the panel) and those spanning less than [`FLATTENED`] of
     /// it (the lanes a flat line). A range the data sits in is kept: every re-send makes
     /// the viewer copy the blueprint anew, which in a live viewer resets the tab the user
     /// picked and the zoom (docs/design.md section 7). Remembers them as sent.
@@ -100,7 +104,7 @@ impl YRanges {
             let i = self.sent.iter().position(|(t, _)| *t == title);
             let moved = i.is_none_or(|i| {
                 let (lo, hi) = self.sent[i].1;
-                let tol = 0.1 * (hi - lo);
+                let tol = OUTSIDE * (hi - lo);
                 r.0 < lo - tol || r.1 > hi + tol || r.1 - r.0 < FLATTENED * (hi - lo)
             });
             if !(force || moved) {

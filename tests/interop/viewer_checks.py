@@ -290,12 +290,13 @@ def check_lanes(key, img, expect, failures, plot_area):
     hold one; a failure for each below `min_lane_pixels` or `lane_cover`. With
     `min_pixels_per_lane`, each lane's own colour must also hold that many pixels right
     of the legend (a lane hidden under another, or not drawn, fails; lanes on the same
-    values still show the wider one's edges)."""
+    values still show the wider one's edges). Residual panels draw the lanes of
+    `residual_colors`."""
     threshold, cover = expect.get("min_lane_pixels", 400), lane_cover(key, expect)
     each = expect.get("min_pixels_per_lane")
     panels = []
     for cell in cells(key.split("@")[0], expect["methods"], plot_area):
-        colors = expect["colors"][cell[0]]
+        colors = expect["residual_colors" if cell[1] == "residuals" else "colors"][cell[0]]
         n, f = lane_pixels(img, cell, colors)
         per_lane = [lane_pixels(img, cell, [c], right_of_legend=True)[0] for c in colors]
         panels.append({"method": cell[0], "kind": cell[1], "rect": cell[2:],

@@ -73,6 +73,12 @@ pub fn plot_title(root: &str, method: &str, p: &str) -> String {
     }
 }
 
+/// Title of a method's residual plot of step `k` (1 or 2), the norm of the a-priori
+/// residual (docs/design.md section 7; Eq 75).
+pub fn residual_title(method: &str, k: usize) -> String {
+    format!("{method} residual, step {k}")
+}
+
 /// A tab of plots: per method a row of estimates, then (with truth) per method a row of
 /// errors in %.
 fn group(name: &str, methods: &[&str], params: &[&str], roots: &[&str]) -> ContainerLike {
@@ -110,7 +116,7 @@ pub fn blueprint(methods: &[grapple_physics::identify::Method], with_truth: bool
         .flat_map(|m| {
             let m = m.name();
             [1, 2].map(|k| {
-                TimeSeriesView::new(format!("{m} residual, step {k}"))
+                TimeSeriesView::new(residual_title(m, k))
                     .with_origin(format!("/residuals/{m}/step{k}"))
                     .into()
             })

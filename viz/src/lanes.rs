@@ -47,7 +47,9 @@ struct Lane {
     estimator: EstimatorKind,
     est: [SeriesId; 10],
     err: Option<[SeriesId; 10]>,
-    res: [SeriesId; 2],
+    /// The residual series of steps 1 and 2; `None` for `ls-physical` beside `ls`, whose
+    /// a-priori residual is LS's own ([`residual_label`]).
+    res: Option<[SeriesId; 2]>,
     physical: SeriesId,
     marks: [Option<SeriesId>; 10],
     color: [u8; 3],
@@ -81,11 +83,14 @@ pub(super) struct Lanes {
     /// The zero line of the error plots (`errors/{p}/truth`).
     zero_ids: Option<[SeriesId; 10]>,
     estimators: Vec<EstimatorKind>,
+    /// The lanes the run leaves out (`RunInfo::omitted_lanes`).
+    omitted: Vec<(Method, EstimatorKind)>,
     lanes: Vec<Lane>,
     idents: Vec<Ident>,
     last_truth: Option<f64>,
-    /// Per method: the plotted estimates and errors of its lanes, decimated, for the y
-    /// ranges of its plots ([`Lanes::data_ranges`]).
+    /// Per method: the plotted estimates, errors and residuals of its lanes (the
+    /// [`PLOTS`] of [`plot_index`]), decimated, for the y ranges of its plots
+    /// ([`Lanes::data_ranges`]).
     plotted: Vec<(Method, Vec<Plotted>)>,
 }
 
@@ -95,9 +100,63 @@ type Plotted = Decimated<(f64, f64)>;
 /// Points kept per method and plot for the y ranges.
 const RANGE_POINTS: usize = 4096;
 
+/// Plots per method whose points are kept for their y ranges: ten estimates, ten errors,
+/// two residuals.
+const PLOTS: usize = 22;
+
+/// Index in a method's [`PLOTS`] of parameter `k`'s estimate (`Estimate`), its error, or
+/// the residual of step `k + 1`.
+fn plot_index(kind: PlotKind, k: usize) -> usize {
+    match kind {
+        PlotKind::Estimate => k,
+        PlotKind::Error => 10 + k,
+        PlotKind::Residual => 20 + k,
+    }
+}
+
+/// What a kept plot shows.
+#[derive(Clone, Copy)]
+enum PlotKind {
+    Estimate,
+    Error,
+    Residual,
+}
+
+/// Smallest span of a residual plot's y range (m/s or N s, as the residual): a noise-free
+/// run's residuals are 0 to rounding.
+const RESIDUAL_SPAN: f64 = 1e-9;
+
+/// The place of `estimator`'s lanes in the viewer's drawing order among the lanes `run`
+/// (by entity path, so by name), for [`lane_width`].
+fn draw_rank(estimator: EstimatorKind, run: &[EstimatorKind]) -> usize {
+    run.iter().filter(|e| e.name() < estimator.name()).count()
+}
+
+/// The legend label of a lane's residual series: `ls-physical`'s a-priori residual is that
+/// of its unconstrained LS (docs/design.md section 7), so beside `ls` it is not drawn again,
+/// which would hide it exactly under LS, and LS's label names both.
+fn residual_label(
+    method: Method,
+    estimator: EstimatorKind,
+    run: &[EstimatorKind],
+) -> Option<String> {
+    let both = run.contains(&EstimatorKind::Ls) && run.contains(&EstimatorKind::PhysicalLs);
+    let (m, e) = (method.name(), estimator.name());
+    match estimator {
+        EstimatorKind::PhysicalLs if both => None,
+        EstimatorKind::Ls if both => Some(format!("{m} ls = ls-physical")),
+        _ => Some(format!("{m} {e}")),
+    }
+}
+
 impl Lanes {
-    /// Lanes of a run with this truth and these estimators (for colours).
-    pub(super) fn new(truth: Option<Parameters>, estimators: Vec<EstimatorKind>) -> Self {
+    /// Lanes of a run with this truth and these estimators (for colours), less the
+    /// `omitted` lanes.
+    pub(super) fn new(
+        truth: Option<Parameters>,
+        estimators: Vec<EstimatorKind>,
+        omitted: Vec<(Method, EstimatorKind)>,
+    ) -> Self {
         let truth = truth.map(|p| Truth {
             p,
             scales: p.error_scales(),
@@ -107,6 +166,7 @@ impl Lanes {
             truth_ids: None,
             zero_ids: None,
             estimators,
+            omitted,
             lanes: Vec::new(),
             idents: Vec::new(),
             last_truth: None,
@@ -138,20 +198,27 @@ impl Lanes {
             .iter()
             .position(|e| *e == estimator)
             .unwrap_or(self.estimators.len());
+        let run: Vec<EstimatorKind> = self
+            .estimators
+            .iter()
+            .copied()
+            .filter(|e| !self.omitted.contains(&(method, *e)))
+            .collect();
         let color = lane_color(method, k);
         let (m, e) = (method.name(), estimator.name());
         let label = format!("{m} {e}");
         let line = |name: &str| Style::Lines {
             names: vec![name.to_string()],
             colors: vec![color],
-            width: lane_width(k),
+            width: lane_width(draw_rank(estimator, &run)),
         };
         let est =
             PARAMETER_NAMES.map(|p| cols.add(format!("estimates/{p}/{m}/{e}"), 1, line(&label)));
         let err = self.truth.map(|_| {
             PARAMETER_NAMES.map(|p| cols.add(format!("errors/{p}/{m}/{e}"), 1, line(&label)))
         });
-        let res = [1, 2].map(|s| cols.add(format!("residuals/{m}/step{s}/{e}"), 1, line(&label)));
+        let res = residual_label(method, estimator, &run)
+            .map(|l| [1, 2].map(|s| cols.add(format!("residuals/{m}/step{s}/{e}"), 1, line(&l))));
         let physical = cols.add(format!("physical/{m}/{e}"), 1, line(&label));
         if self.truth.is_some() && self.truth_ids.is_none() {
             let t = Style::Lines {
@@ -221,15 +288,19 @@ impl Lanes {
             let j = match self.plotted.iter().position(|(m, _)| *m == row.method) {
                 Some(j) => j,
                 None => {
-                    let d = (0..20).map(|_| Decimated::new(RANGE_POINTS)).collect();
+                    let d = (0..PLOTS).map(|_| Decimated::new(RANGE_POINTS)).collect();
                     self.plotted.push((row.method, d));
                     self.plotted.len() - 1
                 }
             };
             let plotted = &mut self.plotted[j].1;
             for k in 0..10 {
-                plotted[k].push((row.t, v[k]));
-                plotted[10 + k].push((row.t, errors[k]));
+                plotted[plot_index(PlotKind::Estimate, k)].push((row.t, v[k]));
+                plotted[plot_index(PlotKind::Error, k)].push((row.t, errors[k]));
+            }
+            let residuals = [row.residual_step1, row.residual_step2];
+            for (k, r) in residuals.into_iter().enumerate() {
+                plotted[plot_index(PlotKind::Residual, k)].push((row.t, r));
             }
         }
         lane.physical(rec, row)?;
@@ -264,8 +335,10 @@ impl Lane {
                 cols.push(rec, *id, row.t, &[e])?;
             }
         }
-        cols.push(rec, self.res[0], row.t, &[row.residual_step1])?;
-        cols.push(rec, self.res[1], row.t, &[row.residual_step2])?;
+        if let Some(res) = self.res {
+            cols.push(rec, res[0], row.t, &[row.residual_step1])?;
+            cols.push(rec, res[1], row.t, &[row.residual_step2])?;
+        }
         let ok = row.physical == Physical::Yes;
         cols.push(rec, self.physical, row.t, &[if ok { 1.0 } else { 0.0 }])?;
         Ok(errors)
@@ -485,11 +558,13 @@ impl Lanes {
         out
     }
 
-    /// The y ranges of every method's estimate and error plots from the data so far
-    /// ([`robust_range`] of the points after the start-up transient, [`settled`]): estimates
-    /// with the truth included and at least 0.2 % of it (or 1 mm, 0.01 kg m^2 without one)
-    /// wide, errors with 0 included and at least 0.2 % wide. Plots with no point after the
-    /// transient are left out. Keyed by the plots' titles.
+    /// The y ranges of every method's estimate, error and residual plots from the data so
+    /// far ([`robust_range`] of the points after the start-up transient, [`settled`]):
+    /// estimates with the truth included and at least 0.2 % of it (or 1 mm, 0.01 kg m^2
+    /// without one) wide, errors with 0 included and at least 0.2 % wide, residuals with 0
+    /// included (the first window's residual, up to 100 times the settled ones, is left
+    /// out with the transient). Plots with no point after the transient are left out.
+    /// Keyed by the plots' titles.
     pub(super) fn data_ranges(&self) -> Vec<(String, (f64, f64))> {
         let mut out = Vec::new();
         let truth = self.truth.map(|t| t.p.values());
@@ -502,13 +577,20 @@ impl Lanes {
                     _ => 1e-2,
                 };
                 let span = tv.map_or(floor, |t| (2e-3 * t.abs()).max(floor));
-                let est = robust_range(&settled(&plotted[k].items()), tv.unwrap_or(f64::NAN), span);
-                let err = robust_range(&settled(&plotted[10 + k].items()), 0.0, 0.2);
+                let points = |kind| settled(&plotted[plot_index(kind, k)].items());
+                let est = robust_range(&points(PlotKind::Estimate), tv.unwrap_or(f64::NAN), span);
+                let err = robust_range(&points(PlotKind::Error), 0.0, 0.2);
                 let err = err.filter(|_| truth.is_some());
                 for (root, r) in [("estimates", est), ("errors", err)] {
                     if let Some(r) = r {
                         out.push((blueprint::plot_title(root, method.name(), p), r));
                     }
+                }
+            }
+            for k in 0..2 {
+                let points = settled(&plotted[plot_index(PlotKind::Residual, k)].items());
+                if let Some(r) = robust_range(&points, 0.0, RESIDUAL_SPAN) {
+                    out.push((blueprint::residual_title(method.name(), k + 1), r));
                 }
             }
         }
@@ -521,5 +603,34 @@ impl Lanes {
         for l in &mut self.lanes {
             l.pending.clear();
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use EstimatorKind::{Ls, PhysicalLs, Rls};
+
+    #[test]
+    fn widths_follow_the_drawing_order_and_ls_physical_shares_ls_residual_lane() {
+        // The configuration's order is ls, rls, ls-physical; the viewer draws by name.
+        let run = [Ls, Rls, PhysicalLs];
+        let ranks = run.map(|e| draw_rank(e, &run));
+        assert_eq!(ranks, [0, 2, 1]);
+        let widths = ranks.map(lane_width);
+        assert!(widths[0] > widths[2] && widths[2] > widths[1], "{widths:?}");
+        let m = Method::Contact;
+        assert_eq!(residual_label(m, PhysicalLs, &run), None);
+        assert_eq!(
+            residual_label(m, Ls, &run).as_deref(),
+            Some("contact ls = ls-physical")
+        );
+        assert_eq!(residual_label(m, Rls, &run).as_deref(), Some("contact rls"));
+        // Without ls, ls-physical has its own residual lane.
+        let alone = [Rls, PhysicalLs];
+        assert_eq!(
+            residual_label(Method::Momentum, PhysicalLs, &alone).as_deref(),
+            Some("momentum ls-physical")
+        );
     }
 }

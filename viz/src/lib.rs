@@ -11,7 +11,7 @@
 //! | `estimates/{p}/switches/{method}/{estimator}` | a marker at each solver switch of the step `p` belongs to |
 //! | `errors/{p}/{method}/{estimator}` | error in % (as in the summary table), recordings with truth |
 //! | `errors/{p}/truth` | the zero line of the error plots, with the truth's rows |
-//! | `residuals/{method}/step{1,2}/{estimator}` | norm of the a-priori residual (Eq 75) |
+//! | `residuals/{method}/step{1,2}/{estimator}` | norm of the a-priori residual (Eq 75); none for `ls-physical` beside `ls` (it is LS's) |
 //! | `identifiability/{method}` | log10 of the condition number, per window |
 //! | `physical/{method}/{estimator}` | 1 when the estimate is a physical body, else 0 |
 //! | `events/switches` | text log: one entry per solver switch |
@@ -158,11 +158,18 @@ impl RerunSink {
             info: info.clone(),
             columns: Columns::default(),
             scene: Scene::new(&info.model, shown, shown_index),
-            lanes: Lanes::new(truth, info.estimators.clone()),
+            lanes: Lanes::new(
+                truth,
+                info.estimators.clone(),
+                info.omitted_lanes
+                    .iter()
+                    .map(|o| (o.method, o.estimator))
+                    .collect(),
+            ),
             telemetry: None,
             last_flush: None,
             blueprint: None,
-            yranges: ranges::YRanges::default(),
+            yranges: ranges::YRanges::new(!matches!(target, RerunTarget::Save(_))),
             held: opened.held,
             eye_sent: false,
         };

@@ -3,10 +3,12 @@
 //!
 //! * before any data, each error panel spans the method's expected error
 //!   ([`expected_error`]) around 0 %, and each estimate panel the same band around the truth;
-//! * as the run goes, both are replaced by a [`robust_range`] of the points after the
-//!   start-up transient ([`TRANSIENT_S`]), re-sent only when the lanes would leave the
-//!   panel or fill less than a [`FLATTENED`] of it ([`YRanges::changed`]): each re-send
-//!   re-activates the blueprint, which resets a live viewer's tab and zoom;
+//! * as the run goes, both (and the residual plots) are replaced by a [`robust_range`] of
+//!   the points after the start-up transient ([`TRANSIENT_S`]), re-sent only when the
+//!   lanes would leave the panel or fill less than a [`FLATTENED`] of it
+//!   ([`YRanges::changed`]): each re-send re-activates the blueprint, which resets a live
+//!   viewer's tab and zoom, so a live viewer is zoomed in once, on the first data after
+//!   the transient, and after that only kept from losing its lanes;
 //! * at the end, the ranges of the whole run (a saved `.rrd` has them at its start:
 //!   `held::HeldFile`).
 
@@ -81,19 +83,57 @@ pub const FLATTENED: f64 = 0.1;
 /// before it is re-sent (a lane would leave the panel).
 pub const OUTSIDE: f64 = 0.1;
 
+/// Share of a span added on each side of a range sent to a live viewer (of the data's
+/// range's span on the first one; of the larger of it and the sent range's after): the
+/// lanes first fill half the panel, and a lane drifting on has room before the next
+/// re-send, which resets the viewer's tab.
+pub const LIVE_HEADROOM: f64 = 0.5;
+
 /// The y ranges sent so far, by plot title.
-#[derive(Debug, Default)]
+#[derive(Debug)]
 pub(super) struct YRanges {
-    sent: Vec<(String, (f64, f64))>,
+    sent: Vec<Sent>,
+    /// The stream goes to a live viewer (`--rerun spawn` or `connect`), not a file.
+    live: bool,
 }
 
+/// A plot's y range as sent.
+#[derive(Debug)]
+struct Sent {
+    title: String,
+    range: (f64, f64),
+    /// A range of the data was sent, not only the one known before the data.
+    of_data: bool,
+    /// The least span of the ranges sent to a live viewer: [`LIVE_FLOOR`] of the range
+    /// known before the data (0 without one).
+    floor: f64,
+}
+
+/// Share of the span known before the data (the method's expected error) below which a
+/// live viewer's range is not zoomed: a lane that swings by more than its first seconds
+/// showed (a product of inertia's error, 1 % on paper-3dof between 30 s and 60 s) stays
+/// in the panel without a re-send.
+pub const LIVE_FLOOR: f64 = 1.0 / 3.0;
+
 impl YRanges {
-    /// The entries of `wanted` (plot title, range) to send: all of them when `force`, else
-    /// those never sent, those reaching out of the sent range by more than [`OUTSIDE`] of
-    /// its span (a lane would leave the panel) and those spanning less than [`FLATTENED`] of
-    /// it (the lanes a flat line). A range the data sits in is kept: every re-send makes
-    /// the viewer copy the blueprint anew, which in a live viewer resets the tab the user
-    /// picked and the zoom (docs/design.md section 7). Remembers them as sent.
+    /// No range sent yet, for a stream to a live viewer (`live`) or to a file.
+    pub(super) fn new(live: bool) -> Self {
+        Self {
+            sent: Vec::new(),
+            live,
+        }
+    }
+
+    /// The entries of `wanted` (plot title, range) to send: all of them when `force` (the
+    /// ranges known before the data, and those of the whole run), else those never sent,
+    /// those reaching out of the sent range by more than [`OUTSIDE`] of its span (a lane
+    /// would leave the panel) and those spanning less than [`FLATTENED`] of it (the lanes
+    /// a flat line). A live viewer is zoomed in so only once per plot, on its first range
+    /// of the data, and gets the data's ranges widened by [`LIVE_HEADROOM`], at least
+    /// [`LIVE_FLOOR`] of the range known before the data. A range the data sits in is
+    /// kept: every re-send makes the viewer copy the blueprint anew, which in a live viewer
+    /// resets the tab the user picked and the zoom (docs/design.md section 7). Remembers
+    /// them as sent.
     pub(super) fn changed(
         &mut self,
         wanted: Vec<(String, (f64, f64))>,
@@ -101,24 +141,78 @@ impl YRanges {
     ) -> Vec<(String, Property)> {
         let mut out = Vec::new();
         for (title, r) in wanted {
-            let i = self.sent.iter().position(|(t, _)| *t == title);
-            let moved = i.is_none_or(|i| {
-                let (lo, hi) = self.sent[i].1;
-                let tol = OUTSIDE * (hi - lo);
-                r.0 < lo - tol || r.1 > hi + tol || r.1 - r.0 < FLATTENED * (hi - lo)
-            });
+            let i = self.sent.iter().position(|s| s.title == title);
+            let moved = i.is_none_or(|i| self.must_resend(&self.sent[i], r));
             if !(force || moved) {
                 continue;
             }
+            let prior = i.map(|i| &self.sent[i]).filter(|s| s.of_data);
+            let floor = i.map_or(0.0, |i| self.sent[i].floor);
+            let r = if self.live && !force {
+                live_range(r, prior.map(|s| s.range), floor)
+            } else {
+                r
+            };
             match i {
-                Some(i) => self.sent[i].1 = r,
-                None => self.sent.push((title.clone(), r)),
+                Some(i) => {
+                    self.sent[i].range = r;
+                    self.sent[i].of_data |= !force;
+                }
+                None => self.sent.push(Sent {
+                    title: title.clone(),
+                    range: r,
+                    of_data: !force,
+                    floor: if force { LIVE_FLOOR * (r.1 - r.0) } else { 0.0 },
+                }),
             }
             let axis = ScalarAxis::new().with_range(Range1D::new(r.0, r.1));
             out.push((title, Property::YRange(axis)));
         }
         out
     }
+
+    /// Whether the data's range `r` must replace the range `sent`: a lane would leave the
+    /// panel, or the lanes fill less than [`FLATTENED`] of it (in a live viewer only
+    /// before its first range of the data).
+    fn must_resend(&self, sent: &Sent, r: (f64, f64)) -> bool {
+        let (lo, hi) = sent.range;
+        let tol = OUTSIDE * (hi - lo);
+        let leaves = r.0 < lo - tol || r.1 > hi + tol;
+        let flat = r.1 - r.0 < FLATTENED * (hi - lo);
+        leaves || (flat && !(self.live && sent.of_data))
+    }
+}
+
+/// The range sent to a live viewer for the data's range `r`, after the range of the data
+/// sent before (`prior`), if any: `r` widened by [`LIVE_HEADROOM`] and to at least
+/// `floor` about its middle, and never narrower than `prior` (a live viewer's ranges
+/// only grow after their first zoom).
+fn live_range(r: (f64, f64), prior: Option<(f64, f64)>, floor: f64) -> (f64, f64) {
+    let span = prior.map_or(0.0, |p| p.1 - p.0).max(r.1 - r.0);
+    let h = LIVE_HEADROOM * span;
+    let (mut lo, mut hi) = (r.0 - h, r.1 + h);
+    if hi - lo < floor {
+        let mid = 0.5 * (lo + hi);
+        (lo, hi) = (mid - 0.5 * floor, mid + 0.5 * floor);
+    }
+    let r = prior.map_or((lo, hi), |p| (lo.min(p.0), hi.max(p.1)));
+    round_out(r)
+}
+
+/// `r` with both ends moved out to multiples of the power of ten below its span, then by
+/// a tenth of a step more: the viewer labels the multiples of such powers, so a range
+/// between them that holds a single one (0 in -0.4..0.94) shows one label, which gives
+/// neither a reader nor the tick check its scale, and labels on the panel's very edge
+/// are cut off.
+fn round_out(r: (f64, f64)) -> (f64, f64) {
+    let span = r.1 - r.0;
+    if !(span.is_finite() && span > 0.0) {
+        return r;
+    }
+    let step = 10f64.powf(span.log10().floor());
+    // A part in 1e9 of a step is rounding (-0.3 / 0.1 = -3.0000000000000004), not data.
+    let (lo, hi) = ((r.0 / step + 1e-9).floor(), (r.1 / step - 1e-9).ceil());
+    ((lo - 0.1) * step, (hi + 0.1) * step)
 }
 
 #[cfg(test)]
@@ -137,7 +231,7 @@ mod tests {
         let (lo, hi) = robust_range(&settled(&pts), 0.0, 0.2).unwrap();
         assert!(lo > -0.2 && hi < 0.2, "{lo} {hi}");
         assert!(settled(&pts[..50]).is_empty());
-        let mut y = YRanges::default();
+        let mut y = YRanges::new(false);
         assert_eq!(y.changed(vec![("a".into(), (lo, hi))], false).len(), 1);
         assert!(
             y.changed(vec![("a".into(), (lo, hi * 1.05))], false)
@@ -150,11 +244,53 @@ mod tests {
         assert_eq!(y.changed(vec![("a".into(), (lo, 2.0 * hi))], true).len(), 1);
         // Inside the sent range and over more than a tenth of it: kept (a re-send resets
         // a live viewer's tab); a tenth or less: re-sent, to unflatten the lanes.
-        let mut y = YRanges::default();
+        let mut y = YRanges::new(false);
         y.changed(vec![("b".into(), (-1.0, 1.0))], true);
         assert!(y.changed(vec![("b".into(), (-0.5, 0.3))], false).is_empty());
         assert!(y.changed(vec![("b".into(), (-1.1, 0.0))], false).is_empty());
         assert_eq!(y.changed(vec![("b".into(), (-0.1, 0.08))], false).len(), 1);
         assert_eq!(y.changed(vec![("b".into(), (0.0, 0.5))], false).len(), 1);
+    }
+
+    #[test]
+    fn a_live_viewer_is_zoomed_in_once_then_only_kept_from_losing_its_lanes() {
+        let mut y = YRanges::new(true);
+        let send = |y: &mut YRanges, r: (f64, f64)| y.changed(vec![("c".into(), r)], false).len();
+        y.changed(vec![("c".into(), (-1.0, 1.0))], true);
+        // The first range of the data zooms in, with headroom, to a third of the one known
+        // before (2/3 about -0.01, out to multiples of 0.1 and a tenth more); converging
+        // further does not.
+        assert_eq!(send(&mut y, (-0.1, 0.08)), 1);
+        let (lo, hi) = y.sent[0].range;
+        assert!(
+            (lo + 0.41).abs() < 1e-12 && (hi - 0.41).abs() < 1e-12,
+            "{lo} {hi}"
+        );
+        assert_eq!(send(&mut y, (-0.005, 0.004)), 0);
+        // Drifting within the headroom is not re-sent.
+        assert_eq!(send(&mut y, (-0.3, 0.3)), 0);
+        // Leaving it, the range grows to the data's widened by half the larger span
+        // (-0.51..1.01), out to multiples of 1 and a tenth more.
+        assert_eq!(send(&mut y, (-0.1, 0.6)), 1);
+        let (lo, hi) = y.sent[0].range;
+        assert!(
+            (lo + 1.1).abs() < 1e-12 && (hi - 2.1).abs() < 1e-12,
+            "{lo} {hi}"
+        );
+        assert_eq!(round_out((-0.4, 0.94)), (-1.1, 1.1));
+        let (lo, hi) = round_out((99.95, 100.32));
+        assert!(
+            (lo - 99.89).abs() < 1e-9 && (hi - 100.41).abs() < 1e-9,
+            "{lo} {hi}"
+        );
+        // It never shrinks: back inside, nothing is sent.
+        assert_eq!(send(&mut y, (-0.01, 0.01)), 0);
+        // A lane leaving the panel is followed.
+        assert_eq!(send(&mut y, (-1.5, 0.05)), 1);
+        // A file's viewer (not live) is zoomed in again.
+        let mut f = YRanges::new(false);
+        f.changed(vec![("c".into(), (-1.0, 1.0))], true);
+        assert_eq!(send(&mut f, (-0.1, 0.08)), 1);
+        assert_eq!(send(&mut f, (-0.005, 0.004)), 1);
     }
 }

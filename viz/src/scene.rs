@@ -110,10 +110,13 @@ pub fn lane_color(m: Method, k: usize) -> [u8; 3] {
     LANE_COLORS[row][k % 4]
 }
 
-/// Line width of the lane of the `k`-th estimator, px: the first widest (3, then 2, then
-/// 1.5), so two lanes on the same values still show both colours.
-pub(super) fn lane_width(k: usize) -> f32 {
-    [3.0, 2.0, 1.5][k.min(2)]
+/// Line width of the lane drawn `rank`-th in its plot, px: the first widest (4.5, then
+/// 2.75, then 1.25), so lanes on the same values still show each colour's edges. The
+/// viewer draws a plot's series in the order of their entity paths, so `rank` is the
+/// estimator's name's place among the run's (`ls`, `ls-physical`, `rls`), not its place in
+/// the configuration.
+pub(super) fn lane_width(rank: usize) -> f32 {
+    [4.5, 2.75, 1.25][rank.min(2)]
 }
 
 fn rgb(c: [u8; 3]) -> Color {

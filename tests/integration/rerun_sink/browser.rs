@@ -76,12 +76,18 @@ fn colours(png: &Path) -> usize {
 /// legend; a drawn lane has a thousand or more).
 const MIN_LANE_PIXELS: usize = 300;
 
+/// Pixels of its own colour each lane must hold right of its panel's legend: a lane drawn
+/// exactly under another has none; the fewest seen of a drawn one is 25 (momentum `ls`
+/// under `rls` in an inertia error panel).
+const MIN_PIXELS_PER_LANE: usize = 10;
+
 /// What `viewer_screenshots.py` checks (`GRAPPLE_VIEWER_EXPECT`), from the demo report's
 /// header (`- methods: contact, momentum; estimators: ls, rls, ls-physical`, a line per lane
 /// left out, `- momentum ls-physical: not run (...)`, docs/design.md section 14, and
 /// `- scenario duration: 100`): the recording's end, per method the colours of the lanes
-/// it runs, the pixel threshold, and the largest span of the contact error panel's y
-/// ticks, in %.
+/// it runs (and of those its residual panels draw: `ls-physical`'s residual is LS's, drawn
+/// once beside `ls`), the pixel thresholds, and the largest span of the contact error
+/// panel's y ticks, in %.
 pub(super) fn expectations(summary: &str) -> serde_json::Value {
     let field = |key: &str| {
         summary
@@ -98,29 +104,35 @@ pub(super) fn expectations(summary: &str) -> serde_json::Value {
             .lines()
             .any(|l| l.starts_with(&format!("- {m} {e}: not run")))
     };
-    let colors: serde_json::Map<String, serde_json::Value> = methods
-        .iter()
-        .map(|m| {
-            let method = if m == "contact" {
-                Method::Contact
-            } else {
-                Method::Momentum
-            };
-            let c: Vec<[u8; 3]> = estimators
-                .iter()
-                .enumerate()
-                .filter(|(_, e)| !omitted(m, e))
-                .map(|(k, _)| lane_color(method, k))
-                .collect();
-            (m.clone(), serde_json::json!(c))
-        })
-        .collect();
+    let with_ls = estimators.iter().any(|e| e == "ls");
+    let colors_of = |residuals: bool| -> serde_json::Map<String, serde_json::Value> {
+        methods
+            .iter()
+            .map(|m| {
+                let method = if m == "contact" {
+                    Method::Contact
+                } else {
+                    Method::Momentum
+                };
+                let c: Vec<[u8; 3]> = estimators
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, e)| !omitted(m, e))
+                    .filter(|(_, e)| !(residuals && with_ls && *e == "ls-physical"))
+                    .map(|(k, _)| lane_color(method, k))
+                    .collect();
+                (m.clone(), serde_json::json!(c))
+            })
+            .collect()
+    };
     let end: f64 = field("- scenario duration:").parse().unwrap();
     serde_json::json!({
         "end_s": end,
         "methods": methods,
-        "colors": colors,
+        "colors": colors_of(false),
+        "residual_colors": colors_of(true),
         "min_lane_pixels": MIN_LANE_PIXELS,
+        "min_pixels_per_lane": MIN_PIXELS_PER_LANE,
         "max_error_span": 2.0,
     })
 }

@@ -31,8 +31,18 @@ pub fn check_contents(bin: &Path, file: &Path, c: &Counts) {
                 assert_eq!(ents[&path]["timelines"], serde_json::json!(["time"]));
             }
         }
+        // ls-physical's a-priori residual is its LS's: drawn once, as ls's, beside ls.
+        let beside_ls = e == "ls-physical"
+            && c.estimates
+                .iter()
+                .any(|((m2, e2), _)| m2 == m && e2 == "ls");
         for s in [1, 2] {
-            assert_eq!(rows(&format!("/residuals/{m}/step{s}/{e}")), *n);
+            let path = format!("/residuals/{m}/step{s}/{e}");
+            if beside_ls {
+                assert!(ents.get(&path).is_none(), "{path} drawn under ls's");
+            } else {
+                assert_eq!(rows(&path), *n, "{path}");
+            }
         }
         assert_eq!(rows(&format!("/physical/{m}/{e}")), *n);
     }

@@ -85,12 +85,12 @@ fn live_check(script: &str, folder: &str, extra: &[PathBuf], empty: &[&str]) {
     }
 }
 
-/// Ignored for now (run it with `--ignored`): it fails when a y range is re-sent between
-/// a tab click and its screenshot, since the blueprint's activation command after it sets
-/// the viewer back to the Mass tab (issue 24; fewer re-sends since `ranges::FLATTENED`, but
-/// on `paper-3dof` one still falls between 58 and 95 s on some runs).
+/// A y range re-sent between a tab click and its screenshot would fail it: the
+/// blueprint's activation command after it sets the viewer back to the Mass tab. A live
+/// viewer's ranges are zoomed in once and then only grow (`viz/src/ranges.rs`,
+/// `LIVE_HEADROOM`, `LIVE_FLOOR`), so on `paper-3dof` the last re-send before the end is at
+/// 20 s of recording time, before the clicks.
 #[test]
-#[ignore = "a re-sent y range resets the live viewer's tab (issue 24); run with --ignored"]
 fn a_live_stream_is_readable_in_the_native_viewer_30_s_in() {
     if !x_tools() || !tesseract() {
         return;

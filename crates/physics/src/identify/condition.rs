@@ -200,6 +200,24 @@ fn sorted_insert(v: &mut Vec<f64>, x: f64) {
     v.insert(i, x);
 }
 
+/// Replaces `old` by `new` in the sorted run `v` in place, moving `new` to its place by
+/// swaps: the run that a removal and an insertion give (the order by `total_cmp` is total,
+/// so a sorted run of given values is unique), without shifting the whole run.
+fn sorted_replace(v: &mut Vec<f64>, old: f64, new: f64) {
+    let Some(mut i) = v.iter().position(|y| y.to_bits() == old.to_bits()) else {
+        return sorted_insert(v, new);
+    };
+    v[i] = new;
+    while i > 0 && v[i - 1].total_cmp(&new).is_gt() {
+        v.swap(i - 1, i);
+        i -= 1;
+    }
+    while i + 1 < v.len() && v[i + 1].total_cmp(&new).is_lt() {
+        v.swap(i, i + 1);
+        i += 1;
+    }
+}
+
 impl TrendCache {
     /// The three `(index, median)` nodes of the window `col` tested at `mid`.
     fn nodes(&mut self, col: &[f64], mid: usize) -> Option<[(f64, f64); 3]> {
@@ -216,11 +234,19 @@ impl TrendCache {
                 .all(|(a, b)| a.to_bits() == b.to_bits());
         if slid {
             for g in 0..3 {
-                for &j in &self.plan.leaves[g] {
-                    sorted_remove(&mut self.sorted[g], self.col[j]);
+                let (leaves, enters) = (&self.plan.leaves[g], &self.plan.enters[g]);
+                let v = &mut self.sorted[g];
+                if leaves.len() == enters.len() {
+                    for (&l, &e) in leaves.iter().zip(enters) {
+                        sorted_replace(v, self.col[l], col[e]);
+                    }
+                    continue;
                 }
-                for &j in &self.plan.enters[g] {
-                    sorted_insert(&mut self.sorted[g], col[j]);
+                for &j in leaves {
+                    sorted_remove(v, self.col[j]);
+                }
+                for &j in enters {
+                    sorted_insert(v, col[j]);
                 }
             }
         } else {
@@ -286,7 +312,7 @@ fn trend_nodes(col: &[f64], mid: usize, scratch: &mut Vec<f64>) -> [(f64, f64); 
 
 /// Where the median of a component's detrended window is expected: the last median
 /// computed for it and a half-width around it (from its last scaled MAD). A guess only
-/// saves work; [`passes_without_median`] checks that the median lies in its bracket.
+/// saves work; [`screen`] checks that the median lies in its bracket.
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct MedianGuess {
     median: f64,
@@ -299,10 +325,28 @@ struct MedianGuess {
 /// at 1 kHz (`perf`).
 const GUESS_HALF_WIDTH: f64 = 0.3;
 
-/// Whether the Hampel test of the sample whose detrended value is `r_mid` cannot flag it,
-/// decided from counts against the bracket `[a, b]` of `guess`, without the median `med`
-/// of the residuals `res` or their MAD (docs/design.md section 8). It returns `true` only
-/// when:
+impl MedianGuess {
+    /// The bracket `[a, b]`, in the component's unit.
+    fn bracket(self) -> (f64, f64) {
+        (self.median - self.half_width, self.median + self.half_width)
+    }
+}
+
+/// The counts of [`screen`] against the bracket `[a, b]` of a [`MedianGuess`]: whether
+/// they pass the sample, whether every residual is finite, and how many residuals lie below
+/// `a` and above `b` (which [`median_by_bracket`] uses when they do not pass it).
+#[derive(Debug, Clone, Copy)]
+struct Screen {
+    passes: bool,
+    finite: bool,
+    below: usize,
+    above: usize,
+}
+
+/// Whether the Hampel test of the sample whose detrended value is `r_mid` cannot flag it
+/// (`passes` of the [`Screen`] returned with the counts), decided from counts against the
+/// bracket `[a, b]` of `guess`, without the median `med` of the residuals `res` or their
+/// MAD (docs/design.md section 12). It passes the sample only when:
 /// * the bracket holds the median: fewer than half the residuals lie below `a` and fewer
 ///   than half above `b` (the lower and upper middle order statistics are then in it);
 /// * so `d = |r_mid - med| <= D = max(|r_mid - a|, |r_mid - b|)`, and every residual
@@ -312,24 +356,20 @@ const GUESS_HALF_WIDTH: f64 = 0.3;
 ///   the full test ([`hampel`]) would not flag the sample. The interval is widened by a
 ///   relative `1e-9` (and `1e-12` on `y`) to cover rounding, which only makes the screen
 ///   more cautious.
-fn passes_without_median(
-    res: &[f64],
-    r_mid: f64,
-    guess: MedianGuess,
-    threshold: f64,
-    scale: f64,
-) -> bool {
+fn screen(res: &[f64], r_mid: f64, guess: MedianGuess, threshold: f64, scale: f64) -> Screen {
     let n = res.len();
-    let (a, b) = (
-        guess.median - guess.half_width,
-        guess.median + guess.half_width,
-    );
+    let (a, b) = guess.bracket();
     let big_d = (r_mid - a).abs().max((r_mid - b).abs());
     let y = (big_d / threshold).max(2e-9 * scale) / 1.4826 * (1.0 + 1e-12);
     let slack = 1e-9 * (y + a.abs().max(b.abs()));
     let (lo, hi) = (a - y - slack, b + y + slack);
     if !(lo.is_finite() && hi.is_finite()) {
-        return false;
+        return Screen {
+            passes: false,
+            finite: false,
+            below: 0,
+            above: 0,
+        };
     }
     let (mut below, mut above, mut near, mut finite) = (0usize, 0usize, 0usize, 0usize);
     for &r in res {
@@ -341,7 +381,44 @@ fn passes_without_median(
     // Lower middle order statistic (index (n - 1) / 2) at least a; upper (n / 2) at most b.
     let bracketed = below <= (n - 1) / 2 && above <= n - 1 - n / 2;
     // Every residual finite: a NaN has no place in the counts' order.
-    finite == n && bracketed && near <= (n - 1) / 2
+    Screen {
+        passes: finite == n && bracketed && near <= (n - 1) / 2,
+        finite: finite == n,
+        below,
+        above,
+    }
+}
+
+/// The median of the residuals `res` after a failed [`Screen`] against `[a, b]`: the
+/// same value as [`median`], selected among the residuals on the median's side of the
+/// bracket only (`buf` holds them). It falls back to [`median`] (reordering `res`) for an
+/// even count, a residual that is not finite, and a median of zero, whose sign a
+/// selection by value does not fix; any other value is fixed by its rank.
+fn median_by_bracket(
+    res: &mut [f64],
+    (a, b): (f64, f64),
+    counts: Screen,
+    buf: &mut Vec<f64>,
+) -> f64 {
+    let n = res.len();
+    if n.is_multiple_of(2) || !counts.finite || a > b {
+        return median(res);
+    }
+    let k = n / 2;
+    let inside = n - counts.below - counts.above;
+    buf.clear();
+    let rank = if k < counts.below {
+        buf.extend(res.iter().filter(|r| **r < a));
+        k
+    } else if k < counts.below + inside {
+        buf.extend(res.iter().filter(|r| !(**r < a || **r > b)));
+        k - counts.below
+    } else {
+        buf.extend(res.iter().filter(|r| **r > b));
+        k - counts.below - inside
+    };
+    let m = select_finite(buf, rank);
+    if m == 0.0 { median(res) } else { m }
 }
 
 /// Hampel test of element `mid` of `series` (3 components each, evenly spaced), after
@@ -377,7 +454,7 @@ fn hampel(
         let r_mid = res[mid];
         let scale = col.iter().map(|x| x.abs()).fold(0.0, f64::max);
         let guess = cache.as_deref_mut().map(|c| &mut c[k].guess);
-        if let Some((med, score)) = residual_outlier(res, r_mid, threshold, scale, guess) {
+        if let Some((med, score)) = residual_outlier(res, r_mid, threshold, scale, guess, group) {
             out[k] = line(mid) + med;
             worst = worst.max(score);
         }
@@ -388,7 +465,8 @@ fn hampel(
 /// The Hampel test of one detrended component (`res`, reordered; `r_mid` the tested
 /// sample's residual, `scale` the largest magnitude of the component in the window):
 /// `Some((median, score))` when the sample is an outlier. With a cache, `guess` is its
-/// [`MedianGuess`]: tried first ([`passes_without_median`]), and set to this window's
+/// [`MedianGuess`]: tried first ([`screen`]; on failure its counts narrow the median's
+/// selection, [`median_by_bracket`], in the scratch `buf`), and set to this window's
 /// median (and, when the MAD is computed, its half-width) otherwise.
 fn residual_outlier(
     res: &mut [f64],
@@ -396,12 +474,19 @@ fn residual_outlier(
     threshold: f64,
     scale: f64,
     guess: Option<&mut Option<MedianGuess>>,
+    buf: &mut Vec<f64>,
 ) -> Option<(f64, f64)> {
     let known = guess.as_deref().copied().flatten();
-    if known.is_some_and(|g| passes_without_median(res, r_mid, g, threshold, scale)) {
-        return None;
-    }
-    let med = median(res);
+    let med = match known {
+        Some(g) => {
+            let counts = screen(res, r_mid, g, threshold, scale);
+            if counts.passes {
+                return None;
+            }
+            median_by_bracket(res, g.bracket(), counts, buf)
+        }
+        None => median(res),
+    };
     for e in res.iter_mut() {
         *e = (*e - med).abs();
     }
@@ -884,17 +969,50 @@ mod tests {
                 half_width: 0.3,
             };
             let r_mid = res[15];
-            passed += usize::from(passes_without_median(&res, r_mid, guess, 8.0, 3.0));
-            assert!(!passes_without_median(&res, 20.0, guess, 8.0, 20.0));
+            passed += usize::from(screen(&res, r_mid, guess, 8.0, 3.0).passes);
+            assert!(!screen(&res, 20.0, guess, 8.0, 20.0).passes);
             let away = MedianGuess {
                 median: med + 3.0,
                 ..guess
             };
-            assert!(!passes_without_median(&res, r_mid, away, 8.0, 3.0));
+            assert!(!screen(&res, r_mid, away, 8.0, 3.0).passes);
             res[3] = f64::NAN;
-            assert!(!passes_without_median(&res, r_mid, guess, 8.0, 3.0));
+            assert!(!screen(&res, r_mid, guess, 8.0, 3.0).passes);
         }
         assert!(passed > 150, "{passed} of 200 typical samples passed");
+    }
+
+    /// After a failed screen, the median selected on the median's side of the bracket is
+    /// the median bit for bit: brackets below, around and above it, odd and even counts,
+    /// ties, zeros of both signs and a NaN.
+    #[test]
+    fn median_by_bracket_equals_the_median() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
+        let noise = Normal::<f64>::new(0.0, 1.0).unwrap();
+        let mut buf = Vec::new();
+        for case in 0..4000 {
+            let n = 1 + case % 32;
+            let mut res: Vec<f64> = (0..n)
+                .map(|j| match (case / 32) % 4 {
+                    0 => noise.sample(&mut rng),
+                    1 => (2.0 * noise.sample(&mut rng)).round(),
+                    2 => [0.0, -0.0, 1.0][j % 3],
+                    _ => noise.sample(&mut rng) * 1e-3,
+                })
+                .collect();
+            if case % 97 == 0 {
+                res[case % n] = f64::NAN;
+            }
+            let guess = MedianGuess {
+                median: 2.0 * noise.sample(&mut rng),
+                half_width: 0.5 * noise.sample(&mut rng).abs(),
+            };
+            let counts = screen(&res, 0.0, guess, 8.0, 3.0);
+            let mut want = res.clone();
+            let want = median(&mut want);
+            let got = median_by_bracket(&mut res, guess.bracket(), counts, &mut buf);
+            assert_eq!(got.to_bits(), want.to_bits(), "case {case}: n {n}");
+        }
     }
 
     /// With its cache (the sorted groups carried from window to window), the filter slid

@@ -207,10 +207,13 @@ def tick_span(img, cell, out, name):
     crop[coloured] = np.median(crop.reshape(-1, 3), axis=0)
     Image.fromarray(crop.astype(np.uint8)).save(os.path.join(out, f"{name}_yticks.png"))
     gray = crop.mean(axis=2)
-    # Dark theme: the labels of minor ticks are faded to grey 53 on 13, the grid lines 33.
-    ink = gray < 200 if np.median(gray) >= 128 else gray > 45
+    # Dark theme: the labels of minor ticks are faded to grey 53 on 13, the grid lines 33;
+    # light theme: to grey 214 on 255, the grid lines 235 to 250.
+    light = np.median(gray) >= 128
+    ink = gray < 228 if light else gray > 45
     ink[:, ink.mean(axis=0) > 0.3] = False  # vertical lines: the axis, lanes' remnants
-    rows = ink.sum(axis=1) > 1
+    # A faded `1` in the light theme is one pixel wide.
+    rows = ink.sum(axis=1) > (0 if light else 1)
     nums, texts, r = [], [], 0
     while r < len(rows):
         if not rows[r]:
@@ -219,8 +222,18 @@ def tick_span(img, cell, out, name):
         end = r
         while end < len(rows) and rows[end]:
             end += 1
-        if end - r >= 5:
+        # Light theme (the web viewer, whose faded labels are read since issue 24's live
+        # check): a label cut by the crop's bottom edge (the time axis' strip) is misread
+        # (`-1` as `4`) and skipped, and a legend beside a label is blanked.
+        if end - r >= 5 and not (light and end == len(rows)):
             line = crop[max(r - 3, 0):end + 3]
+            if light:
+                line = label_only(line, ink[max(r - 3, 0):end + 3])
+            if light and line.min() > 200:
+                # A faded label: stretched to black on white (a whole light crop stretched
+                # loses a lone dark `0`, see `ocr`; one faded line does not).
+                lo = float(line.min())
+                line = (line.astype(float) - lo) * (255.0 / max(255.0 - lo, 1.0))
             t = ocr(line, psm=7, whitelist="0123456789.-").replace(" ", "").strip().rstrip(".-")
             texts.append(t)
             m = re.fullmatch(r"-?\d+(?:\.\d+)?", t)
@@ -232,14 +245,37 @@ def tick_span(img, cell, out, name):
     return span, nums, " | ".join(texts)
 
 
+def label_only(line, ink, gap=6):
+    """`line` (a tick label's rows of the crop, `ink` its inked pixels) with everything
+    right of the label blanked to the background: the label ends at the first `gap`
+    empty columns after its first inked one, and a legend drawn over the plot beside it
+    was read as part of it (`truth` as `7`). The width is kept (a lone `0` in a crop cut
+    to its width goes unread)."""
+    used = ink.any(axis=0)
+    start = int(np.argmax(used)) if used.any() else 0
+    empty = 0
+    for c in range(start, len(used)):
+        empty = 0 if used[c] else empty + 1
+        if empty >= gap:
+            line = line.copy()
+            line[:, c - gap + 1:] = np.median(line.reshape(-1, 3), axis=0)
+            break
+    return line
+
+
 def tick_run(nums):
     """The longest run of `nums` (tick labels top to bottom) whose steps are 1 to 3 times
     the median step (a label not read leaves a double step): a label Tesseract misread
-    (`-9.03` for `-0.03`) breaks the run instead of widening the span."""
+    (`-9.03` for `-0.03`) breaks the run instead of widening the span. Labels fall from top
+    to bottom, so the median is of the falling steps (with `1, 0, 2`, a misread `-1` last,
+    the median of all steps was the rise)."""
     if len(nums) < 3:
         return nums
     steps = [b - a for a, b in zip(nums, nums[1:])]
-    step = sorted(steps)[len(steps) // 2]
+    falls = sorted(d for d in steps if d < 0)
+    if not falls:
+        return nums[:1]
+    step = falls[len(falls) // 2]
     best, cur = [nums[0]], [nums[0]]
     for a, b in zip(nums, nums[1:]):
         k = (b - a) / step if step else 0.0

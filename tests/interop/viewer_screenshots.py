@@ -21,7 +21,15 @@ are there and readable (issue 24):
   `max_error_span` (percentage points).
 
 Usage: python viewer_screenshots.py RERUN_BIN FILE.rrd OUT_DIR [CHROMIUM]
+       python viewer_screenshots.py --live RERUN_BIN GRAPPLE_BIN FILE.mcap OUT_DIR [CHROMIUM]
        python viewer_screenshots.py --check OUT_DIR     (the checks on saved screenshots)
+
+`--live`: `rerun --serve-web` starts empty, the page opens on its gRPC server, and
+`grapple identify FILE.mcap --rerun connect=rerun+http://127.0.0.1:GRPC/proxy --pace 1`
+streams into it at recording speed; once the viewer's clock reads 30 s the Mass tab as it
+is open, then the Inertia error, Residuals and Mass tabs clicked in turn, are checked
+(viewer_checks.run_live) as OUT_DIR/live_{tab}.png; grapple's JSON and stderr are
+OUT_DIR/live_grapple.json and live_grapple.log.
 
 The expectations come as JSON in GRAPPLE_VIEWER_EXPECT: `end_s`, `methods` (in the
 blueprint's order), `colors` (per method, its lanes' RGB colours), `min_lane_pixels`,
@@ -103,6 +111,88 @@ def browse(page, cdp, out, expect, tab_positions, result):
     checks.run(lambda: capture(cdp), page.mouse.click, layout(tab_positions), out, expect, result)
 
 
+def in_chromium(chromium, url, result, body):
+    """Opens `url` in headless Chromium (SwiftShader WebGL, requests to other hosts
+    answered locally) and calls `body(page, cdp)` after 20 s; adds the console's errors
+    and warnings to `result`."""
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as p:
+        browser = p.chromium.launch(
+            executable_path=chromium,
+            headless=True,
+            args=["--use-angle=swiftshader", "--enable-unsafe-swiftshader",
+                  "--ignore-gpu-blocklist", "--no-sandbox"],
+        )
+        page = browser.new_page(viewport={"width": WIDTH, "height": HEIGHT})
+        console = []
+        page.on("console", lambda m: console.append((m.type, m.text)))
+        page.on("pageerror", lambda e: console.append(("error", f"page error: {e}")))
+        page.on("requestfailed", lambda r: result["failed_requests"].append(r.url))
+
+        def route(r):
+            host = urlparse(r.request.url).hostname
+            if host in ("127.0.0.1", "localhost"):
+                r.continue_()
+            else:
+                r.fulfill(status=204, body="")
+
+        page.route("**/*", route)
+        cdp = page.context.new_cdp_session(page)
+        page.goto(url)
+        time.sleep(20.0)
+        body(page, cdp)
+        browser.close()
+    result["console_errors"] = [t for (k, t) in console if k == "error"]
+    result["console_warnings"] = [t for (k, t) in console if k == "warning"]
+
+
+def serve(rerun, target, body):
+    """Starts `rerun --serve-web` (its web viewer and gRPC server on free ports; `target`:
+    a file to serve, or none for a live stream) and calls `body(web_port, grpc_port)`;
+    stops the server after."""
+    web, grpc = free_port(), free_port()
+    env = dict(os.environ, CI=os.environ.get("CI", "false"))
+    server = subprocess.Popen(
+        [rerun, "--serve-web", "--web-viewer-port", str(web), "--port", str(grpc),
+         "--hide-welcome-screen", *target],
+        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env,
+        # Its own process group: the pip `rerun` entry point is a wrapper that starts the
+        # real viewer binary as a child, which a terminate() of the wrapper leaves running.
+        start_new_session=True,
+    )
+    try:
+        if not wait_http(f"http://127.0.0.1:{web}/", 60):
+            raise SystemExit("the web viewer did not answer on port %d" % web)
+        body(web, grpc)
+    finally:
+        stop_group(server)
+
+
+def viewer_url(web, grpc):
+    """The web viewer's page, reading the gRPC server's stream."""
+    return f"http://127.0.0.1:{web}/?url=" + quote(f"rerun+http://127.0.0.1:{grpc}/proxy", safe="")
+
+
+def live(rerun, grapple, recording, out, chromium, expect, tab_positions, result):
+    """The live check: an empty `rerun --serve-web`, `grapple identify RECORDING --rerun
+    connect=...:GRPC/proxy --pace 1` streaming into its gRPC server once the page has
+    opened, the tabs checked 30 s into the stream (viewer_checks.run_live)."""
+    def body(web, grpc):
+        def watch(page, cdp):
+            url = f"rerun+http://127.0.0.1:{grpc}/proxy"
+            stream, started = checks.start_stream(grapple, recording, url, out)
+            try:
+                checks.run_live(lambda: capture(cdp), page.mouse.click, layout(tab_positions),
+                                out, expect, result, stream, started)
+            finally:
+                stop_group(stream)
+
+        in_chromium(chromium, viewer_url(web, grpc), result, watch)
+
+    serve(rerun, [], body)
+
+
 def main():
     expect = json.loads(os.environ.get("GRAPPLE_VIEWER_EXPECT", "{}"))
     global PLOT_AREA
@@ -110,59 +200,21 @@ def main():
     if sys.argv[1] == "--check":
         json.dump(check_saved(sys.argv[2], expect), sys.stdout, indent=1)
         return
-    from playwright.sync_api import sync_playwright
-
-    rerun, rrd, out = sys.argv[1], sys.argv[2], sys.argv[3]
-    chromium = sys.argv[4] if len(sys.argv) > 4 else "/usr/bin/chromium"
     tab_positions = dict(TAB_POSITIONS, **json.loads(os.environ.get("GRAPPLE_TAB_POSITIONS", "{}")))
-    os.makedirs(out, exist_ok=True)
-    web, grpc = free_port(), free_port()
-    env = dict(os.environ, CI=os.environ.get("CI", "false"))
-    server = subprocess.Popen(
-        [rerun, "--serve-web", "--web-viewer-port", str(web), "--port", str(grpc),
-         "--hide-welcome-screen", rrd],
-        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env,
-        # Its own process group: the pip `rerun` entry point is a wrapper that starts the
-        # real viewer binary as a child, which a terminate() of the wrapper leaves running.
-        start_new_session=True,
-    )
     result = {"screenshots": {}, "console_errors": [], "failed_requests": [], "settled": {},
               "tabs": {}, "failures": []}
-    try:
-        if not wait_http(f"http://127.0.0.1:{web}/", 60):
-            raise SystemExit("the web viewer did not answer on port %d" % web)
-        proxy = quote(f"rerun+http://127.0.0.1:{grpc}/proxy", safe="")
-        url = f"http://127.0.0.1:{web}/?url={proxy}"
-        with sync_playwright() as p:
-            browser = p.chromium.launch(
-                executable_path=chromium,
-                headless=True,
-                args=["--use-angle=swiftshader", "--enable-unsafe-swiftshader",
-                      "--ignore-gpu-blocklist", "--no-sandbox"],
-            )
-            page = browser.new_page(viewport={"width": WIDTH, "height": HEIGHT})
-            console = []
-            page.on("console", lambda m: console.append((m.type, m.text)))
-            page.on("pageerror", lambda e: console.append(("error", f"page error: {e}")))
-            page.on("requestfailed", lambda r: result["failed_requests"].append(r.url))
-
-            def route(r):
-                host = urlparse(r.request.url).hostname
-                if host in ("127.0.0.1", "localhost"):
-                    r.continue_()
-                else:
-                    r.fulfill(status=204, body="")
-
-            page.route("**/*", route)
-            cdp = page.context.new_cdp_session(page)
-            page.goto(url)
-            time.sleep(20.0)
-            browse(page, cdp, out, expect, tab_positions, result)
-            browser.close()
-        result["console_errors"] = [t for (k, t) in console if k == "error"]
-        result["console_warnings"] = [t for (k, t) in console if k == "warning"]
-    finally:
-        stop_group(server)
+    if sys.argv[1] == "--live":
+        rerun, grapple, recording, out = sys.argv[2:6]
+        chromium = sys.argv[6] if len(sys.argv) > 6 else "/usr/bin/chromium"
+        os.makedirs(out, exist_ok=True)
+        live(rerun, grapple, recording, out, chromium, expect, tab_positions, result)
+    else:
+        rerun, rrd, out = sys.argv[1], sys.argv[2], sys.argv[3]
+        chromium = sys.argv[4] if len(sys.argv) > 4 else "/usr/bin/chromium"
+        os.makedirs(out, exist_ok=True)
+        serve(rerun, [rrd], lambda web, grpc: in_chromium(
+            chromium, viewer_url(web, grpc), result,
+            lambda page, cdp: browse(page, cdp, out, expect, tab_positions, result)))
     json.dump(result, sys.stdout, indent=1)
 
 

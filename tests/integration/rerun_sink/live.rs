@@ -1,14 +1,18 @@
 //! What the engineer sees in a viewer fed live, as `--rerun spawn | connect` feed it
-//! (issue 24): an empty viewer (the native one on Xvfb) listening on a free gRPC port,
-//! `grapple identify recordings/paper-3dof.mcap --rerun
-//! connect=rerun+http://127.0.0.1:PORT/proxy --pace 1` streaming to it at recording speed, and once the viewer's clock reads 30 s the Mass tab as it is open, then
+//! (issue 24): an empty viewer (the native one on Xvfb, or `rerun --serve-web` in headless
+//! Chromium) listening on a free gRPC port, `grapple identify recordings/paper-3dof.mcap
+//! --rerun connect=rerun+http://127.0.0.1:PORT/proxy --pace 1` streaming to it at
+//! recording speed, and once the viewer's clock reads 30 s the Mass tab as it is open, then
 //! the Inertia error, Residuals and Mass tabs clicked in turn (`--live` of the viewer
 //! scripts, `viewer_checks.run_live`): each screenshot shows the tab clicked (its first
 //! panel's title, so a click the stream undid fails), every plot panel has its lanes, the
 //! contact mass error panel's y ticks lie within ±1 % and the contact inertia error
-//! panels' within ±3 %. Screenshots `target/viewer-native/{recording}/live_*.png`.
+//! panels' within ±3 %. Screenshots
+//! `target/viewer-native/{recording}/live_*.png` and `target/viewer/{recording}/live_*.png`.
 
-use super::browser::{VIEWER_TURN, assert_viewer_result, demo, expectations, picked, tesseract};
+use super::browser::{
+    VIEWER_TURN, assert_viewer_result, chromium, demo, expectations, picked, tesseract,
+};
 use super::native::{clear, x_tools};
 use super::support::rerun_cli;
 use crate::common::python_with;
@@ -101,4 +105,16 @@ fn a_live_stream_is_readable_in_the_native_viewer_30_s_in() {
         &[],
         &["failures"],
     );
+}
+
+/// The same in the web viewer: `rerun --serve-web` started empty, its page in headless
+/// Chromium (`viewer_screenshots.py --live`), no console error.
+#[test]
+fn a_live_stream_is_readable_in_the_web_viewer_30_s_in() {
+    if python_with(&["playwright"]).is_none() || !tesseract() {
+        return;
+    }
+    let Some(chromium) = chromium() else { return };
+    let empty = ["console_errors", "failures"];
+    live_check("viewer_screenshots.py", "viewer", &[chromium], &empty);
 }

@@ -1,6 +1,6 @@
 //! Conditioning between the aligner and the identifiers: a Hampel filter (median and MAD
 //! over a sliding window) on every measured channel before any differencing (docs/design.md
-//! section 8). Each component is first detrended by a robust local parabola (through the
+//! sections 8 and 12). Each component is first detrended by a robust local parabola (through the
 //! medians of three groups of the window), so a steep or curving smooth signal is not taken
 //! for a spike; a component further than `threshold` scaled MADs from the median of the
 //! detrended window is replaced by the trend plus that median. Every rejected sample is recorded with its

@@ -148,10 +148,11 @@ impl YRanges {
             }
             let prior = i.map(|i| &self.sent[i]).filter(|s| s.of_data);
             let floor = i.map_or(0.0, |i| self.sent[i].floor);
-            let r = if self.live && !force {
-                live_range(r, prior.map(|s| s.range), floor)
-            } else {
-                r
+            // The ranges known before the data (sent with `force`, first) are round already.
+            let r = match (self.live && !force, force && i.is_none()) {
+                (true, _) => round_out(live_range(r, prior.map(|s| s.range), floor)),
+                (false, true) => r,
+                (false, false) => round_out(r),
             };
             match i {
                 Some(i) => {
@@ -186,7 +187,7 @@ impl YRanges {
 /// The range sent to a live viewer for the data's range `r`, after the range of the data
 /// sent before (`prior`), if any: `r` widened by [`LIVE_HEADROOM`] and to at least
 /// `floor` about its middle, and never narrower than `prior` (a live viewer's ranges
-/// only grow after their first zoom).
+/// only grow after their first zoom); [`round_out`] after.
 fn live_range(r: (f64, f64), prior: Option<(f64, f64)>, floor: f64) -> (f64, f64) {
     let span = prior.map_or(0.0, |p| p.1 - p.0).max(r.1 - r.0);
     let h = LIVE_HEADROOM * span;
@@ -195,15 +196,15 @@ fn live_range(r: (f64, f64), prior: Option<(f64, f64)>, floor: f64) -> (f64, f64
         let mid = 0.5 * (lo + hi);
         (lo, hi) = (mid - 0.5 * floor, mid + 0.5 * floor);
     }
-    let r = prior.map_or((lo, hi), |p| (lo.min(p.0), hi.max(p.1)));
-    round_out(r)
+    prior.map_or((lo, hi), |p| (lo.min(p.0), hi.max(p.1)))
 }
 
 /// `r` with both ends moved out to multiples of the power of ten below its span, then by
 /// a tenth of a step more: the viewer labels the multiples of such powers, so a range
 /// between them that holds a single one (0 in -0.4..0.94) shows one label, which gives
 /// neither a reader nor the tick check its scale, and labels on the panel's very edge
-/// are cut off.
+/// are cut off. Every range of the data is sent so, to a file's viewer as to a live one
+/// (a saved paper-3dof showed the single label 0 on two inertia error panels).
 fn round_out(r: (f64, f64)) -> (f64, f64) {
     let span = r.1 - r.0;
     if !(span.is_finite() && span > 0.0) {
@@ -237,8 +238,14 @@ mod tests {
             y.changed(vec![("a".into(), (lo, hi * 1.05))], false)
                 .is_empty()
         );
+        // The range sent was rounded out to -0.21..0.21: twice the top is still inside,
+        // three times is not.
+        assert!(
+            y.changed(vec![("a".into(), (lo, 2.0 * hi))], false)
+                .is_empty()
+        );
         assert_eq!(
-            y.changed(vec![("a".into(), (lo, 2.0 * hi))], false).len(),
+            y.changed(vec![("a".into(), (lo, 3.0 * hi))], false).len(),
             1
         );
         assert_eq!(y.changed(vec![("a".into(), (lo, 2.0 * hi))], true).len(), 1);

@@ -86,8 +86,8 @@ const MIN_PIXELS_PER_LANE: usize = 10;
 /// left out, `- momentum ls-physical: not run (...)`, docs/design.md section 14, and
 /// `- scenario duration: 100`): the recording's end, per method the colours of the lanes
 /// it runs (and of those its residual panels draw: `ls-physical`'s residual is LS's, drawn
-/// once beside `ls`), the pixel thresholds, and the largest span of the contact error
-/// panel's y ticks, in %.
+/// once beside `ls`), the pixel thresholds, and the largest span of the contact mass
+/// error panel's y ticks, in %.
 pub(super) fn expectations(summary: &str) -> serde_json::Value {
     let field = |key: &str| {
         summary

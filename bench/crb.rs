@@ -306,34 +306,13 @@ fn error_covariance(j: &Info, o: &Object) -> Info {
         .inverse()
 }
 
-/// `erf(x)` to 1.2e-7 relative (Numerical Recipes' Chebyshev `erfcc`).
-fn erf(x: f64) -> f64 {
-    let z = x.abs();
-    let t = 1.0 / (1.0 + 0.5 * z);
-    let p = [
-        -1.265_512_23,
-        1.000_023_68,
-        0.374_091_96,
-        0.096_784_18,
-        -0.186_288_06,
-        0.278_868_07,
-        -1.135_203_98,
-        1.488_515_87,
-        -0.822_152_23,
-        0.170_872_77,
-    ];
-    let poly = p.iter().rev().fold(0.0, |acc, c| acc * t + c);
-    let erfc = t * (-z * z + poly).exp();
-    if x >= 0.0 { 1.0 - erfc } else { erfc - 1.0 }
-}
-
 /// The median of the largest of `n` independent `|N(0, 1)|`: `z` with
 /// `erf(z / sqrt 2)^n = 1/2` (by bisection; 0.674 for `n = 1`, 2.70 for 100).
 fn median_worst(n: usize) -> f64 {
     let (mut lo, mut hi) = (0.0, 10.0);
     for _ in 0..100 {
         let mid = 0.5 * (lo + hi);
-        if erf(mid / std::f64::consts::SQRT_2).powi(n as i32) < 0.5 {
+        if libm::erf(mid / std::f64::consts::SQRT_2).powi(n as i32) < 0.5 {
             lo = mid;
         } else {
             hi = mid;

@@ -229,11 +229,11 @@ def tick_span(img, cell, out, name):
             line = crop[max(r - 3, 0):end + 3]
             if light:
                 line = label_only(line, ink[max(r - 3, 0):end + 3])
-            if light and line.min() > 200:
-                # A faded label: stretched to black on white (a whole light crop stretched
-                # loses a lone dark `0`, see `ocr`; one faded line does not).
-                lo = float(line.min())
-                line = (line.astype(float) - lo) * (255.0 / max(255.0 - lo, 1.0))
+                if line.min() > 200:
+                    # A faded label: stretched to black on white (a whole light crop
+                    # stretched loses a lone dark `0`, see `ocr`; one faded line does not).
+                    lo = float(line.min())
+                    line = (line.astype(float) - lo) * (255.0 / max(255.0 - lo, 1.0))
             t = ocr(line, psm=7, whitelist="0123456789.-").replace(" ", "").strip().rstrip(".-")
             texts.append(t)
             m = re.fullmatch(r"-?\d+(?:\.\d+)?", t)

@@ -151,10 +151,11 @@ impl RerunSink {
             .iter()
             .position(|e| Some(*e) == shown)
             .unwrap_or(0);
+        let save = matches!(target, RerunTarget::Save(_));
         let mut sink = Self {
             rec: opened.rec,
             health: opened.health,
-            save: matches!(target, RerunTarget::Save(_)),
+            save,
             info: info.clone(),
             columns: Columns::default(),
             scene: Scene::new(&info.model, shown, shown_index),
@@ -169,7 +170,7 @@ impl RerunSink {
             telemetry: None,
             last_flush: None,
             blueprint: None,
-            yranges: ranges::YRanges::new(!matches!(target, RerunTarget::Save(_))),
+            yranges: ranges::YRanges::new(!save),
             held: opened.held,
             eye_sent: false,
         };

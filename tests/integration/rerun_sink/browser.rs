@@ -77,8 +77,8 @@ fn colours(png: &Path) -> usize {
 const MIN_LANE_PIXELS: usize = 300;
 
 /// Pixels of its own colour each lane must hold right of its panel's legend: a lane drawn
-/// exactly under another has none; the fewest seen of a drawn one is 25 (momentum `ls`
-/// under `rls` in an inertia error panel).
+/// exactly under another has none; the fewest seen of a drawn one, with the widths in
+/// drawing order, is 54 (`paper-3dof`, session 18).
 const MIN_PIXELS_PER_LANE: usize = 10;
 
 /// What `viewer_screenshots.py` checks (`GRAPPLE_VIEWER_EXPECT`), from the demo report's
@@ -104,7 +104,6 @@ pub(super) fn expectations(summary: &str) -> serde_json::Value {
             .lines()
             .any(|l| l.starts_with(&format!("- {m} {e}: not run")))
     };
-    let with_ls = estimators.iter().any(|e| e == "ls");
     let colors_of = |residuals: bool| -> serde_json::Map<String, serde_json::Value> {
         methods
             .iter()
@@ -118,7 +117,10 @@ pub(super) fn expectations(summary: &str) -> serde_json::Value {
                     .iter()
                     .enumerate()
                     .filter(|(_, e)| !omitted(m, e))
-                    .filter(|(_, e)| !(residuals && with_ls && *e == "ls-physical"))
+                    .filter(|(_, e)| {
+                        let with_ls = estimators.iter().any(|x| x == "ls") && !omitted(m, "ls");
+                        !(residuals && with_ls && *e == "ls-physical")
+                    })
                     .map(|(k, _)| lane_color(method, k))
                     .collect();
                 (m.clone(), serde_json::json!(c))

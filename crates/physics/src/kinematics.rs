@@ -39,69 +39,165 @@ pub struct ChainKinematics {
     pub object: BodyKinematics,
 }
 
+/// The part of one body's kinematics that the base twist and the joint rates do not touch,
+/// world frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BodyPose {
+    /// `R_i`, body -> world.
+    pub rotation: Matrix3<f64>,
+    /// `p_i`, m.
+    pub joint: Vector3<f64>,
+    /// `r_i`, m.
+    pub com: Vector3<f64>,
+    /// `R_i a_i`, from `p_i` to `r_i`, m.
+    pub a: Vector3<f64>,
+    /// Joint i's axis, world (zero for the base).
+    pub axis: Vector3<f64>,
+    /// `R_{i-1} b_{i-1}`, from `r_{i-1}` to `p_i`, m (zero for the base).
+    pub lever: Vector3<f64>,
+}
+
+/// The chain's kinematics less every velocity: what depends only on the base's position
+/// and attitude and the joint angles ([`pose`]); [`velocities`] adds the rest.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ChainPose {
+    /// Bodies 0 (spacecraft) ..= n (last link).
+    pub bodies: Vec<BodyPose>,
+    /// The object: `rotation` is `R_U`, `joint` the grasp point `p_U`, `com` `r_U`, `a`
+    /// `R_U ^U a_U`, `lever` `R_n b_n` (from `r_n` to `p_U`); no axis.
+    pub object: BodyPose,
+}
+
+/// The pose of every body from the base's position and attitude and the joint angles
+/// (Eqs 1-9 without the rates).
+pub fn pose(model: &RobotModel, base: &BaseState, theta: &DVector<f64>) -> ChainPose {
+    let n = model.dof();
+    assert_eq!(theta.len(), n, "joint angle count does not match the model");
+    let r0 = base.orientation.to_rotation_matrix().into_inner();
+    let p0 = base.position;
+    let a0 = r0 * model.base.a;
+    let mut bodies = Vec::with_capacity(n + 1);
+    bodies.push(BodyPose {
+        rotation: r0,
+        joint: p0,
+        com: p0 + a0,
+        a: a0,
+        axis: Vector3::zeros(),
+        lever: Vector3::zeros(),
+    });
+    for (i, link) in model.links.iter().enumerate() {
+        let prev = bodies[i];
+        let lever = prev.rotation * model.body(i).b;
+        let frame = joint_frame(link, &prev.rotation);
+        let axis = frame * link.axis.into_inner();
+        let rotation = frame * Rotation3::from_axis_angle(&link.axis, theta[i]).into_inner();
+        let joint = prev.com + lever;
+        let a = rotation * link.body.a;
+        bodies.push(BodyPose {
+            rotation,
+            joint,
+            com: joint + a,
+            a,
+            axis,
+            lever,
+        });
+    }
+    let last = bodies[n];
+    let lever = last.rotation * model.body(n).b;
+    let grasp = last.com + lever;
+    let rotation = last.rotation * model.object.grasp_rotation.matrix();
+    let a = rotation * model.object.a;
+    let object = BodyPose {
+        rotation,
+        joint: grasp,
+        com: grasp + a,
+        a,
+        axis: Vector3::zeros(),
+        lever,
+    };
+    ChainPose { bodies, object }
+}
+
+/// The velocities `(pdot_i, rdot_i, w_i)` of every body of `pose` in chain order, from the
+/// base twist (base frame) and the joint rates, each from the one before: `f` gets
+/// body `i`, its pose and its velocities.
+pub fn each_velocity(
+    pose: &ChainPose,
+    base: &BaseState,
+    theta_dot: &DVector<f64>,
+    mut f: impl FnMut(usize, &BodyPose, [Vector3<f64>; 3]),
+) {
+    let b0 = &pose.bodies[0];
+    let w0 = b0.rotation * base.angular_velocity;
+    let pd0 = b0.rotation * base.linear_velocity;
+    let mut prev = [pd0, pd0 + w0.cross(&b0.a), w0];
+    f(0, b0, prev);
+    for (i, b) in pose.bodies.iter().enumerate().skip(1) {
+        let [_, com_velocity, angular_velocity] = prev;
+        let joint_velocity = com_velocity + angular_velocity.cross(&b.lever);
+        let w = angular_velocity + b.axis * theta_dot[i - 1];
+        prev = [joint_velocity, joint_velocity + w.cross(&b.a), w];
+        f(i, b, prev);
+    }
+}
+
+/// The grasp point's velocity `pdot_U` and the last link's (the object's) angular
+/// velocity `w_n` from the velocities of the last body, `[pdot_n, rdot_n, w_n]`.
+pub fn grasp_velocity(pose: &ChainPose, last: [Vector3<f64>; 3]) -> (Vector3<f64>, Vector3<f64>) {
+    let [_, com_velocity, w] = last;
+    (com_velocity + w.cross(&pose.object.lever), w)
+}
+
+/// The kinematics of every body: `pose` with the velocities from the base twist and the
+/// joint rates ([`each_velocity`]).
+pub fn velocities(pose: &ChainPose, base: &BaseState, theta_dot: &DVector<f64>) -> ChainKinematics {
+    assert_eq!(
+        theta_dot.len(),
+        pose.bodies.len() - 1,
+        "joint rate count does not match the model"
+    );
+    let mut bodies = Vec::with_capacity(pose.bodies.len());
+    each_velocity(pose, base, theta_dot, |_, b, [jv, cv, w]| {
+        bodies.push(BodyKinematics {
+            rotation: b.rotation,
+            joint: b.joint,
+            joint_velocity: jv,
+            com: b.com,
+            com_velocity: cv,
+            angular_velocity: w,
+        })
+    });
+    let last = bodies[bodies.len() - 1];
+    let (grasp_velocity, w) = grasp_velocity(
+        pose,
+        [
+            last.joint_velocity,
+            last.com_velocity,
+            last.angular_velocity,
+        ],
+    );
+    let o = &pose.object;
+    let object = BodyKinematics {
+        rotation: o.rotation,
+        joint: o.joint,
+        joint_velocity: grasp_velocity,
+        com: o.com,
+        com_velocity: grasp_velocity + w.cross(&o.a),
+        angular_velocity: w,
+    };
+    ChainKinematics { bodies, object }
+}
+
 /// Computes the kinematics of every body from the base state and joint angles and rates
 /// (Eqs 1-9). `theta`, `theta_dot` in rad and rad/s, one entry per joint in chain order.
+/// The same bit for bit as [`pose`] then [`velocities`], which it is.
 pub fn forward(
     model: &RobotModel,
     base: &BaseState,
     theta: &DVector<f64>,
     theta_dot: &DVector<f64>,
 ) -> ChainKinematics {
-    let n = model.dof();
-    assert_eq!(theta.len(), n, "joint angle count does not match the model");
-    assert_eq!(
-        theta_dot.len(),
-        n,
-        "joint rate count does not match the model"
-    );
-    let r0 = base.orientation.to_rotation_matrix().into_inner();
-    let w0 = r0 * base.angular_velocity;
-    let p0 = base.position;
-    let pd0 = r0 * base.linear_velocity;
-    let a0 = r0 * model.base.a;
-    let mut bodies = Vec::with_capacity(n + 1);
-    bodies.push(BodyKinematics {
-        rotation: r0,
-        joint: p0,
-        joint_velocity: pd0,
-        com: p0 + a0,
-        com_velocity: pd0 + w0.cross(&a0),
-        angular_velocity: w0,
-    });
-    for (i, link) in model.links.iter().enumerate() {
-        let prev = bodies[i];
-        let b_prev = prev.rotation * model.body(i).b;
-        let frame = joint_frame(link, &prev.rotation);
-        let axis_w = frame * link.axis.into_inner();
-        let rot = frame * Rotation3::from_axis_angle(&link.axis, theta[i]).into_inner();
-        let joint = prev.com + b_prev;
-        let joint_velocity = prev.com_velocity + prev.angular_velocity.cross(&b_prev);
-        let w = prev.angular_velocity + axis_w * theta_dot[i];
-        let a = rot * link.body.a;
-        bodies.push(BodyKinematics {
-            rotation: rot,
-            joint,
-            joint_velocity,
-            com: joint + a,
-            com_velocity: joint_velocity + w.cross(&a),
-            angular_velocity: w,
-        });
-    }
-    let last = bodies[n];
-    let b_n = last.rotation * model.body(n).b;
-    let grasp = last.com + b_n;
-    let grasp_velocity = last.com_velocity + last.angular_velocity.cross(&b_n);
-    let rot_u = last.rotation * model.object.grasp_rotation.matrix();
-    let a_u = rot_u * model.object.a;
-    let object = BodyKinematics {
-        rotation: rot_u,
-        joint: grasp,
-        joint_velocity: grasp_velocity,
-        com: grasp + a_u,
-        com_velocity: grasp_velocity + last.angular_velocity.cross(&a_u),
-        angular_velocity: last.angular_velocity,
-    };
-    ChainKinematics { bodies, object }
+    velocities(&pose(model, base, theta), base, theta_dot)
 }
 
 /// `R_{i-1} ^{i-1}R_o,i`: joint `i`'s frame in world, from the previous body's rotation
@@ -131,16 +227,47 @@ pub fn world_inertia(rotation: &Matrix3<f64>, inertia: &Matrix3<f64>) -> Matrix3
 /// links, not the object).
 pub fn robot_momentum(model: &RobotModel, k: &ChainKinematics) -> Momentum {
     let p_u = k.object.joint;
-    let mut linear = Vector3::zeros();
-    let mut angular = Vector3::zeros();
+    let mut m = Momentum {
+        linear: Vector3::zeros(),
+        angular: Vector3::zeros(),
+    };
     for (i, b) in k.bodies.iter().enumerate() {
-        let body = model.body(i);
-        let p = b.com_velocity * body.mass;
-        linear += p;
-        angular += world_inertia(&b.rotation, &body.inertia) * b.angular_velocity
-            + (b.com - p_u).cross(&p);
+        let velocities = [b.joint_velocity, b.com_velocity, b.angular_velocity];
+        body_momentum(
+            &mut m,
+            model.body(i),
+            (&b.rotation, &b.com),
+            velocities,
+            &p_u,
+        );
     }
-    Momentum { linear, angular }
+    m
+}
+
+/// Adds one body's momentum to `m` as [`robot_momentum`] does (angular about `p_u`), from
+/// its pose and its velocities `[pdot, rdot, w]` ([`each_velocity`]).
+pub fn add_momentum(
+    m: &mut Momentum,
+    body: &crate::model::Body,
+    pose: &BodyPose,
+    velocities: [Vector3<f64>; 3],
+    p_u: &Vector3<f64>,
+) {
+    body_momentum(m, body, (&pose.rotation, &pose.com), velocities, p_u);
+}
+
+/// One body's momentum added to `m`: of its rotation and centre of mass `(R_i, r_i)` and
+/// its velocities `[pdot, rdot, w]`, angular about `p_u`.
+fn body_momentum(
+    m: &mut Momentum,
+    body: &crate::model::Body,
+    (rotation, com): (&Matrix3<f64>, &Vector3<f64>),
+    [_, com_velocity, w]: [Vector3<f64>; 3],
+    p_u: &Vector3<f64>,
+) {
+    let p = com_velocity * body.mass;
+    m.linear += p;
+    m.angular += world_inertia(rotation, &body.inertia) * w + (com - p_u).cross(&p);
 }
 
 /// The object's momentum, angular part about the grasp point `p_U`, from the model's

@@ -300,19 +300,7 @@ impl Lane {
         weights: RowWeights,
         one_step: &DMatrix<f64>,
     ) -> (EstimateRow, Vec<EventRow>) {
-        let rows = w.rows(self.method);
-        let step = match &mut self.solvers {
-            Solvers::Two(e1, e2) => two_step(e1.as_mut(), e2.as_mut(), w.t1, rows),
-            Solvers::TwoBatch(e1, n2) => two_step_batch(e1.as_mut(), n2, w.t1, rows),
-            Solvers::One(e) => one_step_update(
-                e.as_mut(),
-                self.segments.as_mut(),
-                w.t1,
-                rows,
-                weights,
-                one_step,
-            ),
-        };
+        let step = self.step(w, weights, one_step);
         let events = step
             .switches
             .into_iter()
@@ -342,6 +330,35 @@ impl Lane {
             residual_step2: step.residuals[1],
         };
         (row, events)
+    }
+
+    /// [`Self::update`]'s estimate alone, ten parameter values in their units, without
+    /// the physical verdict or the events: for the re-solves and the bias compensation's
+    /// copies, whose summaries take only the values.
+    pub fn update_values(
+        &mut self,
+        w: &Window,
+        weights: RowWeights,
+        one_step: &DMatrix<f64>,
+    ) -> [f64; 10] {
+        Parameters::from_theta(&self.step(w, weights, one_step).theta).values()
+    }
+
+    /// Feeds a window to the solvers.
+    fn step(&mut self, w: &Window, weights: RowWeights, one_step: &DMatrix<f64>) -> StepResult {
+        let rows = w.rows(self.method);
+        match &mut self.solvers {
+            Solvers::Two(e1, e2) => two_step(e1.as_mut(), e2.as_mut(), w.t1, rows),
+            Solvers::TwoBatch(e1, n2) => two_step_batch(e1.as_mut(), n2, w.t1, rows),
+            Solvers::One(e) => one_step_update(
+                e.as_mut(),
+                self.segments.as_mut(),
+                w.t1,
+                rows,
+                weights,
+                one_step,
+            ),
+        }
     }
 }
 

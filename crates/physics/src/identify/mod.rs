@@ -242,18 +242,23 @@ impl Identifier {
             None => vec![s],
         };
         for s in ready {
-            self.consume(&s, sink);
+            self.consume(s, sink);
         }
     }
 
-    fn consume(&mut self, s: &AlignedSample, sink: &mut dyn Sink) {
-        sink.aligned(s);
+    fn consume(&mut self, s: AlignedSample, sink: &mut dyn Sink) {
+        sink.aligned(&s);
         if let Some(m) = &mut self.sensitivity {
-            m.push(s);
+            m.push(&s);
         }
-        let w = self.windows.push(s);
-        if let (Some(x), Some(f)) = (&mut self.simex, self.windows.take_forces()) {
-            x.laid(f);
+        let w = self.windows.push(&s);
+        let (forces, pose) = (self.windows.take_forces(), self.windows.take_pose());
+        if let Some(x) = &mut self.simex {
+            if let Some(f) = forces {
+                x.laid(f);
+            }
+            // The copies share the smoothed sample's attitude and pose.
+            x.smoothed(s, pose, self.weights.as_ref());
         }
         if let Some(w) = w {
             self.window(w, sink);
@@ -322,7 +327,6 @@ impl Identifier {
             self.last[i] = Some(row);
         }
         let fed = sensitivity::FedWindow {
-            index,
             window: w,
             weights: &weights,
             rows: &rows,
@@ -392,7 +396,7 @@ impl Identifier {
             .map(|m| m.finish())
             .unwrap_or_default();
         for s in held {
-            self.consume(&s, sink);
+            self.consume(s, sink);
         }
         if self.weights.is_none() && !self.pending.is_empty() {
             self.weights = Some(config::row_weights(&self.pending));

@@ -17,7 +17,10 @@
 //! term is a body-frame quantity, so the base attitude cancels out of it: the measured
 //! attitude, its noise and its smoothing play no part in the contact method.
 
-use crate::kinematics::{BaseState, forward, inertia_rate_matrix, robot_momentum, world_inertia};
+use crate::kinematics::{
+    BaseState, ChainPose, add_momentum, each_velocity, grasp_velocity, inertia_rate_matrix, pose,
+    world_inertia,
+};
 use crate::model::RobotModel;
 use crate::telemetry::Wrench;
 use nalgebra::{DVector, Matrix3, Matrix3x4, Matrix3x6, SVector, Vector3};
@@ -130,22 +133,69 @@ pub fn state_point_with(
     (theta, theta_dot): (&DVector<f64>, &DVector<f64>),
     momentum: bool,
 ) -> StatePoint {
-    let k = forward(model, base, theta, theta_dot);
-    let n = model.dof();
-    let o = &k.object;
-    let ru = o.rotation;
-    let wu = o.angular_velocity;
-    let mom = if momentum {
-        robot_momentum(model, &k)
-    } else {
-        crate::kinematics::Momentum {
-            linear: Vector3::zeros(),
-            angular: Vector3::zeros(),
+    let pose = state_pose(model, base, theta);
+    state_point_from(model, t, &pose, base, theta_dot, momentum)
+}
+
+/// [`state_point_with`] from the sample's [`StatePose`] (of the same base attitude and
+/// position and joint angles), the same bit for bit, without an allocation: the velocity
+/// recursion, the robot momentum summed body by body as it goes (unless `momentum`),
+/// and the state point's products.
+pub fn state_point_from(
+    model: &RobotModel,
+    t: f64,
+    pose: &StatePose,
+    base: &BaseState,
+    theta_dot: &DVector<f64>,
+    momentum: bool,
+) -> StatePoint {
+    let chain = &pose.chain;
+    assert_eq!(
+        theta_dot.len(),
+        chain.bodies.len() - 1,
+        "joint rate count does not match the model"
+    );
+    let mut mom = no_momentum();
+    let mut last = [Vector3::zeros(); 3];
+    each_velocity(chain, base, theta_dot, |i, b, v| {
+        if momentum {
+            add_momentum(&mut mom, model.body(i), b, v, &chain.object.joint);
         }
+        last = v;
+    });
+    let (grasp_velocity, w) = grasp_velocity(chain, last);
+    let o = &chain.object;
+    let object = crate::kinematics::BodyKinematics {
+        rotation: o.rotation,
+        joint: o.joint,
+        joint_velocity: grasp_velocity,
+        com: o.com,
+        com_velocity: Vector3::zeros(),
+        angular_velocity: w,
     };
-    let last = &k.bodies[n];
-    let link_n_momentum =
-        world_inertia(&last.rotation, &model.body(n).inertia) * last.angular_velocity;
+    let rn = chain.bodies[chain.bodies.len() - 1].rotation;
+    let link_n_momentum = pose.link_n_inertia * w;
+    assemble(t, (o.rotation, rn), &object, link_n_momentum, mom)
+}
+
+/// The zero momentum of a state point that leaves the robot momentum out.
+fn no_momentum() -> crate::kinematics::Momentum {
+    crate::kinematics::Momentum {
+        linear: Vector3::zeros(),
+        angular: Vector3::zeros(),
+    }
+}
+
+/// The state point from the object's kinematics `o`, the rotations `(R_U, R_n)`, link
+/// n's own angular momentum and the robot momentum.
+fn assemble(
+    t: f64,
+    (ru, rn): (Matrix3<f64>, Matrix3<f64>),
+    o: &crate::kinematics::BodyKinematics,
+    link_n_momentum: Vector3<f64>,
+    mom: crate::kinematics::Momentum,
+) -> StatePoint {
+    let wu = o.angular_velocity;
     StatePoint {
         t,
         grasp_velocity: o.joint_velocity,
@@ -156,10 +206,32 @@ pub fn state_point_with(
         robot_angular: mom.angular,
         pk_cross_ru: mom.linear.cross_matrix() * ru,
         object_rotation: ru,
-        link_rotation: last.rotation,
+        link_rotation: rn,
         body_angular_velocity: ru.transpose() * wu,
         body_grasp_velocity: ru.transpose() * o.joint_velocity,
         body_link_n_momentum: ru.transpose() * link_n_momentum,
+    }
+}
+
+/// What a sample's state point needs that the base twist and the joint rates do not
+/// touch: the chain's pose and link n's inertia in the world frame. The bias
+/// compensation's copies differ only in the twist, so they share one per sample
+/// ([`state_point_from`]; docs/design.md section 14, "Bias compensation of the
+/// base-rate noise").
+#[derive(Debug, Clone, PartialEq)]
+pub struct StatePose {
+    chain: ChainPose,
+    link_n_inertia: Matrix3<f64>,
+}
+
+/// The [`StatePose`] of a sample's base position and attitude and joint angles.
+pub fn state_pose(model: &RobotModel, base: &BaseState, theta: &DVector<f64>) -> StatePose {
+    let chain = pose(model, base, theta);
+    let n = model.dof();
+    let link_n_inertia = world_inertia(&chain.bodies[n].rotation, &model.body(n).inertia);
+    StatePose {
+        chain,
+        link_n_inertia,
     }
 }
 

@@ -16,7 +16,6 @@
 //!
 //! exact for an estimate quadratic in the model.
 
-use super::Sink;
 use super::config::one_step_rows;
 use super::lane::{Form, Lane, RowWeights, Spans};
 use super::output::Method;
@@ -143,8 +142,6 @@ pub fn mean_square_error(shifts: impl Iterator<Item = (f64, f64)> + Clone) -> f6
 /// weights per method and the weighted one-step rows it built per method (index
 /// `Method as usize`); what the re-solves and the bias compensation's nominal lanes take.
 pub struct FedWindow<'a> {
-    /// The window's number in the run.
-    pub index: u64,
     /// The window.
     pub window: &'a Window,
     /// Row weights per method.
@@ -176,7 +173,6 @@ impl Replay {
     /// them (index `Method as usize`), else built here.
     pub(super) fn feed(
         &mut self,
-        index: u64,
         w: &Window,
         weights: &[RowWeights; 2],
         rows: Option<&[DMatrix<f64>; 2]>,
@@ -191,8 +187,8 @@ impl Replay {
                     &built
                 }
             };
-            let (row, _) = lane.update(index, w, weights[m], one_step);
-            self.summary.estimate(&row);
+            let values = lane.update_values(w, weights[m], one_step);
+            self.summary.add((lane.method, lane.kind), w.t1, values);
         }
     }
 
@@ -274,8 +270,8 @@ impl Sensitivity {
     /// Feeds the identifier's window to the nominal lanes, and each moved model's window
     /// of the same span to its lanes.
     pub fn feed(&mut self, fed: &FedWindow<'_>) {
-        let (index, w, weights) = (fed.index, fed.window, fed.weights);
-        self.nominal.feed(index, w, weights, Some(fed.rows));
+        let (w, weights) = (fed.window, fed.weights);
+        self.nominal.feed(w, weights, Some(fed.rows));
         for m in &mut self.moved {
             // The builders see the same samples, so their windows come in step; one ahead
             // or behind (it cannot happen) is dropped rather than paired wrongly.
@@ -283,7 +279,7 @@ impl Sensitivity {
                 m.queue.pop_front();
             }
             if let Some(mw) = m.queue.pop_front().filter(|q| q.t1 == w.t1) {
-                m.replay.feed(index, &mw, weights, None);
+                m.replay.feed(&mw, weights, None);
             }
         }
     }

@@ -25,14 +25,14 @@
 
 use super::lane::RowWeights;
 use super::output::Method;
-use super::regressor::Window;
+use super::regressor::{StatePose, Window, state_pose};
 use super::sensitivity::{FedWindow, Replay};
-use super::smooth::{SmoothConfig, Smoother};
+use super::smooth::{Channels, SmoothConfig, Smoother};
 use super::windows::{WindowBuilder, WindowConfig, WindowEnds, WindowForces};
 use crate::estimate::Tuning;
 use crate::model::RobotModel;
-use crate::telemetry::AlignedSample;
-use nalgebra::Vector3;
+use crate::telemetry::{AlignedSample, BaseState};
+use nalgebra::{DVector, Vector3};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
@@ -111,6 +111,18 @@ pub struct MethodShift {
     pub batches: Vec<Option<[f64; 10]>>,
 }
 
+/// `s`'s time and base state in a sample of their own, without joint or force data
+/// (nothing allocated).
+fn light(s: &AlignedSample) -> AlignedSample {
+    AlignedSample {
+        joint_position: DVector::zeros(0),
+        joint_velocity: DVector::zeros(0),
+        raw_wrist: Vec::new(),
+        raw_contact: Vec::new(),
+        ..*s
+    }
+}
+
 /// The base twist `[v_0, w_0]` of a sample, base frame.
 fn twist(s: &AlignedSample) -> [f64; 6] {
     let (v, w) = (s.base.linear_velocity, s.base.angular_velocity);
@@ -187,12 +199,19 @@ const MIN_DIFFERENCES: usize = 20;
 /// without bound.
 const RATIO_LIMITS: [f64; 2] = [0.5, 2.0];
 
-/// One copy of the data with noise added: its own smoother, kinematic windows and LS
-/// lanes. The noise is on the base twist only, so the force integrals of its windows are
-/// the identifier's ([`WindowForces`]); it integrates only the kinematics.
+/// One copy of the data with noise added: its own smoother of the rates, kinematic
+/// windows and LS lanes. The noise is on the base twist only, so the copy's smoothed
+/// attitude, its pose and the force integrals of its windows are the identifier's
+/// ([`Simex::smoothed`], [`WindowForces`]); it integrates only the kinematics.
 struct Replicate {
     rng: ChaCha8Rng,
+    /// Smooths the copy's base rates ([`Channels::Rates`]).
     smoother: Option<Smoother>,
+    /// The copy's samples last smoothed (only their rates are taken), kept to be reused.
+    ready: Vec<AlignedSample>,
+    /// The copy's smoothed base states waiting for the identifier's smoothed sample of
+    /// the same time.
+    rates: VecDeque<BaseState>,
     windows: WindowBuilder,
     /// Windows laid and waiting for the identifier's force integrals of the same span.
     ends: VecDeque<WindowEnds>,
@@ -201,29 +220,60 @@ struct Replicate {
     /// Windows made before the row weights were known.
     waiting: Vec<Window>,
     replay: Replay,
-    count: u64,
 }
 
 impl Replicate {
-    fn push(&mut self, s: &AlignedSample, sd: &[f64; 6], weights: Option<&[RowWeights; 2]>) {
-        let mut noisy = s.clone();
+    /// `s`'s base state with this copy's next draw of noise, of deviations `sd`, added to
+    /// the twist.
+    fn noisy(&mut self, s: &AlignedSample, sd: &[f64; 6]) -> BaseState {
         let e: [f64; 6] = std::array::from_fn(|k| {
             let z: f64 = StandardNormal.sample(&mut self.rng);
             sd[k] * z
         });
-        noisy.base.linear_velocity += Vector3::new(e[0], e[1], e[2]);
-        noisy.base.angular_velocity += Vector3::new(e[3], e[4], e[5]);
-        let ready = match &mut self.smoother {
-            Some(m) => m.push(noisy),
-            None => vec![noisy],
+        let mut base = s.base;
+        base.linear_velocity += Vector3::new(e[0], e[1], e[2]);
+        base.angular_velocity += Vector3::new(e[3], e[4], e[5]);
+        base
+    }
+
+    /// Smooths the copy's noisy rates of the held sample `s` (times and base state
+    /// only: the rates smoother needs nothing else) and queues the base states smoothed
+    /// now.
+    fn smooth(&mut self, s: &AlignedSample, sd: &[f64; 6]) {
+        let light = AlignedSample {
+            base: self.noisy(s, sd),
+            ..light(s)
         };
-        for s in ready {
-            self.consume(&s, weights);
+        match &mut self.smoother {
+            Some(m) => {
+                m.push_into(light, &mut self.ready);
+                self.rates.extend(self.ready.drain(..).map(|s| s.base));
+            }
+            None => self.rates.push_back(light.base),
         }
     }
 
-    fn consume(&mut self, s: &AlignedSample, weights: Option<&[RowWeights; 2]>) {
-        if let Some(e) = self.windows.push_kinematic(s) {
+    /// Consumes the identifier's smoothed sample `s` (its pose `pose`) with the twist
+    /// of this copy's next smoothed base state; `s`'s twist is overwritten.
+    fn consume_next(
+        &mut self,
+        s: &mut AlignedSample,
+        pose: &StatePose,
+        weights: Option<&[RowWeights; 2]>,
+    ) {
+        let b = self.rates.pop_front().expect("a smoothed twist");
+        s.base.linear_velocity = b.linear_velocity;
+        s.base.angular_velocity = b.angular_velocity;
+        self.consume(s, Some(pose), weights);
+    }
+
+    fn consume(
+        &mut self,
+        s: &AlignedSample,
+        pose: Option<&StatePose>,
+        weights: Option<&[RowWeights; 2]>,
+    ) {
+        if let Some(e) = self.windows.push_kinematic(s, pose) {
             self.ends.push_back(e);
         }
         if let Some(weights) = weights {
@@ -244,23 +294,26 @@ impl Replicate {
         }
     }
 
-    fn finish(&mut self, weights: &[RowWeights; 2], forces: &VecDeque<WindowForces>, base: usize) {
-        let held = self
-            .smoother
-            .as_mut()
-            .map(Smoother::finish)
-            .unwrap_or_default();
-        for s in held {
-            self.consume(&s, Some(weights));
+    /// Flushes the copy's rates smoother into its queue.
+    fn flush(&mut self) {
+        if let Some(m) = &mut self.smoother {
+            self.rates.extend(m.finish().into_iter().map(|s| s.base));
         }
+    }
+
+    /// Completes and solves the last windows.
+    fn finish(
+        &mut self,
+        weights: &[RowWeights; 2],
+        (forces, base): (&VecDeque<WindowForces>, usize),
+    ) {
         self.pair(forces, base);
         self.consume_waiting(weights);
     }
 
     fn consume_waiting(&mut self, weights: &[RowWeights; 2]) {
         for w in std::mem::take(&mut self.waiting) {
-            self.replay.feed(self.count, &w, weights, None);
-            self.count += 1;
+            self.replay.feed(&w, weights, None);
         }
     }
 }
@@ -271,11 +324,16 @@ pub struct Simex {
     config: BiasCompensation,
     meter: NoiseMeter,
     start: Option<f64>,
-    /// Samples held until the noise is measured.
+    /// Samples held until the noise is measured (times and base state only).
     held: Vec<AlignedSample>,
+    /// The identifier's smoothed samples, with their poses, waiting for the copies'
+    /// smoothed twists of the same time.
+    shared: VecDeque<(AlignedSample, Option<StatePose>)>,
     /// The standard deviations added, fixed when the copies start.
     added: Option<[f64; 6]>,
     replicates: Vec<Replicate>,
+    /// The analysis model, for the pose of a smoothed sample that comes without one.
+    model: RobotModel,
     /// The identifier's own windows, solved by the same one-step LS with batch means.
     nominal: Replay,
     /// The force integrals of the identifier's windows not yet paired by every copy;
@@ -323,13 +381,14 @@ impl Simex {
                 rng.set_stream(b as u64);
                 Replicate {
                     rng,
-                    smoother: setup.smooth.map(Smoother::new),
+                    smoother: setup.smooth.map(|c| Smoother::of(c, Channels::Rates)),
+                    ready: Vec::new(),
+                    rates: VecDeque::new(),
                     windows: WindowBuilder::kinematic(setup.model.clone(), setup.window, momentum),
                     ends: VecDeque::new(),
                     next: 0,
                     waiting: Vec::new(),
                     replay: replay(),
-                    count: 0,
                 }
             })
             .collect();
@@ -341,25 +400,23 @@ impl Simex {
             held: Vec::new(),
             added: None,
             replicates,
+            shared: VecDeque::new(),
+            model: setup.model.clone(),
             forces: VecDeque::new(),
             forces_base: 0,
         })
     }
 
-    /// Feeds one conditioned sample, as the identifier's smoother gets it; `weights` are
-    /// the identifier's row weights once fixed.
+    /// Feeds one conditioned sample, as the identifier's smoother gets it (before
+    /// [`Self::smoothed`] gets it smoothed); `weights` are the identifier's row weights
+    /// once fixed.
     pub fn push(&mut self, s: &AlignedSample, weights: Option<&[RowWeights; 2]>) {
         self.meter.push(s);
         let t0 = *self.start.get_or_insert(s.t);
         match self.added {
-            Some(sd) => {
-                self.replicates
-                    .iter_mut()
-                    .for_each(|r| r.push(s, &sd, weights));
-                self.pair();
-            }
+            Some(sd) => self.push_copies(s, &sd),
             None => {
-                self.held.push(s.clone());
+                self.held.push(light(s));
                 if s.t - t0 >= self.config.estimate_s && self.meter.count >= MIN_DIFFERENCES {
                     self.start_copies(weights);
                 }
@@ -372,11 +429,50 @@ impl Simex {
         let sd = self.meter.sd();
         self.added = Some(sd);
         for s in std::mem::take(&mut self.held) {
-            self.replicates
-                .iter_mut()
-                .for_each(|r| r.push(&s, &sd, weights));
-            self.pair();
+            self.push_copies(&s, &sd);
         }
+        self.drain(weights);
+    }
+
+    /// Feeds `s` to every copy's rates smoother with its own noise of deviations `sd`
+    /// added.
+    fn push_copies(&mut self, s: &AlignedSample, sd: &[f64; 6]) {
+        for r in &mut self.replicates {
+            r.smooth(s, sd);
+        }
+    }
+
+    /// Takes the identifier's smoothed sample `s` and its pose (from the identifier's
+    /// window builder; computed here when `None`). The added noise is on the twist only,
+    /// so every copy's smoothed attitude is `s`'s bit for bit (the smoother's channels
+    /// are independent, and the copies' smoothers emit at the same pushes as the
+    /// identifier's), and so is its pose: each copy takes `s` with its own smoothed
+    /// twist.
+    pub fn smoothed(
+        &mut self,
+        s: AlignedSample,
+        pose: Option<StatePose>,
+        weights: Option<&[RowWeights; 2]>,
+    ) {
+        self.shared.push_back((s, pose));
+        if self.added.is_some() {
+            self.drain(weights);
+        }
+    }
+
+    /// Consumes the smoothed samples that every copy has the twist of, and pairs the
+    /// windows laid.
+    fn drain(&mut self, weights: Option<&[RowWeights; 2]>) {
+        while self.replicates.iter().all(|r| !r.rates.is_empty()) {
+            let Some((mut s, pose)) = self.shared.pop_front() else {
+                break;
+            };
+            let pose = pose.unwrap_or_else(|| state_pose(&self.model, &s.base, &s.joint_position));
+            for r in &mut self.replicates {
+                r.consume_next(&mut s, &pose, weights);
+            }
+        }
+        self.pair();
     }
 
     /// Takes the force integrals of a window the identifier's builder laid (skipped ones
@@ -401,8 +497,7 @@ impl Simex {
 
     /// Feeds the identifier's window to the nominal lanes.
     pub fn feed(&mut self, fed: &FedWindow<'_>) {
-        self.nominal
-            .feed(fed.index, fed.window, fed.weights, Some(fed.rows));
+        self.nominal.feed(fed.window, fed.weights, Some(fed.rows));
     }
 
     /// Flushes the copies and returns each compensated method's shift.
@@ -410,10 +505,14 @@ impl Simex {
         if self.added.is_none() {
             self.start_copies(Some(weights));
         }
-        let (forces, base) = (&self.forces, self.forces_base);
-        self.replicates
-            .iter_mut()
-            .for_each(|r| r.finish(weights, forces, base));
+        for r in &mut self.replicates {
+            r.flush();
+        }
+        self.drain(Some(weights));
+        let forces = (&self.forces, self.forces_base);
+        for r in &mut self.replicates {
+            r.finish(weights, forces);
+        }
         let ratio = self.ratio();
         let methods = self.config.methods.clone();
         methods
@@ -495,8 +594,6 @@ fn extrapolated_shift(theta: &[f64; 10], copies: &[[f64; 10]], ratio: f64) -> [f
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::telemetry::BaseState;
-    use nalgebra::DVector;
 
     fn sample(t: f64, w: [f64; 6]) -> AlignedSample {
         let zero = crate::telemetry::Wrench {

@@ -221,6 +221,20 @@ pub struct Smoother {
     /// The sums of the attitude's rotation vectors in the chart at `attitude_ref`.
     attitude_sums: Option<Sums<3>>,
     attitude_ref: Option<UnitQuaternion<f64>>,
+    /// The channels smoothed; the others pass through as they came.
+    channels: Channels,
+}
+
+/// Which of a sample's channels a [`Smoother`] smooths. The two are independent (a
+/// channel's result depends only on its own values and the times), so a smoother of the
+/// rates gives them bit for bit as a smoother of both, and emits at the same pushes (its
+/// delay is the larger half width whichever it smooths).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Channels {
+    /// The base rates and the attitude.
+    Both,
+    /// The base rates only (the attitude passes through).
+    Rates,
 }
 
 /// What the smoother's windows need of a sample.
@@ -239,6 +253,11 @@ fn rates_of(s: &Point) -> SVector<f64, 6> {
 impl Smoother {
     /// A smoother with `config`.
     pub fn new(config: SmoothConfig) -> Self {
+        Self::of(config, Channels::Both)
+    }
+
+    /// A smoother with `config` of `channels` only.
+    pub fn of(config: SmoothConfig, channels: Channels) -> Self {
         Self {
             config,
             resolved: None,
@@ -253,12 +272,20 @@ impl Smoother {
             rate_sums: None,
             attitude_sums: None,
             attitude_ref: None,
+            channels,
         }
     }
 
     /// Feeds one sample; returns the samples now smoothed.
     pub fn push(&mut self, s: AlignedSample) -> Vec<AlignedSample> {
         let mut out = Vec::new();
+        self.push_into(s, &mut out);
+        out
+    }
+
+    /// [`Self::push`], appending the samples now smoothed to `out` (a buffer the caller
+    /// keeps, so a push allocates nothing).
+    pub fn push_into(&mut self, s: AlignedSample, out: &mut Vec<AlignedSample>) {
         if self.segment.is_some_and(|seg| seg != s.segment) {
             out.extend(self.finish());
         }
@@ -280,7 +307,7 @@ impl Smoother {
         });
         self.pending.push_back(s);
         let Some(r) = self.resolved else {
-            return out;
+            return;
         };
         let k = r.rates.max(r.attitude);
         // Emit the sample that now has k samples after it.
@@ -298,7 +325,6 @@ impl Smoother {
                 }
             }
         }
-        out
     }
 
     /// Flushes what is held (end of stream or segment).
@@ -335,14 +361,17 @@ impl Smoother {
     /// The sample at `mid`, smoothed with the raw samples within the half widths of it.
     fn smoothed(&mut self, mid: usize, r: Resolved) -> AlignedSample {
         let rates = self.smoothed_rates(mid, r.rates);
-        let orientation = self.smoothed_attitude(mid, r.attitude);
+        let orientation =
+            (self.channels == Channels::Both).then(|| self.smoothed_attitude(mid, r.attitude));
         let mut s = self
             .pending
             .pop_front()
             .expect("a pending sample for every emitted one");
         s.base.linear_velocity = Vector3::new(rates[0], rates[1], rates[2]);
         s.base.angular_velocity = Vector3::new(rates[3], rates[4], rates[5]);
-        s.base.orientation = orientation;
+        if let Some(q) = orientation {
+            s.base.orientation = q;
+        }
         s
     }
 

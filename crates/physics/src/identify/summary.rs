@@ -108,16 +108,24 @@ fn trail_mean(recent: &Trail) -> [f64; 10] {
     mean
 }
 
-impl Sink for SummaryBuilder {
-    fn estimate(&mut self, row: &EstimateRow) {
+impl SummaryBuilder {
+    /// Takes one estimate of a lane, `values` at time `t` (as [`Sink::estimate`] takes a
+    /// row).
+    pub fn add(&mut self, (method, estimator): (Method, EstimatorKind), t: f64, values: [f64; 10]) {
         let (_, q) = self
             .recent
-            .entry((row.method, row.estimator.name()))
-            .or_insert_with(|| (row.estimator, Trail::new()));
-        q.push_back((row.t, row.parameters.values()));
-        while q.front().is_some_and(|(t, _)| *t < row.t - self.span) {
+            .entry((method, estimator.name()))
+            .or_insert_with(|| (estimator, Trail::new()));
+        q.push_back((t, values));
+        while q.front().is_some_and(|(s, _)| *s < t - self.span) {
             q.pop_front();
         }
+    }
+}
+
+impl Sink for SummaryBuilder {
+    fn estimate(&mut self, row: &EstimateRow) {
+        self.add((row.method, row.estimator), row.t, row.parameters.values());
     }
 }
 

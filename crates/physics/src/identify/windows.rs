@@ -6,8 +6,8 @@
 
 use super::integrate::{Rule, RunningIntegral};
 use super::regressor::{
-    self, BodyIntegrand, ContactFrame, ContactIntegrand, StatePoint, Window, WindowIntegrals,
-    WristIntegrand,
+    self, BodyIntegrand, ContactFrame, ContactIntegrand, StatePoint, StatePose, Window,
+    WindowIntegrals, WristIntegrand,
 };
 use crate::model::RobotModel;
 use crate::telemetry::AlignedSample;
@@ -71,6 +71,8 @@ pub struct WindowBuilder {
     skipped: usize,
     /// Force integrals of the last window laid, taken by [`Self::take_forces`].
     laid: Option<WindowForces>,
+    /// The pose of the last sample [`Self::push`] took, taken by [`Self::take_pose`].
+    pose: Option<StatePose>,
     /// `None`: the full builder. `Some`: a kinematic-only one ([`Self::kinematic`]), with
     /// the newest raw contact and wrist times it would hold, for the same timing.
     kinematic: Option<ForceClock>,
@@ -167,6 +169,7 @@ impl WindowBuilder {
             start_index: 0,
             skipped: 0,
             laid: None,
+            pose: None,
             kinematic: None,
         }
     }
@@ -188,6 +191,12 @@ impl WindowBuilder {
     /// skipped), once.
     pub fn take_forces(&mut self) -> Option<WindowForces> {
         self.laid.take()
+    }
+
+    /// The [`StatePose`] of the sample the last [`Self::push`] took, once (what the bias
+    /// compensation's copies of that sample share).
+    pub fn take_pose(&mut self) -> Option<StatePose> {
+        self.pose.take()
     }
 
     /// Windows that could not be formed (a force stream had no sample around an endpoint).
@@ -215,7 +224,9 @@ impl WindowBuilder {
 
     /// Feeds one aligned sample; returns the window that became complete, if any.
     pub fn push(&mut self, s: &AlignedSample) -> Option<Window> {
-        let (prev, p) = self.advance(s);
+        let pose = regressor::state_pose(&self.model, &s.base, &s.joint_position);
+        let (prev, p) = self.advance(s, Some(&pose));
+        self.pose = Some(pose);
         self.integrate_forces(s, prev, &p);
         self.store(p);
         let out = self.try_window();
@@ -225,8 +236,13 @@ impl WindowBuilder {
 
     /// Feeds one aligned sample to a [`Self::kinematic`] builder; returns the ends of the
     /// window that became complete, if any, at the same sample as [`Self::push`] would.
-    pub fn push_kinematic(&mut self, s: &AlignedSample) -> Option<WindowEnds> {
-        let (prev, p) = self.advance(s);
+    /// `pose`, the [`StatePose`] of `s`, spares its state point the pose.
+    pub fn push_kinematic(
+        &mut self,
+        s: &AlignedSample,
+        pose: Option<&StatePose>,
+    ) -> Option<WindowEnds> {
+        let (prev, p) = self.advance(s, pose);
         if let Some(c) = &mut self.kinematic {
             let keep = |t: f64| prev.is_some() || t >= s.t;
             for raw in s.raw_contact.iter().filter(|r| keep(r.t)) {
@@ -243,20 +259,35 @@ impl WindowBuilder {
     }
 
     /// Starts a new segment when `s` is in one, and returns the newest state point held
-    /// before `s` and `s`'s own; fixes the window length at the second sample.
-    fn advance(&mut self, s: &AlignedSample) -> (Option<StatePoint>, StatePoint) {
+    /// before `s` and `s`'s own (from `pose`, `s`'s, when given); fixes the window length
+    /// at the second sample.
+    fn advance(
+        &mut self,
+        s: &AlignedSample,
+        pose: Option<&StatePose>,
+    ) -> (Option<StatePoint>, StatePoint) {
         if self.segment != Some(s.segment) {
             self.segment = Some(s.segment);
             self.reset();
         }
         let momentum = self.kinematic.is_none_or(|c| c.momentum);
-        let p = regressor::state_point_with(
-            &self.model,
-            s.t,
-            &s.base,
-            (&s.joint_position, &s.joint_velocity),
-            momentum,
-        );
+        let p = match pose {
+            Some(pose) => regressor::state_point_from(
+                &self.model,
+                s.t,
+                pose,
+                &s.base,
+                &s.joint_velocity,
+                momentum,
+            ),
+            None => regressor::state_point_with(
+                &self.model,
+                s.t,
+                &s.base,
+                (&s.joint_position, &s.joint_velocity),
+                momentum,
+            ),
+        };
         let prev = self.states.back().copied();
         if let Some(q) = prev
             && self.len.is_none()

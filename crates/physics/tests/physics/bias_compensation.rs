@@ -153,10 +153,11 @@ fn the_compensation_removes_the_bias_of_base_rate_noise() {
 /// The copies' kinematic-only windows, completed with the identifier's force integrals,
 /// are the full builder's windows bit for bit, in both contact frames; and they are laid at
 /// the same samples (docs/design.md section 14, "Bias compensation of the base-rate
-/// noise").
+/// noise"). Without the robot momentum and with each sample's shared pose
+/// (`state_pose`), the contact rows are still the full builder's bit for bit.
 #[test]
 fn kinematic_windows_with_the_identifiers_forces_are_the_full_windows() {
-    use grapple_physics::identify::regressor::ContactFrame;
+    use grapple_physics::identify::regressor::{ContactFrame, state_pose};
     use grapple_physics::identify::windows::WindowBuilder;
     let truth = preset(ScenarioPreset::Paper7Dof);
     let mut sc = Scenario::preset(ScenarioPreset::Paper7Dof);
@@ -167,14 +168,20 @@ fn kinematic_windows_with_the_identifiers_forces_are_the_full_windows() {
         config.contact_frame = frame;
         let mut full = WindowBuilder::new(truth.clone(), config);
         let mut kinematic = WindowBuilder::kinematic(truth.clone(), config, true);
+        let mut posed = WindowBuilder::kinematic(truth.clone(), config, false);
         let mut windows = 0;
         for s in &samples {
             let w = full.push(s);
-            let e = kinematic.push_kinematic(s);
+            let e = kinematic.push_kinematic(s, None);
+            let pose = state_pose(&truth, &s.base, &s.joint_position);
+            let p = posed.push_kinematic(s, Some(&pose));
             let f = full.take_forces();
             assert_eq!(e.is_some(), f.is_some(), "laid at the same sample");
-            if let (Some(e), Some(f)) = (e, f) {
+            assert_eq!(p.is_some(), f.is_some(), "laid at the same sample, posed");
+            if let (Some(e), Some(p), Some(f)) = (e, p, f) {
                 assert_eq!(e.complete(&f), w, "{frame:?} at {}", s.t);
+                let contact = p.complete(&f).map(|w| w.contact);
+                assert_eq!(contact, w.map(|w| w.contact), "posed, {frame:?} at {}", s.t);
                 windows += usize::from(w.is_some());
             }
         }

@@ -2,10 +2,11 @@
 //! regeneration, and decoding by the official Python readers.
 
 use crate::common;
+use crate::common::true_model;
 
 use grapple::align::{FileAlignOptions, align_file};
 use grapple::kinematics::{forward, world_inertia};
-use grapple::model::{ScenarioPreset, from_toml_str, preset};
+use grapple::model::{ScenarioPreset, preset};
 use grapple::sim::dynamics::total_momentum;
 use grapple::sim::free_floating::FreeFloating;
 use grapple::sim::scenario::Scenario;
@@ -22,17 +23,6 @@ fn recording(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("recordings")
         .join(name)
-}
-
-/// The true model a recording's scenario metadata carries.
-fn true_model(path: &Path) -> grapple::model::RobotModel {
-    let r = grapple::io::mcap_read::McapReader::open(path, Default::default()).unwrap();
-    let meta = r
-        .summary_metadata()
-        .into_iter()
-        .find(|m| m.name == "grapple.scenario")
-        .unwrap();
-    from_toml_str(&meta.entries["true_model_toml"]).unwrap()
 }
 
 /// Total momentum of the recorded truth, relative to the object's peak momentum.

@@ -10,6 +10,7 @@ mod browser;
 mod check;
 mod live;
 mod native;
+mod scene_labels;
 mod support;
 
 use check::check_contents;

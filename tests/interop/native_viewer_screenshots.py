@@ -1,6 +1,6 @@
 """Opens a grapple .rrd in Rerun's NATIVE viewer (`rerun --hide-welcome-screen FILE.rrd`
 of rerun-sdk 0.36.3) on a virtual X display (Debian's `Xvfb`, 1600x1000x24) with software
-rendering, saves screenshots of the Scene and of the Mass, Inertia error and Residuals tabs
+rendering, saves screenshots of the Scene and of every tab
 and runs on them the checks of the web viewer's script (viewer_checks.py, issue 24): the
 time panel's clock (Tesseract) reaches the recording's end, each tab click changes the
 plot area, every plot panel holds its lanes' colours, the contact mass error panel's y tick
@@ -12,8 +12,8 @@ Usage: python native_viewer_screenshots.py RERUN_BIN FILE.rrd OUT_DIR
 
 `--live`: the viewer starts empty, listening on a free gRPC port, and `grapple identify
 FILE.mcap --rerun connect=rerun+http://127.0.0.1:PORT/proxy --pace 1` streams to it at
-recording speed; once the viewer's clock reads 30 s the Mass tab as it is open, then the
-Inertia error, Residuals and Mass tabs clicked in turn, are checked (viewer_checks.run_live:
+recording speed; once the viewer's clock reads 30 s the Mass tab as it is open, then
+every tab (Centroid, Inertia, Inertia error, Residuals, Identifiability, Summary, Telemetry, then Mass) clicked in turn, are checked (viewer_checks.run_live:
 the screenshot shows the tab clicked, every plot panel has its lanes, the contact error
 panels' y ticks within `error_bounds`), as OUT_DIR/live_{tab}.png; grapple's JSON and stderr are
 OUT_DIR/live_grapple.json and live_grapple.log, the viewer's log live_viewer.log.
@@ -61,7 +61,9 @@ from viewer_checks import HEIGHT, WIDTH
 # bar's rows 29 to 52) and ends at the collapsed time panel's top line (y 970), from the
 # rows and columns where the panel background (13, 13, 13) begins and ends. Within 3 px
 # of the web viewer's. Overrides: GRAPPLE_TAB_POSITIONS, GRAPPLE_PLOT_AREA (JSON).
-TAB_POSITIONS = {"mass": [682, 41], "inertia_error": [920, 41], "residuals": [1015, 41]}
+TAB_POSITIONS = {"mass": [682, 41], "centroid": [757, 41], "inertia": [834, 41],
+                 "inertia_error": [920, 41], "residuals": [1015, 41],
+                 "identifiability": [1118, 41], "summary": [1213, 41], "telemetry": [1301, 41]}
 PLOT_AREA = [641, 53, 1600, 970]
 # The collapsed time panel's strip at the bottom of the window, where its clock is.
 TIME_STRIP = [0, 970, 1600, 1000]

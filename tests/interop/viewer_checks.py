@@ -46,24 +46,47 @@ LEGEND_W = 200
 # a loaded machine may still be drawing a lane; a lane that is missing stays missing.
 ATTEMPTS = 3
 # Per tab, in the order they are clicked (Mass, the tab open at the start, last, so that
-# its click changes the view too): views per method and grid columns, as
-# viz/src/blueprint.rs lays them out, and what the title of the first panel holds (spaces
-# left out).
+# its click changes the view too), as viz/src/blueprint.rs lays them out: the plot panels,
+# either per method (`per_method` views of each kind of `rows_of`, methods in turn) or
+# `fixed` (a kind per panel), in a grid of `columns` (None: one per method); what the
+# title of the first panel holds (spaces left out; None for a tab that is one view, the
+# Summary, whose tab is its title); `text`, what the view must show below its title (the
+# Summary tab's document, which has no plot; it also tells that the tab is shown). A panel's kind names
+# its lanes' colours (`panel_colors`).
 TABS = {
+    "centroid": {"per_method": 3, "rows_of": ["estimates", "errors"], "columns": 3, "title": "ax(m)"},
+    "inertia": {"per_method": 6, "rows_of": ["estimates"], "columns": 3, "title": "Ixx(kgm2)"},
     "inertia_error": {"per_method": 6, "rows_of": ["errors"], "columns": 3, "title": "Ixxerror"},
     "residuals": {"per_method": 2, "rows_of": ["residuals"], "columns": 2, "title": "residual"},
+    "identifiability": {"fixed": ["condition", "physical"], "columns": 1, "title": "condition"},
+    "summary": {"fixed": [], "columns": 1, "title": None, "text": "Identificationreport"},
+    "telemetry": {"fixed": ["xyz", "xyz", "joints", "joints", "xyz", "xyz", "xyz", "xyz"],
+                  "columns": 2, "title": "baseangularvelocity"},
     "mass": {"per_method": 1, "rows_of": ["estimates", "errors"], "columns": None, "title": "m(kg)"},
 }
+# Panel kinds whose lanes are each checked for pixels of their own colour: on the
+# physical verdict's panel every lane is a 0 or 1 line, and lanes at the same level of
+# the same width (a method's `ls`, the other's `ls`) hide each other wholly; the joints'
+# lanes are shades of one blue closer together than the colour tolerance.
+EACH_LANE_KINDS = {"estimates", "errors", "residuals", "condition", "xyz"}
+
+
+# The top of the Scene view's 3D area below its title bar in both viewers, px (the plot
+# grid's top on the right, `PLOT_AREA`).
+SCENE_TOP = 53
 
 
 class Layout:
     """Where a viewer draws what is checked, in pixels of a WIDTH x HEIGHT screenshot:
     `tabs`, the centre of each tab's title in the tab bar (key of TABS -> [x, y]);
     `plot_area`, the plot grid of the tabs (x0 y0 x1 y1); `time_strip`, the collapsed time
-    panel's strip, where its clock is (x0 y0 x1 y1)."""
+    panel's strip, where its clock is (x0 y0 x1 y1); `scene`, the top left corner of the
+    Scene view's 3D area ([x, y]; viz/src/labels.rs places labels in its pixels)."""
 
-    def __init__(self, tabs, plot_area, time_strip):
+    def __init__(self, tabs, plot_area, time_strip, scene=(0, SCENE_TOP)):
         self.tabs, self.plot_area, self.time_strip = dict(tabs), list(plot_area), list(time_strip)
+        self.scene = list(scene)
+
 
 
 # Recording seconds into a live stream paced at recording speed (the viewer's clock) at
@@ -163,12 +186,15 @@ def wait_for_end(shoot, end_s, timeout, out, time_strip, early=None, every=5.0):
 
 
 def cells(key, methods, plot_area):
-    """The plot panels of tab `key` in `plot_area`: (method, row kind, x0, y0, x1, y1)."""
+    """The plot panels of tab `key` in `plot_area`: (method or None, kind, x0, y0, x1, y1)."""
     spec = TABS[key]
-    per = spec["per_method"]
-    views = [(kind, m) for kind in spec["rows_of"] for m in methods for _ in range(per)]
+    if "fixed" in spec:
+        views = [(kind, None) for kind in spec["fixed"]]
+    else:
+        per = spec["per_method"]
+        views = [(kind, m) for kind in spec["rows_of"] for m in methods for _ in range(per)]
     columns = spec["columns"] or len(methods)
-    rows = (len(views) + columns - 1) // columns
+    rows = max((len(views) + columns - 1) // columns, 1)
     x0, y0, x1, y1 = plot_area
     w, h = (x1 - x0) / columns, (y1 - y0) / rows
     out = []
@@ -176,6 +202,23 @@ def cells(key, methods, plot_area):
         r, c = divmod(i, columns)
         out.append((m, kind, int(x0 + c * w), int(y0 + r * h), int(x0 + (c + 1) * w), int(y0 + (r + 1) * h)))
     return out
+
+
+def panel_colors(cell, expect):
+    """The colours of the lanes a panel draws, by its kind: a method's lanes (`colors`;
+    `residual_colors` on residual panels), each method's colour on the condition panel
+    (`method_colors`), every lane on the physical verdict's, and the Telemetry tab's x, y,
+    z colours (`xyz_colors`) or joint colours (`joints_colors`)."""
+    method, kind = cell[0], cell[1]
+    if kind in ("estimates", "errors"):
+        return expect["colors"][method]
+    if kind == "residuals":
+        return expect["residual_colors"][method]
+    if kind == "condition":
+        return [expect["method_colors"][m] for m in expect["methods"]]
+    if kind == "physical":
+        return [c for m in expect["methods"] for c in expect["colors"][m]]
+    return expect[f"{kind}_colors"]
 
 
 def near(img, colors, tol=40):
@@ -235,6 +278,9 @@ def tick_span(img, cell, out, name):
                     lo = float(line.min())
                     line = (line.astype(float) - lo) * (255.0 / max(255.0 - lo, 1.0))
             t = ocr(line, psm=7, whitelist="0123456789.-").replace(" ", "").strip().rstrip(".-")
+            # The viewer writes no leading zero: `04` is a `0` with the dark remnants of
+            # lanes past the axis read as a digit (native viewer, paper-7dof Ixz).
+            t = re.sub(r"^(-?)0\d+$", "0", t)
             texts.append(t)
             m = re.fullmatch(r"-?\d+(?:\.\d+)?", t)
             if m:
@@ -302,11 +348,84 @@ def check_tab(key, img, before, expect, out, failures, plot_area, min_change=0.0
     methods = expect.get("methods")
     if not methods:
         return res
+    text = TABS[key.split("@")[0]].get("text")
+    if text:
+        res["text"] = check_text(key, img, text, failures, plot_area)
     res["panels"] = check_lanes(key, img, expect, failures, plot_area)
     ticks = check_error_ticks(key, img, expect, out, failures, plot_area)
     if ticks:
         res["contact_error_ticks"] = ticks
     return res
+
+
+def check_text(key, img, text, failures, plot_area):
+    """Tesseract's text of the top of a tab's view below its title bar (a document view's
+    first lines); a failure unless it holds `text` (spaces left out). Returns what was
+    read."""
+    x0, y0, x1, _ = plot_area
+    read = ocr(img[y0 + 26:y0 + 200, x0:x1], psm=6)
+    if text not in read.replace(" ", "").replace("\n", ""):
+        failures.append(f"{key}: the view does not show {text!r} (read: {read.strip()[:200]!r})")
+    return read.strip()[:200]
+
+
+def ocr_label(crop, color=None, tol=45, scale=6):
+    """Tesseract's text of one scene label's crop: the pixels within `tol` (per channel)
+    of the text's colour `color` (the label's entity colour; without one, those more than
+    60 from the crop's median, the label's background) made black on white, upscaled
+    `scale` times, with a white margin. Through `ocr`'s grey stretch the small coloured text on a
+    translucent box read `momentum rls` as `hamanisn ris`, and by distance from the
+    background alone the scene's lines behind a label (an inertia ellipsoid's, the arm's)
+    were read with it."""
+    a = crop.astype(float)
+    if color is None:
+        ink = np.abs(a - np.median(a.reshape(-1, 3), axis=0)).max(axis=2) > 60
+    else:
+        ink = np.abs(a - np.array(color, dtype=float)).max(axis=2) <= tol
+    g = Image.fromarray(np.where(ink, 0, 255).astype(np.uint8))
+    g = g.resize((g.width * scale, g.height * scale), Image.BICUBIC)
+    g = ImageOps.expand(g, border=20, fill=255)
+    with tempfile.NamedTemporaryFile(suffix=".png") as f:
+        g.save(f.name)
+        args = ["tesseract", f.name, "stdout", "--psm", "7", "--dpi", "300"]
+        return subprocess.run(args, capture_output=True, text=True).stdout.strip()
+
+
+def check_scene_labels(img, expect, out, failures, scene):
+    """Each label of `scene_labels` (text, background rect in Scene view pixels, from
+    viz/src/labels.rs, and its text's colour) read by Tesseract in its own crop of the screenshot (its rect,
+    offset by the Scene view's corner `scene`): the text read, spaces and commas left out,
+    must hold the expected one's at least 70 % (the share of the expected text's characters
+    matched). A label drawn over another, or elsewhere than the viewer's rule puts it,
+    is not read so. Crops `scene_label{i}.png`. Returns per label what was read."""
+    import difflib
+    read = []
+    norm = lambda t: re.sub(r"[\s,.]", "", t).lower()
+    for i, lab in enumerate(expect.get("scene_labels", [])):
+        x0, y0, x1, y1 = lab["rect"]
+        ox, oy = scene
+        box = [int(max(x0 + ox - 3, 0)), int(max(y0 + oy - 2, 0)), int(x1 + ox + 3), int(y1 + oy + 2)]
+        crop = img[box[1]:box[3], box[0]:box[2]]
+        Image.fromarray(crop.astype(np.uint8)).save(os.path.join(out, f"scene_label{i}.png"))
+        want = norm(lab["text"])
+
+        def share(text):
+            m = difflib.SequenceMatcher(None, want, norm(text))
+            return sum(b.size for b in m.get_matching_blocks()) / max(len(want), 1)
+
+        # The best of three readings: near the label's colour (within 30 or 45: the light
+        # theme's text is paler, and lines of the scene show through the label's
+        # background) and off the background (upscaled 4x: Tesseract reads each best
+        # at a different size).
+        reads = [ocr_label(crop, lab.get("color"), 30), ocr_label(crop, lab.get("color"), 45),
+                 ocr_label(crop, scale=4)] if crop.size else [""]
+        text = max(reads, key=share)
+        matched = share(text)
+        read.append({"text": lab["text"], "read": text, "matched": round(matched, 2), "box": box})
+        if matched < 0.7:
+            failures.append(f"scene: the label {lab['text']!r} is not read in its box {box} "
+                            f"(read {text!r}, {matched:.0%} of it)")
+    return read
 
 
 def lane_cover(key, expect):
@@ -326,15 +445,17 @@ def check_lanes(key, img, expect, failures, plot_area):
     hold one; a failure for each below `min_lane_pixels` or `lane_cover`. With
     `min_pixels_per_lane`, each lane's own colour must also hold that many pixels right
     of the legend (a lane hidden under another, or not drawn, fails; lanes on the same
-    values still show the wider one's edges). Residual panels draw the lanes of
-    `residual_colors`."""
+    values still show the wider one's edges; only on panels of `EACH_LANE_KINDS`). A
+    panel's colours are `panel_colors`'."""
     threshold, cover = expect.get("min_lane_pixels", 400), lane_cover(key, expect)
     each = expect.get("min_pixels_per_lane")
     panels = []
     for cell in cells(key.split("@")[0], expect["methods"], plot_area):
-        colors = expect["residual_colors" if cell[1] == "residuals" else "colors"][cell[0]]
+        colors = panel_colors(cell, expect)
         n, f = lane_pixels(img, cell, colors)
         per_lane = [lane_pixels(img, cell, [c], right_of_legend=True)[0] for c in colors]
+        if cell[1] not in EACH_LANE_KINDS:
+            per_lane = []
         panels.append({"method": cell[0], "kind": cell[1], "rect": cell[2:],
                        "lane_pixels": n, "lane_columns": round(f, 3), "per_lane": per_lane})
         if n < threshold or f < cover:
@@ -377,6 +498,9 @@ def check_error_ticks(key, img, expect, out, failures, plot_area):
 def check_saved(out, expect, layout):
     """The checks on screenshots already in `out` (no viewer)."""
     failures, tabs = [], {}
+    scene = os.path.join(out, "scene.png")
+    if os.path.exists(scene) and expect.get("scene_labels"):
+        tabs["scene"] = {"labels": check_scene_labels(pixels(scene), expect, out, failures, layout.scene)}
     for key in [*TABS, "mass@early"]:
         path = os.path.join(out, key.replace("@", "_") + ".png")
         if os.path.exists(path):
@@ -417,6 +541,8 @@ def run(shoot, click, layout, out, expect, result, early=True):
         f.write(png)
     before = pixels(png)
     result["screenshots"]["scene"] = path
+    if expect.get("scene_labels"):
+        result["tabs"]["scene"] = {"labels": check_scene_labels(before, expect, out, failures, layout.scene)}
     for key in TABS:
         if key not in layout.tabs:
             continue
@@ -470,8 +596,13 @@ def first_title(img, plot_area):
 
 def shows(key, img, plot_area):
     """Whether the screenshot shows tab `key`: its first panel's title holds the tab's
-    `title` (TABS)."""
-    return TABS[key]["title"] in first_title(img, plot_area).replace(" ", "")
+    `title` (TABS), or, for a tab without one, its view shows the tab's `text`."""
+    spec = TABS[key]
+    if spec["title"] is None:
+        found = []
+        check_text(key, img, spec["text"], found, plot_area)
+        return not found
+    return spec["title"] in first_title(img, plot_area).replace(" ", "")
 
 
 def run_live(shoot, click, layout, out, expect, result, stream, started, at_s=LIVE_AT_S):
@@ -500,7 +631,7 @@ def run_live(shoot, click, layout, out, expect, result, stream, started, at_s=LI
             img, found = pixels(png), []
             res = check_tab(key, img, None, expect, out, found, layout.plot_area)
             res["title"] = first_title(img, layout.plot_area)
-            if TABS[tab]["title"] not in res["title"].replace(" ", ""):
+            if not shows(tab, img, layout.plot_area):
                 found.append(f"{key}: the screenshot does not show the {tab} tab (first panel: "
                              f"{res['title']!r}; a click not taken, or the tab reset by the stream)")
             if not found:

@@ -1,6 +1,6 @@
 """Opens a grapple .rrd in Rerun's own web viewer (the `rerun` CLI of rerun-sdk 0.36.3,
 `rerun --serve-web FILE.rrd`) in headless Chromium driven by Playwright, saves screenshots
-of the Scene and of the Mass, Inertia error and Residuals tabs, and checks that the plots
+of the Scene and of every tab, and checks that the plots
 are there and readable (issue 24):
 
 * the data has arrived: the time panel's clock (read with Tesseract) reaches the
@@ -27,7 +27,7 @@ Usage: python viewer_screenshots.py RERUN_BIN FILE.rrd OUT_DIR [CHROMIUM]
 `--live`: `rerun --serve-web` starts empty, the page opens on its gRPC server, and
 `grapple identify FILE.mcap --rerun connect=rerun+http://127.0.0.1:GRPC/proxy --pace 1`
 streams into it at recording speed; once the viewer's clock reads 30 s the Mass tab as it
-is open, then the Inertia error, Residuals and Mass tabs clicked in turn, are checked
+is open, then every tab (Centroid, Inertia, Inertia error, Residuals, Identifiability, Summary, Telemetry, then Mass) clicked in turn, are checked
 (viewer_checks.run_live) as OUT_DIR/live_{tab}.png; grapple's JSON and stderr are
 OUT_DIR/live_grapple.json and live_grapple.log.
 
@@ -60,7 +60,9 @@ from viewer_checks import HEIGHT, WIDTH, free_port, lane_pixels, pixels, stop_gr
 # Tab positions in the viewer's tab bar at WIDTH x HEIGHT with grapple's blueprint (side
 # panels collapsed): the centre of each tab's title, CSS pixels (the viewer draws on a
 # canvas, so there is no element to click). GRAPPLE_TAB_POSITIONS (JSON) overrides them.
-TAB_POSITIONS = {"mass": [682, 40], "inertia_error": [918, 40], "residuals": [1012, 40]}
+TAB_POSITIONS = {"mass": [682, 40], "centroid": [757, 40], "inertia": [834, 40],
+                 "inertia_error": [918, 40], "residuals": [1012, 40],
+                 "identifiability": [1118, 40], "summary": [1213, 40], "telemetry": [1300, 40]}
 # The plot grid of the tabs (right 3/5 of the page, below the tab bar, above the collapsed
 # time panel), x0 y0 x1 y1 in pixels; GRAPPLE_PLOT_AREA (JSON) overrides it.
 PLOT_AREA = [642, 54, 1600, 972]

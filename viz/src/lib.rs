@@ -31,6 +31,7 @@ pub mod blueprint;
 pub mod columns;
 mod connection;
 mod held;
+pub mod labels;
 pub mod lanes;
 mod properties;
 pub mod ranges;
@@ -107,6 +108,18 @@ fn initial_properties(
     ));
     props.extend(ranges);
     props
+}
+
+/// Colours of the x, y and z lanes of the Telemetry tab's vector plots (base twist, wrist
+/// and contact wrenches; `telemetry/...`, docs/design.md section 7).
+pub const TELEMETRY_XYZ_COLORS: [[u8; 3]; 3] = [[230, 80, 80], [80, 200, 80], [80, 130, 240]];
+
+/// Colours of the `n` joints' lanes of the Telemetry tab's joint plots, in chain order:
+/// one blue, lightened towards white along the chain.
+pub fn telemetry_joint_colors(n: usize) -> Vec<[u8; 3]> {
+    (0..n)
+        .map(|i| lanes::shade([90, 160, 255], i, n.max(1)))
+        .collect()
 }
 
 /// Series ids of the aligned telemetry.
@@ -251,11 +264,9 @@ impl RerunSink {
             colors: c.to_vec(),
             width: 1.5,
         };
-        let rgbc = [[230, 80, 80], [80, 200, 80], [80, 130, 240]];
+        let rgbc = TELEMETRY_XYZ_COLORS;
         let names = self.info.model.joint_names();
-        let palette: Vec<[u8; 3]> = (0..names.len())
-            .map(|i| lanes::shade([90, 160, 255], i, names.len().max(1)))
-            .collect();
+        let palette = telemetry_joint_colors(names.len());
         let joints = || Style::Lines {
             names: names.clone(),
             colors: palette.clone(),
@@ -285,7 +296,11 @@ impl RerunSink {
             s.lanes.finish();
             s.columns.flush(rec)?;
             s.scene.flush(rec, true)?;
-            s.send_ranges(rec, true)?;
+            // A file gets the whole run's ranges; a live viewer only those its lanes
+            // would leave (a re-send sets it back to the Mass tab: at the end of a stream
+            // the web live check found its Identifiability tab reset so).
+            let live = s.yranges.live();
+            s.send_ranges(rec, !live)?;
             summary::send_rejections(rec, results)?;
             rec.log_static(
                 "summary",

@@ -9,8 +9,9 @@
 //!   ([`YRanges::changed`]): each re-send re-activates the blueprint, which resets a live
 //!   viewer's tab and zoom, so a live viewer is zoomed in once, on the first data after
 //!   the transient, and after that only kept from losing its lanes;
-//! * at the end, the ranges of the whole run (a saved `.rrd` has them at its start:
-//!   `held::HeldFile`).
+//! * at the end, a file gets the ranges of the whole run (a saved `.rrd` has them at its
+//!   start: `held::HeldFile`); a live viewer keeps its own unless a lane would leave
+//!   them (a re-send at the end of the stream reset the tab a user had open).
 
 use super::properties::Property;
 use ::rerun::components::Range1D;
@@ -124,6 +125,11 @@ impl YRanges {
         }
     }
 
+    /// Whether the stream goes to a live viewer (not a file).
+    pub(super) fn live(&self) -> bool {
+        self.live
+    }
+
     /// The entries of `wanted` (plot title, range) to send: all of them when `force` (the
     /// ranges known before the data, and those of the whole run), else those never sent,
     /// those reaching out of the sent range by more than [`OUTSIDE`] of its span (a lane
@@ -199,12 +205,23 @@ fn live_range(r: (f64, f64), prior: Option<(f64, f64)>, floor: f64) -> (f64, f64
     prior.map_or((lo, hi), |p| (lo.min(p.0), hi.max(p.1)))
 }
 
+/// Steps of the power of ten below a range's span that a range may hold and still have
+/// them labelled: the viewer (egui_plot 0.37, `AxisHints::label_spacing` 20..30 points on
+/// the y axis) labels the multiples of the smallest power of ten whose step is more than
+/// 20 px on screen, fading them in up to 30 px. Eight steps on an inertia error panel of
+/// the 1600 x 1000 window (about 175 px of plot) are 22 px apart (faint labels); more fall
+/// below 20 px on it and only the next power's multiples are labelled.
+pub const MAX_LABELLED_STEPS: f64 = 8.0;
+
 /// `r` with both ends moved out to multiples of the power of ten below its span, then by
 /// a tenth of a step more: the viewer labels the multiples of such powers, so a range
 /// between them that holds a single one (0 in -0.4..0.94) shows one label, which gives
 /// neither a reader nor the tick check its scale, and labels on the panel's very edge
-/// are cut off. Every range of the data is sent so, to a file's viewer as to a live one
-/// (a saved paper-3dof showed the single label 0 on two inertia error panels).
+/// are cut off. A range of more than [`MAX_LABELLED_STEPS`] steps has only the next
+/// power's multiples labelled (a saved panda-spacecraft's Ixz error panel, -0.31..0.81,
+/// showed the single label 0), so it is moved out to hold two of those
+/// ([`two_coarse_multiples`]). Every range of the data is sent so, to a file's viewer
+/// as to a live one (docs/design.md section 7).
 fn round_out(r: (f64, f64)) -> (f64, f64) {
     let span = r.1 - r.0;
     if !(span.is_finite() && span > 0.0) {
@@ -212,8 +229,35 @@ fn round_out(r: (f64, f64)) -> (f64, f64) {
     }
     let step = 10f64.powf(span.log10().floor());
     // A part in 1e9 of a step is rounding (-0.3 / 0.1 = -3.0000000000000004), not data.
-    let (lo, hi) = ((r.0 / step + 1e-9).floor(), (r.1 / step - 1e-9).ceil());
-    ((lo - 0.1) * step, (hi + 0.1) * step)
+    let (mut lo, mut hi) = ((r.0 / step + 1e-9).floor(), (r.1 / step - 1e-9).ceil());
+    // Past the end a tenth of the labelled step: of `step`, or of the next power's when
+    // only its multiples are labelled (a tenth of `step` left a `1` at -0.31..1.01's top
+    // edge half cut off, and unread).
+    let mut pad = (0.1, 0.1);
+    if hi - lo > MAX_LABELLED_STEPS {
+        (lo, hi) = two_coarse_multiples(lo, hi);
+        let on_coarse = |x: f64| if x % 10.0 == 0.0 { 1.0 } else { 0.1 };
+        pad = (on_coarse(lo), on_coarse(hi));
+    }
+    ((lo - pad.0) * step, (hi + pad.1) * step)
+}
+
+/// The whole numbers `lo..hi` (more than [`MAX_LABELLED_STEPS`] apart) moved out the
+/// least to hold two multiples of 10: one more beside the one inside, on the nearer side,
+/// or the two around them when none is inside.
+fn two_coarse_multiples(lo: f64, hi: f64) -> (f64, f64) {
+    let (first, last) = ((lo / 10.0).ceil() * 10.0, (hi / 10.0).floor() * 10.0);
+    if last > first {
+        (lo, hi)
+    } else if last == first {
+        if first + 10.0 - hi <= lo - (first - 10.0) {
+            (lo, first + 10.0)
+        } else {
+            (first - 10.0, hi)
+        }
+    } else {
+        (last, first)
+    }
 }
 
 #[cfg(test)]
@@ -299,5 +343,60 @@ mod tests {
         f.changed(vec![("c".into(), (-1.0, 1.0))], true);
         assert_eq!(send(&mut f, (-0.1, 0.08)), 1);
         assert_eq!(send(&mut f, (-0.005, 0.004)), 1);
+    }
+
+    /// The tick labels egui_plot 0.37 draws whole on a y axis `px` points high over `r`:
+    /// the multiples of the smallest power of ten more than 20 points apart (its
+    /// `label_spacing.min`; `generate_marks` keeps each value once), at least half a line
+    /// of text (7 px) inside the panel (one nearer its edge is cut off).
+    fn labels_drawn(r: (f64, f64), px: f64) -> Vec<f64> {
+        let mut step = 10f64.powf(((r.1 - r.0) / px).log10().ceil());
+        while step * px / (r.1 - r.0) <= 20.0 {
+            step *= 10.0;
+        }
+        let first = (r.0 / step).ceil() as i64;
+        let last = (r.1 / step).floor() as i64;
+        let inside = |v: &f64| {
+            let y = (v - r.0) / (r.1 - r.0) * px;
+            (7.0..=px - 7.0).contains(&y)
+        };
+        (first..=last)
+            .map(|k| k as f64 * step)
+            .filter(inside)
+            .collect()
+    }
+
+    #[test]
+    fn every_rounded_range_gets_two_labels_on_a_small_panel() {
+        // The Ixz error panel of a saved panda-spacecraft: its data's range was sent as
+        // -0.31..0.81, eleven steps of 0.1, and the viewer labelled 0 only.
+        let old = (-0.31, 0.81);
+        assert_eq!(labels_drawn(old, 175.0), vec![0.0]);
+        // With a tenth of 0.1 past the 1 (-0.31..1.01), the 1 at the top edge was cut.
+        assert_eq!(labels_drawn((-0.31, 1.01), 175.0), vec![0.0]);
+        let (lo, hi) = round_out((-0.28, 0.71));
+        assert!(
+            (lo + 0.31).abs() < 1e-12 && (hi - 1.1).abs() < 1e-12,
+            "{lo} {hi}"
+        );
+        assert_eq!(labels_drawn((lo, hi), 175.0), vec![0.0, 1.0]);
+        // No multiple of 10 steps inside: the two around are taken.
+        let (lo, hi) = round_out((0.12, 0.95));
+        assert!(
+            (lo + 0.1).abs() < 1e-12 && (hi - 1.1).abs() < 1e-12,
+            "{lo} {hi}"
+        );
+        // Ranges of every size and place, on panels of 175 to 400 px: two labels or more.
+        for i in 0..4000 {
+            let x = i as f64;
+            let span = 10f64.powf((x * 0.618).fract() * 6.0 - 3.0);
+            let lo = span * ((x * 0.414).fract() * 20.0 - 10.0);
+            let r = round_out((lo, lo + span));
+            assert!(r.0 <= lo && r.1 >= lo + span, "{r:?} {lo} {span}");
+            for px in [175.0, 250.0, 400.0] {
+                let n = labels_drawn(r, px).len();
+                assert!(n >= 2, "{r:?} on {px} px: {n} labels ({lo}, span {span})");
+            }
+        }
     }
 }

@@ -5,12 +5,13 @@
 //! Arrow scales are chosen once per run so the largest force (torque) of the first
 //! [`SCALE_SPAN`] s is about half the robot's size, rounded to 1, 2 or 5 times a power of
 //! ten newtons (newton metres) per metre; the scale is in each arrow's label
-//! (`contact force, 1 m = 50 N`, in a stack below the grasp point, as the objects' names
-//! are in one above it: [`label_at`]), and an arrow longer than the robot's size is
+//! (`contact force, 1 m = 50 N`, in the stack above the grasp point, after the objects'
+//! names: [`Stacks::at`]), and an arrow longer than the robot's size is
 //! shortened to it. An estimate that is not a physical body has no ellipsoid: a red flag marks its
 //! centre of mass instead (`scene/object/{method}/not_physical`).
 
 use super::RerunError;
+use super::labels::{LabelBox, Screen, merged_labels};
 use super::tracks::{Kind, Track};
 use ::rerun::blueprint::components::Eye3DKind;
 use ::rerun::components::FillMode;
@@ -163,8 +164,8 @@ pub fn inertia_ellipsoid(mass: f64, inertia: &Matrix3<f64>) -> Option<([f64; 3],
 }
 
 /// Half sizes of the uniform box with the spacecraft's mass and inertia (principal, base
-/// frame diagonal), with a floor so a point-like model still shows.
-fn box_half_sizes(model: &RobotModel) -> [f32; 3] {
+/// frame diagonal), m, with a floor so a point-like model still shows.
+pub fn box_half_sizes(model: &RobotModel) -> [f32; 3] {
     let m = model.base.mass.max(1e-9);
     let d = model.base.inertia.diagonal();
     let mut h = [0.25f32; 3];
@@ -188,10 +189,14 @@ pub(super) struct Scene {
     shown_index: usize,
     estimates: Vec<(Method, Parameters)>,
     chain: [Track; 7],
-    /// The arrows' labels, in a stack below the grasp point ([`label_at`]).
+    /// The arrows' labels, in the stack above the grasp point ([`Stacks::at`]).
     arrow_labels: [Track; 3],
-    /// The spacecraft's name, at the lower corner of its box nearest the eye (on the box's
-    /// centre it sat under the arm's first joints).
+    /// The labels of the joints and of the grasp point, merged frame by frame where they
+    /// would overlap ([`joint_labels`]).
+    joint_labels: Track,
+    /// The spacecraft's name, left of its box on screen ([`Stacks::corner`]; on the box's
+    /// centre it sat under the arm's first joints, at the corner nearest the eye beside
+    /// the arrows' labels).
     base_label: Track,
     /// Per shown object (truth, then methods): its label, colour and com / inertia / flag
     /// tracks.
@@ -205,13 +210,15 @@ pub(super) struct Scene {
     first: Option<f64>,
     /// The camera from the first frame: eye position and look target, world frame, m.
     eye: Option<([f32; 3], [f32; 3])>,
+    /// The label stack above the grasp point, from the first frame.
+    stacks: Option<Stacks>,
 }
 
 /// One object shown in the scene (the truth or one method's estimate).
 #[derive(Debug)]
 struct SceneObject {
     key: String,
-    /// Its line in the stack of labels above the grasp point ([`label_at`]).
+    /// Its line in the stack of labels above the grasp point ([`Stacks::at`]).
     slot: usize,
     com: Track,
     inertia: Track,
@@ -224,18 +231,91 @@ struct SceneObject {
     flag_label: Option<Track>,
 }
 
+/// Line of the label stack where the arrows' scales start: after the objects' names and
+/// the two not-physical notes.
+pub const ARROW_SLOT: usize = LABEL_SLOTS + 2;
+
 /// Lines of the label stack taken by the objects' names (truth and two methods); the
 /// not-physical notes take the next ones.
 const LABEL_SLOTS: usize = 3;
 
-/// Where line `slot` of a label stack is in frame `k` on a robot of size `size` (m): above
-/// the grasp point (`up`; the objects' names) or below it (the arrows' scales) by a quarter
-/// of the size, one line per 8 % of it (more than a label's height at the starting camera
-/// distance), so no two labels overlap however close the points they name are.
-fn label_at(k: &ChainKinematics, size: f64, slot: usize, up: bool) -> [f32; 3] {
-    let sign = if up { 1.0 } else { -1.0 };
-    let off = Vector3::z() * (sign * size * (0.25 + 0.08 * slot as f64));
-    p3(&(k.object.joint + off))
+/// Pixels the label stack is moved right of the grasp point on screen: about half the
+/// widest stack label (`contact force, 1 m = 5000 N`, 180 px), so that the stack starts
+/// at the grasp point and stays clear of the arm, which reaches it from the spacecraft on
+/// the left (centred on it, a 7-dof arm's shoulder label met the arrows' scales).
+pub const STACK_SHIFT_PX: f64 = 90.0;
+
+/// Pixels between two lines of a label stack on screen: a label's background is 22 px
+/// high (at 8 % of the robot's size, some 22 px, the backgrounds touched).
+pub const STACK_LINE_PX: f64 = 28.0;
+
+/// The label stack above the grasp point (where it starts, its line spacing and its shift
+/// to the right on screen) and the place of the spacecraft's name, fixed from the first
+/// frame ([`view`]).
+#[derive(Debug, Clone, Copy)]
+pub struct Stacks {
+    /// Size of the robot, m ([`robot_size`]).
+    pub size: f64,
+    /// Height of a line, m (at least [`STACK_LINE_PX`] on screen over the stack).
+    pub step: f64,
+    /// World vector moving the stack [`STACK_SHIFT_PX`] right on screen, m.
+    pub shift: Vector3<f64>,
+    /// The grasp point in the first frame (world frame, m): the stack stays there while
+    /// the arm moves (following the grasp point, it met the joints' labels when a 7-dof
+    /// arm folded).
+    pub anchor: Vector3<f64>,
+    /// Where the spacecraft's name is from its centre (world frame, m): left on screen by
+    /// 1.25 times its box's half diagonal, away from the grasp point the arm reaches on
+    /// the right ([`base_corner`]; a corner of the box swings with the spacecraft's
+    /// attitude).
+    pub corner: Vector3<f64>,
+}
+
+impl Stacks {
+    /// The stack of a robot of size `size` (m) seen from `eye` in frame `k`; without an
+    /// eye, unshifted with a line per 10 % of the size (the corner is set by [`view`]).
+    pub fn new(k: &ChainKinematics, size: f64, eye: Option<([f32; 3], [f32; 3])>) -> Self {
+        let Some(eye) = eye else {
+            return Self {
+                size,
+                step: 0.1 * size,
+                shift: Vector3::zeros(),
+                anchor: k.object.joint,
+                corner: Vector3::zeros(),
+            };
+        };
+        let screen = Screen::new(eye.0, eye.1);
+        let shift = screen.rightwards(&k.object.joint, STACK_SHIFT_PX);
+        // The fewest pixels per metre up over the stack's extent (a quarter of the size
+        // to twice that above the grasp point; the view looks down, so they differ along
+        // a stack).
+        let px = [0.25, 0.5, 0.75, 1.0]
+            .map(|f| screen.px_per_metre_up(&(k.object.joint + shift + Vector3::z() * (f * size))))
+            .into_iter()
+            .fold(f64::INFINITY, f64::min);
+        Self {
+            size,
+            step: if px > 0.0 && px.is_finite() {
+                STACK_LINE_PX / px
+            } else {
+                0.1 * size
+            },
+            shift,
+            anchor: k.object.joint,
+            corner: Vector3::zeros(),
+        }
+    }
+
+    /// Where line `slot` of the stack is: above the first frame's grasp point by a
+    /// quarter of the size, one [`Stacks::step`] per line up (the objects' names, their
+    /// not-physical notes, then the arrows' scales from [`ARROW_SLOT`]), moved right by
+    /// [`Stacks::shift`], so that no two labels overlap however close the points they
+    /// name are, and none meets the joints' labels below (a stack below the grasp point
+    /// met a vertical arm's shoulder).
+    pub fn at(&self, slot: usize) -> [f32; 3] {
+        let off = Vector3::z() * (0.25 * self.size + self.step * slot as f64);
+        p3(&(self.anchor + off + self.shift))
+    }
 }
 
 impl Scene {
@@ -258,6 +338,7 @@ impl Scene {
         let arrow_labels = ARROWS.map(|a| Track::new(format!("{}_label", a.0), Kind::Points));
         Self {
             arrow_labels,
+            joint_labels: Track::new("scene/joint_labels", Kind::Points),
             base_label: Track::new("scene/spacecraft_label", Kind::Points),
             half: box_half_sizes(model),
             last: None,
@@ -270,6 +351,7 @@ impl Scene {
             per_metre: None,
             first: None,
             eye: None,
+            stacks: None,
         }
     }
 
@@ -310,17 +392,23 @@ impl Scene {
             return Ok(());
         }
         let k = forward(model, &s.base, &s.joint_position, &s.joint_velocity);
-        if self.size.is_none() {
-            self.size = Some(robot_size(&k, self.half));
-            self.first = Some(s.t);
-            self.eye = Some(camera(&k, self.half));
-        }
+        let (eye, stacks) = match (self.eye, self.stacks) {
+            (Some(eye), Some(stacks)) => (eye, stacks),
+            _ => {
+                let (eye, stacks) = view(&k, self.half);
+                self.size = Some(stacks.size);
+                self.first = Some(s.t);
+                (self.eye, self.stacks) = (Some(eye), Some(stacks));
+                (eye, stacks)
+            }
+        };
         if self.last.is_none() {
-            self.statics(rec, model, &k)?;
+            self.statics(rec, model)?;
         }
         self.last = Some(s.t);
-        self.chain(s.t, &k);
-        self.wrenches(s.t, &k, s);
+        self.chain(s.t, &k, &stacks);
+        self.joint_label_row(s.t, model, &k, (eye, &stacks));
+        self.wrenches(s.t, &k, s, &stacks);
         let shown = truth
             .map(|t| ("truth".to_string(), TRUTH_COLOR, *t))
             .into_iter()
@@ -340,8 +428,7 @@ impl Scene {
                     self.objects.len() - 1
                 }
             };
-            let size = self.size.unwrap_or(1.0);
-            object(s.t, &mut self.objects[i], &k, &p, size);
+            object(s.t, &mut self.objects[i], &k, &p, &stacks);
         }
         if self.per_metre.is_none() && self.first.is_some_and(|f| s.t >= f + SCALE_SPAN) {
             self.fix_scales(rec)?;
@@ -416,7 +503,7 @@ impl Scene {
     }
 
     /// Fixes the arrow scales from the frames buffered so far and labels the arrows (in the
-    /// stack below the grasp point: the contact and wrist forces start at nearly the same
+    /// stack above the grasp point: the contact and wrist forces start at nearly the same
     /// point and pull opposite ways, so labels on the arrows sat on each other).
     fn fix_scales(&mut self, rec: &RecordingStream) -> Result<(), RerunError> {
         let size = self.size.unwrap_or(1.0);
@@ -462,6 +549,7 @@ impl Scene {
             t.flush(rec)?;
         }
         self.base_label.flush(rec)?;
+        self.joint_labels.flush(rec)?;
         if self.per_metre.is_some() {
             for t in &mut self.arrow_labels {
                 t.flush(rec)?;
@@ -478,12 +566,11 @@ impl Scene {
         Ok(())
     }
 
-    fn chain(&mut self, t: f64, k: &ChainKinematics) {
+    fn chain(&mut self, t: f64, k: &ChainKinematics, stacks: &Stacks) {
         let b0 = &k.bodies[0];
         self.chain[0].row(t, &[p3(&b0.com)], &[], Some(quat(&b0.rotation)));
-        let h = self.half.map(f64::from);
-        let corner = b0.com + b0.rotation * Vector3::new(h[0], -h[1], -h[2]);
-        self.base_label.row(t, &[p3(&corner)], &[], None);
+        self.base_label
+            .row(t, &[p3(&base_corner(k, stacks))], &[], None);
         let mut strip = vec![p3(&b0.com)];
         for b in &k.bodies[1..] {
             strip.push(p3(&b.joint));
@@ -496,46 +583,57 @@ impl Scene {
         self.chain[3].row(t, &[p3(&k.object.joint)], &[], None);
     }
 
-    /// What does not move: sizes, colours, labels (static, logged with the first frame `k`;
-    /// joints that sit together in it share one label, [`joint_labels`]).
-    fn statics(
-        &self,
-        rec: &RecordingStream,
+    /// The joints' and the grasp point's labels of frame `k` at time `t` ([`joint_labels`]).
+    fn joint_label_row(
+        &mut self,
+        t: f64,
         model: &RobotModel,
         k: &ChainKinematics,
-    ) -> Result<(), RerunError> {
+        (eye, stacks): (([f32; 3], [f32; 3]), &Stacks),
+    ) {
+        let shown = (self.shown.map_or("", EstimatorKind::name), self.shown_index);
+        let fixed = fixed_labels(k, stacks, eye, &model.base.name, shown);
+        let (at, texts): (Vec<[f32; 3]>, Vec<String>) = joint_labels(model, k, eye, &fixed)
+            .into_iter()
+            .map(|(p, l)| (p3(&p), l))
+            .unzip();
+        self.joint_labels.labelled(t, &at, &texts);
+    }
+
+    /// What does not move: sizes, colours, names (static, logged with the first frame).
+    fn statics(&self, rec: &RecordingStream, model: &RobotModel) -> Result<(), RerunError> {
         // A wireframe, so the arm and the object in front of or behind it stay visible.
         let body = Boxes3D::update_fields()
             .with_half_sizes([self.half])
-            .with_colors([Color::from_rgb(90, 90, 110)])
+            .with_colors([rgb(BASE_COLOR)])
             .with_fill_mode(FillMode::MajorWireframe)
             .with_radii([0.01]);
         rec.log_static("scene/spacecraft", &body)?;
         let name = Points3D::update_fields()
             .with_radii([0.02])
-            .with_colors([Color::from_rgb(90, 90, 110)])
+            .with_colors([rgb(BASE_COLOR)])
             .with_labels([model.base.name.as_str()]);
         rec.log_static("scene/spacecraft_label", &name)?;
         let links = LineStrips3D::update_fields()
             .with_radii([0.04])
             .with_colors([Color::from_rgb(60, 60, 70)]);
         rec.log_static("scene/links", &links)?;
-        let names = joint_labels(model, k, self.size.unwrap_or(1.0));
         rec.log_static(
             "scene/joints",
-            &Points3D::update_fields()
-                .with_radii([0.04])
-                .with_labels(names),
+            &Points3D::update_fields().with_radii([0.04]),
         )?;
         let grasp = Points3D::update_fields()
             .with_radii([0.05])
-            .with_colors([Color::from_rgb(255, 230, 80)])
-            .with_labels(["grasp"]);
+            .with_colors([Color::from_rgb(255, 230, 80)]);
         rec.log_static("scene/grasp", &grasp)?;
+        let labels = Points3D::update_fields()
+            .with_radii([0.01])
+            .with_colors([rgb(JOINT_LABEL_COLOR)]);
+        rec.log_static("scene/joint_labels", &labels)?;
         Ok(())
     }
 
-    fn wrenches(&mut self, t: f64, k: &ChainKinematics, s: &AlignedSample) {
+    fn wrenches(&mut self, t: f64, k: &ChainKinematics, s: &AlignedSample, stacks: &Stacks) {
         let last = &k.bodies[k.bodies.len() - 1];
         // In N and N m (world frame); scaled to metres when sent.
         let fc = k.object.rotation * s.contact.force;
@@ -544,44 +642,119 @@ impl Scene {
         self.chain[4].row(t, &[p3(&k.object.joint)], &[p3(&fc)], None);
         self.chain[5].row(t, &[p3(&last.joint)], &[p3(&fw)], None);
         self.chain[6].row(t, &[p3(&last.joint)], &[p3(&tw)], None);
-        let size = self.size.unwrap_or(1.0);
         for (i, l) in self.arrow_labels.iter_mut().enumerate() {
-            l.row(t, &[label_at(k, size, i, false)], &[], None);
+            l.row(t, &[stacks.at(ARROW_SLOT + i)], &[], None);
         }
     }
 }
 
-/// The joints' labels in frame `k` on a robot of size `size` (m): a joint within 6 % of the
-/// size of an earlier one (a 7-dof arm's coincident shoulder axes, its wrist) adds its name
-/// to that one's label (`joint1, joint2`) and has none, so the names do not overlap.
-fn joint_labels(model: &RobotModel, k: &ChainKinematics, size: f64) -> Vec<String> {
-    let at: Vec<Vector3<f64>> = k.bodies[1..].iter().map(|b| b.joint).collect();
-    let mut labels: Vec<String> = vec![String::new(); at.len()];
-    for (i, l) in model.links.iter().enumerate().take(at.len()) {
-        let lead = (0..i).find(|&j| !labels[j].is_empty() && (at[j] - at[i]).norm() < 0.06 * size);
-        match lead {
-            Some(j) => labels[j] = format!("{}, {}", labels[j], l.joint_name),
-            None => labels[i] = l.joint_name.clone(),
-        }
+/// The labels of the joints and of the grasp point in frame `k`, seen by the viewer from
+/// `eye` ([`camera`]): a point whose label would overlap an earlier one's on screen (a
+/// 7-dof arm's coincident shoulder axes, its wrist, the last joint beside the grasp point,
+/// an arm folding) adds its name to that one (`joint1, 2`) and has none, and none
+/// overlaps the `fixed` labels (the spacecraft's and the stack's, [`fixed_labels`];
+/// `labels::merged_labels`, docs/design.md section 7). Merged anew every frame, as the
+/// arm moves. Returns each label's point (world frame, m) and text.
+pub fn joint_labels(
+    model: &RobotModel,
+    k: &ChainKinematics,
+    eye: ([f32; 3], [f32; 3]),
+    fixed: &[LabelBox],
+) -> Vec<(Vector3<f64>, String)> {
+    let screen = Screen::new(eye.0, eye.1);
+    let mut at: Vec<Vector3<f64>> = k.bodies[1..].iter().map(|b| b.joint).collect();
+    let mut names: Vec<String> = model.links.iter().map(|l| l.joint_name.clone()).collect();
+    names.truncate(at.len());
+    at.truncate(names.len());
+    at.push(k.object.joint);
+    names.push("grasp".into());
+    let labels = merged_labels(&screen, &at, &names, fixed);
+    at.into_iter()
+        .zip(labels)
+        .filter(|(_, l)| !l.is_empty())
+        .collect()
+}
+
+/// The labels that do not merge, as the viewer draws them in frame `k` seen from `eye`
+/// with the label stacks `stacks` (fixed from the first frame): the spacecraft's name
+/// (`base`) left of its box, the objects' names and not-physical
+/// notes in the stack above the grasp point (`shown`, the estimator the scene shows), and
+/// the arrows' scales above them (their longest text).
+pub fn fixed_labels(
+    k: &ChainKinematics,
+    stacks: &Stacks,
+    eye: ([f32; 3], [f32; 3]),
+    base: &str,
+    shown: (&str, usize),
+) -> Vec<LabelBox> {
+    let screen = Screen::new(eye.0, eye.1);
+    let up = |slot: usize| stacks.at(slot);
+    let v = |p: [f32; 3]| Vector3::new(f64::from(p[0]), f64::from(p[1]), f64::from(p[2]));
+    let mut labels = vec![(base_corner(k, stacks), base.to_string(), BASE_COLOR)];
+    labels.push((v(up(0)), "truth".to_string(), TRUTH_COLOR));
+    for (i, m) in [Method::Contact, Method::Momentum].iter().enumerate() {
+        let (name, color) = (m.name(), lane_color(*m, shown.1));
+        labels.push((v(up(1 + i)), format!("{name} {}", shown.0), color));
+        let note = format!("{name}: NOT PHYSICAL");
+        labels.push((v(up(i + LABEL_SLOTS)), note, FLAG_COLOR));
+    }
+    for (i, a) in ARROWS.iter().enumerate() {
+        let text = format!("{}, 1 m = 5000 N{}", a.2, if a.3 { " m" } else { "" });
+        labels.push((v(stacks.at(ARROW_SLOT + i)), text, a.1));
     }
     labels
+        .iter()
+        .filter_map(|(p, t, c)| screen.label_box(p, t).map(|b| b.with_color(*c)))
+        .collect()
+}
+
+/// Colour of the spacecraft's box and name.
+const BASE_COLOR: [u8; 3] = [90, 90, 110];
+
+/// Colour of the joints' and the grasp point's labels.
+pub const JOINT_LABEL_COLOR: [u8; 3] = [240, 150, 200];
+
+/// Where the spacecraft's name is in frame `k`: [`Stacks::corner`] from its centre
+/// (world frame, m).
+fn base_corner(k: &ChainKinematics, stacks: &Stacks) -> Vector3<f64> {
+    k.bodies[0].com + stacks.corner
+}
+
+/// The camera and the label stack of frame `k` (spacecraft box of half sizes `half`):
+/// the stack's shift and line height are measured from a camera framing it unshifted,
+/// then from the camera framing it shifted ([`camera`]), which is the one returned; the
+/// spacecraft's name goes left of its box as that camera sees it.
+pub fn view(k: &ChainKinematics, half: [f32; 3]) -> (([f32; 3], [f32; 3]), Stacks) {
+    let size = robot_size(k, half);
+    let first = camera(k, half, &Stacks::new(k, size, None));
+    let eye = camera(k, half, &Stacks::new(k, size, Some(first)));
+    let mut stacks = Stacks::new(k, size, Some(eye));
+    let h = half.map(f64::from);
+    let diagonal = (h[0] * h[0] + h[1] * h[1] + h[2] * h[2]).sqrt();
+    let screen = Screen::new(eye.0, eye.1);
+    stacks.corner = -screen.rightwards(&k.bodies[0].com, 1.0).normalize() * (1.25 * diagonal);
+    (eye, stacks)
 }
 
 /// Eye position and look target for frame `k` (world frame, z up): the look target is
 /// the centre of the box around the spacecraft (half sizes `half`), the joints, the
-/// object and its label stacks; the eye looks at it from the -y side and above (direction (0.45, -1, 0.6)) at
-/// 2.4 times the box's half diagonal, which keeps the box in a 55 degree field of view.
-pub fn camera(k: &ChainKinematics, half: [f32; 3]) -> ([f32; 3], [f32; 3]) {
+/// object and its label `stacks`; the eye looks at it from the -y side and above
+/// (direction (0.45, -1, 0.6)) at 2.4 times the box's half diagonal, which keeps the box
+/// in a 55 degree field of view.
+pub fn camera(k: &ChainKinematics, half: [f32; 3], stacks: &Stacks) -> ([f32; 3], [f32; 3]) {
     let c = k.bodies[0].com;
     let h = Vector3::new(f64::from(half[0]), f64::from(half[1]), f64::from(half[2]));
-    // The label stacks above and below the grasp point ([`label_at`], six lines up).
-    let size = robot_size(k, half);
-    let up = Vector3::z() * size;
+    // The label stack above the grasp point ([`Stacks::at`]: eight lines, a line more for
+    // the text below the last), and its right end (the widest label's half width past
+    // its middle, about the shift again).
+    let v = |p: [f32; 3]| Vector3::new(f64::from(p[0]), f64::from(p[1]), f64::from(p[2]));
+    let (top, bottom) = (v(stacks.at(ARROW_SLOT + 3)), v(stacks.at(0)));
     let points = k.bodies.iter().flat_map(|b| [b.joint, b.com]).chain([
         k.object.joint,
         k.object.com,
-        k.object.joint + up * 0.7,
-        k.object.joint - up * 0.45,
+        top,
+        top + stacks.shift,
+        bottom + stacks.shift,
         c + h,
         c - h,
     ]);
@@ -621,13 +794,12 @@ fn robot_size(k: &ChainKinematics, half: [f32; 3]) -> f64 {
 
 /// Centre of mass (point) and inertia ellipsoid of `p`, placed on the grasped object, and
 /// its name in the label stack; when the inertia is not physical, an empty ellipsoid row,
-/// the flag at the centre of mass and the note in the stack (robot of size `size`, m).
-fn object(t: f64, o: &mut SceneObject, k: &ChainKinematics, p: &Parameters, size: f64) {
+/// the flag at the centre of mass and the note in the stack (of `stacks`).
+fn object(t: f64, o: &mut SceneObject, k: &ChainKinematics, p: &Parameters, stacks: &Stacks) {
     let r_u = k.object.rotation;
     let com = k.object.joint + r_u * Vector3::from(p.com);
     o.com.row(t, &[p3(&com)], &[], None);
-    o.label
-        .row(t, &[label_at(k, size, o.slot, true)], &[], None);
+    o.label.row(t, &[stacks.at(o.slot)], &[], None);
     let ellipsoid = p
         .mass
         .and_then(|m| inertia_ellipsoid(m, &inertia_from_vector(&p.inertia.into())));
@@ -645,7 +817,7 @@ fn object(t: f64, o: &mut SceneObject, k: &ChainKinematics, p: &Parameters, size
         f.row(t, pts, &[], None);
     }
     if let Some(f) = &mut o.flag_label {
-        let at = [label_at(k, size, o.slot + LABEL_SLOTS - 1, true)];
+        let at = [stacks.at(o.slot + LABEL_SLOTS - 1)];
         f.row(t, if flagged { &at } else { &[] }, &[], None);
     }
 }
@@ -683,6 +855,63 @@ mod tests {
             inertia_ellipsoid(1.0, &Matrix3::from_diagonal(&Vector3::new(1.0, 1.0, 2.0))).unwrap();
         let max = a.iter().copied().fold(0.0, f64::max);
         assert!(a.iter().any(|x| (x - 0.1 * max).abs() < 1e-12), "{a:?}");
+    }
+
+    /// The kinematics of `recordings/{name}.mcap` every `every` s (the true model of its
+    /// scenario metadata, measured joints), with the model.
+    fn frames(name: &str, every: f64) -> (RobotModel, Vec<(f64, ChainKinematics)>) {
+        use grapple_io::align::{FileAlignOptions, align_reader};
+        use grapple_io::mcap_read::McapReader;
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join(format!("../recordings/{name}.mcap"));
+        let reader = McapReader::open(&path, Default::default()).unwrap();
+        let meta = reader
+            .summary_metadata()
+            .into_iter()
+            .find(|m| m.name == "grapple.scenario")
+            .unwrap();
+        let model =
+            grapple_physics::model::from_toml_str(&meta.entries["true_model_toml"]).unwrap();
+        let opts = FileAlignOptions {
+            joint_names: model.joint_names(),
+            ..Default::default()
+        };
+        let mut out: Vec<(f64, ChainKinematics)> = Vec::new();
+        for s in align_reader(&reader, opts).unwrap() {
+            let s = s.unwrap();
+            if out.last().is_none_or(|(t, _)| s.t >= t + every) {
+                let k = forward(&model, &s.base, &s.joint_position, &s.joint_velocity);
+                out.push((s.t, k));
+            }
+        }
+        (model, out)
+    }
+
+    #[test]
+    fn no_scene_label_overlaps_another_on_the_demo_recordings() {
+        for name in ["paper-7dof", "panda-spacecraft", "paper-3dof"] {
+            let (model, frames) = frames(name, 5.0);
+            let half = box_half_sizes(&model);
+            let first = &frames[0].1;
+            let (eye, stacks) = view(first, half);
+            let base = model.base.name.clone();
+            let screen = Screen::new(eye.0, eye.1);
+            for (t, k) in &frames {
+                let mut boxes = fixed_labels(k, &stacks, eye, &base, ("rls", 1));
+                let labels = joint_labels(&model, k, eye, &boxes);
+                let names = labels
+                    .iter()
+                    .map(|(_, l)| l.split(", ").count())
+                    .sum::<usize>();
+                assert_eq!(names, model.dof() + 1, "{name} at {t} s: {labels:?}");
+                boxes.extend(labels.iter().filter_map(|(p, l)| screen.label_box(p, l)));
+                for (i, a) in boxes.iter().enumerate() {
+                    for b in &boxes[..i] {
+                        assert!(!a.overlaps(b), "{name} at {t} s: {a:?} overlaps {b:?}");
+                    }
+                }
+            }
+        }
     }
 
     #[test]

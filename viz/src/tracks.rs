@@ -33,6 +33,8 @@ pub(super) struct Track {
     b: Vec<[f32; 3]>,
     q: Vec<Quaternion>,
     strips: Vec<Vec<[f32; 3]>>,
+    /// Points' labels, one per point of `a` (only for rows of [`Track::labelled`]).
+    labels: Vec<String>,
 }
 
 impl Track {
@@ -47,7 +49,15 @@ impl Track {
             b: Vec::new(),
             q: Vec::new(),
             strips: Vec::new(),
+            labels: Vec::new(),
         }
+    }
+
+    /// A row of points `a` with their labels `labels` (one each; a track whose rows are
+    /// all labelled sends the labels with the positions).
+    pub(super) fn labelled(&mut self, t: f64, a: &[[f32; 3]], labels: &[String]) {
+        self.row(t, a, &[], None);
+        self.labels.extend_from_slice(labels);
     }
 
     /// A row of points (or of one box, arrow or ellipsoid when `b` / `q` are given).
@@ -118,7 +128,11 @@ impl Track {
                 rec.send_columns(path, time, cols.columns(lens)?)?;
             }
             Kind::Points => {
-                let cols = Points3D::update_fields().with_positions(a);
+                let labels = std::mem::take(&mut self.labels);
+                let mut cols = Points3D::update_fields().with_positions(a);
+                if !labels.is_empty() {
+                    cols = cols.with_labels(labels);
+                }
                 rec.send_columns(path, time, cols.columns(lens)?)?;
             }
             Kind::Arrows => {

@@ -62,3 +62,15 @@ fn still_scenario(dir: &std::path::Path) -> std::path::PathBuf {
     .unwrap();
     path
 }
+
+/// The true model a recording's scenario metadata carries (`grapple.scenario`,
+/// `true_model_toml`).
+pub fn true_model(path: &std::path::Path) -> grapple::model::RobotModel {
+    let r = grapple::io::mcap_read::McapReader::open(path, Default::default()).unwrap();
+    let meta = r
+        .summary_metadata()
+        .into_iter()
+        .find(|m| m.name == "grapple.scenario")
+        .unwrap();
+    grapple::model::from_toml_str(&meta.entries["true_model_toml"]).unwrap()
+}

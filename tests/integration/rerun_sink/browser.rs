@@ -7,10 +7,12 @@
 //! labels (Tesseract) must span at most 2 % (issue 24). Screenshots are kept in
 //! `target/viewer/{recording}/` for a look.
 
+use super::scene_labels::true_model;
 use super::support::rerun_cli;
 use crate::common::python_with;
 use grapple::identify::Method;
 use grapple::sink::rerun::scene::lane_color;
+use grapple::sink::rerun::{TELEMETRY_XYZ_COLORS, telemetry_joint_colors};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -81,14 +83,33 @@ const MIN_LANE_PIXELS: usize = 300;
 /// drawing order, is 54 (`paper-3dof`, session 18).
 const MIN_PIXELS_PER_LANE: usize = 10;
 
-/// What `viewer_screenshots.py` checks (`GRAPPLE_VIEWER_EXPECT`), from the demo report's
+/// The largest |tick label| of the contact inertia error panels after load, %, per
+/// recording: the issue's ±3 %, except on `panda-spacecraft`, whose 20 s run leaves the
+/// contact RLS lane of Iyy at -3.45 % after the transient (DuckDB on the demo's
+/// `estimates.parquet`, t > 5 s), so a panel holding its lanes reaches -4 %.
+pub(super) fn inertia_tick_bound(name: &str) -> f64 {
+    if name == "panda-spacecraft" { 5.0 } else { 3.0 }
+}
+
+/// The method named `name` in the demo report (`contact` or `momentum`).
+fn method_named(name: &str) -> Method {
+    if name == "contact" {
+        Method::Contact
+    } else {
+        Method::Momentum
+    }
+}
+
+/// What `viewer_screenshots.py` checks (`GRAPPLE_VIEWER_EXPECT`) on recording `name`, from the demo report's
 /// header (`- methods: contact, momentum; estimators: ls, rls, ls-physical`, a line per lane
 /// left out, `- momentum ls-physical: not run (...)`, docs/design.md section 14, and
 /// `- scenario duration: 100`): the recording's end, per method the colours of the lanes
 /// it runs (and of those its residual panels draw: `ls-physical`'s residual is LS's, drawn
-/// once beside `ls`), the pixel thresholds, and the largest span of the contact mass
-/// error panel's y ticks, in %.
-pub(super) fn expectations(summary: &str) -> serde_json::Value {
+/// once beside `ls`), each method's colour (its condition number's lane), the Telemetry
+/// tab's colours, the pixel thresholds, the largest span of the contact mass error
+/// panel's y ticks, in %, and the bounds of the contact error panels' y ticks (Mass ±1 %,
+/// Inertia error [`inertia_tick_bound`]).
+pub(super) fn expectations(name: &str, summary: &str) -> serde_json::Value {
     let field = |key: &str| {
         summary
             .lines()
@@ -108,11 +129,7 @@ pub(super) fn expectations(summary: &str) -> serde_json::Value {
         methods
             .iter()
             .map(|m| {
-                let method = if m == "contact" {
-                    Method::Contact
-                } else {
-                    Method::Momentum
-                };
+                let method = method_named(m);
                 let c: Vec<[u8; 3]> = estimators
                     .iter()
                     .enumerate()
@@ -128,11 +145,27 @@ pub(super) fn expectations(summary: &str) -> serde_json::Value {
             .collect()
     };
     let end: f64 = field("- scenario duration:").parse().unwrap();
+    // The estimator the scene shows (viz/README.md, "Scene").
+    let shown = ["rls-apsa", "rls", "rtls", "tls", "apsa", "ls"]
+        .into_iter()
+        .find(|e| estimators.iter().any(|x| x == e))
+        .unwrap_or("ls")
+        .to_string();
+    let shown_index = estimators.iter().position(|e| *e == shown).unwrap_or(0);
+    let method_colors: serde_json::Map<String, serde_json::Value> = methods
+        .iter()
+        .map(|m| (m.clone(), serde_json::json!(lane_color(method_named(m), 0))))
+        .collect();
     serde_json::json!({
         "end_s": end,
         "methods": methods,
         "colors": colors_of(false),
         "residual_colors": colors_of(true),
+        "method_colors": method_colors,
+        "xyz_colors": TELEMETRY_XYZ_COLORS,
+        "joints_colors": telemetry_joint_colors(true_model(name).dof()),
+        "error_bounds": {"mass": 1.0, "inertia_error": inertia_tick_bound(name)},
+        "scene_labels": super::scene_labels::expected_scene_labels(name, (&shown, shown_index)),
         "min_lane_pixels": MIN_LANE_PIXELS,
         "min_pixels_per_lane": MIN_PIXELS_PER_LANE,
         "max_error_span": 2.0,
@@ -203,7 +236,10 @@ fn demo_recordings_load_in_the_web_viewer_with_every_plot_readable() {
             .arg(demo.join("identify.rrd"))
             .arg(&shots)
             .arg(&chromium)
-            .env("GRAPPLE_VIEWER_EXPECT", expectations(&summary).to_string())
+            .env(
+                "GRAPPLE_VIEWER_EXPECT",
+                expectations(name, &summary).to_string(),
+            )
             .output()
             .unwrap();
         let script = "viewer_screenshots.py";
@@ -213,7 +249,17 @@ fn demo_recordings_load_in_the_web_viewer_with_every_plot_readable() {
 }
 
 /// The screenshots of a loaded recording every viewer script keeps (`{key}.png`).
-pub(super) const LOADED_SHOTS: [&str; 4] = ["scene", "mass", "inertia_error", "residuals"];
+pub(super) const LOADED_SHOTS: [&str; 9] = [
+    "scene",
+    "centroid",
+    "inertia",
+    "inertia_error",
+    "residuals",
+    "identifiability",
+    "summary",
+    "telemetry",
+    "mass",
+];
 
 /// Checks what a viewer script (`script`) printed for recording `name`: it exited 0; its
 /// JSON, written whole to `shots/{result}.json`, has every list named in `empty` empty;

@@ -3,7 +3,7 @@
 //! Chromium) listening on a free gRPC port, `grapple identify recordings/paper-3dof.mcap
 //! --rerun connect=rerun+http://127.0.0.1:PORT/proxy --pace 1` streaming to it at
 //! recording speed, and once the viewer's clock reads 30 s the Mass tab as it is open, then
-//! the Inertia error, Residuals and Mass tabs clicked in turn (`--live` of the viewer
+//! every tab (Centroid, Inertia, Inertia error, Residuals, Identifiability, Summary, Telemetry, then Mass) clicked in turn (`--live` of the viewer
 //! scripts, `viewer_checks.run_live`): each screenshot shows the tab clicked (its first
 //! panel's title, so a click the stream undid fails), every plot panel has its lanes, the
 //! contact mass error panel's y ticks lie within ±1 % and the contact inertia error
@@ -27,23 +27,27 @@ const LIVE_RECORDINGS: [&str; 1] = ["paper-3dof"];
 const LIVE_AT_S: f64 = 30.0;
 
 /// The screenshots of the live check (`{key}.png`), in the order they are taken.
-const LIVE_SHOTS: [&str; 4] = [
+const LIVE_SHOTS: [&str; 9] = [
     "live_mass_open",
+    "live_centroid",
+    "live_inertia",
     "live_inertia_error",
     "live_residuals",
+    "live_identifiability",
+    "live_summary",
+    "live_telemetry",
     "live_mass",
 ];
 
-/// What the live check expects besides the loaded one's (`expectations`): every contact
-/// error panel's y ticks within ±1 % on the Mass tab and ±3 % on the Inertia error tab
-/// (the ranges known before the data, re-sent when the lanes would leave them,
-/// `viz/src/ranges.rs`), and
-/// each lane over at least 40 % of its panel's columns right of the legend: a lane
+/// What the live check expects besides the loaded one's (`expectations`, with its contact
+/// error tick bounds: ±1 % on the Mass tab and ±3 % on the Inertia error tab for
+/// `paper-3dof`; the ranges known before the data, re-sent when the lanes would leave
+/// them, `viz/src/ranges.rs`): each lane over at least 40 % of its panel's columns
+/// right of the legend: a lane
 /// reaches the viewer in batches of 10 s of recording time (`FLUSH_PERIOD`), so 30 s in
 /// it can end a third of the width short of the time axis' end.
-fn live_expectations(summary: &str) -> serde_json::Value {
-    let mut expect = expectations(summary);
-    expect["error_bounds"] = serde_json::json!({"mass": 1.0, "inertia_error": 3.0});
+fn live_expectations(name: &str, summary: &str) -> serde_json::Value {
+    let mut expect = expectations(name, summary);
     expect["min_lane_columns_live"] = serde_json::json!(0.4);
     expect
 }
@@ -73,7 +77,7 @@ fn live_check(script: &str, folder: &str, extra: &[PathBuf], empty: &[&str]) {
             .args(extra)
             .env(
                 "GRAPPLE_VIEWER_EXPECT",
-                live_expectations(&summary).to_string(),
+                live_expectations(name, &summary).to_string(),
             )
             .output()
             .unwrap();

@@ -80,7 +80,10 @@ fn demo_recordings_load_in_the_native_viewer_with_every_plot_readable() {
             .arg(&rerun)
             .arg(demo.join("identify.rrd"))
             .arg(&shots)
-            .env("GRAPPLE_VIEWER_EXPECT", expectations(&summary).to_string())
+            .env(
+                "GRAPPLE_VIEWER_EXPECT",
+                expectations(name, &summary).to_string(),
+            )
             .output()
             .unwrap();
         let script = "native_viewer_screenshots.py";

@@ -180,9 +180,10 @@ pub struct IdentifyArgs {
     /// Identify up to this time, s after the first aligned sample.
     #[arg(long, allow_negative_numbers = true)]
     pub to: Option<f64>,
-    /// Threads: 1 reads, aligns and identifies on one; 2 reads and aligns on a second
-    /// (the same results).
-    #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u16).range(1..))]
+    /// Threads: 1 reads, aligns and identifies on one; 2 reads and aligns on a second; 3
+    /// also runs the bias compensation's copies on a third (the same results, bit for
+    /// bit).
+    #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u16).range(1..))]
     pub threads: u16,
     /// Replay at FACTOR times recording speed (1: as recorded, 10: ten times as fast, like
     /// `ros2 bag play --rate`): a sample at recording time t is identified, and streamed to

@@ -12,7 +12,7 @@ const SAMPLES: usize = 801;
 
 /// Stands in for the lead's single-recording runner: a file holding `GARBAGE` is
 /// unreadable, anything else gets a synthetic run exported into `work`.
-fn fake_runner(path: &Path, work: &Path) -> Result<BatchItem, RunnerError> {
+fn fake_runner(path: &Path, work: &Path, _threads: usize) -> Result<BatchItem, RunnerError> {
     let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
     if text.starts_with("GARBAGE") {
         return Err("not an MCAP file (bad magic)".into());
@@ -28,6 +28,38 @@ fn fake_runner(path: &Path, work: &Path) -> Result<BatchItem, RunnerError> {
         windows,
         data_lost: None,
     })
+}
+
+/// A campaign keeps the cores busy as it drains: a recording runs on one thread while at
+/// least `jobs` are left to start, and each of the last `jobs - 1` (every one, when there
+/// are fewer than `jobs`) on three (`threads_per_recording`, docs/design.md section 7).
+#[test]
+fn the_last_recordings_of_a_batch_get_three_threads() {
+    for (n, jobs, threes) in [(5, 2, 1), (5, 3, 2), (2, 3, 2), (4, 1, 0)] {
+        let tmp = tempfile::tempdir().unwrap();
+        let rec = tmp.path().join("recordings");
+        std::fs::create_dir_all(&rec).unwrap();
+        campaign(&rec, n, &[]);
+        let seen = std::sync::Mutex::new(Vec::new());
+        let runner = |path: &Path, work: &Path, threads: usize| {
+            seen.lock().unwrap().push(threads);
+            fake_runner(path, work, threads)
+        };
+        let options = BatchOptions {
+            jobs,
+            progress: false,
+            plots: false,
+            ..BatchOptions::default()
+        };
+        let inputs = std::slice::from_ref(&rec);
+        let r = run_batch_with(inputs, &tmp.path().join("out"), &options, &runner);
+        assert_eq!(r.unwrap().status.iter().filter(|s| s.ok).count(), n);
+        let seen = seen.into_inner().unwrap();
+        assert_eq!(seen.len(), n, "{n} recordings on {jobs} jobs");
+        let three = seen.iter().filter(|&&t| t == 3).count();
+        assert_eq!(three, threes, "{n} recordings on {jobs} jobs: {seen:?}");
+        assert!(seen.iter().all(|&t| t == 1 || t == 3), "{seen:?}");
+    }
 }
 
 fn campaign(dir: &Path, n: usize, bad: &[usize]) -> Vec<String> {

@@ -281,10 +281,12 @@ fn from_and_to_restrict_identification_to_a_stretch() {
 }
 
 /// Reading and aligning on a second thread hands the identifiers the same samples in the
-/// same order: every estimate row of a stretch of paper-7dof is the same, bit for bit, as
-/// with everything on one thread (and so are the summary and the report).
+/// same order, and the bias compensation's copies on a third (`threads` 3) get the same
+/// calls: every estimate row of a stretch of paper-7dof is the same, bit for bit, as with
+/// everything on one thread (and so are the summary and the report, with the
+/// compensation's shift).
 #[test]
-fn two_threads_give_the_rows_of_one_bit_for_bit() {
+fn two_or_three_threads_give_the_rows_of_one_bit_for_bit() {
     let rec = recording("paper-7dof.mcap");
     let run = |threads| {
         let mut rows = common::Rows::default();
@@ -299,18 +301,21 @@ fn two_threads_give_the_rows_of_one_bit_for_bit() {
         (o, rows)
     };
     let (one, rows1) = run(1);
-    let (two, rows2) = run(2);
     assert!(rows1.estimates.len() > 1000, "{}", rows1.estimates.len());
-    assert_eq!(rows1.estimates.len(), rows2.estimates.len());
+    assert!(!one.report.bias_compensation.is_empty(), "the copies ran");
     // Debug prints every f64 as its shortest round-trip text: equal text, equal bits.
     let bits = |r: &dyn std::fmt::Debug| format!("{r:?}");
-    for (a, b) in rows1.estimates.iter().zip(&rows2.estimates) {
-        assert_eq!(bits(a), bits(b));
+    for threads in [2, 3] {
+        let (two, rows2) = run(threads);
+        assert_eq!(rows1.estimates.len(), rows2.estimates.len(), "{threads}");
+        for (a, b) in rows1.estimates.iter().zip(&rows2.estimates) {
+            assert_eq!(bits(a), bits(b), "{threads} threads");
+        }
+        assert_eq!(bits(&rows1.events), bits(&rows2.events), "{threads}");
+        assert_eq!(bits(&one.summary), bits(&two.summary), "{threads}");
+        assert_eq!(bits(&one.report), bits(&two.report), "{threads}");
+        assert_eq!(one.align, two.align, "{threads}");
     }
-    assert_eq!(bits(&rows1.events), bits(&rows2.events));
-    assert_eq!(bits(&one.summary), bits(&two.summary));
-    assert_eq!(bits(&one.report), bits(&two.report));
-    assert_eq!(one.align, two.align);
 }
 
 /// A run opens its recording once: the facts, the attachment, the first joint state a URDF

@@ -43,8 +43,21 @@ pub struct BatchItem {
 /// Why a runner failed on one recording (its text goes into the status table).
 pub type RunnerError = Box<dyn std::error::Error + Send + Sync>;
 
-/// The single-recording runner: `(recording, output folder) -> summary`.
-pub type Runner<'a> = &'a (dyn Fn(&Path, &Path) -> Result<BatchItem, RunnerError> + Sync);
+/// The single-recording runner: `(recording, output folder, threads) -> summary`, with the
+/// threads [`threads_per_recording`] gives it ([`RunOptions::threads`]).
+pub type Runner<'a> = &'a (dyn Fn(&Path, &Path, usize) -> Result<BatchItem, RunnerError> + Sync);
+
+/// Threads for the recording a batch starts `k`-th (from 0) of `n`, on `jobs` workers
+/// (docs/design.md section 7): 1 while at least `jobs` recordings are left to start, so
+/// that every core identifies a recording of its own with nothing to hand between
+/// threads; 3 ([`RunOptions::threads`]: reading and aligning on a second thread, the bias
+/// compensation's copies on a third) for the last `jobs - 1`, which start when the
+/// campaign is draining and their workers' cores would otherwise go idle one by one (a
+/// batch of fewer recordings than workers runs them all so). The results are the same
+/// bit for bit either way.
+pub fn threads_per_recording(k: usize, n: usize, jobs: usize) -> usize {
+    if n.saturating_sub(k) < jobs { 3 } else { 1 }
+}
 
 /// Batch settings.
 #[derive(Debug, Clone, PartialEq)]
@@ -235,6 +248,7 @@ fn run_one(
     name: &str,
     out: &Path,
     identify: Runner<'_>,
+    threads: usize,
 ) -> (RecordingStatus, Option<Vec<SummaryRow>>) {
     let start = Instant::now();
     let work = out.join("runs").join(name);
@@ -242,7 +256,9 @@ fn run_one(
         .and_then(|()| std::fs::create_dir_all(&work))
         .map_err(|e| format!("{}: {e}", work.display()))
         .and_then(|()| {
-            match std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| identify(path, &work))) {
+            match std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                identify(path, &work, threads)
+            })) {
                 Ok(r) => r.map_err(|e| e.to_string()),
                 Err(p) => Err(format!(
                     "panicked: {}",
@@ -309,10 +325,18 @@ pub fn run_batch(
     out: &Path,
     options: &BatchOptions,
 ) -> Result<BatchSummary, BatchError> {
-    let template = &options.identify;
-    run_batch_with(inputs, out, options, &|path: &Path, work: &Path| {
-        identify_into(path, work, template).map_err(RunnerError::from)
-    })
+    run_batch_with(
+        inputs,
+        out,
+        options,
+        &|path: &Path, work: &Path, threads| {
+            let identify = RunOptions {
+                threads,
+                ..options.identify.clone()
+            };
+            identify_into(path, work, &identify).map_err(RunnerError::from)
+        },
+    )
 }
 
 /// As [`run_batch`], with `identify` as the single-recording runner.
@@ -347,10 +371,13 @@ pub fn run_batch_with(
         .build()
         .map_err(|e| BatchError::Pool(e.to_string()))?;
     let pb = progress_bar(mine.len(), options.progress);
+    let started = std::sync::atomic::AtomicUsize::new(0);
     let results: Vec<(RecordingStatus, Option<Vec<SummaryRow>>)> = pool.install(|| {
         mine.par_iter()
             .map(|(_, p, n)| {
-                let r = run_one(p, n, out, identify);
+                let k = started.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                let threads = threads_per_recording(k, mine.len(), jobs);
+                let r = run_one(p, n, out, identify, threads);
                 pb.set_message((*n).clone());
                 pb.inc(1);
                 r

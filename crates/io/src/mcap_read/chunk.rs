@@ -224,6 +224,9 @@ fn decompress<'a>(
     if compression.is_empty() {
         return Ok(Cow::Borrowed(data));
     }
+    if let Some(plain) = zstd_in_one_call(compression, data, size_hint) {
+        return Ok(Cow::Owned(plain));
+    }
     let reader = decoder(compression, data)
         .ok_or_else(|| ChunkFailure::Other(format!("unsupported compression {compression:?}")))?;
     let mut out = Vec::with_capacity(size_hint.min(PRESIZE_LIMIT) as usize);
@@ -234,6 +237,19 @@ fn decompress<'a>(
         ))),
         Ok(_) => Ok(Cow::Owned(out)),
     }
+}
+
+/// A `zstd` chunk decompressed by one call straight into a buffer of its header's
+/// `uncompressed_size` (`size_hint`, at most [`PRESIZE_LIMIT`]): the streaming decoder
+/// copies every byte once more, through its own buffer (docs/design.md section 12).
+/// `None` for another compression, a larger size, or data that does not decompress into
+/// that size (a size that lies, damaged data), which the streaming decoder then reads
+/// and names.
+fn zstd_in_one_call(compression: &str, data: &[u8], size_hint: u64) -> Option<Vec<u8>> {
+    if compression != "zstd" || size_hint > PRESIZE_LIMIT {
+        return None;
+    }
+    zstd::bulk::decompress(data, size_hint as usize).ok()
 }
 
 /// A record whose length runs past the end of the records holding it.

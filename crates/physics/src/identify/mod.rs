@@ -4,6 +4,7 @@
 
 pub mod condition;
 pub mod config;
+mod copies;
 pub mod integrate;
 pub mod lane;
 pub mod output;
@@ -143,7 +144,7 @@ pub struct Identifier {
     /// The re-solves against the moved spacecraft models, when an uncertainty is stated.
     sensitivity: Option<sensitivity::Sensitivity>,
     /// The copies with more base-rate noise, when the bias compensation is on.
-    simex: Option<simex::Simex>,
+    simex: Option<copies::Copies>,
 }
 
 impl Identifier {
@@ -200,6 +201,7 @@ impl Identifier {
                     batch_s: config.batch_s,
                 },
             )
+            .map(|x| copies::Copies::Inline(Box::new(x)))
         });
         let report = RunReport {
             omitted_lanes: config.omitted_lanes(),
@@ -355,6 +357,16 @@ impl Identifier {
         Some(Conditioner::for_channels(h, condition::Channels::Raw))
     }
 
+    /// Runs the bias compensation's copies on a thread of their own (docs/design.md
+    /// sections 12 and 14): they get the same calls in the same order, so the results are
+    /// the same bit for bit; the thread is joined when the run finishes. No-op when the
+    /// compensation is off.
+    pub fn bias_compensation_on_own_thread(&mut self) {
+        if let Some(x) = &mut self.simex {
+            x.on_own_thread();
+        }
+    }
+
     /// Takes back the conditioner of [`Identifier::take_force_conditioner`], flushed, for
     /// its rejections.
     pub fn absorb_force_conditioner(&mut self, upstream: Conditioner) {
@@ -364,7 +376,7 @@ impl Identifier {
     /// Finishes the bias compensation: its shift goes into the report (for the summary)
     /// and into the batches of every lane of the method (for the intervals).
     fn compensate_bias(&mut self) {
-        let Some(x) = &mut self.simex else {
+        let Some(x) = self.simex.as_mut().map(copies::Copies::joined) else {
             return;
         };
         let weights = self.weights.unwrap_or(UNIT_WEIGHTS);

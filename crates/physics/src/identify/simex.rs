@@ -113,7 +113,7 @@ pub struct MethodShift {
 
 /// `s`'s time and base state in a sample of their own, without joint or force data
 /// (nothing allocated).
-fn light(s: &AlignedSample) -> AlignedSample {
+pub(super) fn light(s: &AlignedSample) -> AlignedSample {
     AlignedSample {
         joint_position: DVector::zeros(0),
         joint_velocity: DVector::zeros(0),

@@ -110,8 +110,9 @@ pub struct RunOptions {
     pub sinks: Sinks,
     /// Show a progress bar on stderr when it is a terminal.
     pub progress: bool,
-    /// 1: read, align and identify on the calling thread; 2 or more: read and align on a
-    /// second thread (the results are the same).
+    /// 1: read, align and identify on the calling thread; 2: read and align on a second
+    /// thread; 3 or more: also run the bias compensation's copies on a third (the results
+    /// are the same bit for bit; docs/design.md section 7).
     pub threads: usize,
     /// Replay at this multiple of recording speed: a sample at recording time t is not
     /// identified (nor sent to a sink) before wall time (t - t_first) / factor after the
@@ -122,7 +123,7 @@ pub struct RunOptions {
 
 impl Default for RunOptions {
     /// The `grapple` preset, the recording's model and topics, no sinks, no progress bar,
-    /// two threads, no pacing.
+    /// three threads, no pacing.
     fn default() -> Self {
         Self {
             config: ConfigSource::default(),
@@ -135,7 +136,7 @@ impl Default for RunOptions {
             last: None,
             sinks: Sinks::default(),
             progress: false,
-            threads: 2,
+            threads: 3,
             pace: None,
         }
     }
@@ -361,8 +362,9 @@ struct Feed {
 }
 
 /// Identifies the samples of `span` as `threads` say ([`stream`]), every row to `sink`,
-/// at the pace of `feed`; with two threads the spike filter's raw-force half runs on the
-/// reading thread.
+/// at the pace of `feed`; with two threads or more the spike filter's raw-force half runs
+/// on the reading thread, and with three or more the bias compensation's copies run on a
+/// third (docs/design.md section 7).
 fn identify_stream(
     samples: &mut AlignedFile,
     span: Span,
@@ -372,6 +374,9 @@ fn identify_stream(
     feed: &mut Feed,
     truth: Option<&InertialParameters>,
 ) -> (Identified, ReadEnd) {
+    if threads > 2 {
+        run.identifier_mut().bias_compensation_on_own_thread();
+    }
     let upstream = if threads > 1 {
         run.identifier_mut().take_force_conditioner()
     } else {

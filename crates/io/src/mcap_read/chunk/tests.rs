@@ -91,6 +91,44 @@ fn a_chunk_whose_header_understates_its_size_is_read_in_full() {
     }
 }
 
+/// The one-call `zstd` path gives the streaming decoder's bytes when the header's size is
+/// right or too large, and gives way to it (`None`) when the size is too small.
+#[test]
+fn zstd_in_one_call_gives_the_streaming_decoders_bytes_or_gives_way() {
+    let file = official_file(Some(mcap::Compression::Zstd), 50);
+    let record = &file[first_chunk(&file)];
+    let header = chunk_header(&record[9..]).unwrap();
+    let data = &record[9 + header.records_at..];
+    let mut streamed = Vec::new();
+    decoder("zstd", data)
+        .unwrap()
+        .unwrap()
+        .read_to_end(&mut streamed)
+        .unwrap();
+    let size = streamed.len() as u64;
+    assert!(size > 500, "{size}");
+    for hint in [size, size + 1, 2 * size] {
+        let plain = zstd_in_one_call("zstd", data, hint).expect("decompresses");
+        assert_eq!(plain, streamed, "size hint {hint} of {size}");
+    }
+    assert_eq!(zstd_in_one_call("zstd", data, size - 1), None);
+    assert_eq!(zstd_in_one_call("lz4", data, size), None);
+}
+
+/// Told the records are larger than they are, the decoder reads them all and no more.
+#[test]
+fn a_chunk_whose_header_overstates_its_size_is_read_in_full() {
+    for compression in [Some(mcap::Compression::Zstd), Some(mcap::Compression::Lz4)] {
+        let file = official_file(compression, 50);
+        let mut record = file[first_chunk(&file)].to_vec();
+        let size = u64::from_le_bytes(record[9 + 16..9 + 24].try_into().unwrap());
+        record[9 + 16..9 + 24].copy_from_slice(&(size + 4096).to_le_bytes());
+        let messages = decode(&record).ok().expect("the records check");
+        assert_eq!(log_times(&messages).len(), 50, "{compression:?}");
+        assert_eq!(messages[49].data, b"{\"i\":49}", "{compression:?}");
+    }
+}
+
 #[test]
 fn a_flipped_bit_in_compressed_records_loses_the_chunk_with_a_reason() {
     let file = official_file(Some(mcap::Compression::Zstd), 50);

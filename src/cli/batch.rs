@@ -20,7 +20,6 @@ pub fn run(a: BatchArgs) -> anyhow::Result<Exit> {
         plots: true,
         identify: RunOptions {
             config: config_source(&a)?,
-            threads: 1,
             ..RunOptions::default()
         },
         shard: a.shard,

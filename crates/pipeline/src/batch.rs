@@ -69,7 +69,7 @@ pub struct BatchOptions {
     /// Write the error distribution plot.
     pub plots: bool,
     /// How [`run_batch`] identifies each recording (its sinks and progress bar are set
-    /// per recording).
+    /// per recording, its threads by [`threads_per_recording`]).
     pub identify: RunOptions,
     /// Run only this share of the inputs and write its manifest instead of the campaign
     /// tables ([`shard`]; [`merge_shards`] writes those).
@@ -77,17 +77,14 @@ pub struct BatchOptions {
 }
 
 impl Default for BatchOptions {
-    /// All cores, progress bar, plots; each recording with the `grapple` preset on one
-    /// thread (the jobs use the cores).
+    /// All cores, progress bar, plots; each recording with the `grapple` preset, on the
+    /// threads [`threads_per_recording`] gives it.
     fn default() -> Self {
         Self {
             jobs: 0,
             progress: true,
             plots: true,
-            identify: RunOptions {
-                threads: 1,
-                ..RunOptions::default()
-            },
+            identify: RunOptions::default(),
             shard: None,
         }
     }

@@ -124,6 +124,11 @@ fn rgb(c: [u8; 3]) -> Color {
     Color::from_rgb(c[0], c[1], c[2])
 }
 
+/// A viewer point (world frame, m) as a vector, the inverse of [`p3`] up to `f32` rounding.
+fn v3(p: [f32; 3]) -> Vector3<f64> {
+    Vector3::new(f64::from(p[0]), f64::from(p[1]), f64::from(p[2]))
+}
+
 fn p3(v: &Vector3<f64>) -> [f32; 3] {
     [v.x as f32, v.y as f32, v.z as f32]
 }
@@ -201,17 +206,12 @@ pub(super) struct Scene {
     /// Per shown object (truth, then methods): its label, colour and com / inertia / flag
     /// tracks.
     objects: Vec<SceneObject>,
-    /// Size of the robot, m: the largest distance from the spacecraft's centre to a joint,
-    /// the grasp point or the object's centre of mass in the first frame (with the
-    /// spacecraft's half diagonal), at least 0.5 m.
-    size: Option<f64>,
     /// Arrow scales (force in N per m, torque in N m per m), fixed after [`SCALE_SPAN`] s.
     per_metre: Option<[f64; 2]>,
     first: Option<f64>,
-    /// The camera from the first frame: eye position and look target, world frame, m.
-    eye: Option<([f32; 3], [f32; 3])>,
-    /// The label stack above the grasp point, from the first frame.
-    stacks: Option<Stacks>,
+    /// From the first frame ([`view`]): the camera (eye position and look target, world
+    /// frame, m) and the label stack above the grasp point, with the robot's size.
+    view: Option<(Eye, Stacks)>,
 }
 
 /// One object shown in the scene (the truth or one method's estimate).
@@ -230,6 +230,9 @@ struct SceneObject {
     /// truth, slot 0, has none).
     flag_label: Option<Track>,
 }
+
+/// A camera: eye position and look target, world frame, m ([`camera`]).
+pub type Eye = ([f32; 3], [f32; 3]);
 
 /// Line of the label stack where the arrows' scales start: after the objects' names and
 /// the two not-physical notes.
@@ -274,7 +277,7 @@ pub struct Stacks {
 impl Stacks {
     /// The stack of a robot of size `size` (m) seen from `eye` in frame `k`; without an
     /// eye, unshifted with a line per 10 % of the size (the corner is set by [`view`]).
-    pub fn new(k: &ChainKinematics, size: f64, eye: Option<([f32; 3], [f32; 3])>) -> Self {
+    pub fn new(k: &ChainKinematics, size: f64, eye: Option<Eye>) -> Self {
         let Some(eye) = eye else {
             return Self {
                 size,
@@ -347,12 +350,15 @@ impl Scene {
             estimates: Vec::new(),
             chain,
             objects: Vec::new(),
-            size: None,
             per_metre: None,
             first: None,
-            eye: None,
-            stacks: None,
+            view: None,
         }
+    }
+
+    /// Size of the robot, m ([`Stacks::size`], from the first frame; 1 before it).
+    fn size(&self) -> f64 {
+        self.view.map_or(1.0, |(_, stacks)| stacks.size)
     }
 
     /// Static data: the 3D view's up axis.
@@ -392,16 +398,8 @@ impl Scene {
             return Ok(());
         }
         let k = forward(model, &s.base, &s.joint_position, &s.joint_velocity);
-        let (eye, stacks) = match (self.eye, self.stacks) {
-            (Some(eye), Some(stacks)) => (eye, stacks),
-            _ => {
-                let (eye, stacks) = view(&k, self.half);
-                self.size = Some(stacks.size);
-                self.first = Some(s.t);
-                (self.eye, self.stacks) = (Some(eye), Some(stacks));
-                (eye, stacks)
-            }
-        };
+        let (eye, stacks) = *self.view.get_or_insert_with(|| view(&k, self.half));
+        self.first.get_or_insert(s.t);
         if self.last.is_none() {
             self.statics(rec, model)?;
         }
@@ -440,7 +438,7 @@ impl Scene {
     /// spacecraft and the object, from the side and above, far enough to see the whole
     /// spacecraft, arm and object ([`camera`]).
     pub(super) fn eye(&self) -> Option<EyeControls3D> {
-        let (position, target) = self.eye?;
+        let ((position, target), _) = self.view?;
         Some(
             EyeControls3D::new()
                 .with_kind(Eye3DKind::Orbital)
@@ -506,7 +504,7 @@ impl Scene {
     /// stack above the grasp point: the contact and wrist forces start at nearly the same
     /// point and pull opposite ways, so labels on the arrows sat on each other).
     fn fix_scales(&mut self, rec: &RecordingStream) -> Result<(), RerunError> {
-        let size = self.size.unwrap_or(1.0);
+        let size = self.size();
         let mut largest = [0.0f64; 2];
         for (t, a) in self.chain[4..].iter().zip(ARROWS) {
             let i = usize::from(a.3);
@@ -539,7 +537,7 @@ impl Scene {
         if last && self.per_metre.is_none() && !self.chain[4].is_empty() {
             self.fix_scales(rec)?;
         }
-        let cap = self.size.unwrap_or(1.0);
+        let cap = self.size();
         for (i, t) in self.chain.iter_mut().enumerate() {
             if i >= 4 {
                 let Some(per) = self.per_metre else { continue };
@@ -589,7 +587,7 @@ impl Scene {
         t: f64,
         model: &RobotModel,
         k: &ChainKinematics,
-        (eye, stacks): (([f32; 3], [f32; 3]), &Stacks),
+        (eye, stacks): (Eye, &Stacks),
     ) {
         let shown = (self.shown.map_or("", EstimatorKind::name), self.shown_index);
         let fixed = fixed_labels(k, stacks, eye, &model.base.name, shown);
@@ -658,7 +656,7 @@ impl Scene {
 pub fn joint_labels(
     model: &RobotModel,
     k: &ChainKinematics,
-    eye: ([f32; 3], [f32; 3]),
+    eye: Eye,
     fixed: &[LabelBox],
 ) -> Vec<(Vector3<f64>, String)> {
     let screen = Screen::new(eye.0, eye.1);
@@ -683,24 +681,23 @@ pub fn joint_labels(
 pub fn fixed_labels(
     k: &ChainKinematics,
     stacks: &Stacks,
-    eye: ([f32; 3], [f32; 3]),
+    eye: Eye,
     base: &str,
     shown: (&str, usize),
 ) -> Vec<LabelBox> {
     let screen = Screen::new(eye.0, eye.1);
-    let up = |slot: usize| stacks.at(slot);
-    let v = |p: [f32; 3]| Vector3::new(f64::from(p[0]), f64::from(p[1]), f64::from(p[2]));
+    let up = |slot: usize| v3(stacks.at(slot));
     let mut labels = vec![(base_corner(k, stacks), base.to_string(), BASE_COLOR)];
-    labels.push((v(up(0)), "truth".to_string(), TRUTH_COLOR));
+    labels.push((up(0), "truth".to_string(), TRUTH_COLOR));
     for (i, m) in [Method::Contact, Method::Momentum].iter().enumerate() {
         let (name, color) = (m.name(), lane_color(*m, shown.1));
-        labels.push((v(up(1 + i)), format!("{name} {}", shown.0), color));
+        labels.push((up(1 + i), format!("{name} {}", shown.0), color));
         let note = format!("{name}: NOT PHYSICAL");
-        labels.push((v(up(i + LABEL_SLOTS)), note, FLAG_COLOR));
+        labels.push((up(i + LABEL_SLOTS), note, FLAG_COLOR));
     }
     for (i, a) in ARROWS.iter().enumerate() {
         let text = format!("{}, 1 m = 5000 N{}", a.2, if a.3 { " m" } else { "" });
-        labels.push((v(stacks.at(ARROW_SLOT + i)), text, a.1));
+        labels.push((up(ARROW_SLOT + i), text, a.1));
     }
     labels
         .iter()
@@ -724,7 +721,7 @@ fn base_corner(k: &ChainKinematics, stacks: &Stacks) -> Vector3<f64> {
 /// the stack's shift and line height are measured from a camera framing it unshifted,
 /// then from the camera framing it shifted ([`camera`]), which is the one returned; the
 /// spacecraft's name goes left of its box as that camera sees it.
-pub fn view(k: &ChainKinematics, half: [f32; 3]) -> (([f32; 3], [f32; 3]), Stacks) {
+pub fn view(k: &ChainKinematics, half: [f32; 3]) -> (Eye, Stacks) {
     let size = robot_size(k, half);
     let first = camera(k, half, &Stacks::new(k, size, None));
     let eye = camera(k, half, &Stacks::new(k, size, Some(first)));
@@ -741,14 +738,13 @@ pub fn view(k: &ChainKinematics, half: [f32; 3]) -> (([f32; 3], [f32; 3]), Stack
 /// object and its label `stacks`; the eye looks at it from the -y side and above
 /// (direction (0.45, -1, 0.6)) at 2.4 times the box's half diagonal, which keeps the box
 /// in a 55 degree field of view.
-pub fn camera(k: &ChainKinematics, half: [f32; 3], stacks: &Stacks) -> ([f32; 3], [f32; 3]) {
+pub fn camera(k: &ChainKinematics, half: [f32; 3], stacks: &Stacks) -> Eye {
     let c = k.bodies[0].com;
     let h = Vector3::new(f64::from(half[0]), f64::from(half[1]), f64::from(half[2]));
     // The label stack above the grasp point ([`Stacks::at`]: eight lines, a line more for
     // the text below the last), and its right end (the widest label's half width past
     // its middle, about the shift again).
-    let v = |p: [f32; 3]| Vector3::new(f64::from(p[0]), f64::from(p[1]), f64::from(p[2]));
-    let (top, bottom) = (v(stacks.at(ARROW_SLOT + 3)), v(stacks.at(0)));
+    let (top, bottom) = (v3(stacks.at(ARROW_SLOT + 3)), v3(stacks.at(0)));
     let points = k.bodies.iter().flat_map(|b| [b.joint, b.com]).chain([
         k.object.joint,
         k.object.com,

@@ -209,8 +209,8 @@ pub fn joint_frame(link: &Link, parent: &Matrix3<f64>) -> Matrix3<f64> {
     }
 }
 
-/// Linear and angular momentum, world frame.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// Linear and angular momentum, world frame (zero by default).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Momentum {
     /// Linear momentum, kg m/s.
     pub linear: Vector3<f64>,
@@ -227,13 +227,10 @@ pub fn world_inertia(rotation: &Matrix3<f64>, inertia: &Matrix3<f64>) -> Matrix3
 /// links, not the object).
 pub fn robot_momentum(model: &RobotModel, k: &ChainKinematics) -> Momentum {
     let p_u = k.object.joint;
-    let mut m = Momentum {
-        linear: Vector3::zeros(),
-        angular: Vector3::zeros(),
-    };
+    let mut m = Momentum::default();
     for (i, b) in k.bodies.iter().enumerate() {
         let velocities = [b.joint_velocity, b.com_velocity, b.angular_velocity];
-        body_momentum(
+        add_momentum(
             &mut m,
             model.body(i),
             (&b.rotation, &b.com),
@@ -244,21 +241,10 @@ pub fn robot_momentum(model: &RobotModel, k: &ChainKinematics) -> Momentum {
     m
 }
 
-/// Adds one body's momentum to `m` as [`robot_momentum`] does (angular about `p_u`), from
-/// its pose and its velocities `[pdot, rdot, w]` ([`each_velocity`]).
+/// Adds one body's momentum to `m`, as [`robot_momentum`] sums it: of the body's rotation
+/// and centre of mass `(R_i, r_i)` and its velocities `[pdot, rdot, w]`
+/// ([`each_velocity`]), angular about `p_u`.
 pub fn add_momentum(
-    m: &mut Momentum,
-    body: &crate::model::Body,
-    pose: &BodyPose,
-    velocities: [Vector3<f64>; 3],
-    p_u: &Vector3<f64>,
-) {
-    body_momentum(m, body, (&pose.rotation, &pose.com), velocities, p_u);
-}
-
-/// One body's momentum added to `m`: of its rotation and centre of mass `(R_i, r_i)` and
-/// its velocities `[pdot, rdot, w]`, angular about `p_u`.
-fn body_momentum(
     m: &mut Momentum,
     body: &crate::model::Body,
     (rotation, com): (&Matrix3<f64>, &Vector3<f64>),

@@ -155,50 +155,23 @@ pub fn state_point_from(
         chain.bodies.len() - 1,
         "joint rate count does not match the model"
     );
-    let mut mom = no_momentum();
+    let mut mom = crate::kinematics::Momentum::default();
     let mut last = [Vector3::zeros(); 3];
     each_velocity(chain, base, theta_dot, |i, b, v| {
         if momentum {
-            add_momentum(&mut mom, model.body(i), b, v, &chain.object.joint);
+            let at = (&b.rotation, &b.com);
+            add_momentum(&mut mom, model.body(i), at, v, &chain.object.joint);
         }
         last = v;
     });
-    let (grasp_velocity, w) = grasp_velocity(chain, last);
-    let o = &chain.object;
-    let object = crate::kinematics::BodyKinematics {
-        rotation: o.rotation,
-        joint: o.joint,
-        joint_velocity: grasp_velocity,
-        com: o.com,
-        com_velocity: Vector3::zeros(),
-        angular_velocity: w,
-    };
+    // The object moves with link n: its angular velocity is w_n.
+    let (grasp_velocity, wu) = grasp_velocity(chain, last);
+    let ru = chain.object.rotation;
     let rn = chain.bodies[chain.bodies.len() - 1].rotation;
-    let link_n_momentum = pose.link_n_inertia * w;
-    assemble(t, (o.rotation, rn), &object, link_n_momentum, mom)
-}
-
-/// The zero momentum of a state point that leaves the robot momentum out.
-fn no_momentum() -> crate::kinematics::Momentum {
-    crate::kinematics::Momentum {
-        linear: Vector3::zeros(),
-        angular: Vector3::zeros(),
-    }
-}
-
-/// The state point from the object's kinematics `o`, the rotations `(R_U, R_n)`, link
-/// n's own angular momentum and the robot momentum.
-fn assemble(
-    t: f64,
-    (ru, rn): (Matrix3<f64>, Matrix3<f64>),
-    o: &crate::kinematics::BodyKinematics,
-    link_n_momentum: Vector3<f64>,
-    mom: crate::kinematics::Momentum,
-) -> StatePoint {
-    let wu = o.angular_velocity;
+    let link_n_momentum = pose.link_n_inertia * wu;
     StatePoint {
         t,
-        grasp_velocity: o.joint_velocity,
+        grasp_velocity,
         wu_cross_ru: wu.cross_matrix() * ru,
         inertia_rate: ru * inertia_rate_matrix(&(ru.transpose() * wu)),
         link_n_momentum,
@@ -208,7 +181,7 @@ fn assemble(
         object_rotation: ru,
         link_rotation: rn,
         body_angular_velocity: ru.transpose() * wu,
-        body_grasp_velocity: ru.transpose() * o.joint_velocity,
+        body_grasp_velocity: ru.transpose() * grasp_velocity,
         body_link_n_momentum: ru.transpose() * link_n_momentum,
     }
 }

@@ -1,12 +1,15 @@
 //! ROS 2 messages in CDR: the message structs grapple writes and reads, conversion from
-//! and to [`telemetry::Payload`], and the `ros2msg` schema text of each type.
+//! and to [`Payload`], and the `ros2msg` schema text of each type.
 //!
 //! Messages are plain CDR, little-endian, with the 4-byte encapsulation header
 //! `00 01 00 00` (what rmw implementations and rosbag2 store); alignment is relative to the
 //! end of that header. Strings carry a `u32` length that includes the terminating NUL;
 //! sequences a `u32` element count; fixed arrays (`float64[36]`) no length at all.
-//! Decoding never panics: lengths are bounded by the input size, strings are read as byte
-//! sequences (so a garbage length cannot trigger a huge allocation) and checked for UTF-8.
+//! Decoding never panics: every length is checked against the bytes left before it is
+//! used (so a garbage length cannot trigger a huge allocation) and strings are checked for
+//! UTF-8. Odometry, JointState and WrenchStamped are read by a hand-written reader
+//! (`reader`) as borrowed views and only then made owned, in the allocations of a spare
+//! message when the caller lends one (`decoding`); Inertia goes through serde (`wire`).
 //!
 //! # Schemas
 //! The `.msg` definitions (ROS 2 Humble/Jazzy `common_interfaces` and `rcl_interfaces`,
@@ -17,14 +20,16 @@
 //! `def!` line in `DEFS` naming its direct dependencies (a unit test checks them).
 //! See docs/design.md section 6.
 
-use nalgebra::{DVector, Matrix3, Quaternion as NaQuaternion, UnitQuaternion};
-use serde::{Deserialize, Serialize};
+use serde::Serialize;
 use thiserror::Error;
 
 use crate::topics::{self, Frames};
-use grapple_physics::telemetry::{self, BaseState, InertialParameters, Payload, Role, Sample};
+use grapple_physics::telemetry::{Payload, Role, Sample};
 
+mod decoding;
+mod reader;
 mod wire;
+pub use decoding::{decode, decode_message, decode_message_reusing};
 pub use wire::*;
 
 /// The top-level schemas [`decode`] understands (`pkg/msg/Type`).
@@ -79,7 +84,8 @@ pub enum DecodeError {
         /// The first bytes of the message (up to 4).
         header: Vec<u8>,
     },
-    /// The bytes do not deserialize as the schema (truncated, bad string, ...).
+    /// The bytes do not deserialize as the schema (truncated, bad string, ...): the serde
+    /// path, for Inertia and the frame-carrying types (`decode::ros2x`).
     #[error("{schema}: invalid CDR: {source}")]
     Cdr {
         /// The message type.
@@ -87,7 +93,24 @@ pub enum DecodeError {
         /// The deserializer's error.
         source: cdr::Error,
     },
-    /// The message deserialized but a field is unusable.
+    /// The message ends before a field, or a length or count claims more bytes than are
+    /// left: the hand-written reader of Odometry, JointState and WrenchStamped
+    /// (`ros2/reader.rs`, docs/design.md section 6).
+    #[error("{schema}: invalid CDR: `{field}` at byte {at} needs {need} bytes, {left} left")]
+    Truncated {
+        /// The message type.
+        schema: &'static str,
+        /// The field being read.
+        field: &'static str,
+        /// Byte offset in the message (encapsulation header included).
+        at: usize,
+        /// Bytes the field needs (a string's or sequence's claimed length).
+        need: usize,
+        /// Bytes left in the message.
+        left: usize,
+    },
+    /// The message deserialized but a field is unusable (a string not UTF-8, a stamp or
+    /// quaternion out of range, arrays of unequal lengths).
     #[error("{schema}: field `{field}` {reason}")]
     Field {
         /// The message type.
@@ -212,102 +235,6 @@ pub fn encode(sample: &Sample, frames: &Frames) -> Result<Vec<u8>, EncodeError> 
     }
 }
 
-/// Decodes CDR bytes of `schema_name` (`pkg/msg/Type`, or the short `pkg/Type`) into a
-/// payload; see [`decode_message`] for the header stamp and frame ids.
-pub fn decode(schema_name: &str, data: &[u8]) -> Result<Payload, DecodeError> {
-    decode_message(schema_name, data).map(|d| d.payload)
-}
-
-/// Decodes CDR bytes of `schema_name` into a payload plus header stamp and frame ids.
-/// Odometry: pose of the base in `header.frame_id`, twist in `child_frame_id`; a quaternion
-/// within 1e-6 of unit norm is kept as is, a farther one is normalised, a zero or
-/// non-finite one is an error. Joint states need as many positions and velocities as
-/// names (effort is ignored). Inertia: the symmetric tensor from its six entries.
-pub fn decode_message(schema_name: &str, data: &[u8]) -> Result<Decoded, DecodeError> {
-    let schema = known_schema(schema_name).ok_or_else(|| DecodeError::UnknownSchema {
-        schema: schema_name.to_owned(),
-    })?;
-    match data {
-        [0, 0 | 1, _, _, ..] => {}
-        _ => {
-            return Err(DecodeError::Encapsulation {
-                schema,
-                header: data.iter().take(4).copied().collect(),
-            });
-        }
-    }
-    let with_header = |payload, h: Header, child| -> Result<Decoded, DecodeError> {
-        Ok(Decoded {
-            payload,
-            stamp_ns: Some(ns_from_time(schema, h.stamp)?).filter(|s| *s != 0),
-            frame_id: Some(h.frame_id),
-            child_frame_id: child,
-        })
-    };
-    match schema {
-        topics::ODOMETRY_SCHEMA => {
-            let m: Odometry = from_cdr(schema, data)?;
-            let base = BaseState {
-                position: m.pose.pose.position.into(),
-                orientation: unit_quaternion(schema, &m.pose.pose.orientation)?,
-                linear_velocity: m.twist.twist.linear.into(),
-                angular_velocity: m.twist.twist.angular.into(),
-            };
-            with_header(Payload::Base(base), m.header, Some(m.child_frame_id))
-        }
-        topics::JOINT_STATE_SCHEMA => {
-            let m: JointState = from_cdr(schema, data)?;
-            for (field, len) in [
-                ("position", m.position.len()),
-                ("velocity", m.velocity.len()),
-            ] {
-                if len != m.name.len() {
-                    let reason = format!("has {len} entries for {} joint names", m.name.len());
-                    return Err(DecodeError::Field {
-                        schema,
-                        field,
-                        reason,
-                    });
-                }
-            }
-            let joints = telemetry::JointState {
-                names: m.name,
-                position: DVector::from_vec(m.position),
-                velocity: DVector::from_vec(m.velocity),
-            };
-            with_header(Payload::Joints(joints), m.header, None)
-        }
-        topics::WRENCH_STAMPED_SCHEMA => {
-            let m: WrenchStamped = from_cdr(schema, data)?;
-            let wrench = telemetry::Wrench {
-                force: m.wrench.force.into(),
-                torque: m.wrench.torque.into(),
-            };
-            with_header(Payload::Wrench(wrench), m.header, None)
-        }
-        _ => {
-            let m: Inertia = from_cdr(schema, data)?;
-            #[rustfmt::skip]
-            let inertia = Matrix3::new(
-                m.ixx, m.ixy, m.ixz,
-                m.ixy, m.iyy, m.iyz,
-                m.ixz, m.iyz, m.izz,
-            );
-            let params = InertialParameters {
-                mass: m.m,
-                com: m.com.into(),
-                inertia,
-            };
-            Ok(Decoded {
-                payload: Payload::Inertia(params),
-                stamp_ns: None,
-                frame_id: None,
-                child_frame_id: None,
-            })
-        }
-    }
-}
-
 /// The full `ros2msg` schema text of a type (`pkg/msg/Type` or `pkg/Type`): its definition
 /// followed by every dependency's, as rosbag2 writes it. `None` for a type not in `DEFS`.
 pub fn schema_text(schema_name: &str) -> Option<String> {
@@ -415,44 +342,9 @@ fn to_cdr<T: Serialize>(schema: &'static str, msg: &T) -> Result<Vec<u8>, Encode
         .map_err(|source| EncodeError::Cdr { schema, source })
 }
 
-fn from_cdr<T: for<'de> Deserialize<'de>>(
-    schema: &'static str,
-    data: &[u8],
-) -> Result<T, DecodeError> {
-    cdr::deserialize_from(data, cdr::Bounded(data.len() as u64))
-        .map_err(|source| DecodeError::Cdr { schema, source })
-}
-
 /// How far from 1 an orientation quaternion's norm may be: closer is rounding (it is
 /// normalised), further is not an orientation (the message is refused and counted).
 pub const UNIT_TOLERANCE: f64 = 1e-3;
-
-fn unit_quaternion(
-    schema: &'static str,
-    q: &Quaternion,
-) -> Result<UnitQuaternion<f64>, DecodeError> {
-    let q = NaQuaternion::new(q.w, q.x, q.y, q.z);
-    let norm = q.norm();
-    if !norm.is_finite() || norm < 1e-6 {
-        return Err(DecodeError::Field {
-            schema,
-            field: "pose.pose.orientation",
-            reason: format!("is not a rotation (norm {norm})"),
-        });
-    }
-    if (norm - 1.0).abs() > UNIT_TOLERANCE {
-        return Err(DecodeError::Field {
-            schema,
-            field: "pose.pose.orientation",
-            reason: format!("is not a unit quaternion (norm {norm})"),
-        });
-    }
-    if (norm - 1.0).abs() <= 1e-6 {
-        Ok(UnitQuaternion::new_unchecked(q))
-    } else {
-        Ok(UnitQuaternion::from_quaternion(q))
-    }
-}
 
 fn payload_kind(p: &Payload) -> &'static str {
     match p {
@@ -463,5 +355,7 @@ fn payload_kind(p: &Payload) -> &'static str {
     }
 }
 
+#[cfg(test)]
+mod reader_tests;
 #[cfg(test)]
 pub(crate) mod tests;

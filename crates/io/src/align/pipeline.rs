@@ -162,6 +162,10 @@ struct ChannelState {
     timestamps: TimeSource,
     clock_offset_ns: i64,
     skew: SkewTracker,
+    /// The channel's last telemetry message, done with: the next one is decoded in its
+    /// allocations (frame ids and joint names interned per channel; docs/design.md
+    /// section 6).
+    spare: Option<Message>,
 }
 
 /// The aligned samples of a file, streamed.
@@ -392,6 +396,7 @@ impl AlignedFile {
                 timestamps: r.timestamps,
                 clock_offset_ns: r.clock_offset_ns,
                 skew: SkewTracker::default(),
+                spare: None,
             })
         });
         state.as_ref().map(|_| m.channel.id)
@@ -403,10 +408,10 @@ impl AlignedFile {
         let Some(id) = self.channel_for(m) else {
             return Ok(());
         };
-        let Some(state) = self.channels.get(&id).and_then(Option::as_ref) else {
+        let Some(state) = self.channels.get_mut(&id).and_then(Option::as_mut) else {
             return Ok(());
         };
-        let d = match state.decoder.decode(&m.data) {
+        let d = match state.decoder.decode_reusing(&m.data, state.spare.take()) {
             Ok(d) => d,
             Err(e) => {
                 let (role, what) = (state.role, format!("topic `{}`: {e}", state.topic));
@@ -558,6 +563,9 @@ impl AlignedFile {
             }
         }
         self.aligner.push(role, t, &d.payload);
+        if let Some(Some(state)) = self.channels.get_mut(&id) {
+            state.spare = Some(Message::Telemetry(d));
+        }
         Ok(())
     }
 

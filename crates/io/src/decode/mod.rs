@@ -14,7 +14,7 @@ mod ros2x;
 
 use crate::json::{MessageError, decode_any, normalize_schema_name};
 use crate::mcap_read::ChannelInfo;
-use crate::ros2::Decoded;
+use crate::ros2::{Decoded, decode_message_reusing};
 use nalgebra::{UnitQuaternion, Vector3};
 
 /// What a channel's messages carry, whatever the encoding.
@@ -246,16 +246,34 @@ impl ChannelDecoder {
 
     /// Decodes one message.
     pub fn decode(&self, data: &[u8]) -> Result<Message, DecodeError> {
+        self.decode_reusing(data, None)
+    }
+
+    /// Decodes one message as [`ChannelDecoder::decode`] does, in the allocations of
+    /// `spare`, a message of this channel the caller is done with: a CDR Odometry,
+    /// JointState or WrenchStamped keeps the spare's frame ids and joint names when they
+    /// are unchanged, so a steady channel decodes without allocating (other encodings and
+    /// types ignore it). See docs/design.md section 6.
+    pub fn decode_reusing(
+        &self,
+        data: &[u8],
+        spare: Option<Message>,
+    ) -> Result<Message, DecodeError> {
         match &self.encoding {
             Encoding::Cdr => match self.kind {
                 MsgKind::Pose | MsgKind::Twist | MsgKind::Tf | MsgKind::Imu => {
                     Ok(ros2x::decode(self.kind, data)?)
                 }
-                _ => Ok(Message::Telemetry(decode_any(
-                    "cdr",
-                    &self.schema_name,
-                    data,
-                )?)),
+                // The kind came from the schema name, so its ROS name is the schema.
+                _ => {
+                    let spare = match spare {
+                        Some(Message::Telemetry(d)) => Some(d),
+                        _ => None,
+                    };
+                    let d = decode_message_reusing(self.kind.ros_name(), data, spare)
+                        .map_err(MessageError::from)?;
+                    Ok(Message::Telemetry(d))
+                }
             },
             Encoding::Json => Ok(Message::Telemetry(decode_any(
                 "json",

@@ -3,7 +3,7 @@
 use nalgebra::{DVector, Matrix3, UnitQuaternion, Vector3 as V3};
 
 use super::*;
-use grapple_physics::telemetry::Channel;
+use grapple_physics::telemetry::{self, BaseState, Channel, InertialParameters};
 
 fn sample(role: Role, truth: bool, payload: Payload) -> Sample {
     Sample {

@@ -122,6 +122,8 @@ struct Scratch {
     col: Vec<f64>,
     res: Vec<f64>,
     group: Vec<f64>,
+    /// The window indices `0, 1, 2, ...` as `f64` (the trend's abscissae).
+    xs: Vec<f64>,
 }
 
 /// Which samples of a window make the robust trend's three groups: for a window of `n`
@@ -269,17 +271,42 @@ impl TrendCache {
     }
 }
 
-/// The parabola through three nodes, as a function of the window index (Lagrange form,
-/// its denominators computed once).
-fn parabola(nodes: [(f64, f64); 3]) -> impl Fn(usize) -> f64 {
-    let [(x0, y0), (x1, y1), (x2, y2)] = nodes;
-    let c0 = y0 / ((x0 - x1) * (x0 - x2));
-    let c1 = y1 / ((x1 - x0) * (x1 - x2));
-    let c2 = y2 / ((x2 - x0) * (x2 - x1));
-    move |j| {
-        let x = j as f64;
+/// The parabola through three nodes `(x_i, y_i)`, in Lagrange form with its denominators
+/// divided into the `y_i` once: `c_0 (x - x_1)(x - x_2) + c_1 (x - x_0)(x - x_2) +
+/// c_2 (x - x_0)(x - x_1)`, always evaluated in that order, so that the detrended window and
+/// the replacement value are those of the definition bit for bit (docs/design.md section 12).
+#[derive(Debug, Clone, Copy)]
+struct Parabola {
+    x: [f64; 3],
+    c: [f64; 3],
+}
+
+impl Parabola {
+    fn through(nodes: [(f64, f64); 3]) -> Self {
+        let [(x0, y0), (x1, y1), (x2, y2)] = nodes;
+        Self {
+            x: [x0, x1, x2],
+            c: [
+                y0 / ((x0 - x1) * (x0 - x2)),
+                y1 / ((x1 - x0) * (x1 - x2)),
+                y2 / ((x2 - x0) * (x2 - x1)),
+            ],
+        }
+    }
+
+    /// The value at `x` (a window index as `f64`).
+    #[inline]
+    fn at(&self, x: f64) -> f64 {
+        let ([x0, x1, x2], [c0, c1, c2]) = (self.x, self.c);
         c0 * (x - x1) * (x - x2) + c1 * (x - x0) * (x - x2) + c2 * (x - x0) * (x - x1)
     }
+}
+
+/// The parabola through three nodes, as a function of the window index.
+#[cfg(test)]
+fn parabola(nodes: [(f64, f64); 3]) -> impl Fn(usize) -> f64 {
+    let p = Parabola::through(nodes);
+    move |j| p.at(j as f64)
 }
 
 /// The robust local trend of one component: the parabola through the medians of three
@@ -372,11 +399,12 @@ fn screen(res: &[f64], r_mid: f64, guess: MedianGuess, threshold: f64, scale: f6
         };
     }
     let (mut below, mut above, mut near, mut finite) = (0usize, 0usize, 0usize, 0usize);
+    // Branch-free (`&`, not `&&`), so that the loop vectorises.
     for &r in res {
         below += usize::from(r < a);
         above += usize::from(r > b);
-        near += usize::from(r > lo && r < hi);
-        finite += usize::from(r.is_finite());
+        near += usize::from((r > lo) & (r < hi));
+        finite += usize::from(r.abs() < f64::INFINITY);
     }
     // Lower middle order statistic (index (n - 1) / 2) at least a; upper (n / 2) at most b.
     let bracketed = below <= (n - 1) / 2 && above <= n - 1 - n / 2;
@@ -421,6 +449,22 @@ fn median_by_bracket(
     if m == 0.0 { median(res) } else { m }
 }
 
+/// The largest `|x|` of `v` (0 for an empty slice; NaNs ignored, as by `f64::max`), in
+/// four independent running maxima so that the loop vectorises; the maximum of the same
+/// values in any order is the same value.
+fn largest_magnitude(v: &[f64]) -> f64 {
+    let mut m = [0.0f64; 4];
+    let chunks = v.chunks_exact(4);
+    let rest = chunks.remainder();
+    for c in chunks {
+        for i in 0..4 {
+            m[i] = m[i].max(c[i].abs());
+        }
+    }
+    rest.iter()
+        .fold(m[0].max(m[1]).max(m[2].max(m[3])), |a, x| a.max(x.abs()))
+}
+
 /// Hampel test of element `mid` of `series` (3 components each, evenly spaced), after
 /// removing a robust local parabola so that a steep but smooth signal is not mistaken for a
 /// spike: the replacement value and its score, or `None` if it is not an outlier.
@@ -437,8 +481,15 @@ fn hampel(
     let mut out = series[mid];
     let mut worst = 0.0f64;
     let Scratch {
-        col, res, group, ..
+        col,
+        res,
+        group,
+        xs,
     } = scratch;
+    if xs.len() < series.len() {
+        xs.clear();
+        xs.extend((0..series.len()).map(|j| j as f64));
+    }
     for k in 0..3 {
         col.clear();
         col.extend(series.iter().map(|v| v[k]));
@@ -448,14 +499,14 @@ fn hampel(
                 .unwrap_or_else(|| trend_nodes(col, mid, group)),
             None => trend_nodes(col, mid, group),
         };
-        let line = parabola(nodes);
+        let trend = Parabola::through(nodes);
         res.clear();
-        res.extend(col.iter().enumerate().map(|(j, x)| x - line(j)));
+        res.extend(col.iter().zip(xs.iter()).map(|(v, &x)| v - trend.at(x)));
         let r_mid = res[mid];
-        let scale = col.iter().map(|x| x.abs()).fold(0.0, f64::max);
+        let scale = largest_magnitude(col);
         let guess = cache.as_deref_mut().map(|c| &mut c[k].guess);
         if let Some((med, score)) = residual_outlier(res, r_mid, threshold, scale, guess, group) {
-            out[k] = line(mid) + med;
+            out[k] = trend.at(xs[mid]) + med;
             worst = worst.max(score);
         }
     }

@@ -64,6 +64,7 @@ pub struct BodyIntegrand(pub SVector<f64, 15>, pub SVector<f64, 18>);
 
 impl std::ops::Add for BodyIntegrand {
     type Output = Self;
+    #[inline]
     fn add(self, o: Self) -> Self {
         Self(self.0 + o.0, self.1 + o.1)
     }
@@ -71,6 +72,7 @@ impl std::ops::Add for BodyIntegrand {
 
 impl std::ops::Sub for BodyIntegrand {
     type Output = Self;
+    #[inline]
     fn sub(self, o: Self) -> Self {
         Self(self.0 - o.0, self.1 - o.1)
     }
@@ -78,6 +80,7 @@ impl std::ops::Sub for BodyIntegrand {
 
 impl std::ops::Mul<f64> for BodyIntegrand {
     type Output = Self;
+    #[inline]
     fn mul(self, k: f64) -> Self {
         Self(self.0 * k, self.1 * k)
     }

@@ -2,10 +2,12 @@
 //! when it has none or is truncated (a logger that died mid-chunk).
 //!
 //! Streaming: messages come out chunk by chunk; the reader holds the decompressed records
-//! of the chunks that overlap in time (usually one), never the whole file. Chunk CRCs are
-//! checked. By default a chunk that fails its CRC or its decompression is skipped and
-//! described by a [`LostChunk`] (file, byte offset, log-time range, messages lost, from the
-//! message index) in [`Messages::lost`]; reading goes on with the next chunk (indexed:
+//! of the chunks that overlap in time (usually one), never the whole file. A message's
+//! data is a slice of its chunk's records, not a copy (a chunk's buffer lives while any of
+//! its messages does; docs/design.md section 6). Chunk CRCs are checked. By default a
+//! chunk that fails its CRC or its decompression is skipped and described by a
+//! [`LostChunk`] (file, byte offset, log-time range, messages lost, from the message
+//! index) in [`Messages::lost`]; reading goes on with the next chunk (indexed:
 //! through the chunk index; linear: by the record length, or by resynchronising on the
 //! next valid record when the length itself is damaged, see `loss.rs`). With
 //! [`ReadOptions::strict`] the first damaged chunk is an error naming its offset and time
@@ -86,6 +88,10 @@ pub struct ChannelInfo {
 }
 
 /// One message, undecoded.
+///
+/// Its `data` shares the buffer of the chunk it came in (no copy per message; docs/design.md
+/// section 6): a message keeps that chunk's decompressed records alive until it is dropped,
+/// so hold decoded payloads, not messages, for long.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RawMessage {
     /// The channel it was published on.
@@ -96,8 +102,9 @@ pub struct RawMessage {
     pub log_time_ns: u64,
     /// Publish time, ns since the Unix epoch.
     pub publish_time_ns: u64,
-    /// Serialized message.
-    pub data: Vec<u8>,
+    /// Serialized message, as the channel's `message_encoding` says: a slice of its chunk's
+    /// decompressed records (`&m.data` is a `&[u8]`; `to_vec` for bytes of its own).
+    pub data: bytes::Bytes,
 }
 
 /// An attachment as listed in the file (content not loaded).

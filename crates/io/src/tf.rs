@@ -154,18 +154,20 @@ impl TfTree {
     /// The top of `frame`'s static chain (the first ancestor reached through static edges
     /// only that has no static parent); `None` when `frame` has no static parent.
     pub fn static_top(&self, frame: &str) -> Option<String> {
-        let mut cur = frame.to_owned();
-        let mut moved = false;
+        self.static_top_ref(frame).map(str::to_owned)
+    }
+
+    /// [`TfTree::static_top`], borrowed from the tree (no allocation: the pipeline asks
+    /// for every wrench message's frame).
+    pub fn static_top_ref(&self, frame: &str) -> Option<&str> {
+        let mut cur = None;
         for _ in 0..64 {
-            match self.edges.get(&cur) {
-                Some(e) if !e.dynamic => {
-                    cur = e.parent.clone();
-                    moved = true;
-                }
+            match self.edges.get(cur.unwrap_or(frame)) {
+                Some(e) if !e.dynamic => cur = Some(e.parent.as_str()),
                 _ => break,
             }
         }
-        moved.then_some(cur)
+        cur
     }
 
     /// The children of the dynamic edges (frames moved by `/tf`), in name order.

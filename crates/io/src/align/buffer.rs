@@ -5,6 +5,11 @@ use super::report::{AlignReport, EventKind};
 use grapple_physics::telemetry::{BaseState, Role, Wrench};
 use nalgebra::DVector;
 use std::collections::VecDeque;
+use std::collections::vec_deque::Drain;
+
+/// Joint vector pairs a role keeps for reuse (see [`RoleStream::joints`]): a steady stream
+/// frees about one pair per sample it takes, so a few suffice.
+const SPARE_JOINTS: usize = 8;
 
 /// A role's value at one time, joints already in model order.
 #[derive(Debug, Clone, PartialEq)]
@@ -94,6 +99,8 @@ pub(crate) struct RoleStream {
     /// A hole in the input (a lost chunk) after this time: the next sample past it starts
     /// a new segment; the text says what was lost.
     hole: Option<(u64, String)>,
+    /// Joint vectors of pruned samples, for the next ones (at most [`SPARE_JOINTS`]).
+    spare: Vec<(DVector<f64>, DVector<f64>)>,
 }
 
 impl RoleStream {
@@ -112,6 +119,37 @@ impl RoleStream {
             gap_factor,
             max_raw,
             hole: None,
+            spare: Vec::new(),
+        }
+    }
+
+    /// A joint value in model order: `position[perm[k]]` and `velocity[perm[k]]` at `k`
+    /// (NaN where a message has no such entry; rad and rad/s), in the vectors of a sample
+    /// pruned before when there is one of that length (no allocation per sample).
+    pub fn joints(
+        &mut self,
+        perm: &[usize],
+        position: &DVector<f64>,
+        velocity: &DVector<f64>,
+    ) -> Value {
+        let n = perm.len();
+        let (mut p, mut v) = match self.spare.pop() {
+            Some((p, v)) if p.len() == n && v.len() == n => (p, v),
+            _ => (DVector::zeros(n), DVector::zeros(n)),
+        };
+        for (k, (p, v)) in perm.iter().zip(p.iter_mut().zip(v.iter_mut())) {
+            *p = position.get(*k).copied().unwrap_or(f64::NAN);
+            *v = velocity.get(*k).copied().unwrap_or(f64::NAN);
+        }
+        Value::Joints(p, v)
+    }
+
+    /// Keeps a joint value's vectors for [`RoleStream::joints`] (up to [`SPARE_JOINTS`]).
+    fn recycle(&mut self, value: Value) {
+        if let Value::Joints(p, v) = value
+            && self.spare.len() < SPARE_JOINTS
+        {
+            self.spare.push((p, v));
         }
     }
 
@@ -129,6 +167,7 @@ impl RoleStream {
         rep.role_mut(role).received += 1;
         if !v.is_finite() {
             rep.record(EventKind::NonFinite, role, t, "NaN or Inf component");
+            self.recycle(v);
             return;
         }
         if let Some(r) = self.released {
@@ -139,12 +178,14 @@ impl RoleStream {
                     t,
                     "same time as a released sample",
                 );
+                self.recycle(v);
                 return;
             }
             if t < r {
                 rep.record_with(EventKind::Late, role, t, || {
                     format!("{} ns behind the reorder window", r - t)
                 });
+                self.recycle(v);
                 return;
             }
         }
@@ -160,6 +201,7 @@ impl RoleStream {
                 t,
                 "same time as a buffered sample",
             );
+            self.recycle(v);
             return;
         }
         if let Some(n) = self.newest
@@ -285,16 +327,60 @@ impl RoleStream {
             .map_or(self.seg, |s| s.seg)
     }
 
-    /// Drops history no later point needs (keeps the last sample `<= t`).
+    /// Drops history no later point needs (keeps the last sample `<= t`); their joint
+    /// vectors are kept for reuse.
     pub fn prune(&mut self, t: u64) {
         while self.history.len() >= 2 && self.history[1].t <= t {
-            self.history.pop_front();
+            if let Some(s) = self.history.pop_front() {
+                self.recycle(s.v);
+            }
         }
     }
 
-    /// Takes the raw wrench samples with time `<= t`.
-    pub fn take_raw(&mut self, t: u64) -> Vec<(u64, Wrench)> {
+    /// Takes the raw wrench samples with time `<= t`: they leave the buffer even when the
+    /// iterator is dropped unread.
+    pub fn take_raw(&mut self, t: u64) -> Drain<'_, (u64, Wrench)> {
         let n = self.raw.partition_point(|(s, _)| *s <= t);
-        self.raw.drain(..n).collect()
+        self.raw.drain(..n)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn pair(v: &Value) -> (Vec<f64>, Vec<f64>) {
+        match v {
+            Value::Joints(p, v) => (p.iter().copied().collect(), v.iter().copied().collect()),
+            _ => panic!("not joints"),
+        }
+    }
+
+    /// Values built in recycled vectors are the message's entries in `perm` order, NaN
+    /// where it has none, whatever the vectors held; the spare vectors stay few.
+    #[test]
+    fn joints_in_recycled_vectors_are_the_messages_own() {
+        let mut s = RoleStream::new(Role::Joints, 0, 5.0, 10);
+        let mut rep = AlignReport::default();
+        let mut out = Vec::new();
+        for k in 0..40u64 {
+            let n = 2 + (k / 10) as usize;
+            let q = DVector::from_fn(n + 1, |i, _| (k * 10 + i as u64) as f64);
+            let dq = DVector::from_fn(n, |i, _| -((k * 10 + i as u64) as f64));
+            let perm: Vec<usize> = (0..n).rev().collect();
+            let v = s.joints(&perm, &q, &dq);
+            let want_q: Vec<f64> = perm.iter().map(|&i| q[i]).collect();
+            let want_dq: Vec<f64> = perm.iter().map(|&i| dq[i]).collect();
+            assert_eq!(pair(&v), (want_q, want_dq), "sample {k}");
+            let missing = s.joints(&[n + 5], &q, &dq);
+            assert!(pair(&missing).0[0].is_nan() && !missing.is_finite());
+            s.push(k, missing, &mut rep);
+            s.push(k, v, &mut rep);
+            s.release(k, &mut rep, &mut out);
+            s.prune(k);
+            assert!(s.spare.len() <= SPARE_JOINTS);
+        }
+        assert_eq!(s.history.len(), 1);
+        assert_eq!(rep.count(Role::Joints, EventKind::NonFinite), 40);
     }
 }

@@ -112,25 +112,15 @@ impl Aligner {
         let value = match (role, payload) {
             (Role::Base, Payload::Base(b)) => Value::Base(*b),
             (Role::Wrist | Role::Contact, Payload::Wrench(w)) => Value::Wrench(*w),
-            (Role::Joints, Payload::Joints(j)) => match self.remap(&j.names) {
-                Ok(p) => Value::Joints(
-                    DVector::from_iterator(
-                        p.len(),
-                        p.iter()
-                            .map(|&k| j.position.get(k).copied().unwrap_or(f64::NAN)),
-                    ),
-                    DVector::from_iterator(
-                        p.len(),
-                        p.iter()
-                            .map(|&k| j.velocity.get(k).copied().unwrap_or(f64::NAN)),
-                    ),
-                ),
-                Err(missing) => {
+            (Role::Joints, Payload::Joints(j)) => {
+                if let Err(missing) = self.remap(&j.names) {
                     self.report
                         .record(EventKind::JointNames, role, time_ns, missing.to_string());
                     return;
                 }
-            },
+                let perm = self.perm.as_ref().map_or(&[][..], |(_, p)| p.as_slice());
+                self.streams[i].joints(perm, &j.position, &j.velocity)
+            }
             _ => return,
         };
         self.streams[i].push(time_ns, value, &mut self.report);
@@ -165,15 +155,15 @@ impl Aligner {
         any
     }
 
-    /// Model-order indices into a message's names; an error naming a missing joint. The
-    /// permutation is cached for the last name list seen.
-    fn remap(&mut self, names: &[String]) -> Result<&[usize], MissingJoint> {
+    /// Sets `perm` to the model-order indices into a message's names; an error naming a
+    /// missing joint. The permutation is cached for the last name list seen.
+    fn remap(&mut self, names: &[String]) -> Result<(), MissingJoint> {
         if self
             .perm
             .as_ref()
             .is_some_and(|(n, _)| n.as_slice() == names)
         {
-            return Ok(self.perm.as_ref().map_or(&[], |(_, p)| p.as_slice()));
+            return Ok(());
         }
         let wanted = self.recording_names.as_ref().unwrap_or(&self.joint_names);
         let named = |n: &String| names.iter().filter(|x| *x == n).count();
@@ -199,7 +189,7 @@ impl Aligner {
                 .collect::<Result<_, _>>()?
         };
         self.perm = Some((names.to_vec(), p));
-        Ok(self.perm.as_ref().map_or(&[], |(_, p)| p.as_slice()))
+        Ok(())
     }
 
     /// Samples held in the aligner's buffers (reorder windows, histories, raw wrenches,
@@ -270,17 +260,16 @@ impl Aligner {
             .max()
             .unwrap_or(0);
         while let Some(t) = self.next_point() {
-            let mut values = Vec::with_capacity(4);
+            // Each role's value at `t`, in `Role::SENSORS` order.
+            let mut values: [Option<Value>; 4] = [const { None }; 4];
             let mut outside = Vec::new();
-            for s in &self.streams {
+            for (s, value) in self.streams.iter().zip(&mut values) {
                 match s.bracket(t, self.finished, now) {
                     Bracket::Pending => return,
                     Bracket::Outside(why) => outside.push((s.role, why)),
-                    Bracket::Inside(lo, hi, a) => values.push(lo.v.lerp(&hi.v, a)),
+                    Bracket::Inside(lo, hi, a) => *value = Some(lo.v.lerp(&hi.v, a)),
                 }
             }
-            let raw: Vec<Vec<(u64, Wrench)>> =
-                (2..4).map(|i| self.streams[i].take_raw(t)).collect();
             if outside.is_empty() {
                 let segs = [0, 1, 2, 3].map(|i| self.streams[i].seg_at(t));
                 if self.last_segs.is_some_and(|l| l != segs)
@@ -290,8 +279,12 @@ impl Aligner {
                 }
                 self.last_segs = Some(segs);
                 self.skipped = false;
-                self.emit(t, values, raw);
+                self.emit(t, values);
             } else {
+                // The raw wrenches up to a skipped point go with it.
+                for i in 2..4 {
+                    self.streams[i].take_raw(t);
+                }
                 self.skipped = true;
                 for (role, why) in outside {
                     self.report.record(EventKind::Skipped, role, t, why);
@@ -304,31 +297,41 @@ impl Aligner {
         }
     }
 
-    fn emit(&mut self, t: u64, values: Vec<Value>, raw: Vec<Vec<(u64, Wrench)>>) {
+    /// Emits the aligned sample at `t` from the roles' `values` (in `Role::SENSORS` order)
+    /// and the raw wrist and contact wrenches up to `t`, which it takes.
+    fn emit(&mut self, t: u64, values: [Option<Value>; 4]) {
         let origin = *self.origin.get_or_insert(t);
         let secs = |x: u64| (x as i128 - origin as i128) as f64 * 1e-9;
-        let mut base = BaseState::at_rest();
-        let (mut jp, mut jv) = (DVector::zeros(0), DVector::zeros(0));
-        let mut wrenches = Vec::new();
-        for v in values {
-            match v {
-                Value::Base(b) => base = b,
-                Value::Joints(p, v) => (jp, jv) = (p, v),
-                Value::Wrench(w) => wrenches.push(w),
-            }
-        }
         let zero = Wrench {
             force: nalgebra::Vector3::zeros(),
             torque: nalgebra::Vector3::zeros(),
         };
-        let timed = |r: &Vec<(u64, Wrench)>| {
-            r.iter()
+        let mut base = BaseState::at_rest();
+        let (mut jp, mut jv) = (DVector::zeros(0), DVector::zeros(0));
+        let mut wrenches = [zero; 2];
+        let mut n_wrenches = 0;
+        for v in values.into_iter().flatten() {
+            match v {
+                Value::Base(b) => base = b,
+                Value::Joints(p, v) => (jp, jv) = (p, v),
+                Value::Wrench(w) => {
+                    if let Some(slot) = wrenches.get_mut(n_wrenches) {
+                        *slot = w;
+                    }
+                    n_wrenches += 1;
+                }
+            }
+        }
+        let mut timed = |i: usize| -> Vec<TimedWrench> {
+            self.streams[i]
+                .take_raw(t)
                 .map(|(s, w)| TimedWrench {
-                    t: secs(*s),
-                    wrench: *w,
+                    t: secs(s),
+                    wrench: w,
                 })
                 .collect()
         };
+        let (raw_wrist, raw_contact) = (timed(2), timed(3));
         self.report.emitted += 1;
         self.ready.push_back(AlignedSample {
             t: secs(t),
@@ -337,10 +340,10 @@ impl Aligner {
             base,
             joint_position: jp,
             joint_velocity: jv,
-            wrist: wrenches.first().copied().unwrap_or(zero),
-            contact: wrenches.get(1).copied().unwrap_or(zero),
-            raw_wrist: timed(&raw[0]),
-            raw_contact: timed(&raw[1]),
+            wrist: wrenches[0],
+            contact: wrenches[1],
+            raw_wrist,
+            raw_contact,
         });
     }
 }

@@ -551,14 +551,12 @@ impl AlignedFile {
             // The mapping's frame is binding once there are transforms; without it, a
             // frame with a static parent moves to the top of its chain.
             let want = match &state.want_frame {
-                Some(f) => Some(f.clone()),
+                Some(f) => Some(f.as_str()),
                 None if have.is_empty() => None,
-                None => src.tree().static_top(have),
+                None => src.tree().static_top_ref(have),
             };
-            if let Some(want) = want.filter(|w| !have.is_empty() && w != have) {
-                let moved = src
-                    .wrench_into(&state.topic, w, have, &want)
-                    .map_err(fail)?;
+            if let Some(want) = want.filter(|w| !have.is_empty() && *w != have) {
+                let moved = src.wrench_into(&state.topic, w, have, want).map_err(fail)?;
                 d.payload = Payload::Wrench(moved);
             }
         }

@@ -3,7 +3,9 @@
 //! so far, the decoding of one chunk record with its CRC checked, its header fields, and
 //! the error and loss reason of a chunk that fails. See docs/design.md section 6.
 
+pub(crate) use super::record::Records;
 use super::{ChannelInfo, ChunkLoc, RawMessage, ReadError, SchemaInfo};
+use bytes::Bytes;
 use mcap::records::Record;
 use std::borrow::Cow;
 use std::collections::BTreeMap;
@@ -62,15 +64,17 @@ impl Registry {
     }
 
     /// Registers a schema or channel record, or adds a message record to `out` (a message on
-    /// an unknown channel to `warnings`); other records are ignored.
+    /// an unknown channel to `warnings`); other records are ignored. `source`: the buffer
+    /// `record` was parsed from (see [`Registry::message`]).
     pub fn collect(
         &mut self,
         record: Record<'_>,
+        source: &Bytes,
         out: &mut Vec<RawMessage>,
         warnings: &mut Vec<String>,
     ) {
         if !self.absorb(&record) {
-            match self.message(record) {
+            match self.message(record, source) {
                 Some(Ok(m)) => out.push(m),
                 Some(Err(w)) => warnings.push(w.to_string()),
                 None => {}
@@ -79,7 +83,13 @@ impl Registry {
     }
 
     /// Turns a message record into a [`RawMessage`], or a warning for an unknown channel.
-    pub fn message(&self, record: Record<'_>) -> Option<Result<RawMessage, UnknownChannel>> {
+    /// Its data is a slice of `source`, the buffer the record was parsed from (shared, not
+    /// copied; docs/design.md section 6).
+    pub fn message(
+        &self,
+        record: Record<'_>,
+        source: &Bytes,
+    ) -> Option<Result<RawMessage, UnknownChannel>> {
         let Record::Message { header, data } = record else {
             return None;
         };
@@ -89,7 +99,7 @@ impl Registry {
                 sequence: header.sequence,
                 log_time_ns: header.log_time,
                 publish_time_ns: header.publish_time,
-                data: data.into_owned(),
+                data: share(source, data),
             }),
             None => Err(UnknownChannel {
                 channel_id: header.channel_id,
@@ -97,6 +107,23 @@ impl Registry {
             }),
         })
     }
+}
+
+/// `data` as a slice of `source` when it lies inside it (a reference count, no copy),
+/// else (bytes of another buffer, or owned ones, which `mcap::parse_record` does not
+/// make) a buffer of its own with the same bytes.
+fn share(source: &Bytes, data: Cow<'_, [u8]>) -> Bytes {
+    match data {
+        Cow::Borrowed(d) if inside(source, d) => source.slice_ref(d),
+        Cow::Borrowed(d) => Bytes::copy_from_slice(d),
+        Cow::Owned(d) => Bytes::from(d),
+    }
+}
+
+/// True when `part`'s bytes lie within `whole`'s.
+fn inside(whole: &[u8], part: &[u8]) -> bool {
+    let (w, p) = (whole.as_ptr() as usize, part.as_ptr() as usize);
+    p >= w && p + part.len() <= w + whole.len()
 }
 
 /// A message on a channel the file never declared (dropped, with a warning).
@@ -116,7 +143,9 @@ pub(crate) enum ChunkFailure {
 }
 
 /// Decodes one complete chunk record (`opcode | len | body`), CRC checked before any
-/// record is used; returns its messages sorted by log time.
+/// record is used; returns its messages sorted by log time, their data slices of the
+/// decompressed records (of `record` itself when uncompressed), which each message keeps
+/// alive (docs/design.md section 6).
 ///
 /// grapple decompresses the records itself, bounded by [`MAX_CHUNK`], rather than through
 /// `mcap::sans_io::LinearReader`: mcap 0.25 subtracts the bytes its decompressor wrote
@@ -125,22 +154,41 @@ pub(crate) enum ChunkFailure {
 /// is not covered by the CRC, so a chunk whose records check is read whatever it says;
 /// the integrity walk reports the disagreement (`integrity.rs`).
 pub(crate) fn decode_chunk(
-    record: &[u8],
+    record: Bytes,
     reg: &mut Registry,
     warnings: &mut Vec<String>,
 ) -> Result<Vec<RawMessage>, ChunkFailure> {
-    check_record_header(record)?;
-    let body = record.get(9..).unwrap_or(&[]);
-    let plain = chunk_records(body)?;
-    let mut out = Vec::new();
+    check_record_header(&record)?;
+    let body = record.slice(9.min(record.len())..);
+    let plain = match chunk_records(&body)? {
+        Cow::Borrowed(b) => body.slice_ref(b),
+        Cow::Owned(v) => Bytes::from(v),
+    };
+    let mut out = Vec::with_capacity(message_records(&plain));
     for rec in Records::new(&plain) {
         let (opcode, _, rec_body) = rec.map_err(|e| ChunkFailure::Other(e.to_string()))?;
         let rec = super::record::parse_record(opcode, rec_body)
             .map_err(|e| ChunkFailure::Other(e.to_string()))?;
-        reg.collect(rec, &mut out, warnings);
+        reg.collect(rec, &plain, &mut out, warnings);
     }
     out.sort_by_key(|m| m.log_time_ns);
     Ok(out)
+}
+
+/// Bytes of a message record's fields before its data: channel id, sequence, log and
+/// publish time (MCAP spec, Message record).
+const MESSAGE_HEADER_LEN: usize = 2 + 4 + 8 + 8;
+
+/// How many message records long enough to parse `records` holds before any overrun: the
+/// chunk's messages are gathered into a vector of that capacity, not grown as they come
+/// (no more than the records could fill, whatever they hold).
+fn message_records(records: &[u8]) -> usize {
+    Records::new(records)
+        .filter_map(Result::ok)
+        .filter(|(op, _, body)| {
+            *op == mcap::records::op::MESSAGE && body.len() >= MESSAGE_HEADER_LEN
+        })
+        .count()
 }
 
 /// A chunk record's own `opcode | len` must say what it is: the opcode and length no CRC
@@ -250,60 +298,6 @@ fn zstd_in_one_call(compression: &str, data: &[u8], size_hint: u64) -> Option<Ve
         return None;
     }
     zstd::bulk::decompress(data, size_hint as usize).ok()
-}
-
-/// A record whose length runs past the end of the records holding it.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
-#[error("record at byte {offset} of the chunk's records runs past their end ({available} bytes)")]
-pub(crate) struct RecordOverrun {
-    /// Where the record starts in the records, bytes.
-    pub offset: usize,
-    /// How many bytes the records have.
-    pub available: usize,
-}
-
-/// The records `opcode | len | body` of a record area, in order, as
-/// `(opcode, offset, body)`; one [`RecordOverrun`], then nothing, when a length runs past
-/// the end.
-pub(crate) struct Records<'a> {
-    buf: &'a [u8],
-    at: usize,
-}
-
-impl<'a> Records<'a> {
-    /// The records of `buf`, from its first byte.
-    pub fn new(buf: &'a [u8]) -> Self {
-        Records { buf, at: 0 }
-    }
-}
-
-impl<'a> Iterator for Records<'a> {
-    type Item = Result<(u8, usize, &'a [u8]), RecordOverrun>;
-
-    fn next(&mut self) -> Option<Self::Item> {
-        if self.at >= self.buf.len() {
-            return None;
-        }
-        let offset = self.at;
-        let overrun = RecordOverrun {
-            offset,
-            available: self.buf.len(),
-        };
-        self.at = self.buf.len();
-        let Some(head) = self.buf.get(offset..offset + 9) else {
-            return Some(Err(overrun));
-        };
-        let len = u64::from_le_bytes(head[1..9].try_into().unwrap_or([0; 8]));
-        let Some(end) = usize::try_from(len)
-            .ok()
-            .and_then(|l| (offset + 9).checked_add(l))
-            .filter(|&e| e <= self.buf.len())
-        else {
-            return Some(Err(overrun));
-        };
-        self.at = end;
-        Some(Ok((head[0], offset, &self.buf[offset + 9..end])))
-    }
 }
 
 /// The fields of a chunk record's header (MCAP spec, Chunk record), as stored.

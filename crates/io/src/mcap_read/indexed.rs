@@ -291,7 +291,7 @@ impl IndexedMessages {
             };
             return self.fail_or_skip(i, err);
         }
-        match decode_chunk(&record, &mut self.reg, &mut self.warnings) {
+        match decode_chunk(record.into(), &mut self.reg, &mut self.warnings) {
             Ok(msgs) => {
                 if !msgs.is_empty() {
                     self.loaded.push(msgs.into());

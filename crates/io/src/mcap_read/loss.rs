@@ -4,6 +4,7 @@
 
 use super::MAGIC;
 use super::chunk::{Registry, decode_chunk};
+use bytes::Bytes;
 use mcap::records::{Record, op};
 use serde::Serialize;
 use std::path::PathBuf;
@@ -105,7 +106,7 @@ const MAX_CHAIN: usize = 4096;
 /// that is message index records followed by a chunk whose CRC checks, a data-end record,
 /// or a footer with the closing magic. Returns `p` and the entries of the chain's message
 /// index records (they index the chunk that was damaged, when one was).
-pub(crate) fn resync(buf: &[u8], reg: &Registry) -> Option<(usize, Vec<(u16, u64)>)> {
+pub(crate) fn resync(buf: &Bytes, reg: &Registry) -> Option<(usize, Vec<(u16, u64)>)> {
     (1..buf.len()).find_map(|p| {
         if !matches!(
             buf[p],
@@ -118,7 +119,7 @@ pub(crate) fn resync(buf: &[u8], reg: &Registry) -> Option<(usize, Vec<(u16, u64
 }
 
 /// The index entries of a valid chain starting at `p` (see [`resync`]), if there is one.
-fn chain_at(buf: &[u8], p: usize, reg: &Registry) -> Option<Vec<(u16, u64)>> {
+fn chain_at(buf: &Bytes, p: usize, reg: &Registry) -> Option<Vec<(u16, u64)>> {
     let mut q = p;
     let mut entries = Vec::new();
     for _ in 0..MAX_CHAIN {
@@ -143,7 +144,7 @@ fn chain_at(buf: &[u8], p: usize, reg: &Registry) -> Option<Vec<(u16, u64)>> {
                     schemas: reg.schemas.clone(),
                     channels: reg.channels.clone(),
                 };
-                return decode_chunk(&buf[q..end], &mut scratch, &mut Vec::new())
+                return decode_chunk(buf.slice(q..end), &mut scratch, &mut Vec::new())
                     .ok()
                     .map(|_| entries);
             }

@@ -9,6 +9,7 @@ use super::{
     AttachmentInfo, ChannelInfo, ChunkLoc, MetadataInfo, RawMessage, ReadError, ReadOptions,
     read_up_to,
 };
+use bytes::Bytes;
 use mcap::records::{Record, op};
 use std::collections::{BTreeMap, VecDeque};
 use std::fs::File;
@@ -37,7 +38,7 @@ fn decompress_prefix(compression: &str, data: &[u8]) -> Option<Vec<u8>> {
 
 /// Parses the complete records at the start of an uncompressed chunk's record area.
 fn salvage_records(
-    records: &[u8],
+    records: &Bytes,
     reg: &mut Registry,
     warnings: &mut Vec<String>,
 ) -> Vec<RawMessage> {
@@ -47,7 +48,7 @@ fn salvage_records(
         let Ok(rec) = super::record::parse_record(opcode, body) else {
             break;
         };
-        reg.collect(rec, &mut out, warnings);
+        reg.collect(rec, records, &mut out, warnings);
     }
     out.sort_by_key(|m| m.log_time_ns);
     out
@@ -126,6 +127,7 @@ impl LinearMessages {
             .take(want)
             .read_to_end(&mut buf)
             .map_err(|e| self.io(e))?;
+        let buf = Bytes::from(buf);
         let Some((p, entries)) = resync(&buf, &self.reg) else {
             self.file
                 .seek(SeekFrom::Start(start + 9))
@@ -232,20 +234,26 @@ impl LinearMessages {
             return self.read_cut_record(opcode, len, avail);
         }
         let rec_start = self.pos;
-        let mut body = vec![0u8; len as usize];
-        self.file.read_exact(&mut body).map_err(|e| self.io(e))?;
+        // The whole record `opcode | len | body` in one buffer, which a chunk's messages
+        // (or a message record's) then share.
+        let mut record = vec![0u8; 9 + len as usize];
+        record[..9].copy_from_slice(&head);
+        self.file
+            .read_exact(&mut record[9..])
+            .map_err(|e| self.io(e))?;
         self.pos += 9 + len;
-        self.recognise_chunk(&mut head, &body, rec_start);
+        self.recognise_chunk(&mut head, &record[9..], rec_start);
+        record[0] = head[0];
         let opcode = head[0];
-        if opcode == op::MESSAGE_INDEX && self.read_message_index(&head, &body, rec_start)? {
+        if opcode == op::MESSAGE_INDEX && self.read_message_index(&head, &record[9..], rec_start)? {
             return Ok(());
         }
         self.counting = None;
         match opcode {
-            op::CHUNK => self.read_chunk(&head, body, rec_start),
+            op::CHUNK => self.read_chunk(record, rec_start),
             op::FOOTER => self.read_footer(),
             op::ATTACHMENT | op::METADATA | op::SCHEMA | op::CHANNEL | op::MESSAGE => {
-                self.read_record(opcode, &body, rec_start)
+                self.read_record(opcode, Bytes::from(record).slice(9..), rec_start)
             }
             _ => Ok(()),
         }
@@ -323,7 +331,7 @@ impl LinearMessages {
                 self.pos
             ));
         };
-        let msgs = salvage_records(&plain, &mut self.reg, &mut self.warnings);
+        let msgs = salvage_records(&plain.into(), &mut self.reg, &mut self.warnings);
         let what = if comp.is_empty() {
             "chunk"
         } else {
@@ -370,25 +378,17 @@ impl LinearMessages {
         Ok(false)
     }
 
-    /// Decodes the chunk record `head | body` at `rec_start` and queues its messages; a
-    /// chunk that fails is an error when strict, else a [`LostChunk`].
-    fn read_chunk(
-        &mut self,
-        head: &[u8; 9],
-        body: Vec<u8>,
-        rec_start: u64,
-    ) -> Result<(), ReadError> {
-        let (start_ns, end_ns) = chunk_header(&body).map_or((0, 0), |h| (h.start, h.end));
+    /// Decodes the chunk record `record` (`opcode | len | body`) at `rec_start` and queues
+    /// its messages; a chunk that fails is an error when strict, else a [`LostChunk`].
+    fn read_chunk(&mut self, record: Vec<u8>, rec_start: u64) -> Result<(), ReadError> {
+        let (start_ns, end_ns) = chunk_header(&record[9..]).map_or((0, 0), |h| (h.start, h.end));
         let loc = ChunkLoc {
             offset: rec_start,
             start_ns,
             end_ns,
         };
-        let mut record = Vec::with_capacity(9 + body.len());
-        record.extend_from_slice(head);
-        record.extend_from_slice(&body);
-        drop(body);
-        match decode_chunk(&record, &mut self.reg, &mut self.warnings) {
+        let length = record.len() as u64;
+        match decode_chunk(record.into(), &mut self.reg, &mut self.warnings) {
             Ok(msgs) => {
                 self.last_keys = msgs.iter().map(|m| (m.channel.id, m.log_time_ns)).collect();
                 self.last_keys.sort_unstable();
@@ -406,7 +406,7 @@ impl LinearMessages {
                     file: self.path.clone(),
                     record: "chunk".into(),
                     offset: rec_start,
-                    length: record.len() as u64,
+                    length,
                     start_ns,
                     end_ns,
                     messages: None,
@@ -430,10 +430,11 @@ impl LinearMessages {
         Ok(())
     }
 
-    /// An attachment, metadata, schema, channel or message record outside a chunk; one
-    /// that does not parse resynchronises (or, strict, is an error).
-    fn read_record(&mut self, opcode: u8, body: &[u8], rec_start: u64) -> Result<(), ReadError> {
-        let rec = match super::record::parse_record(opcode, body) {
+    /// An attachment, metadata, schema, channel or message record outside a chunk (`body`
+    /// after its `opcode | len`; a message's data is a slice of it); one that does not
+    /// parse resynchronises (or, strict, is an error).
+    fn read_record(&mut self, opcode: u8, body: Bytes, rec_start: u64) -> Result<(), ReadError> {
+        let rec = match super::record::parse_record(opcode, &body) {
             Ok(rec) => rec,
             Err(e) => {
                 let detail = e.to_string();
@@ -466,7 +467,7 @@ impl LinearMessages {
                 },
             }),
             rec if self.reg.absorb(&rec) => self.sync_channels(),
-            rec => match self.reg.message(rec) {
+            rec => match self.reg.message(rec, &body) {
                 Some(Ok(m)) => self.pending.push_back(m),
                 Some(Err(w)) => self.warnings.push(w.to_string()),
                 None => {}

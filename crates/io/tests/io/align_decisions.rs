@@ -86,6 +86,43 @@ fn clean_streams_align_exactly_and_remap_joints() {
     assert_eq!(a.report().segments, 1);
 }
 
+/// Joint positions and rates that differ per sample and per joint come out as pushed, in
+/// model order, at every point on a joint sample (the aligner reuses the vectors of the
+/// samples it has passed).
+#[test]
+fn each_points_joints_are_its_samples_own() {
+    let mut a = Aligner::new(AlignConfig::default(), vec!["a".into(), "b".into()]);
+    let state = |ms: u64| {
+        let x = ms as f64;
+        Payload::Joints(JointState {
+            names: vec!["b".into(), "a".into()],
+            position: DVector::from_row_slice(&[3.0 * x + 1.0, x]),
+            velocity: DVector::from_row_slice(&[-x, 7.0 * x + 2.0]),
+        })
+    };
+    let mut out = Vec::new();
+    for ms in 0..1000 {
+        let t = T0 + ms * MS;
+        if ms % 10 == 0 {
+            a.push(Role::Base, t, &base(0.0));
+        }
+        if ms % 2 == 0 {
+            a.push(Role::Joints, t, &state(ms));
+        }
+        a.push(Role::Wrist, t, &wrench(0.0));
+        a.push(Role::Contact, t, &wrench(0.0));
+        out.extend(std::iter::from_fn(|| a.pop()));
+    }
+    a.finish();
+    out.extend(std::iter::from_fn(|| a.pop()));
+    assert!(out.len() > 90, "{}", out.len());
+    for s in &out {
+        let x = ((s.time_ns - T0) / MS) as f64;
+        assert_eq!(s.joint_position.as_slice(), &[x, 3.0 * x + 1.0]);
+        assert_eq!(s.joint_velocity.as_slice(), &[7.0 * x + 2.0, -x]);
+    }
+}
+
 #[test]
 fn gap_splits_into_segments_without_bridging() {
     let mut a = Aligner::new(

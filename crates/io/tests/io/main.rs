@@ -10,5 +10,6 @@ mod fuzz_regressions;
 mod interop_mcap;
 mod reader_damage;
 mod reader_inspect;
+mod reader_official;
 mod reader_sparse;
 mod reader_truncation;

@@ -53,7 +53,7 @@ fn messages(reader: &McapReader) -> Vec<(u64, u16, Vec<u8>)> {
         .messages()
         .unwrap()
         .map(|m| m.unwrap())
-        .map(|m| (m.log_time_ns, m.channel.id, m.data))
+        .map(|m| (m.log_time_ns, m.channel.id, m.data.to_vec()))
         .collect()
 }
 

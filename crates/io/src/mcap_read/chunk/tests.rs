@@ -45,7 +45,11 @@ fn first_chunk(file: &[u8]) -> std::ops::Range<usize> {
 }
 
 fn decode(record: &[u8]) -> Result<Vec<RawMessage>, ChunkFailure> {
-    decode_chunk(record, &mut Registry::default(), &mut Vec::new())
+    decode_chunk(
+        Bytes::copy_from_slice(record),
+        &mut Registry::default(),
+        &mut Vec::new(),
+    )
 }
 
 fn log_times(messages: &[RawMessage]) -> Vec<u64> {
@@ -65,7 +69,7 @@ fn an_official_chunk_decodes_to_its_messages_in_every_compression() {
             log_times(&messages),
             (0..50).map(|i| 1_000 * i).collect::<Vec<_>>()
         );
-        assert_eq!(messages[7].data, b"{\"i\":7}", "{compression:?}");
+        assert_eq!(messages[7].data, &b"{\"i\":7}"[..], "{compression:?}");
         assert_eq!(messages[7].channel.topic, "/joint_states");
     }
 }
@@ -125,7 +129,7 @@ fn a_chunk_whose_header_overstates_its_size_is_read_in_full() {
         record[9 + 16..9 + 24].copy_from_slice(&(size + 4096).to_le_bytes());
         let messages = decode(&record).ok().expect("the records check");
         assert_eq!(log_times(&messages).len(), 50, "{compression:?}");
-        assert_eq!(messages[49].data, b"{\"i\":49}", "{compression:?}");
+        assert_eq!(messages[49].data, &b"{\"i\":49}"[..], "{compression:?}");
     }
 }
 
@@ -157,21 +161,45 @@ fn a_records_length_past_the_chunk_is_an_error_naming_it() {
     assert!(why.contains("runs past the chunk"), "{why}");
 }
 
+/// Each message's data is its own bytes, sliced from the chunk's records at its offset:
+/// for an uncompressed chunk, from the record itself (no copy).
 #[test]
-fn records_stop_at_the_first_overrun_and_say_where() {
-    let mut buf = vec![1u8];
-    buf.extend_from_slice(&2u64.to_le_bytes());
-    buf.extend_from_slice(b"ab");
-    buf.push(5);
-    buf.extend_from_slice(&100u64.to_le_bytes());
-    let all: Vec<_> = Records::new(&buf).collect();
-    assert_eq!(all[0], Ok((1, 0, &b"ab"[..])));
+fn a_chunks_messages_are_slices_of_its_records() {
+    for compression in [
+        None,
+        Some(mcap::Compression::Zstd),
+        Some(mcap::Compression::Lz4),
+    ] {
+        let file = official_file(compression, 50);
+        let record = Bytes::copy_from_slice(&file[first_chunk(&file)]);
+        let messages = decode_chunk(record.clone(), &mut Registry::default(), &mut Vec::new())
+            .ok()
+            .expect("decodes");
+        assert_eq!(messages.len(), 50);
+        for (i, m) in messages.iter().enumerate() {
+            let want = format!("{{\"i\":{i}}}");
+            assert_eq!(m.data, want.as_bytes(), "{compression:?}, message {i}");
+            assert_eq!(
+                inside(&record, &m.data),
+                compression.is_none(),
+                "{compression:?}"
+            );
+        }
+    }
+}
+
+#[test]
+fn shared_data_is_a_slice_when_it_can_be_and_a_copy_otherwise() {
+    let source = Bytes::from_static(b"0123456789");
+    let slice = share(&source, Cow::Borrowed(&source[3..7]));
     assert_eq!(
-        all[1],
-        Err(RecordOverrun {
-            offset: 11,
-            available: 20
-        })
+        (slice.as_ref(), slice.as_ptr()),
+        (&b"3456"[..], source[3..].as_ptr())
     );
-    assert_eq!(all.len(), 2);
+    assert_eq!(share(&source, Cow::Borrowed(&source[4..4])), &b""[..]);
+    let elsewhere = b"3456".to_vec();
+    let copy = share(&source, Cow::Borrowed(&elsewhere));
+    assert_eq!(copy, &b"3456"[..]);
+    assert!(!inside(&source, &copy));
+    assert_eq!(share(&source, Cow::Owned(b"xy".to_vec())), &b"xy"[..]);
 }

@@ -1,7 +1,7 @@
 //! Batch least squares over all data so far, by accumulated normal equations.
 //! See docs/design.md section 4.
 
-use super::util::{Counters, symmetrize};
+use super::util::{Counters, all_finite, symmetrize};
 use super::{Estimator, Solver, Update};
 use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
@@ -47,7 +47,7 @@ pub fn solve_normal_equations(n: &DMatrix<f64>, r: &DVector<f64>, rcond: f64) ->
     let mut ns = DMatrix::from_fn(p, p, |i, j| d[i] * n[(i, j)] * d[j]);
     symmetrize(&mut ns);
     let rs = r.component_mul(&d);
-    if !ns.iter().chain(rs.iter()).all(|x| x.is_finite()) {
+    if !(all_finite(ns.as_slice()) && all_finite(rs.as_slice())) {
         return DVector::zeros(p);
     }
     let rcond = if rcond.is_finite() && rcond > 0.0 {
@@ -135,7 +135,8 @@ impl BatchLs {
         let n_new = &self.n + &at * a;
         let r_new = &self.r + &at * b;
         let bb_new = self.bb + weight * b.norm_squared();
-        let finite = n_new.iter().chain(r_new.iter()).all(|x| x.is_finite()) && bb_new.is_finite();
+        let finite =
+            all_finite(n_new.as_slice()) && all_finite(r_new.as_slice()) && bb_new.is_finite();
         if finite {
             self.n = n_new;
             self.r = r_new;

@@ -13,7 +13,7 @@
 //! `lambda = 1` it adds nothing. Cost `O(p^3)` per update (p is at most 10 here).
 //! See docs/design.md section 4.
 
-use super::util::{Counters, initial_theta, symmetrize};
+use super::util::{Counters, all_finite, initial_theta, symmetrize};
 use super::{Estimator, Solver, Update};
 use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
@@ -198,7 +198,7 @@ impl Rls {
             .cholesky()
             .map(|ch| ch.solve(&(a_s.transpose() * (b - &a_s * &theta_s))));
         match step {
-            Some(dt) if dt.iter().chain(y_new.iter()).all(|x| x.is_finite()) => {
+            Some(dt) if all_finite(dt.as_slice()) && all_finite(y_new.as_slice()) => {
                 self.theta = (theta_s + dt).component_mul(&d);
                 self.y = Some((y_new, d));
             }

@@ -3,6 +3,13 @@
 use super::{Rejection, SwitchEvent, Update};
 use nalgebra::{DMatrix, DVector};
 
+/// Whether every value of `v` is finite: a branch-free reduction (`&`, no early exit), which
+/// vectorises; the hot paths check every block, normal matrix and solution with it
+/// (docs/design.md section 4).
+pub(crate) fn all_finite(v: &[f64]) -> bool {
+    v.iter().fold(true, |ok, x| ok & (x.abs() < f64::INFINITY))
+}
+
 /// Accepted / rejected block counters, and the [`Update`] values built from them.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub(crate) struct Counters {
@@ -21,10 +28,7 @@ impl Counters {
     ) -> Result<(), Update> {
         let why = if a.nrows() == 0 || a.ncols() != dim || b.len() != a.nrows() {
             Some(Rejection::Shape)
-        } else if !t.is_finite()
-            || a.iter().any(|x| !x.is_finite())
-            || b.iter().any(|x| !x.is_finite())
-        {
+        } else if !t.is_finite() || !all_finite(a.as_slice()) || !all_finite(b.as_slice()) {
             Some(Rejection::NonFinite)
         } else {
             None
@@ -72,11 +76,6 @@ pub(crate) fn symmetrize(m: &mut DMatrix<f64>) {
             m[(j, i)] = v;
         }
     }
-}
-
-/// True when every entry is finite.
-pub(crate) fn all_finite<'a>(it: impl IntoIterator<Item = &'a f64>) -> bool {
-    it.into_iter().all(|x| x.is_finite())
 }
 
 /// An initial estimate of length `dim` from an optional vector (wrong length or

@@ -233,7 +233,8 @@ impl TrendCache {
             && col[..n - 1]
                 .iter()
                 .zip(&self.col[1..])
-                .all(|(a, b)| a.to_bits() == b.to_bits());
+                // `&`, no early exit: the comparison vectorises.
+                .fold(true, |same, (a, b)| same & (a.to_bits() == b.to_bits()));
         if slid {
             for g in 0..3 {
                 let (leaves, enters) = (&self.plan.leaves[g], &self.plan.enters[g]);

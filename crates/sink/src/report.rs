@@ -61,11 +61,49 @@ pub fn write_report(
     crate::parquet::write_atomic(&md, text.as_bytes())
         .map_err(|e| ReportError::Io(md.clone(), e))?;
     let mut out = vec![md];
-    for f in figs {
-        // Taller figures for more rows of panels, so each panel keeps a readable height.
-        let rows = f.panels.len().div_ceil(f.columns.max(1)) as u32;
-        let size = (FIGURE_SIZE.0, FIGURE_SIZE.1.max(80 + 300 * rows));
-        out.extend(write_figure(dir, &f, size)?);
+    out.extend(write_figures(dir, &figs)?);
+    Ok(out)
+}
+
+/// The pixel size of figure `f`: taller for more rows of panels, so that each panel keeps
+/// a readable height.
+fn figure_size(f: &Figure) -> (u32, u32) {
+    let rows = f.panels.len().div_ceil(f.columns.max(1)) as u32;
+    (FIGURE_SIZE.0, FIGURE_SIZE.1.max(80 + 300 * rows))
+}
+
+/// Writes every figure into `dir` (PNG and SVG, each atomically), the figures spread over
+/// as many threads as the machine has cores, since they are independent and the report is
+/// the last step of a run; the paths come back in figure order, and the first figure that
+/// failed, in that order, gives the error.
+fn write_figures(dir: &Path, figs: &[Figure]) -> Result<Vec<PathBuf>, ReportError> {
+    let workers = std::thread::available_parallelism()
+        .map_or(1, |n| n.get())
+        .clamp(1, figs.len().max(1));
+    let mut done: Vec<(usize, Result<Vec<PathBuf>, ReportError>)> = std::thread::scope(|s| {
+        let handles: Vec<_> = (0..workers)
+            .map(|k| {
+                s.spawn(move || {
+                    let mine = figs.iter().enumerate().skip(k).step_by(workers);
+                    mine.map(|(i, f)| (i, write_figure(dir, f, figure_size(f))))
+                        .collect::<Vec<_>>()
+                })
+            })
+            .collect();
+        handles
+            .into_iter()
+            .flat_map(|h| {
+                h.join().unwrap_or_else(|_| {
+                    let why = ReportError::Plot("a figure's rendering panicked".into());
+                    vec![(usize::MAX, Err(why))]
+                })
+            })
+            .collect()
+    });
+    done.sort_by_key(|(i, _)| *i);
+    let mut out = Vec::new();
+    for (_, r) in done {
+        out.extend(r?);
     }
     Ok(out)
 }

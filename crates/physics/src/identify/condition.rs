@@ -140,6 +140,9 @@ struct GroupPlan {
     /// that leave each group, and the new window's indices of those that enter it.
     leaves: [Vec<usize>; 3],
     enters: [Vec<usize>; 3],
+    /// The window indices in no group: the tested sample, and the last sample of a group
+    /// whose count is even.
+    others: Vec<usize>,
 }
 
 impl GroupPlan {
@@ -174,6 +177,9 @@ impl GroupPlan {
                 .filter(|&j| !m.contains(&(j + 1)))
                 .collect();
         }
+        plan.others = (0..n)
+            .filter(|j| !plan.members.iter().any(|m| m.contains(j)))
+            .collect();
         plan
     }
 }
@@ -221,6 +227,25 @@ fn sorted_replace(v: &mut Vec<f64>, old: f64, new: f64) {
 }
 
 impl TrendCache {
+    /// The window's scale, [`largest_magnitude`] of `col`, from the ends of the sorted
+    /// groups and the samples in no group (the largest magnitude of a sorted run is at one
+    /// of its ends): the same value, without a pass over the window. Only right after
+    /// [`TrendCache::nodes`] returned the nodes of `col`; `None` when a group ends in a NaN
+    /// (which the scale ignores, and `total_cmp` sorts to the ends).
+    fn scale(&self, col: &[f64]) -> Option<f64> {
+        let mut m = 0.0f64;
+        for v in &self.sorted {
+            let (Some(a), Some(b)) = (v.first(), v.last()) else {
+                continue;
+            };
+            if a.is_nan() || b.is_nan() {
+                return None;
+            }
+            m = m.max(a.abs()).max(b.abs());
+        }
+        Some(self.plan.others.iter().fold(m, |m, &j| m.max(col[j].abs())))
+    }
+
     /// The three `(index, median)` nodes of the window `col` tested at `mid`.
     fn nodes(&mut self, col: &[f64], mid: usize) -> Option<[(f64, f64); 3]> {
         let n = col.len();
@@ -494,17 +519,18 @@ fn hampel(
     for k in 0..3 {
         col.clear();
         col.extend(series.iter().map(|v| v[k]));
-        let nodes = match cache.as_deref_mut() {
-            Some(c) => c[k]
-                .nodes(col, mid)
-                .unwrap_or_else(|| trend_nodes(col, mid, group)),
-            None => trend_nodes(col, mid, group),
+        let cached = cache
+            .as_deref_mut()
+            .and_then(|c| Some((c[k].nodes(col, mid)?, c[k].scale(col))));
+        let (nodes, scale) = match cached {
+            Some((nodes, scale)) => (nodes, scale),
+            None => (trend_nodes(col, mid, group), None),
         };
         let trend = Parabola::through(nodes);
         res.clear();
         res.extend(col.iter().zip(xs.iter()).map(|(v, &x)| v - trend.at(x)));
         let r_mid = res[mid];
-        let scale = largest_magnitude(col);
+        let scale = scale.unwrap_or_else(|| largest_magnitude(col));
         let guess = cache.as_deref_mut().map(|c| &mut c[k].guess);
         if let Some((med, score)) = residual_outlier(res, r_mid, threshold, scale, guess, group) {
             out[k] = trend.at(xs[mid]) + med;
@@ -1186,6 +1212,71 @@ mod tests {
         whole.sort_by_key(key);
         assert!(whole.len() >= 20, "{} rejections", whole.len());
         assert_eq!(whole, split);
+    }
+
+    /// Replacing a value of a sorted run gives the run that removing it and inserting the
+    /// new one gives, bit for bit: ties, zeros of both signs, NaNs, values absent from the
+    /// run (then only inserted), new values below, among and above the others.
+    #[test]
+    fn sorted_replace_equals_remove_then_insert() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(17);
+        let noise = Normal::<f64>::new(0.0, 1.0).unwrap();
+        let mut pick = |case: usize| match case % 5 {
+            0 => noise.sample(&mut rng),
+            1 => (2.0 * noise.sample(&mut rng)).round(),
+            2 => [0.0, -0.0, 1.0, f64::NAN, -f64::NAN]
+                [(noise.sample(&mut rng).abs() * 3.0) as usize % 5],
+            3 => 1e3 * noise.sample(&mut rng),
+            _ => (noise.sample(&mut rng) * 0.5).round() * 0.5,
+        };
+        for case in 0..5000 {
+            let n = 1 + case % 12;
+            let mut v: Vec<f64> = (0..n).map(|_| pick(case)).collect();
+            v.sort_by(f64::total_cmp);
+            let old = if case % 7 == 0 {
+                pick(case + 1)
+            } else {
+                v[case % n]
+            };
+            let new = pick(case + 2);
+            let mut want = v.clone();
+            if let Some(k) = want.iter().position(|y| y.to_bits() == old.to_bits()) {
+                want.remove(k);
+            }
+            sorted_insert(&mut want, new);
+            sorted_replace(&mut v, old, new);
+            let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&v), bits(&want), "case {case}: old {old}, new {new}");
+        }
+    }
+
+    /// The scale from the sorted groups equals the pass over the window, bit for bit, as
+    /// the window slides over noise, spikes, zeros of both signs and a NaN (then it declines).
+    #[test]
+    fn cached_scale_equals_the_largest_magnitude() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(23);
+        let noise = Normal::<f64>::new(0.0, 1.0).unwrap();
+        let mut col: Vec<f64> = (0..600)
+            .map(|j| match j % 50 {
+                7 => 40.0 * noise.sample(&mut rng),
+                9 => -0.0,
+                _ => (j as f64 * 0.05).sin() + 0.1 * noise.sample(&mut rng),
+            })
+            .collect();
+        col[300] = f64::NAN;
+        for (n, mid) in [(31, 15), (8, 4), (9, 0)] {
+            let mut cache = TrendCache::default();
+            let mut declined = 0;
+            for start in 0..col.len() - n {
+                let w = &col[start..start + n];
+                cache.nodes(w, mid).expect("nodes");
+                match cache.scale(w) {
+                    Some(s) => assert_eq!(s.to_bits(), largest_magnitude(w).to_bits()),
+                    None => declined += 1,
+                }
+            }
+            assert!(declined > 0 && declined <= n, "n {n}: {declined} declined");
+        }
     }
 
     /// The quickselect agrees with a sort on random, repeated and sorted inputs.

@@ -50,6 +50,9 @@ pub struct Rejected {
 fn median(v: &mut [f64]) -> f64 {
     let n = v.len();
     if n > 0 && v.iter().all(|x| x.is_finite()) {
+        if n % 2 == 1 && n <= RANK_SELECT_MAX {
+            return kth_smallest_by_rank(v, n / 2);
+        }
         let m = select_finite(v, n / 2);
         if n % 2 == 1 {
             return m;
@@ -63,6 +66,27 @@ fn median(v: &mut [f64]) -> f64 {
     } else {
         0.5 * (lower.iter().copied().fold(f64::NEG_INFINITY, f64::max) + m)
     }
+}
+
+/// Longest run [`kth_smallest_by_rank`] selects in: its cost grows as the square of the
+/// length, a quickselect's linearly, but it has no branch that depends on the data, which
+/// the filter's windows of 31 samples pay for in mispredictions.
+const RANK_SELECT_MAX: usize = 48;
+
+/// The `k`-th smallest (from 0) of finite values, `v` unchanged: a value `x` with fewer
+/// than `k + 1` values below it and at least `k + 1` at or below it (the sorted run holds
+/// `x` at ranks `below .. below + equal`). The same value as [`select_finite`] (up to the
+/// sign of a zero, which compares equal, as there).
+fn kth_smallest_by_rank(v: &[f64], k: usize) -> f64 {
+    for &x in v {
+        let (below, equal) = v.iter().fold((0usize, 0usize), |(b, e), &y| {
+            (b + usize::from(y < x), e + usize::from(y == x))
+        });
+        if below <= k && k < below + equal {
+            return x;
+        }
+    }
+    v[k.min(v.len() - 1)]
 }
 
 /// The `k`-th smallest of finite values (Hoare's quickselect with a median-of-three
@@ -471,7 +495,11 @@ fn median_by_bracket(
         buf.extend(res.iter().filter(|r| **r > b));
         k - counts.below - inside
     };
-    let m = select_finite(buf, rank);
+    let m = if buf.len() <= RANK_SELECT_MAX {
+        kth_smallest_by_rank(buf, rank)
+    } else {
+        select_finite(buf, rank)
+    };
     if m == 0.0 { median(res) } else { m }
 }
 
@@ -1276,6 +1304,30 @@ mod tests {
                 }
             }
             assert!(declined > 0 && declined <= n, "n {n}: {declined} declined");
+        }
+    }
+
+    /// The selection by rank agrees with a sort on random, repeated, sorted and reversed
+    /// inputs, for every rank.
+    #[test]
+    fn kth_smallest_by_rank_equals_sorting() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(4);
+        let noise = Normal::<f64>::new(0.0, 1.0).unwrap();
+        for case in 0..2000 {
+            let n = 1 + case % RANK_SELECT_MAX;
+            let v: Vec<f64> = (0..n)
+                .map(|j| match case % 4 {
+                    0 => noise.sample(&mut rng),
+                    1 => (2.0f64 * noise.sample(&mut rng)).round(),
+                    2 => j as f64,
+                    _ => -(j as f64),
+                })
+                .collect();
+            let mut sorted = v.clone();
+            sorted.sort_by(f64::total_cmp);
+            for k in 0..n {
+                assert_eq!(kth_smallest_by_rank(&v, k), sorted[k], "case {case}, k {k}");
+            }
         }
     }
 

@@ -1325,8 +1325,8 @@ mod tests {
                 .collect();
             let mut sorted = v.clone();
             sorted.sort_by(f64::total_cmp);
-            for k in 0..n {
-                assert_eq!(kth_smallest_by_rank(&v, k), sorted[k], "case {case}, k {k}");
+            for (k, want) in sorted.iter().enumerate() {
+                assert_eq!(kth_smallest_by_rank(&v, k), *want, "case {case}, k {k}");
             }
         }
     }

@@ -9,6 +9,7 @@
 //! ([`super::scene::camera`]). The Scene view is [`VIEW_PX`] at the window size the viewer
 //! tests use (1600 x 1000); a larger view draws the same labels relatively smaller.
 
+use super::scene::v3;
 use nalgebra::Vector3;
 
 /// The Scene view's size in a 1600 x 1000 viewer window with grapple's blueprint, px
@@ -94,8 +95,7 @@ impl Screen {
     /// The view from `eye` towards `target` (world frame, m; as [`super::scene::camera`]
     /// returns them), with z up.
     pub fn new(eye: [f32; 3], target: [f32; 3]) -> Self {
-        let v = |p: [f32; 3]| Vector3::new(f64::from(p[0]), f64::from(p[1]), f64::from(p[2]));
-        let (eye, target) = (v(eye), v(target));
+        let (eye, target) = (v3(eye), v3(target));
         let forward = (target - eye).normalize();
         let right = forward.cross(&Vector3::z()).normalize();
         let up = right.cross(&forward);

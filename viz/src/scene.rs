@@ -125,7 +125,7 @@ fn rgb(c: [u8; 3]) -> Color {
 }
 
 /// A viewer point (world frame, m) as a vector, the inverse of [`p3`] up to `f32` rounding.
-fn v3(p: [f32; 3]) -> Vector3<f64> {
+pub(super) fn v3(p: [f32; 3]) -> Vector3<f64> {
     Vector3::new(f64::from(p[0]), f64::from(p[1]), f64::from(p[2]))
 }
 
@@ -740,7 +740,7 @@ pub fn view(k: &ChainKinematics, half: [f32; 3]) -> (Eye, Stacks) {
 /// in a 55 degree field of view.
 pub fn camera(k: &ChainKinematics, half: [f32; 3], stacks: &Stacks) -> Eye {
     let c = k.bodies[0].com;
-    let h = Vector3::new(f64::from(half[0]), f64::from(half[1]), f64::from(half[2]));
+    let h = v3(half);
     // The label stack above the grasp point ([`Stacks::at`]: eight lines, a line more for
     // the text below the last), and its right end (the widest label's half width past
     // its middle, about the shift again).

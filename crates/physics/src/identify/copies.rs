@@ -14,7 +14,7 @@ use super::simex::{Simex, light};
 use super::windows::WindowForces;
 use crate::telemetry::AlignedSample;
 use nalgebra::DMatrix;
-use std::sync::mpsc::{Receiver, SyncSender, sync_channel};
+use std::sync::mpsc::{Receiver, SendError, SyncSender, sync_channel};
 use std::thread::JoinHandle;
 
 /// Calls batched per hand-over to the worker: one channel operation per this many calls.
@@ -57,43 +57,49 @@ impl Call {
 pub struct Worker {
     calls: Vec<Call>,
     tx: SyncSender<Vec<Call>>,
-    thread: JoinHandle<Simex>,
+    /// The copies once every call is made (`None` only if they never reached the thread).
+    thread: JoinHandle<Option<Simex>>,
 }
 
 /// The copies, run inline or on their own thread ([`Copies::on_own_thread`]).
 pub enum Copies {
     /// On the identifier's thread.
     Inline(Box<Simex>),
-    /// On a worker thread (`None` only while being moved).
-    Worker(Option<Worker>),
+    /// On a worker thread.
+    Worker(Worker),
 }
 
 impl Copies {
-    /// Moves the copies to a worker thread of their own; no-op when they are there.
-    pub fn on_own_thread(&mut self) {
-        let Copies::Inline(_) = self else {
-            return;
+    /// The copies moved to a worker thread of their own; as they are when they are there
+    /// already, or inline (the same results) when no thread can be started. The thread is
+    /// started first and handed the copies after, so that a failed start loses nothing.
+    pub fn on_own_thread(self) -> Self {
+        let Copies::Inline(x) = self else {
+            return self;
         };
-        let Copies::Inline(x) = std::mem::replace(self, Copies::Worker(None)) else {
-            unreachable!("matched above");
-        };
+        let (handover, parcel) = sync_channel::<Box<Simex>>(1);
         let (tx, rx) = sync_channel(CHANNEL_BATCHES);
-        let thread = std::thread::Builder::new()
+        let started = std::thread::Builder::new()
             .name("grapple-simex".into())
-            .spawn(move || run(*x, rx))
-            .expect("spawn the bias compensation's thread");
-        *self = Copies::Worker(Some(Worker {
-            calls: Vec::with_capacity(BATCH_CALLS),
-            tx,
-            thread,
-        }));
+            .spawn(move || parcel.recv().ok().map(|x| run(*x, rx)));
+        let Ok(thread) = started else {
+            return Copies::Inline(x);
+        };
+        match handover.send(x) {
+            Ok(()) => Copies::Worker(Worker {
+                calls: Vec::with_capacity(BATCH_CALLS),
+                tx,
+                thread,
+            }),
+            Err(SendError(x)) => Copies::Inline(x),
+        }
     }
 
     /// [`Simex::push`].
     pub fn push(&mut self, s: &AlignedSample, weights: Option<&[RowWeights; 2]>) {
         match self {
             Copies::Inline(x) => x.push(s, weights),
-            Copies::Worker(w) => call(w, Call::Push(light(s), weights.copied())),
+            Copies::Worker(w) => w.call(Call::Push(light(s), weights.copied())),
         }
     }
 
@@ -106,7 +112,7 @@ impl Copies {
     ) {
         match self {
             Copies::Inline(x) => x.smoothed(s, pose, weights),
-            Copies::Worker(w) => call(w, Call::Smoothed(s, pose, weights.copied())),
+            Copies::Worker(w) => w.call(Call::Smoothed(s, pose, weights.copied())),
         }
     }
 
@@ -114,7 +120,7 @@ impl Copies {
     pub fn laid(&mut self, forces: WindowForces) {
         match self {
             Copies::Inline(x) => x.laid(forces),
-            Copies::Worker(w) => call(w, Call::Laid(forces)),
+            Copies::Worker(w) => w.call(Call::Laid(forces)),
         }
     }
 
@@ -122,39 +128,37 @@ impl Copies {
     pub fn feed(&mut self, fed: &FedWindow<'_>) {
         match self {
             Copies::Inline(x) => x.feed(fed),
-            Copies::Worker(w) => call(w, Call::Feed(*fed.window, *fed.weights, fed.rows.clone())),
+            Copies::Worker(w) => w.call(Call::Feed(*fed.window, *fed.weights, fed.rows.clone())),
         }
     }
 
     /// The copies with every call made: the worker is handed the rest and joined (its
     /// panic, if any, resumed here).
-    pub fn joined(&mut self) -> &mut Simex {
-        if let Copies::Worker(w) = self {
-            let Worker { calls, tx, thread } = w.take().expect("a worker while not moving");
-            if !calls.is_empty() {
-                let _ = tx.send(calls);
-            }
-            drop(tx);
-            let x = thread
-                .join()
-                .unwrap_or_else(|panic| std::panic::resume_unwind(panic));
-            *self = Copies::Inline(Box::new(x));
-        }
+    pub fn into_simex(self) -> Option<Simex> {
         match self {
-            Copies::Inline(x) => x,
-            Copies::Worker(_) => unreachable!("joined above"),
+            Copies::Inline(x) => Some(*x),
+            Copies::Worker(Worker { calls, tx, thread }) => {
+                if !calls.is_empty() {
+                    let _ = tx.send(calls);
+                }
+                drop(tx);
+                thread
+                    .join()
+                    .unwrap_or_else(|panic| std::panic::resume_unwind(panic))
+            }
         }
     }
 }
 
-/// Queues `c` for the worker, handing the batch over when it is full. A worker that
-/// ended early (it panicked) is found at [`Copies::joined`].
-fn call(worker: &mut Option<Worker>, c: Call) {
-    let w = worker.as_mut().expect("a worker while not moving");
-    w.calls.push(c);
-    if w.calls.len() >= BATCH_CALLS {
-        let full = std::mem::replace(&mut w.calls, Vec::with_capacity(BATCH_CALLS));
-        let _ = w.tx.send(full);
+impl Worker {
+    /// Queues `c`, handing the batch over when it is full. A worker that ended early (it
+    /// panicked) is found at [`Copies::into_simex`].
+    fn call(&mut self, c: Call) {
+        self.calls.push(c);
+        if self.calls.len() >= BATCH_CALLS {
+            let full = std::mem::replace(&mut self.calls, Vec::with_capacity(BATCH_CALLS));
+            let _ = self.tx.send(full);
+        }
     }
 }
 

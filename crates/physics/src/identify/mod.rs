@@ -362,9 +362,7 @@ impl Identifier {
     /// the same bit for bit; the thread is joined when the run finishes. No-op when the
     /// compensation is off.
     pub fn bias_compensation_on_own_thread(&mut self) {
-        if let Some(x) = &mut self.simex {
-            x.on_own_thread();
-        }
+        self.simex = self.simex.take().map(copies::Copies::on_own_thread);
     }
 
     /// Takes back the conditioner of [`Identifier::take_force_conditioner`], flushed, for
@@ -374,9 +372,10 @@ impl Identifier {
     }
 
     /// Finishes the bias compensation: its shift goes into the report (for the summary)
-    /// and into the batches of every lane of the method (for the intervals).
+    /// and into the batches of every lane of the method (for the intervals). Once, at the
+    /// finish: it takes the copies (joining their thread).
     fn compensate_bias(&mut self) {
-        let Some(x) = self.simex.as_mut().map(copies::Copies::joined) else {
+        let Some(mut x) = self.simex.take().and_then(copies::Copies::into_simex) else {
             return;
         };
         let weights = self.weights.unwrap_or(UNIT_WEIGHTS);

@@ -59,6 +59,27 @@ UNITS = {
 }
 
 
+DICTIONARY = {"PLAIN_DICTIONARY", "RLE_DICTIONARY"}
+
+
+def check_encodings(f, name):
+    """Strings (lane names, verdicts) are dictionary-encoded; floats and 64-bit times,
+    which hardly repeat, are not (a dictionary would only hash and store them twice)."""
+    if f.metadata.num_row_groups == 0:
+        return
+    group = f.metadata.row_group(0)
+    arrow = f.schema_arrow
+    for i in range(group.num_columns):
+        col = group.column(i)
+        top = col.path_in_schema.split(".")[0]
+        ty = arrow.field(top).type
+        dictionary = bool(DICTIONARY & set(col.encodings))
+        if ty == pa.string():
+            check(dictionary, f"{name}.{top}: encodings {col.encodings}, expected a dictionary")
+        elif ty in (pa.float64(), pa.int64(), pa.list_(pa.float64())):
+            check(not dictionary, f"{name}.{top}: encodings {col.encodings}, expected no dictionary")
+
+
 def check_table(path, name, rows, recording):
     f = pq.ParquetFile(path)
     check(f.metadata.num_rows == rows, f"{name}: {f.metadata.num_rows} rows, expected {rows}")
@@ -77,6 +98,7 @@ def check_table(path, name, rows, recording):
     if name == "telemetry":
         md = schema.field("base_wx").metadata
         check(md.get(b"frame") == b"base", "telemetry.base_wx: frame")
+    check_encodings(f, name)
     table = f.read()
     check(table.num_rows == rows, f"{name}: read {table.num_rows} rows")
     if name == "rejections" and rows:

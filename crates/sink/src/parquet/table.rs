@@ -14,6 +14,7 @@ use parquet::arrow::ArrowWriter;
 use parquet::basic::{Compression, ZstdLevel};
 use parquet::file::metadata::KeyValue;
 use parquet::file::properties::WriterProperties;
+use parquet::schema::types::ColumnPath;
 use std::fs::File;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -186,6 +187,24 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
     )
 }
 
+/// Dictionary encoding for the columns whose values repeat (strings, 32-bit codes and
+/// flags: lane names, steps, verdicts), plain encoding for the rest. Measured values (f64,
+/// lists of f64) and times (i64) hardly ever repeat, so a dictionary only hashes every
+/// value and stores it twice (the dictionary and its index); without it the full default
+/// job on `recordings/paper-7dof.mcap` writes its tables in less time and less space.
+fn dictionary_columns(
+    schema: &Schema,
+    props: parquet::file::properties::WriterPropertiesBuilder,
+) -> parquet::file::properties::WriterPropertiesBuilder {
+    schema
+        .fields()
+        .iter()
+        .filter(|f| matches!(f.data_type(), DataType::Utf8 | DataType::Int32))
+        .fold(props.set_dictionary_enabled(false), |props, f| {
+            props.set_column_dictionary_enabled(ColumnPath::from(f.name().as_str()), true)
+        })
+}
+
 /// One Parquet table being written.
 pub struct TableWriter {
     name: String,
@@ -221,7 +240,7 @@ impl TableWriter {
             .collect::<Result<Vec<_>, _>>()?;
         let level = ZstdLevel::try_new(options.zstd_level)
             .map_err(|e| ExportError::Parquet(name.clone(), e.to_string()))?;
-        let props = WriterProperties::builder()
+        let props = dictionary_columns(&schema, WriterProperties::builder())
             .set_compression(Compression::ZSTD(level))
             .set_key_value_metadata(Some(
                 metadata

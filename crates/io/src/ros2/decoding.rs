@@ -226,29 +226,21 @@ fn inertia(schema: &'static str, data: &[u8]) -> Result<Decoded, DecodeError> {
     })
 }
 
+/// The orientation of an Odometry message: refused when its norm is further than
+/// [`UNIT_TOLERANCE`] from 1, then kept or normalised by the decoders' common rule
+/// ([`crate::decode::unit_quaternion`]; docs/design.md section 6).
 pub(super) fn unit_quaternion(
     schema: &'static str,
     q: &Quaternion,
 ) -> Result<UnitQuaternion<f64>, DecodeError> {
-    let q = NaQuaternion::new(q.w, q.x, q.y, q.z);
-    let norm = q.norm();
-    if !norm.is_finite() || norm < 1e-6 {
-        return Err(DecodeError::Field {
-            schema,
-            field: "pose.pose.orientation",
-            reason: format!("is not a rotation (norm {norm})"),
-        });
+    let refused = |what: &str, norm: f64| DecodeError::Field {
+        schema,
+        field: "pose.pose.orientation",
+        reason: format!("is not a {what} (norm {norm})"),
+    };
+    let norm = NaQuaternion::new(q.w, q.x, q.y, q.z).norm();
+    if norm.is_finite() && norm >= 1e-6 && (norm - 1.0).abs() > UNIT_TOLERANCE {
+        return Err(refused("unit quaternion", norm));
     }
-    if (norm - 1.0).abs() > UNIT_TOLERANCE {
-        return Err(DecodeError::Field {
-            schema,
-            field: "pose.pose.orientation",
-            reason: format!("is not a unit quaternion (norm {norm})"),
-        });
-    }
-    if (norm - 1.0).abs() <= 1e-6 {
-        Ok(UnitQuaternion::new_unchecked(q))
-    } else {
-        Ok(UnitQuaternion::from_quaternion(q))
-    }
+    crate::decode::unit_quaternion(q.w, q.x, q.y, q.z).ok_or_else(|| refused("rotation", norm))
 }

@@ -13,7 +13,7 @@ use arrow::record_batch::RecordBatch;
 use parquet::arrow::ArrowWriter;
 use parquet::basic::{Compression, ZstdLevel};
 use parquet::file::metadata::KeyValue;
-use parquet::file::properties::WriterProperties;
+use parquet::file::properties::{WriterProperties, WriterPropertiesBuilder};
 use parquet::schema::types::ColumnPath;
 use std::fs::File;
 use std::path::{Path, PathBuf};
@@ -187,15 +187,13 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
     )
 }
 
-/// Dictionary encoding for the columns whose values repeat (strings, 32-bit codes and
-/// flags: lane names, steps, verdicts), plain encoding for the rest. Measured values (f64,
-/// lists of f64) and times (i64) hardly ever repeat, so a dictionary only hashes every
-/// value and stores it twice (the dictionary and its index); without it the full default
-/// job on `recordings/paper-7dof.mcap` writes its tables in less time and less space.
-fn dictionary_columns(
-    schema: &Schema,
-    props: parquet::file::properties::WriterPropertiesBuilder,
-) -> parquet::file::properties::WriterPropertiesBuilder {
+/// Dictionary encoding for the columns whose values repeat (strings and 32-bit codes: lane
+/// names, verdicts, segments, steps), none for the rest. Measured values (f64, lists of
+/// f64) and times (i64) hardly ever repeat, so a dictionary only hashes every value and
+/// stores it twice (the dictionary and its index); without it the full default job on
+/// `recordings/paper-7dof.mcap` writes its tables in less time and less space. The parquet
+/// writer gives booleans no dictionary either way.
+fn dictionary_columns(schema: &Schema, props: WriterPropertiesBuilder) -> WriterPropertiesBuilder {
     schema
         .fields()
         .iter()
